@@ -1,0 +1,401 @@
+//! The command line: argument types (clap derive) and the subcommands they run.
+//!
+//! Every subcommand returns the library's [`Result`]; `main` prints an error as one `error:`
+//! line and exits with code 2. Output files are written atomically (see [`crate::output`]).
+
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+use std::sync::Arc;
+use std::time::Instant;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use glam::Vec3;
+
+use crate::gpu::{Context, ContextDesc};
+
+use crate::render::{GpuMesh, Renderer, Style, TargetDesc, View};
+use crate::scene::{Camera, Light};
+use crate::shade::ShadeTable;
+use crate::{Error, Result, assets, output};
+
+/// Squash and stretch cartoon models with a Bezier free-form deformation lattice evaluated by
+/// hardware vertex blending on Vulkan (Mesa lavapipe or any Vulkan 1.3 device).
+#[derive(Debug, Parser)]
+#[command(name = "crusher", version, propagate_version = true)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+    #[command(flatten)]
+    pub gpu: GpuArgs,
+    /// Print only warnings and errors.
+    #[arg(long, short, global = true)]
+    pub quiet: bool,
+    /// Print debug messages too (repeat for trace).
+    #[arg(long, short, global = true, action = clap::ArgAction::Count)]
+    pub verbose: u8,
+}
+
+impl Cli {
+    /// The log level the flags ask for.
+    pub fn verbosity(&self) -> log::LevelFilter {
+        match (self.quiet, self.verbose) {
+            (true, _) => log::LevelFilter::Warn,
+            (false, 0) => log::LevelFilter::Info,
+            (false, 1) => log::LevelFilter::Debug,
+            (false, _) => log::LevelFilter::Trace,
+        }
+    }
+}
+
+/// Options for the Vulkan device.
+#[derive(Debug, Clone, Args)]
+pub struct GpuArgs {
+    /// Enable the Khronos validation layer with synchronisation validation; every message goes
+    /// to the log (also on with CRUSHER_VALIDATE=1).
+    #[arg(long, global = true)]
+    pub validate: bool,
+    /// Use the first Vulkan device whose name contains this text (case-insensitive).
+    #[arg(long, global = true, value_name = "SUBSTRING")]
+    pub device: Option<String>,
+}
+
+/// The GPU a command runs on, opened on first use so that bad input fails before any device
+/// work (and fails the same way on machines without a GPU).
+pub struct Session {
+    gpu: GpuArgs,
+    context: std::sync::OnceLock<Arc<Context>>,
+}
+
+impl Session {
+    pub fn new(gpu: GpuArgs) -> Self {
+        Self {
+            gpu,
+            context: std::sync::OnceLock::new(),
+        }
+    }
+
+    /// A session on an already open context (tests use this to count validation messages).
+    pub fn with_context(ctx: Arc<Context>) -> Self {
+        let session = Self::new(GpuArgs {
+            validate: ctx.validation_enabled(),
+            device: None,
+        });
+        let _ = session.context.set(ctx);
+        session
+    }
+
+    /// The Vulkan context, opened now if it is not yet.
+    pub fn context(&self) -> Result<&Arc<Context>> {
+        if let Some(ctx) = self.context.get() {
+            return Ok(ctx);
+        }
+        let ctx = Context::new(&ContextDesc::from_env(
+            self.gpu.validate,
+            self.gpu.device.clone(),
+        ))?;
+        Ok(self.context.get_or_init(|| ctx))
+    }
+}
+
+impl std::fmt::Debug for Session {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Session")
+            .field("gpu", &self.gpu)
+            .finish_non_exhaustive()
+    }
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Render a toon-shaded, outlined model to a PNG image.
+    Render(RenderArgs),
+}
+
+/// An image size, `WIDTHxHEIGHT`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Size {
+    pub width: u32,
+    pub height: u32,
+}
+
+impl FromStr for Size {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        let (w, h) = s
+            .split_once(['x', 'X'])
+            .ok_or_else(|| format!("`{s}` is not WIDTHxHEIGHT"))?;
+        let parse = |v: &str| {
+            v.trim()
+                .parse::<u32>()
+                .map_err(|_| format!("`{v}` in `{s}` is not a whole number"))
+        };
+        let size = Size {
+            width: parse(w)?,
+            height: parse(h)?,
+        };
+        if size.width == 0 || size.height == 0 {
+            return Err(format!("`{s}` is empty: both sides must be at least 1"));
+        }
+        Ok(size)
+    }
+}
+
+/// Three comma-separated numbers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Triple(pub Vec3);
+
+impl FromStr for Triple {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        let parts: Vec<&str> = s.split(',').collect();
+        if parts.len() != 3 {
+            return Err(format!("`{s}` is not three comma-separated numbers X,Y,Z"));
+        }
+        let mut v = [0.0f32; 3];
+        for (slot, part) in v.iter_mut().zip(&parts) {
+            *slot = part
+                .trim()
+                .parse::<f32>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| format!("`{part}` in `{s}` is not a finite number"))?;
+        }
+        Ok(Triple(Vec3::from(v)))
+    }
+}
+
+/// Which camera frames the model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CameraChoice {
+    /// The demo's camera if it frames the model well, else `fit`.
+    Auto,
+    /// Lander's demo camera exactly (right for the demo car and the taxicab).
+    Demo,
+    /// The demo's view direction, moved to fit the model's bounds.
+    Fit,
+}
+
+/// Camera and light options.
+#[derive(Debug, Clone, Args)]
+pub struct CameraArgs {
+    /// Camera placement; --eye/--target override it with a look-at camera.
+    #[arg(long, value_enum, default_value_t = CameraChoice::Auto)]
+    pub camera: CameraChoice,
+    /// Eye position X,Y,Z for a look-at camera.
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub eye: Option<Triple>,
+    /// Point looked at (default: the model's centre).
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub target: Option<Triple>,
+    /// Up direction for a look-at camera.
+    #[arg(
+        long,
+        value_name = "X,Y,Z",
+        default_value = "0,1,0",
+        allow_hyphen_values = true
+    )]
+    pub up: Triple,
+    /// Vertical field of view in degrees for a look-at camera.
+    #[arg(long, default_value_t = 60.0, allow_hyphen_values = true)]
+    pub fov: f32,
+    /// Direction towards the light in eye space (the demo's is 0,0.8,0.3).
+    #[arg(
+        long,
+        value_name = "X,Y,Z",
+        default_value = "0,0.8,0.3",
+        allow_hyphen_values = true
+    )]
+    pub light: Triple,
+}
+
+impl CameraArgs {
+    /// The view for a model with `bounds` in an image of `aspect`.
+    pub fn view(&self, bounds: &crate::mesh::Bounds, aspect: f32) -> Result<View> {
+        let light = Light::new(self.light.0)
+            .ok_or_else(|| Error::Invalid("--light must not be the zero vector".into()))?;
+        if !(1.0..=179.0).contains(&self.fov) {
+            return Err(Error::Invalid(format!(
+                "--fov {} is outside 1..=179 degrees",
+                self.fov
+            )));
+        }
+        let camera = match (self.eye, self.target) {
+            (Some(eye), target) => {
+                let target = target.map_or(bounds.center(), |t| t.0);
+                if (target - eye.0).length() < 1e-6 {
+                    return Err(Error::Invalid(
+                        "--eye and --target are the same point".into(),
+                    ));
+                }
+                if (target - eye.0).cross(self.up.0).length() < 1e-9 {
+                    return Err(Error::Invalid(
+                        "--up is parallel to the view direction".into(),
+                    ));
+                }
+                Camera::look_at(eye.0, target, self.up.0, self.fov)
+            }
+            (None, Some(_)) => {
+                return Err(Error::Invalid("--target needs --eye".into()));
+            }
+            (None, None) => match self.camera {
+                CameraChoice::Demo => Camera::demo(),
+                CameraChoice::Fit => Camera::fit(bounds, aspect),
+                CameraChoice::Auto => {
+                    let (camera, is_demo) = Camera::auto(bounds, aspect);
+                    log::debug!(
+                        "camera: {}",
+                        if is_demo {
+                            "the demo's"
+                        } else {
+                            "fitted to the model"
+                        }
+                    );
+                    camera
+                }
+            },
+        };
+        Ok(View { camera, light })
+    }
+}
+
+/// How the image looks.
+#[derive(Debug, Clone, Args)]
+pub struct StyleArgs {
+    /// Shade table: twoshad, default, oneshad, flat, gradient, builtin, or a .shd file.
+    #[arg(long, default_value = "twoshad")]
+    pub shade: String,
+    /// Outline width in pixels (0 turns outlines off).
+    #[arg(long, default_value_t = 2.0, allow_hyphen_values = true)]
+    pub outline_width: f32,
+    /// Outline colour R,G,B in 0..1.
+    #[arg(long, value_name = "R,G,B", default_value = "0,0,0")]
+    pub outline_color: Triple,
+    /// Background colour R,G,B in 0..1.
+    #[arg(long, value_name = "R,G,B", default_value = "0.62,0.76,0.88")]
+    pub background: Triple,
+    /// Samples per pixel (1, 2, 4 or 8) for antialiasing.
+    #[arg(long, default_value_t = 4)]
+    pub samples: u32,
+}
+
+impl StyleArgs {
+    pub fn style(&self) -> Result<Style> {
+        if !(0.0..=64.0).contains(&self.outline_width) {
+            return Err(Error::Invalid(format!(
+                "--outline-width {} is outside 0..=64 pixels",
+                self.outline_width
+            )));
+        }
+        let unit = |name: &str, c: Triple| -> Result<[f32; 3]> {
+            if c.0.cmplt(Vec3::ZERO).any() || c.0.cmpgt(Vec3::ONE).any() {
+                return Err(Error::Invalid(format!(
+                    "{name} components must be within 0..1"
+                )));
+            }
+            Ok(c.0.to_array())
+        };
+        Ok(Style {
+            shade: ShadeTable::from_name_or_file(&self.shade)?,
+            background: unit("--background", self.background)?,
+            outline_width_px: self.outline_width,
+            outline_color: unit("--outline-color", self.outline_color)?,
+        })
+    }
+}
+
+/// `crusher render`.
+#[derive(Debug, Clone, Args)]
+pub struct RenderArgs {
+    /// OBJ model to render (its MTL is read from beside it); `builtin:taxi` is the taxicab.
+    #[arg(long, default_value = assets::TAXI_NAME)]
+    pub model: PathBuf,
+    /// Image size.
+    #[arg(long, default_value = "1024x768")]
+    pub size: Size,
+    #[command(flatten)]
+    pub camera: CameraArgs,
+    #[command(flatten)]
+    pub style: StyleArgs,
+    /// PNG file to write.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Runs the parsed command line.
+pub fn run(cli: Cli) -> Result<()> {
+    let session = Session::new(cli.gpu.clone());
+    run_in(&session, cli.command)
+}
+
+/// Runs `command` in `session`.
+pub fn run_in(session: &Session, command: Command) -> Result<()> {
+    match command {
+        Command::Render(args) => render(session, &args),
+    }
+}
+
+/// `crusher render`: one toon-shaded, outlined image of a model.
+pub fn render(session: &Session, args: &RenderArgs) -> Result<()> {
+    let started = Instant::now();
+    check_png_path(&args.out)?;
+    let style = args.style.style()?;
+    let loaded = assets::load_model(&args.model)?;
+    let mesh = &loaded.mesh;
+    let aspect = args.size.width as f32 / args.size.height.max(1) as f32;
+    let view = args.camera.view(&mesh.bounds(), aspect)?;
+    let ctx = session.context()?;
+    let mut renderer = Renderer::new(
+        ctx,
+        TargetDesc {
+            width: args.size.width,
+            height: args.size.height,
+            samples: args.style.samples,
+        },
+    )?;
+    let gpu_mesh = GpuMesh::upload(ctx, mesh)?;
+    let image = renderer.render(&[&gpu_mesh], &view, &style)?;
+    write_png(&args.out, &image)?;
+    log::info!(
+        "rendered {} ({} triangles) at {}x{} on {} in {:.0} ms -> {}",
+        mesh.name,
+        mesh.triangle_count(),
+        args.size.width,
+        args.size.height,
+        ctx.info.name,
+        started.elapsed().as_secs_f64() * 1e3,
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// Rejects an output path that cannot be a PNG before any work is done.
+pub fn check_png_path(path: &Path) -> Result<()> {
+    let is_png = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    if !is_png {
+        return Err(Error::Invalid(format!(
+            "output `{}` must end in .png",
+            path.display()
+        )));
+    }
+    output::ensure_parent(path)
+}
+
+/// Writes `image` as an RGB PNG, atomically.
+pub fn write_png(path: &Path, image: &image::RgbaImage) -> Result<()> {
+    let rgb = image::DynamicImage::ImageRgba8(image.clone()).into_rgb8();
+    output::write_atomically(path, |w| {
+        let encoder = image::codecs::png::PngEncoder::new(w);
+        image::ImageEncoder::write_image(
+            encoder,
+            rgb.as_raw(),
+            rgb.width(),
+            rgb.height(),
+            image::ExtendedColorType::Rgb8,
+        )
+        .map_err(std::io::Error::other)
+    })
+}

@@ -1,0 +1,28 @@
+//! The GPU layer: every Vulkan object crusher creates is owned here.
+//!
+//! Ownership: the [`Context`] (instance, device, queue, allocator) is shared by `Arc`. Every
+//! other wrapper ([`Buffer`], [`Image`], [`Pipeline`], [`CommandRing`], ...) owns exactly one
+//! handle (plus its memory) and a clone of that `Arc`, and destroys the handle in `Drop`. So
+//! teardown is explicit and ordered: an owner drops its children in field order after waiting
+//! for its fence, and the context goes last, destroying the allocator before the device.
+//!
+//! Synchronisation: work is recorded into a [`CommandRing`] and submitted to the single queue;
+//! the CPU waits on the ring's fence before reusing anything the GPU touched. Barriers inside a
+//! command buffer are built from the access table in [`sync`].
+//!
+//! Nothing above this layer names a Vulkan type except through these wrappers.
+
+pub mod commands;
+pub mod context;
+pub mod memory;
+pub mod pipeline;
+pub mod sync;
+
+pub use commands::CommandRing;
+pub use context::{Context, ContextDesc, DeviceInfo, Limits, ValidationReport};
+pub use memory::{Buffer, BufferDesc, Image, ImageDesc};
+pub use pipeline::{
+    DescriptorPool, DescriptorSetLayout, GraphicsPipelineDesc, Pipeline, PipelineLayout, Sampler,
+    ShaderModule,
+};
+pub use sync::Access;

@@ -1,0 +1,21 @@
+//! crusher squashes and stretches cartoon models with a free-form deformation (FFD) lattice
+//! evaluated by hardware vertex blending on Vulkan, after Jeff Lander's "In This Corner... The
+//! Crusher!" (Game Developer, 2000).
+//!
+//! The domain modules ([`mesh`], [`shade`], [`scene`]) know nothing of Vulkan and are tested on
+//! the CPU. The [`gpu`] layer owns every Vulkan object; [`render`] records the passes with them.
+//! Every fallible function returns [`Result`] with the crate's one [`Error`] type.
+
+#![deny(unsafe_op_in_unsafe_fn)]
+
+pub mod assets;
+pub mod cli;
+pub mod error;
+pub mod gpu;
+pub mod mesh;
+pub mod output;
+pub mod render;
+pub mod scene;
+pub mod shade;
+
+pub use error::{Error, Result};

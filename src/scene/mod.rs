@@ -1,0 +1,5 @@
+//! What is looked at and how: cameras and lights (scene files come with the simulation).
+
+pub mod camera;
+
+pub use camera::{Camera, Light};

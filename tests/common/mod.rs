@@ -1,0 +1,137 @@
+//! Shared helpers for the integration tests: a validated Vulkan context, the shared test
+//! models, and golden-image comparison.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use crusher::gpu::{Context, ContextDesc, ValidationReport};
+
+/// Whether the tests run in CI, where GPU tests and shared models must not be skipped.
+pub fn in_ci() -> bool {
+    std::env::var_os("CI").is_some()
+}
+
+/// A Vulkan context with validation and synchronisation validation on, or `None` (after
+/// printing why) where no Vulkan device exists and `CI` is unset. In CI a missing device fails.
+pub fn gpu() -> Option<Arc<Context>> {
+    let _ = env_logger::builder().is_test(true).try_init();
+    match Context::new(&ContextDesc {
+        validation: true,
+        device_filter: None,
+    }) {
+        Ok(ctx) => Some(ctx),
+        Err(e @ (crusher::Error::NoDevice { .. } | crusher::Error::NoLoader { .. }))
+            if !in_ci() =>
+        {
+            eprintln!("skipping GPU test: {e}");
+            None
+        }
+        Err(e) => panic!("cannot open a validated Vulkan context: {e}"),
+    }
+}
+
+/// Drops `ctx` (which must be the last reference) and asserts that validation reported
+/// nothing and the allocator leaked nothing, teardown included.
+pub fn finish_clean(ctx: Arc<Context>) {
+    let report: Arc<ValidationReport> = ctx.validation_report();
+    assert_eq!(
+        Arc::strong_count(&ctx),
+        1,
+        "a GPU resource outlives the test"
+    );
+    drop(ctx);
+    assert_eq!(
+        report.problems(),
+        0,
+        "validation reported {report:?} (see the log above)"
+    );
+}
+
+/// A model from `../shared/models`, or `None` (after printing why) outside CI when missing.
+pub fn shared_model(name: &str) -> Option<PathBuf> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/models")
+        .join(name);
+    if path.exists() {
+        Some(path)
+    } else if in_ci() {
+        panic!("shared test model {} is missing in CI", path.display());
+    } else {
+        eprintln!("skipping: {} is missing", path.display());
+        None
+    }
+}
+
+/// How far a rendered image may drift from its reference. Renders are bit-identical run to run
+/// on one machine; the slack absorbs rasteriser and LLVM differences between Mesa versions,
+/// which move edge pixels and band boundaries but not the picture: a pixel counts as different
+/// when any channel differs by more than `channel`, and at most `fraction` of pixels may.
+#[derive(Debug, Clone, Copy)]
+pub struct Tolerance {
+    pub channel: u8,
+    pub fraction: f64,
+}
+
+pub const GOLDEN_TOLERANCE: Tolerance = Tolerance {
+    channel: 24,
+    fraction: 0.005,
+};
+
+/// Compares `actual` with `tests/golden/NAME.png`. `CRUSHER_BLESS=1` (re)writes the reference;
+/// nothing else does. On failure, `NAME-actual.png` and `NAME-diff.png` are written beside it.
+pub fn assert_golden(name: &str, actual: &image::RgbImage, tolerance: Tolerance) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden");
+    let reference_path = dir.join(format!("{name}.png"));
+    if std::env::var("CRUSHER_BLESS").is_ok_and(|v| v == "1") {
+        actual.save(&reference_path).unwrap();
+        eprintln!("blessed {}", reference_path.display());
+        return;
+    }
+    let reference = image::open(&reference_path)
+        .unwrap_or_else(|e| {
+            panic!(
+                "{}: {e} (bless with CRUSHER_BLESS=1)",
+                reference_path.display()
+            )
+        })
+        .into_rgb8();
+    assert_eq!(
+        reference.dimensions(),
+        actual.dimensions(),
+        "{name}: size differs from the reference"
+    );
+    let mut diff = image::RgbImage::new(actual.width(), actual.height());
+    let mut differing = 0usize;
+    let mut worst = 0u8;
+    for ((a, r), d) in actual
+        .pixels()
+        .zip(reference.pixels())
+        .zip(diff.pixels_mut())
+    {
+        let delta = (0..3).map(|c| a[c].abs_diff(r[c])).max().unwrap_or(0);
+        worst = worst.max(delta);
+        if delta > tolerance.channel {
+            differing += 1;
+            *d = image::Rgb([255, 0, 255]);
+        } else {
+            let grey = (r[0] as u16 + r[1] as u16 + r[2] as u16) / 12;
+            *d = image::Rgb([grey as u8; 3]);
+        }
+    }
+    let fraction = differing as f64 / (actual.width() * actual.height()) as f64;
+    if fraction > tolerance.fraction {
+        let actual_path = dir.join(format!("{name}-actual.png"));
+        let diff_path = dir.join(format!("{name}-diff.png"));
+        actual.save(&actual_path).unwrap();
+        diff.save(&diff_path).unwrap();
+        panic!(
+            "{name}: {:.3}% of pixels differ by more than {} (allowed {:.3}%, worst {worst}); wrote {} and {}",
+            fraction * 100.0,
+            tolerance.channel,
+            tolerance.fraction * 100.0,
+            actual_path.display(),
+            diff_path.display()
+        );
+    }
+}

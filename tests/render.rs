@@ -1,0 +1,220 @@
+//! Rendering on lavapipe (or any Vulkan device): golden images of the taxicab and the demo
+//! car, validation cleanliness, determinism, and the CLI's error handling around rendering.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use clap::Parser as _;
+use crusher::cli::{Cli, Command, Session};
+
+fn render_args(args: &[&str]) -> Command {
+    let mut argv = vec!["crusher", "render"];
+    argv.extend_from_slice(args);
+    Cli::try_parse_from(argv).expect("valid arguments").command
+}
+
+fn temp_png(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("crusher-render-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+/// Renders through the CLI code path on `session` and reads the PNG back.
+fn render_png(session: &Session, name: &str, args: &[&str]) -> image::RgbImage {
+    let out = temp_png(&format!("{name}.png"));
+    let mut all = args.to_vec();
+    let out_str = out.to_str().unwrap().to_string();
+    all.extend_from_slice(&["--out", &out_str]);
+    crusher::cli::run_in(session, render_args(&all)).expect("render succeeds");
+    image::open(&out).unwrap().into_rgb8()
+}
+
+#[test]
+fn golden_taxi_and_lander_car_with_clean_validation() {
+    let Some(ctx) = common::gpu() else { return };
+    let Some(car) = common::shared_model("lander-car.obj") else {
+        return;
+    };
+    {
+        let session = Session::with_context(ctx.clone());
+        let taxi = render_png(&session, "taxi", &["--size", "256x192"]);
+        common::assert_golden("taxi-256x192", &taxi, common::GOLDEN_TOLERANCE);
+        let car_image = render_png(
+            &session,
+            "car",
+            &["--model", car.to_str().unwrap(), "--size", "256x192"],
+        );
+        common::assert_golden("lander-car-256x192", &car_image, common::GOLDEN_TOLERANCE);
+        let demo = render_png(
+            &session,
+            "car-demo",
+            &[
+                "--model",
+                car.to_str().unwrap(),
+                "--size",
+                "256x192",
+                "--camera",
+                "demo",
+            ],
+        );
+        common::assert_golden(
+            "lander-car-demo-camera-256x192",
+            &demo,
+            common::GOLDEN_TOLERANCE,
+        );
+    }
+    common::finish_clean(ctx);
+}
+
+#[test]
+fn rendering_is_bit_identical_run_to_run() {
+    let Some(ctx) = common::gpu() else { return };
+    {
+        let session = Session::with_context(ctx.clone());
+        let first = render_png(&session, "det-a", &["--size", "200x150"]);
+        let second = render_png(&session, "det-b", &["--size", "200x150"]);
+        assert!(first == second, "two renders of the same frame differ");
+        // Something was drawn: the yellow body, black outlines and the background all appear.
+        let has = |f: &dyn Fn(&image::Rgb<u8>) -> bool| first.pixels().any(f);
+        assert!(
+            has(&|p| p[0] > 200 && p[1] > 150 && p[2] < 60),
+            "no yellow body"
+        );
+        assert!(has(&|p| p[0] < 20 && p[1] < 20 && p[2] < 20), "no outline");
+    }
+    common::finish_clean(ctx);
+}
+
+#[test]
+fn outlines_and_shade_tables_change_the_image() {
+    let Some(ctx) = common::gpu() else { return };
+    {
+        let session = Session::with_context(ctx.clone());
+        let plain = render_png(
+            &session,
+            "plain",
+            &["--size", "160x120", "--outline-width", "0"],
+        );
+        let outlined = render_png(
+            &session,
+            "outlined",
+            &["--size", "160x120", "--outline-width", "3"],
+        );
+        let flat = render_png(
+            &session,
+            "flat",
+            &[
+                "--size",
+                "160x120",
+                "--outline-width",
+                "0",
+                "--shade",
+                "flat",
+            ],
+        );
+        let shd = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/shade/flat.shd");
+        let flat_file = render_png(
+            &session,
+            "flat-file",
+            &[
+                "--size",
+                "160x120",
+                "--outline-width",
+                "0",
+                "--shade",
+                shd.to_str().unwrap(),
+            ],
+        );
+        let dark = |img: &image::RgbImage| {
+            img.pixels()
+                .filter(|p| p[0] < 20 && p[1] < 20 && p[2] < 20)
+                .count()
+        };
+        assert!(
+            dark(&outlined) > dark(&plain) + 100,
+            "outlines add dark pixels"
+        );
+        assert!(plain != flat, "the flat table removes the shade bands");
+        assert!(
+            flat == flat_file,
+            "the built-in flat table equals assets/shade/flat.shd"
+        );
+    }
+    common::finish_clean(ctx);
+}
+
+#[test]
+fn bad_render_input_is_a_clear_error() {
+    // None of these need a device: they fail before one is opened.
+    let session = Session::new(crusher::cli::GpuArgs {
+        validate: false,
+        device: None,
+    });
+    let cases: &[(&[&str], &str)] = &[
+        (
+            &["--model", "/nonexistent/car.obj", "--out", "x.png"],
+            "/nonexistent/car.obj",
+        ),
+        (&["--out", "picture.jpg"], "must end in .png"),
+        (
+            &["--shade", "nosuchtable", "--out", "x.png"],
+            "unknown shade table",
+        ),
+        (
+            &["--shade", "/nonexistent/x.shd", "--out", "x.png"],
+            "/nonexistent/x.shd",
+        ),
+        (
+            &["--outline-width", "-1", "--out", "x.png"],
+            "--outline-width",
+        ),
+        (&["--fov", "0", "--out", "x.png"], "--fov"),
+        (&["--light", "0,0,0", "--out", "x.png"], "--light"),
+    ];
+    for (args, expected) in cases {
+        let error = crusher::cli::run_in(&session, render_args(args))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            error.contains(expected),
+            "{args:?}: `{error}` should mention `{expected}`"
+        );
+    }
+    for bad in [
+        &["--size", "0x10", "--out", "x.png"][..],
+        &["--size", "big", "--out", "x.png"],
+    ] {
+        let mut argv = vec!["crusher", "render"];
+        argv.extend_from_slice(bad);
+        assert!(
+            Cli::try_parse_from(argv).is_err(),
+            "{bad:?} must be rejected"
+        );
+    }
+}
+
+#[test]
+fn absurd_sizes_are_refused_against_device_limits() {
+    let Some(ctx) = common::gpu() else { return };
+    {
+        let session = Session::with_context(ctx.clone());
+        let error = crusher::cli::run_in(
+            &session,
+            render_args(&[
+                "--size",
+                "100000x100000",
+                "--out",
+                temp_png("big.png").to_str().unwrap(),
+            ]),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(error.contains("maxImageDimension2D"), "{error}");
+        assert!(
+            !temp_png("big.png").exists(),
+            "no output for a refused render"
+        );
+    }
+    common::finish_clean(ctx);
+}
