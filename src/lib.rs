@@ -11,10 +11,12 @@
 pub mod assets;
 pub mod cli;
 pub mod error;
+pub mod ffd;
 pub mod gpu;
 pub mod mesh;
 pub mod output;
 pub mod render;
+pub mod report;
 pub mod scene;
 pub mod shade;
 

@@ -35,6 +35,27 @@ pub fn write_bytes(path: &Path, bytes: &[u8]) -> Result<()> {
     write_atomically(path, |w| w.write_all(bytes))
 }
 
+/// Writes `image` as an RGB PNG, atomically.
+pub fn write_png_rgb(path: &Path, image: &image::RgbImage) -> Result<()> {
+    write_atomically(path, |w| {
+        let encoder = image::codecs::png::PngEncoder::new(w);
+        image::ImageEncoder::write_image(
+            encoder,
+            image.as_raw(),
+            image.width(),
+            image.height(),
+            image::ExtendedColorType::Rgb8,
+        )
+        .map_err(std::io::Error::other)
+    })
+}
+
+/// Writes `image` as an RGB PNG (alpha dropped), atomically.
+pub fn write_png(path: &Path, image: &image::RgbaImage) -> Result<()> {
+    let rgb = image::DynamicImage::ImageRgba8(image.clone()).into_rgb8();
+    write_png_rgb(path, &rgb)
+}
+
 /// Creates `dir` and its parents, naming it in the error.
 pub fn create_dir(dir: &Path) -> Result<()> {
     fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))

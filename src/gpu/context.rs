@@ -367,12 +367,12 @@ impl PartialInstance {
             .device_name_as_c_str()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_else(|_| "unnamed device".into());
-        if let Some(filter) = filter {
-            if !name.to_lowercase().contains(&filter.to_lowercase()) {
-                return Err(format!(
-                    "{name}: name does not contain `{filter}` (--device)"
-                ));
-            }
+        if let Some(filter) = filter
+            && !name.to_lowercase().contains(&filter.to_lowercase())
+        {
+            return Err(format!(
+                "{name}: name does not contain `{filter}` (--device)"
+            ));
         }
         if properties.api_version < vk::API_VERSION_1_3 {
             return Err(format!(

@@ -162,10 +162,10 @@ impl Drop for Buffer {
     fn drop(&mut self) {
         // SAFETY: owners make sure the GPU is done with the buffer before dropping it.
         unsafe { self.ctx.device.destroy_buffer(self.raw, None) };
-        if let Some(allocation) = self.allocation.take() {
-            if let Err(e) = self.ctx.allocator().free(allocation) {
-                log::error!("freeing a buffer's memory failed: {e}");
-            }
+        if let Some(allocation) = self.allocation.take()
+            && let Err(e) = self.ctx.allocator().free(allocation)
+        {
+            log::error!("freeing a buffer's memory failed: {e}");
         }
     }
 }
@@ -328,10 +328,10 @@ impl Drop for Image {
             self.ctx.device.destroy_image_view(self.view, None);
             self.ctx.device.destroy_image(self.raw, None);
         }
-        if let Some(allocation) = self.allocation.take() {
-            if let Err(e) = self.ctx.allocator().free(allocation) {
-                log::error!("freeing an image's memory failed: {e}");
-            }
+        if let Some(allocation) = self.allocation.take()
+            && let Err(e) = self.ctx.allocator().free(allocation)
+        {
+            log::error!("freeing an image's memory failed: {e}");
         }
     }
 }

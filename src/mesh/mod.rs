@@ -52,6 +52,14 @@ impl Bounds {
     }
 }
 
+/// One vertex of a surface as the GPU reads it (binding 0): position and unit normal.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct SurfaceVertex {
+    pub position: [f32; 3],
+    pub normal: [f32; 3],
+}
+
 /// A drawable, validated triangle mesh.
 #[derive(Debug, Clone)]
 pub struct Mesh {
@@ -86,6 +94,18 @@ impl Mesh {
         })
     }
 
+    /// The rest surface in the GPU's vertex layout.
+    pub fn surface(&self) -> Vec<SurfaceVertex> {
+        self.positions
+            .iter()
+            .zip(&self.normals)
+            .map(|(p, n)| SurfaceVertex {
+                position: p.to_array(),
+                normal: n.to_array(),
+            })
+            .collect()
+    }
+
     /// The colour of each vertex, from its material.
     pub fn vertex_colors(&self) -> Vec<[f32; 3]> {
         self.vertex_materials
@@ -104,11 +124,28 @@ pub struct LoadedMesh {
     pub warnings: Vec<String>,
 }
 
+impl LoadedMesh {
+    /// The file's `v` positions in f64, in file order: what a lattice box is fitted around, for
+    /// rendering and `deform` alike.
+    pub fn lattice_points(&self) -> Vec<glam::DVec3> {
+        self.scan
+            .positions
+            .iter()
+            .map(|&p| glam::DVec3::from(p))
+            .collect()
+    }
+}
+
 /// Loads an OBJ file and the MTL files it names (looked up beside it).
 pub fn load_obj(path: &Path) -> Result<LoadedMesh> {
     let text = read_text(path)?;
+    load_obj_from_text(path, &text)
+}
+
+/// Loads OBJ `text` already read from `path`, with MTL files looked up beside `path`.
+pub fn load_obj_from_text(path: &Path, text: &str) -> Result<LoadedMesh> {
     let directory = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    load_obj_text(path, &text, |name| {
+    load_obj_text(path, text, |name| {
         let mtl_path = directory.join(name);
         match std::fs::read_to_string(&mtl_path) {
             Ok(text) => Ok(Some((mtl_path, text))),

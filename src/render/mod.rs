@@ -85,15 +85,7 @@ impl GpuMesh {
                 limits.max_draw_indexed_index_value
             )));
         }
-        let surface: Vec<SurfaceVertex> = mesh
-            .positions
-            .iter()
-            .zip(&mesh.normals)
-            .map(|(p, n)| SurfaceVertex {
-                position: p.to_array(),
-                normal: n.to_array(),
-            })
-            .collect();
+        let surface = mesh.surface();
         let colors: Vec<[u8; 4]> = mesh
             .vertex_colors()
             .into_iter()

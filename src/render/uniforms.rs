@@ -19,13 +19,9 @@ pub struct FrameUniforms {
 }
 const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 2 * 64 + 3 * 16);
 
-/// Binding 0 of the mesh: where each vertex is and which way it faces.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
-pub struct SurfaceVertex {
-    pub position: [f32; 3],
-    pub normal: [f32; 3],
-}
+/// Binding 0 of the mesh: where each vertex is and which way it faces. The CPU deformers
+/// write this layout straight into a mapped vertex buffer.
+pub use crate::mesh::SurfaceVertex;
 const _: () = assert!(std::mem::size_of::<SurfaceVertex>() == 24);
 
 /// Binding 1 of the mesh: material colour as `R8G8B8A8_UNORM`. Quantising a colour to 8 bits

@@ -3,20 +3,27 @@
 //! Every subcommand returns the library's [`Result`]; `main` prints an error as one `error:`
 //! line and exits with code 2. Output files are written atomically (see [`crate::output`]).
 
-use std::path::{Path, PathBuf};
+mod analyze;
+mod deform;
+mod render;
+
+use std::path::Path;
 use std::str::FromStr;
 use std::sync::Arc;
-use std::time::Instant;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use glam::Vec3;
 
 use crate::gpu::{Context, ContextDesc};
 
-use crate::render::{GpuMesh, Renderer, Style, TargetDesc, View};
+pub use analyze::AnalyzeArgs;
+pub use deform::{Backend, DeformArgs};
+pub use render::RenderArgs;
+
+use crate::render::{Style, View};
 use crate::scene::{Camera, Light};
 use crate::shade::ShadeTable;
-use crate::{Error, Result, assets, output};
+use crate::{Error, Result, output};
 
 /// Squash and stretch cartoon models with a Bezier free-form deformation lattice evaluated by
 /// hardware vertex blending on Vulkan (Mesa lavapipe or any Vulkan 1.3 device).
@@ -109,6 +116,11 @@ impl std::fmt::Debug for Session {
 pub enum Command {
     /// Render a toon-shaded, outlined model to a PNG image.
     Render(RenderArgs),
+    /// Deform an OBJ with a lattice file and write it back with only its `v` (and `vn`) values
+    /// replaced.
+    Deform(DeformArgs),
+    /// Report what pruning to K weights per vertex keeps and costs, against the exact FFD.
+    Analyze(AnalyzeArgs),
 }
 
 /// An image size, `WIDTHxHEIGHT`.
@@ -305,24 +317,6 @@ impl StyleArgs {
     }
 }
 
-/// `crusher render`.
-#[derive(Debug, Clone, Args)]
-pub struct RenderArgs {
-    /// OBJ model to render (its MTL is read from beside it); `builtin:taxi` is the taxicab.
-    #[arg(long, default_value = assets::TAXI_NAME)]
-    pub model: PathBuf,
-    /// Image size.
-    #[arg(long, default_value = "1024x768")]
-    pub size: Size,
-    #[command(flatten)]
-    pub camera: CameraArgs,
-    #[command(flatten)]
-    pub style: StyleArgs,
-    /// PNG file to write.
-    #[arg(long)]
-    pub out: PathBuf,
-}
-
 /// Runs the parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
     let session = Session::new(cli.gpu.clone());
@@ -332,42 +326,10 @@ pub fn run(cli: Cli) -> Result<()> {
 /// Runs `command` in `session`.
 pub fn run_in(session: &Session, command: Command) -> Result<()> {
     match command {
-        Command::Render(args) => render(session, &args),
+        Command::Render(args) => render::run(session, &args),
+        Command::Deform(args) => deform::run(session, &args),
+        Command::Analyze(args) => analyze::run(&args),
     }
-}
-
-/// `crusher render`: one toon-shaded, outlined image of a model.
-pub fn render(session: &Session, args: &RenderArgs) -> Result<()> {
-    let started = Instant::now();
-    check_png_path(&args.out)?;
-    let style = args.style.style()?;
-    let loaded = assets::load_model(&args.model)?;
-    let mesh = &loaded.mesh;
-    let aspect = args.size.width as f32 / args.size.height.max(1) as f32;
-    let view = args.camera.view(&mesh.bounds(), aspect)?;
-    let ctx = session.context()?;
-    let mut renderer = Renderer::new(
-        ctx,
-        TargetDesc {
-            width: args.size.width,
-            height: args.size.height,
-            samples: args.style.samples,
-        },
-    )?;
-    let gpu_mesh = GpuMesh::upload(ctx, mesh)?;
-    let image = renderer.render(&[&gpu_mesh], &view, &style)?;
-    write_png(&args.out, &image)?;
-    log::info!(
-        "rendered {} ({} triangles) at {}x{} on {} in {:.0} ms -> {}",
-        mesh.name,
-        mesh.triangle_count(),
-        args.size.width,
-        args.size.height,
-        ctx.info.name,
-        started.elapsed().as_secs_f64() * 1e3,
-        args.out.display()
-    );
-    Ok(())
 }
 
 /// Rejects an output path that cannot be a PNG before any work is done.
@@ -382,20 +344,4 @@ pub fn check_png_path(path: &Path) -> Result<()> {
         )));
     }
     output::ensure_parent(path)
-}
-
-/// Writes `image` as an RGB PNG, atomically.
-pub fn write_png(path: &Path, image: &image::RgbaImage) -> Result<()> {
-    let rgb = image::DynamicImage::ImageRgba8(image.clone()).into_rgb8();
-    output::write_atomically(path, |w| {
-        let encoder = image::codecs::png::PngEncoder::new(w);
-        image::ImageEncoder::write_image(
-            encoder,
-            rgb.as_raw(),
-            rgb.width(),
-            rgb.height(),
-            image::ExtendedColorType::Rgb8,
-        )
-        .map_err(std::io::Error::other)
-    })
 }

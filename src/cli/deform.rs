@@ -1,0 +1,208 @@
+//! `crusher deform`: an OBJ through a lattice, written back with only its `v` (and, when asked,
+//! `vn`) values replaced, in the input's order.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use clap::{Args, ValueEnum};
+use glam::DVec3;
+
+use super::Session;
+use crate::ffd::file::LatticeFile;
+use crate::ffd::{
+    BlendMode, FastDeformer, FastPalette, NormalMode, PrunedWeights, deform_pruned,
+    deform_reference,
+};
+use crate::mesh::{self, SurfaceVertex, obj_text};
+use crate::{Error, Result, output};
+
+/// Where the deformation runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Backend {
+    /// The CPU deformers (f32 and multi-threaded; `--reference` for the f64 one).
+    Cpu,
+    /// The GPU blend path, read back from the GPU.
+    Gpu,
+}
+
+/// `crusher deform`.
+#[derive(Debug, Clone, Args)]
+pub struct DeformArgs {
+    /// OBJ model to deform.
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Lattice JSON file (see the docs of the format), or `lander` for the demo's lattice at rest.
+    #[arg(long)]
+    pub lattice: PathBuf,
+    /// Blend mode: exact, full64, topK or topK-cont (K = 1..64 on the CPU).
+    #[arg(long, default_value = "exact")]
+    pub blend: BlendMode,
+    /// Where to deform.
+    #[arg(long, value_enum, default_value_t = Backend::Cpu)]
+    pub backend: Backend,
+    /// Normals: rest keeps the `vn` lines; blended or jacobian rewrites them.
+    #[arg(long, default_value = "rest", value_parser = parse_normals)]
+    pub normals: NormalMode,
+    /// Use the exact f64 reference deformer (CPU backend, exact or full64).
+    #[arg(long)]
+    pub reference: bool,
+    /// OBJ file to write.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+fn parse_normals(name: &str) -> std::result::Result<NormalMode, String> {
+    match NormalMode::parse(name) {
+        Ok(NormalMode::Recompute) => {
+            Err("recompute needs the rendered mesh: use `render` or `compare`".into())
+        }
+        Ok(mode) => Ok(mode),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+/// Runs `crusher deform`.
+pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
+    let started = Instant::now();
+    check_obj_path(&args.out)?;
+    let text = mesh::read_text(&args.model)?;
+    let loaded = mesh::load_obj_from_text(&args.model, &text)?;
+    let scan = &loaded.scan;
+    let source = args.lattice.display().to_string();
+    let (lattice, palette) =
+        LatticeFile::load(&args.lattice)?.resolve(&source, &loaded.lattice_points())?;
+
+    // One vertex per `v` line, then one per paired `vn` line (at the position it is paired with).
+    let mut vertices: Vec<SurfaceVertex> = scan
+        .positions
+        .iter()
+        .map(|p| SurfaceVertex {
+            position: DVec3::from(*p).as_vec3().to_array(),
+            normal: [0.0, 0.0, 1.0],
+        })
+        .collect();
+    let rewrite_normals = args.normals != NormalMode::Rest;
+    let mut paired_normals = Vec::new();
+    if rewrite_normals {
+        let shared = scan.normal_shared.iter().filter(|&&s| s).count();
+        if shared > 0 {
+            log::warn!(
+                "{}: {shared} `vn` line(s) pair with several positions; each is deformed at its first",
+                args.model.display()
+            );
+        }
+        for (k, first) in scan.normal_first_position.iter().enumerate() {
+            if let Some(p) = first {
+                let n = DVec3::from(scan.normals[k]).normalize_or(DVec3::Z);
+                paired_normals.push(k);
+                vertices.push(SurfaceVertex {
+                    position: DVec3::from(scan.positions[*p]).as_vec3().to_array(),
+                    normal: n.as_vec3().to_array(),
+                });
+            }
+        }
+    }
+
+    let deform_started = Instant::now();
+    let (positions, normals) = match args.backend {
+        Backend::Gpu => {
+            let _ = session;
+            return Err(Error::Invalid(
+                "--backend gpu is not available in this build yet; use --backend cpu".into(),
+            ));
+        }
+        Backend::Cpu if args.reference => {
+            if args.blend.is_pruned() {
+                return Err(Error::Invalid(
+                    "--reference deforms with all weights: use --blend exact".into(),
+                ));
+            }
+            // The reference reads the file's values at full precision.
+            let mut points: Vec<DVec3> = scan.positions.iter().map(|&p| DVec3::from(p)).collect();
+            let mut rest_normals = vec![DVec3::Z; points.len()];
+            for &k in &paired_normals {
+                let p = scan.normal_first_position[k].unwrap_or(0);
+                points.push(DVec3::from(scan.positions[p]));
+                rest_normals.push(DVec3::from(scan.normals[k]).normalize_or(DVec3::Z));
+            }
+            deform_reference(&lattice, &palette, &points, &rest_normals, args.normals)?
+        }
+        Backend::Cpu => {
+            let mut out = vec![SurfaceVertex::default(); vertices.len()];
+            match args.blend {
+                BlendMode::Top { k, mode } => {
+                    let points: Vec<DVec3> = vertices
+                        .iter()
+                        .map(|v| glam::Vec3::from(v.position).as_dvec3())
+                        .collect();
+                    let mut pruned = PrunedWeights::new(&lattice, &points, k, mode)?;
+                    // The GPU's packing, so CPU and GPU top-K agree.
+                    pruned.pack(lattice.cv_count());
+                    let fast = FastPalette::new(&lattice, &palette)?;
+                    deform_pruned(&fast, &pruned, &vertices, args.normals, &mut out)?;
+                }
+                BlendMode::Exact | BlendMode::Full64 | BlendMode::Cpu => {
+                    FastDeformer::new(&lattice, &palette)?.deform_into(
+                        &vertices,
+                        args.normals,
+                        &mut out,
+                    )?;
+                }
+            }
+            out.iter()
+                .map(|v| {
+                    (
+                        glam::Vec3::from(v.position).as_dvec3(),
+                        glam::Vec3::from(v.normal).as_dvec3(),
+                    )
+                })
+                .unzip()
+        }
+    };
+    let deform_seconds = deform_started.elapsed().as_secs_f64();
+
+    let v_count = scan.positions.len();
+    let new_positions: Vec<[f64; 3]> = positions[..v_count].iter().map(|p| p.to_array()).collect();
+    let new_normals: Option<Vec<[f64; 3]>> = rewrite_normals.then(|| {
+        let mut all: Vec<[f64; 3]> = scan.normals.clone();
+        for (slot, &k) in paired_normals.iter().enumerate() {
+            all[k] = normals[v_count + slot].to_array();
+        }
+        all
+    });
+    let rewritten = obj_text::rewrite_vertices(&text, &new_positions, new_normals.as_deref());
+    output::write_bytes(&args.out, rewritten.as_bytes())?;
+    log::info!(
+        "deformed {} vertices ({} with {} normals, {} backend{}) in {:.3} ms ({:.1} M vertices/s); total {:.0} ms -> {}",
+        vertices.len(),
+        args.blend,
+        args.normals.name(),
+        match args.backend {
+            Backend::Cpu => "cpu",
+            Backend::Gpu => "gpu",
+        },
+        if args.reference {
+            ", f64 reference"
+        } else {
+            ""
+        },
+        deform_seconds * 1e3,
+        vertices.len() as f64 / deform_seconds.max(1e-9) / 1e6,
+        started.elapsed().as_secs_f64() * 1e3,
+        args.out.display()
+    );
+    Ok(())
+}
+
+fn check_obj_path(path: &Path) -> Result<()> {
+    let is_obj = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("obj"));
+    if !is_obj {
+        return Err(Error::Invalid(format!(
+            "output `{}` must end in .obj",
+            path.display()
+        )));
+    }
+    output::ensure_parent(path)
+}

@@ -1,0 +1,741 @@
+//! CPU deformers: the exact f64 reference, the fast f32 multi-threaded one, and the pruned one
+//! with the GPU top-K path's semantics.
+//!
+//! All three compute x' = x + Σ wᵢ·(Mᵢ·x − x) (see [`super::palette`]) and, for normals:
+//! - [`NormalMode::Rest`]: the undeformed normal (the article's behaviour);
+//! - [`NormalMode::Blended`]: cof(B)·n with B = I + Σ wᵢ(Aᵢ − I), the blended linear part, as
+//!   skinning does; for translation-only CVs B = I and normals do not change;
+//! - [`NormalMode::Jacobian`]: cof(J)·n with J = ∂x'/∂x = B + Σ (Mᵢ·x − x) ⊗ ∇wᵢ, the exact normal
+//!   of the deformed surface. cof(J) = det(J)·J⁻ᵀ needs no division, so a singular J gives no NaN;
+//! - [`NormalMode::Recompute`]: face normals averaged after deformation; a mesh-level step
+//!   ([`recompute_normals`]), so the per-vertex deformers leave rest normals for it.
+//!
+//! Normals are unit length; where cof(·)·n vanishes (a collapsed neighbourhood) the vertex
+//! keeps its rest normal. The fast deformer is deterministic and independent of thread count:
+//! each vertex is computed alone, with a fixed summation order.
+
+use glam::{DMat3, DVec3, Mat3, Vec3};
+use rayon::prelude::*;
+
+use super::lattice::Lattice;
+use super::palette::Palette;
+use super::prune::PrunedWeights;
+use crate::mesh::SurfaceVertex;
+use crate::{Error, Result};
+
+/// How deformed normals are obtained.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum NormalMode {
+    /// Undeformed normals, as in the article.
+    #[default]
+    Rest,
+    /// The blended linear part's cofactor, as skinning does.
+    Blended,
+    /// Face normals averaged after deformation (the article's suggested fix).
+    Recompute,
+    /// Exact, from the deformation's Jacobian.
+    Jacobian,
+}
+
+impl NormalMode {
+    pub const ALL: [NormalMode; 4] = [
+        NormalMode::Rest,
+        NormalMode::Blended,
+        NormalMode::Recompute,
+        NormalMode::Jacobian,
+    ];
+
+    /// The name used on the command line, in scene files and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            NormalMode::Rest => "rest",
+            NormalMode::Blended => "blended",
+            NormalMode::Recompute => "recompute",
+            NormalMode::Jacobian => "jacobian",
+        }
+    }
+
+    pub fn parse(name: &str) -> Result<Self> {
+        Self::ALL
+            .into_iter()
+            .find(|m| m.name() == name)
+            .ok_or_else(|| {
+                Error::Invalid(format!(
+                    "unknown normal mode `{name}`: use rest, blended, recompute or jacobian"
+                ))
+            })
+    }
+}
+
+/// cof(m)·n, the transformed normal without division.
+pub fn cofactor_times(m: DMat3, n: DVec3) -> DVec3 {
+    let (a, b, c) = (m.x_axis, m.y_axis, m.z_axis);
+    b.cross(c) * n.x + c.cross(a) * n.y + a.cross(b) * n.z
+}
+
+fn cofactor_times_f32(m: Mat3, n: Vec3) -> Vec3 {
+    let (a, b, c) = (m.x_axis, m.y_axis, m.z_axis);
+    b.cross(c) * n.x + c.cross(a) * n.y + a.cross(b) * n.z
+}
+
+fn unit_or(n: DVec3, fallback: DVec3) -> DVec3 {
+    let length = n.length();
+    if length > 1e-300 && length.is_finite() {
+        n / length
+    } else {
+        fallback
+    }
+}
+
+fn unit_or_f32(n: Vec3, fallback: Vec3) -> Vec3 {
+    let length = n.length();
+    if length > 1e-30 && length.is_finite() {
+        n / length
+    } else {
+        fallback
+    }
+}
+
+/// Exact f64 deformation with every weight: positions and normals of `points`.
+pub fn deform_reference(
+    lattice: &Lattice,
+    palette: &Palette,
+    points: &[DVec3],
+    normals: &[DVec3],
+    mode: NormalMode,
+) -> Result<(Vec<DVec3>, Vec<DVec3>)> {
+    palette.validate()?;
+    check_lengths(points.len(), normals.len())?;
+    let affines = palette.affines(lattice);
+    let n = lattice.cv_count();
+    let chunk = 1024;
+    let results: Vec<(DVec3, DVec3)> = points
+        .par_chunks(chunk)
+        .zip(normals.par_chunks(chunk))
+        .flat_map_iter(|(points, normals)| {
+            let mut weights = vec![0.0; n];
+            let mut gradients = vec![DVec3::ZERO; n];
+            points
+                .iter()
+                .zip(normals)
+                .map(|(&x, &normal)| {
+                    lattice.weights_and_gradients(x, &mut weights, &mut gradients);
+                    let mut position = x;
+                    let mut blended = DMat3::IDENTITY;
+                    let mut jacobian_extra = DMat3::ZERO;
+                    for i in 0..n {
+                        let w = weights[i];
+                        let displacement = affines[i].apply(x) - x;
+                        position += displacement * w;
+                        blended += (affines[i].linear - DMat3::IDENTITY) * w;
+                        let g = gradients[i];
+                        // displacement ⊗ ∇w: column c is displacement · ∂w/∂x_c.
+                        jacobian_extra += DMat3::from_cols(
+                            displacement * g.x,
+                            displacement * g.y,
+                            displacement * g.z,
+                        );
+                    }
+                    let deformed_normal = match mode {
+                        NormalMode::Rest | NormalMode::Recompute => normal,
+                        NormalMode::Blended => unit_or(cofactor_times(blended, normal), normal),
+                        NormalMode::Jacobian => {
+                            unit_or(cofactor_times(blended + jacobian_extra, normal), normal)
+                        }
+                    };
+                    (position, deformed_normal)
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    let (positions, normals): (Vec<DVec3>, Vec<DVec3>) = results.into_iter().unzip();
+    if positions.iter().any(|p| !p.is_finite()) {
+        return Err(Error::Invalid(
+            "the deformation produced a non-finite position".into(),
+        ));
+    }
+    Ok((positions, normals))
+}
+
+fn check_lengths(points: usize, normals: usize) -> Result<()> {
+    if points != normals {
+        return Err(Error::Invalid(format!(
+            "{points} positions but {normals} normals"
+        )));
+    }
+    Ok(())
+}
+
+/// Lanes of the blend loops: weights and coefficient planes are padded to a multiple of this
+/// so the dot products vectorise (8 f32 = one AVX register) with a fixed summation order.
+const LANES: usize = 8;
+
+/// The palette in f32, per CV: linear part minus identity (A − I) and translation b.
+#[derive(Debug, Clone)]
+pub struct FastPalette {
+    pub linear_minus_identity: Vec<Mat3>,
+    pub translation: Vec<Vec3>,
+    pub translation_only: bool,
+}
+
+impl FastPalette {
+    pub fn new(lattice: &Lattice, palette: &Palette) -> Result<Self> {
+        palette.validate()?;
+        let affines = palette.affines(lattice);
+        Ok(Self {
+            linear_minus_identity: affines
+                .iter()
+                .map(|a| (a.linear - DMat3::IDENTITY).as_mat3())
+                .collect(),
+            translation: affines.iter().map(|a| a.translation.as_vec3()).collect(),
+            translation_only: palette.is_translation_only(),
+        })
+    }
+
+    /// Mᵢ·x − x for CV `i`.
+    fn displacement(&self, i: usize, x: Vec3) -> Vec3 {
+        self.linear_minus_identity[i] * x + self.translation[i]
+    }
+}
+
+/// The fast f32 FFD: all weights, evaluated from (u, v, w) per vertex, blended over a
+/// structure-of-arrays palette, rayon-parallel over vertices.
+#[derive(Debug, Clone)]
+pub struct FastDeformer {
+    lattice: Lattice,
+    inverse_rotation: Mat3,
+    rotation: Mat3,
+    min: Vec3,
+    inverse_extent: Vec3,
+    /// CV count rounded up to [`LANES`].
+    padded: usize,
+    translation_only: bool,
+    /// Coefficient planes, each `padded` long: for translation-only palettes the three
+    /// components of the translation; else the nine entries of A − I (column-major), then b.
+    planes: Vec<f32>,
+    plane_count: usize,
+}
+
+/// Vertices per rayon task.
+const CHUNK: usize = 2048;
+
+impl FastDeformer {
+    pub fn new(lattice: &Lattice, palette: &Palette) -> Result<Self> {
+        let fast = FastPalette::new(lattice, palette)?;
+        let n = lattice.cv_count();
+        let padded = n.div_ceil(LANES) * LANES;
+        let plane_count = if fast.translation_only { 3 } else { 12 };
+        let mut planes = vec![0.0f32; plane_count * padded];
+        for i in 0..n {
+            let mut values = [0.0f32; 12];
+            if fast.translation_only {
+                values[..3].copy_from_slice(&fast.translation[i].to_array());
+            } else {
+                values[..9].copy_from_slice(&fast.linear_minus_identity[i].to_cols_array());
+                values[9..].copy_from_slice(&fast.translation[i].to_array());
+            }
+            for (plane, value) in values.iter().take(plane_count).enumerate() {
+                planes[plane * padded + i] = *value;
+            }
+        }
+        let rotation = lattice.axes().as_mat3();
+        Ok(Self {
+            lattice: *lattice,
+            inverse_rotation: rotation.transpose(),
+            rotation,
+            min: lattice.min.as_vec3(),
+            inverse_extent: lattice.extent.recip().as_vec3(),
+            padded,
+            translation_only: fast.translation_only,
+            planes,
+            plane_count,
+        })
+    }
+
+    /// Deforms `rest` into `out` (same length), which may be a mapped vertex buffer.
+    pub fn deform_into(
+        &self,
+        rest: &[SurfaceVertex],
+        mode: NormalMode,
+        out: &mut [SurfaceVertex],
+    ) -> Result<()> {
+        if rest.len() != out.len() {
+            return Err(Error::Invalid(format!(
+                "deforming {} vertices into a buffer of {}",
+                rest.len(),
+                out.len()
+            )));
+        }
+        out.par_chunks_mut(CHUNK)
+            .zip(rest.par_chunks(CHUNK))
+            .for_each(|(out, rest)| {
+                let mut scratch = Scratch::new(self.padded, mode == NormalMode::Jacobian);
+                for (o, r) in out.iter_mut().zip(rest) {
+                    *o = self.deform_vertex(r, mode, &mut scratch);
+                }
+            });
+        Ok(())
+    }
+
+    /// Deforms positions only (rest normals are copied).
+    pub fn deform_positions(&self, rest: &[Vec3]) -> Vec<Vec3> {
+        rest.par_chunks(CHUNK)
+            .flat_map_iter(|chunk| {
+                let mut scratch = Scratch::new(self.padded, false);
+                chunk
+                    .iter()
+                    .map(|&p| {
+                        let v = SurfaceVertex {
+                            position: p.to_array(),
+                            normal: [0.0, 0.0, 1.0],
+                        };
+                        Vec3::from(
+                            self.deform_vertex(&v, NormalMode::Rest, &mut scratch)
+                                .position,
+                        )
+                    })
+                    .collect::<Vec<_>>()
+            })
+            .collect()
+    }
+
+    fn deform_vertex(
+        &self,
+        rest: &SurfaceVertex,
+        mode: NormalMode,
+        scratch: &mut Scratch,
+    ) -> SurfaceVertex {
+        let x = Vec3::from(rest.position);
+        let normal = Vec3::from(rest.normal);
+        let uvw = (self.inverse_rotation * x - self.min) * self.inverse_extent;
+        let basis = self.lattice.basis_at::<f32>(uvw.to_array());
+        basis.weights(&self.lattice, &mut scratch.weights);
+        let blend = |weights: &[f32], plane: usize| {
+            dot(
+                weights,
+                &self.planes[plane * self.padded..(plane + 1) * self.padded],
+            )
+        };
+        let mut g = [0.0f32; 12];
+        for (plane, slot) in g.iter_mut().enumerate().take(self.plane_count) {
+            *slot = blend(&scratch.weights, plane);
+        }
+        let (linear, translation) = self.split(&g);
+        let position = x + linear * x + translation;
+        let deformed_normal = match mode {
+            NormalMode::Rest | NormalMode::Recompute => normal,
+            NormalMode::Blended => {
+                if self.translation_only {
+                    normal
+                } else {
+                    unit_or_f32(cofactor_times_f32(Mat3::IDENTITY + linear, normal), normal)
+                }
+            }
+            NormalMode::Jacobian => {
+                // ∂w/∂u, ∂w/∂v, ∂w/∂w as weight arrays: swap in each axis's derivative.
+                let mut columns = [Vec3::ZERO; 3];
+                for (axis, column) in columns.iter_mut().enumerate() {
+                    let mut derived = basis;
+                    derived.axes[axis].value = basis.axes[axis].derivative;
+                    derived.skip_negative = false;
+                    derived.weights(&self.lattice, &mut scratch.derivative);
+                    if basis.skip_negative {
+                        // Dropped weights carry no gradient.
+                        for (d, w) in scratch.derivative.iter_mut().zip(&scratch.weights) {
+                            if *w == 0.0 {
+                                *d = 0.0;
+                            }
+                        }
+                    }
+                    let mut gd = [0.0f32; 12];
+                    for (plane, slot) in gd.iter_mut().enumerate().take(self.plane_count) {
+                        *slot = blend(&scratch.derivative, plane);
+                    }
+                    let (dl, dt) = self.split(&gd);
+                    *column = (dl * x + dt) * self.inverse_extent[axis];
+                }
+                let k = Mat3::from_cols(columns[0], columns[1], columns[2]);
+                let jacobian = Mat3::IDENTITY + linear + k * self.inverse_rotation;
+                unit_or_f32(cofactor_times_f32(jacobian, normal), normal)
+            }
+        };
+        SurfaceVertex {
+            position: position.to_array(),
+            normal: deformed_normal.to_array(),
+        }
+    }
+
+    /// The blended (A − I, b) from the blended planes.
+    fn split(&self, g: &[f32; 12]) -> (Mat3, Vec3) {
+        if self.translation_only {
+            (Mat3::ZERO, Vec3::new(g[0], g[1], g[2]))
+        } else {
+            (
+                Mat3::from_cols_slice(&g[..9]),
+                Vec3::new(g[9], g[10], g[11]),
+            )
+        }
+    }
+
+    /// The rotation of the lattice frame (world = rotation · frame).
+    pub fn rotation(&self) -> Mat3 {
+        self.rotation
+    }
+}
+
+struct Scratch {
+    weights: Vec<f32>,
+    derivative: Vec<f32>,
+}
+
+impl Scratch {
+    fn new(padded: usize, with_derivative: bool) -> Self {
+        Self {
+            weights: vec![0.0; padded],
+            derivative: vec![0.0; if with_derivative { padded } else { 0 }],
+        }
+    }
+}
+
+/// Σ a·b over equal-length slices whose length is a multiple of [`LANES`], with per-lane
+/// accumulators (vectorisable, and always the same summation order).
+fn dot(a: &[f32], b: &[f32]) -> f32 {
+    let mut lanes = [0.0f32; LANES];
+    for (ca, cb) in a.chunks_exact(LANES).zip(b.chunks_exact(LANES)) {
+        for l in 0..LANES {
+            lanes[l] += ca[l] * cb[l];
+        }
+    }
+    let mut sum = 0.0;
+    for lane in lanes {
+        sum += lane;
+    }
+    sum
+}
+
+/// Deforms with pruned weights: x' = x + Σₖ wₖ·(M·x − x) over each vertex's kept CVs.
+/// Normal modes: rest, blended (and recompute, left to the caller); the pruned path has no
+/// weight gradients, so jacobian is refused.
+pub fn deform_pruned(
+    palette: &FastPalette,
+    pruned: &PrunedWeights,
+    rest: &[SurfaceVertex],
+    mode: NormalMode,
+    out: &mut [SurfaceVertex],
+) -> Result<()> {
+    if mode == NormalMode::Jacobian {
+        return Err(Error::Invalid(
+            "jacobian normals need all weights and their gradients: use --blend exact (or full64)"
+                .into(),
+        ));
+    }
+    if pruned.vertex_count() != rest.len() || rest.len() != out.len() {
+        return Err(Error::Invalid(format!(
+            "{} pruned vertices, {} rest vertices, {} outputs",
+            pruned.vertex_count(),
+            rest.len(),
+            out.len()
+        )));
+    }
+    out.par_chunks_mut(CHUNK)
+        .zip(rest.par_chunks(CHUNK))
+        .enumerate()
+        .for_each(|(chunk, (out, rest))| {
+            for (offset, (o, r)) in out.iter_mut().zip(rest).enumerate() {
+                let (indices, weights) = pruned.vertex(chunk * CHUNK + offset);
+                let x = Vec3::from(r.position);
+                let normal = Vec3::from(r.normal);
+                let mut position = x;
+                let mut linear = Mat3::ZERO;
+                for (&i, &w) in indices.iter().zip(weights) {
+                    position += palette.displacement(i as usize, x) * w;
+                    linear += palette.linear_minus_identity[i as usize] * w;
+                }
+                let deformed_normal = match mode {
+                    NormalMode::Blended if !palette.translation_only => {
+                        unit_or_f32(cofactor_times_f32(Mat3::IDENTITY + linear, normal), normal)
+                    }
+                    _ => normal,
+                };
+                *o = SurfaceVertex {
+                    position: position.to_array(),
+                    normal: deformed_normal.to_array(),
+                };
+            }
+        });
+    Ok(())
+}
+
+/// Replaces the normals of `vertices` by area-weighted face normals of the deformed triangles
+/// (vertices at the same position are welded, as at load time).
+pub fn recompute_normals(vertices: &mut [SurfaceVertex], indices: &[u32]) {
+    let positions: Vec<Vec3> = vertices.iter().map(|v| Vec3::from(v.position)).collect();
+    let normals = crate::mesh::smooth_normals(&positions, indices);
+    for (v, n) in vertices.iter_mut().zip(normals) {
+        v.normal = n.to_array();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ffd::lattice::{LatticeBox, OutsidePolicy};
+    use crate::ffd::palette::CvTransform;
+    use crate::ffd::prune::PruneMode;
+    use glam::DQuat;
+
+    fn box_lattice() -> Lattice {
+        Lattice::new(
+            [4, 4, 4],
+            LatticeBox::aligned(DVec3::new(-1.0, -2.0, -3.0), DVec3::new(1.0, 2.0, 3.0)),
+            OutsidePolicy::Clamp,
+        )
+        .unwrap()
+    }
+
+    fn sample_points(lattice: &Lattice, count: usize) -> Vec<DVec3> {
+        (0..count)
+            .map(|i| {
+                let t = i as f64;
+                lattice.min
+                    + lattice.extent
+                        * DVec3::new(
+                            (t * 0.731).sin().abs(),
+                            (t * 0.417).cos().abs(),
+                            (t * 0.193).sin().abs(),
+                        )
+            })
+            .collect()
+    }
+
+    fn random_palette(lattice: &Lattice, seed: u64, rigid: bool) -> Palette {
+        let mut state = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 33) as f64 / (1u64 << 31) as f64) * 2.0 - 1.0
+        };
+        let mut palette = Palette::identity(lattice);
+        for t in &mut palette.transforms {
+            t.translate = DVec3::new(next(), next(), next()) * 0.3;
+            if !rigid {
+                t.rotate = DQuat::from_axis_angle(
+                    DVec3::new(next(), next(), next()).normalize_or(DVec3::Y),
+                    next() * 0.5,
+                );
+                t.scale = DVec3::new(1.0 + 0.3 * next(), 1.0 + 0.3 * next(), 1.0 + 0.3 * next());
+            }
+        }
+        palette
+    }
+
+    fn to_surface(points: &[DVec3], normals: &[DVec3]) -> Vec<SurfaceVertex> {
+        points
+            .iter()
+            .zip(normals)
+            .map(|(p, n)| SurfaceVertex {
+                position: p.as_vec3().to_array(),
+                normal: n.as_vec3().to_array(),
+            })
+            .collect()
+    }
+
+    #[test]
+    fn rest_pose_and_rigid_translation_are_exact_in_every_mode() {
+        let lattice = box_lattice();
+        let points = sample_points(&lattice, 300);
+        let normals = vec![DVec3::Z; points.len()];
+        let rest = to_surface(&points, &normals);
+        let shift = DVec3::new(0.25, -1.5, 0.75);
+        for palette in [
+            Palette::identity(&lattice),
+            Palette {
+                transforms: vec![CvTransform::translation(shift); lattice.cv_count()],
+            },
+        ] {
+            let offset = palette.transforms[0].translate;
+            let (reference, ref_normals) =
+                deform_reference(&lattice, &palette, &points, &normals, NormalMode::Jacobian)
+                    .unwrap();
+            for ((p, q), n) in points.iter().zip(&reference).zip(&ref_normals) {
+                assert!((*p + offset - *q).length() < 1e-12);
+                assert!((*n - DVec3::Z).length() < 1e-12);
+            }
+            let fast = FastDeformer::new(&lattice, &palette).unwrap();
+            let mut out = vec![SurfaceVertex::default(); rest.len()];
+            fast.deform_into(&rest, NormalMode::Jacobian, &mut out)
+                .unwrap();
+            for (p, o) in points.iter().zip(&out) {
+                assert!((p.as_vec3() + offset.as_vec3() - Vec3::from(o.position)).length() < 1e-5);
+                assert!((Vec3::from(o.normal) - Vec3::Z).length() < 1e-5);
+            }
+            let fast_palette = FastPalette::new(&lattice, &palette).unwrap();
+            for k in [1, 4, 8, 64] {
+                for mode in [PruneMode::Renormalized, PruneMode::Continuous] {
+                    let mut pruned = PrunedWeights::new(&lattice, &points, k, mode).unwrap();
+                    pruned.pack(lattice.cv_count());
+                    deform_pruned(&fast_palette, &pruned, &rest, NormalMode::Blended, &mut out)
+                        .unwrap();
+                    for (p, o) in points.iter().zip(&out) {
+                        let error =
+                            (p.as_vec3() + offset.as_vec3() - Vec3::from(o.position)).length();
+                        assert!(error < 2e-5, "top-{k} {mode:?}: {error}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn fast_matches_reference_within_1e5_of_the_diagonal() {
+        let lattice = box_lattice();
+        let points = sample_points(&lattice, 500);
+        let normals: Vec<DVec3> = points.iter().map(|p| p.normalize_or(DVec3::Y)).collect();
+        let rest = to_surface(&points, &normals);
+        for (seed, rigid) in [(1, true), (2, false), (3, false)] {
+            let palette = random_palette(&lattice, seed, rigid);
+            let fast = FastDeformer::new(&lattice, &palette).unwrap();
+            for mode in [NormalMode::Rest, NormalMode::Blended, NormalMode::Jacobian] {
+                let (reference, ref_normals) =
+                    deform_reference(&lattice, &palette, &points, &normals, mode).unwrap();
+                let mut out = vec![SurfaceVertex::default(); rest.len()];
+                fast.deform_into(&rest, mode, &mut out).unwrap();
+                for ((o, r), rn) in out.iter().zip(&reference).zip(&ref_normals) {
+                    let error =
+                        (Vec3::from(o.position).as_dvec3() - *r).length() / lattice.diagonal();
+                    assert!(error < 1e-5, "seed {seed} {mode:?}: position error {error}");
+                    let angle = Vec3::from(o.normal)
+                        .as_dvec3()
+                        .dot(*rn)
+                        .clamp(-1.0, 1.0)
+                        .acos();
+                    assert!(
+                        angle < 1e-3,
+                        "seed {seed} {mode:?}: normal off by {angle} rad"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn jacobian_normals_match_finite_differences_of_the_surface() {
+        // A plane z = 0 deformed: the exact normal is the cross product of the deformed
+        // tangents, which finite differences of the reference map approximate.
+        let lattice = box_lattice();
+        let palette = random_palette(&lattice, 9, false);
+        let h = 1e-5;
+        for p in sample_points(&lattice, 20) {
+            // Stay clear of the box faces, where clamping makes the map non-smooth.
+            let inner =
+                lattice.min + lattice.extent * (0.05 + 0.9 * (p - lattice.min) / lattice.extent);
+            let p = DVec3::new(inner.x, inner.y, 0.3);
+            let points = [p, p + DVec3::X * h, p + DVec3::Y * h];
+            let normals = [DVec3::Z; 3];
+            let (moved, exact) =
+                deform_reference(&lattice, &palette, &points, &normals, NormalMode::Jacobian)
+                    .unwrap();
+            let numeric = (moved[1] - moved[0]).cross(moved[2] - moved[0]).normalize();
+            assert!(
+                numeric.dot(exact[0]) > 1.0 - 1e-6,
+                "{numeric} vs {}",
+                exact[0]
+            );
+        }
+    }
+
+    #[test]
+    fn translation_only_palettes_leave_blended_normals_unchanged() {
+        let lattice = box_lattice();
+        let palette = random_palette(&lattice, 4, true);
+        let points = sample_points(&lattice, 50);
+        let normals: Vec<DVec3> = points.iter().map(|p| p.normalize_or(DVec3::Y)).collect();
+        let (_, blended) =
+            deform_reference(&lattice, &palette, &points, &normals, NormalMode::Blended).unwrap();
+        for (a, b) in normals.iter().zip(&blended) {
+            assert!((*a - *b).length() < 1e-12);
+        }
+        let (_, jacobian) =
+            deform_reference(&lattice, &palette, &points, &normals, NormalMode::Jacobian).unwrap();
+        assert!(
+            normals
+                .iter()
+                .zip(&jacobian)
+                .any(|(a, b)| (*a - *b).length() > 1e-3)
+        );
+    }
+
+    #[test]
+    fn singular_jacobian_gives_finite_normals() {
+        let lattice = box_lattice();
+        let mut palette = Palette::identity(&lattice);
+        // Squash everything onto the plane y = 0: J is singular.
+        for (i, t) in palette.transforms.iter_mut().enumerate() {
+            t.translate = DVec3::new(0.0, -lattice.rest_position(i).y, 0.0);
+        }
+        let points = sample_points(&lattice, 30);
+        let normals = vec![DVec3::X; points.len()];
+        let (positions, out) =
+            deform_reference(&lattice, &palette, &points, &normals, NormalMode::Jacobian).unwrap();
+        assert!(positions.iter().all(|p| p.y.abs() < 1e-9));
+        assert!(
+            out.iter()
+                .all(|n| n.is_finite() && (n.length() - 1.0).abs() < 1e-9)
+        );
+    }
+
+    #[test]
+    fn pruned_refuses_jacobian_and_fast_is_thread_count_independent() {
+        let lattice = box_lattice();
+        let palette = random_palette(&lattice, 5, false);
+        let points = sample_points(&lattice, 5000);
+        let normals = vec![DVec3::Y; points.len()];
+        let rest = to_surface(&points, &normals);
+        let fast_palette = FastPalette::new(&lattice, &palette).unwrap();
+        let pruned = PrunedWeights::new(&lattice, &points, 4, PruneMode::Renormalized).unwrap();
+        let mut out = vec![SurfaceVertex::default(); rest.len()];
+        assert!(
+            deform_pruned(
+                &fast_palette,
+                &pruned,
+                &rest,
+                NormalMode::Jacobian,
+                &mut out
+            )
+            .is_err()
+        );
+        let fast = FastDeformer::new(&lattice, &palette).unwrap();
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let mut out = vec![SurfaceVertex::default(); rest.len()];
+            pool.install(|| fast.deform_into(&rest, NormalMode::Jacobian, &mut out))
+                .unwrap();
+            out
+        };
+        assert!(run(1) == run(3));
+    }
+
+    #[test]
+    fn non_finite_palettes_are_errors_not_nan() {
+        let lattice = box_lattice();
+        let mut palette = Palette::identity(&lattice);
+        palette.transforms[3].translate = DVec3::new(f64::NAN, 0.0, 0.0);
+        assert!(FastDeformer::new(&lattice, &palette).is_err());
+        assert!(
+            deform_reference(
+                &lattice,
+                &palette,
+                &[DVec3::ZERO],
+                &[DVec3::Z],
+                NormalMode::Rest
+            )
+            .is_err()
+        );
+    }
+}

@@ -1,0 +1,352 @@
+//! The lattice file: JSON that `deform`, `analyze` and scene files read and
+//! `animate --dump-lattice` writes.
+//!
+//! ```json
+//! {"dims": [4, 4, 4],
+//!  "box": {"min": [-3, 0, -6], "max": [3, 4.2, 6]},
+//!  "cvs": [{"translate": [0, -1, 0], "rotate": [0, 0, 0, 1], "scale": [1, 1, 1]}]}
+//! ```
+//!
+//! Every field is optional. `dims` defaults to 4x4x4. `box` defaults to the mesh bounds, grown
+//! by `padding` (a fraction of the diagonal) and aligned with the mesh's principal axes when
+//! `"align": "principal"`; `box.rotate` (a quaternion x, y, z, w) rotates an explicit box's frame.
+//! `outside` is `clamp` (default), `extrapolate` or `lander`. `"preset": "lander"` starts from
+//! the demo's lattice. `cvs` lists transforms in CV index order (see [`super::lattice`]); a
+//! shorter list leaves the remaining CVs at rest, and every field of an entry is optional.
+//! Unknown fields are errors, and every error names the field (`cvs[3].rotate`).
+
+use std::path::Path;
+
+use glam::{DQuat, DVec3};
+use serde::{Deserialize, Serialize};
+
+use super::lattice::{BoxFit, Lattice, LatticeBox, OutsidePolicy};
+use super::palette::{CvTransform, Palette};
+use crate::{Error, Result};
+
+/// The JSON document, as written.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LatticeFile {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub preset: Option<Preset>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dims: Option<[usize; 3]>,
+    #[serde(default, rename = "box", skip_serializing_if = "Option::is_none")]
+    pub bounds: Option<BoxSpec>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub padding: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub align: Option<Alignment>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outside: Option<OutsidePolicy>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub cvs: Vec<CvSpec>,
+}
+
+/// Built-in starting points.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Preset {
+    /// The demo's 4x4x4 lattice over x −3..3, y 0..4.2, z −6..6, lander outside policy.
+    Lander,
+}
+
+/// How a fitted box is oriented.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Alignment {
+    World,
+    Principal,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxSpec {
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotate: Option<[f64; 4]>,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CvSpec {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub translate: Option<[f64; 3]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotate: Option<[f64; 4]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scale: Option<[f64; 3]>,
+}
+
+impl LatticeFile {
+    /// Reads and parses `path` (or the name `lander` for the demo's preset at rest).
+    pub fn load(path: &Path) -> Result<Self> {
+        if path == Path::new("lander") && !path.exists() {
+            return Ok(Self {
+                preset: Some(Preset::Lander),
+                ..Self::default()
+            });
+        }
+        let text = crate::mesh::read_text(path)?;
+        Self::parse(&path.display().to_string(), &text)
+    }
+
+    /// Parses JSON `text`; `source` names it in errors.
+    pub fn parse(source: &str, text: &str) -> Result<Self> {
+        let mut deserializer = serde_json::Deserializer::from_str(text);
+        serde_path_to_error::deserialize(&mut deserializer).map_err(|e| {
+            let path = e.path().to_string();
+            let field = if path == "." {
+                "(document)".to_string()
+            } else {
+                path
+            };
+            Error::field(source, field, e.into_inner().to_string())
+        })
+    }
+
+    /// The lattice and palette this file describes, with `points` (the mesh) giving the box when
+    /// the file does not. `source` names the file in errors.
+    pub fn resolve(&self, source: &str, points: &[DVec3]) -> Result<(Lattice, Palette)> {
+        let lattice = self.lattice(source, points)?;
+        let palette = self.palette(source, &lattice)?;
+        Ok((lattice, palette))
+    }
+
+    fn lattice(&self, source: &str, points: &[DVec3]) -> Result<Lattice> {
+        let named = |e: Error| match e {
+            Error::Field { field, reason, .. } => Error::field(source, field, reason),
+            other => other,
+        };
+        let mut lattice = match self.preset {
+            Some(Preset::Lander) => Lattice::lander(),
+            None => Lattice::lander(), // replaced below unless every field is taken from it
+        };
+        let outside = self.outside.unwrap_or(if self.preset.is_some() {
+            lattice.outside
+        } else {
+            OutsidePolicy::Clamp
+        });
+        let dims = self.dims.unwrap_or(lattice.dims);
+        if let Some(b) = &self.bounds {
+            check_finite(source, "box.min", &b.min)?;
+            check_finite(source, "box.max", &b.max)?;
+            let rotation = match b.rotate {
+                Some(q) => quaternion(source, "box.rotate", q)?,
+                None => DQuat::IDENTITY,
+            };
+            lattice = Lattice::new(
+                dims,
+                LatticeBox {
+                    min: DVec3::from(b.min),
+                    max: DVec3::from(b.max),
+                    rotation,
+                },
+                outside,
+            )
+            .map_err(named)?;
+        } else if self.preset.is_some() {
+            let bounds = lattice.bounds();
+            lattice = Lattice::new(dims, bounds, outside).map_err(named)?;
+        } else {
+            let fit = BoxFit {
+                padding: self.padding.unwrap_or(0.0),
+                principal_axes: self.align == Some(Alignment::Principal),
+            };
+            lattice = Lattice::around(points, dims, fit, outside).map_err(named)?;
+        }
+        if self.bounds.is_some() && (self.padding.is_some() || self.align.is_some()) {
+            return Err(Error::field(
+                source,
+                "padding/align",
+                "only apply when `box` is not given",
+            ));
+        }
+        Ok(lattice)
+    }
+
+    fn palette(&self, source: &str, lattice: &Lattice) -> Result<Palette> {
+        if self.cvs.len() > lattice.cv_count() {
+            return Err(Error::field(
+                source,
+                "cvs",
+                format!(
+                    "{} entries for a lattice of {} CVs",
+                    self.cvs.len(),
+                    lattice.cv_count()
+                ),
+            ));
+        }
+        let mut palette = Palette::identity(lattice);
+        for (i, (spec, slot)) in self.cvs.iter().zip(&mut palette.transforms).enumerate() {
+            if let Some(t) = spec.translate {
+                check_finite(source, &format!("cvs[{i}].translate"), &t)?;
+                slot.translate = DVec3::from(t);
+            }
+            if let Some(q) = spec.rotate {
+                slot.rotate = quaternion(source, &format!("cvs[{i}].rotate"), q)?;
+            }
+            if let Some(s) = spec.scale {
+                check_finite(source, &format!("cvs[{i}].scale"), &s)?;
+                slot.scale = DVec3::from(s);
+            }
+        }
+        Ok(palette)
+    }
+
+    /// The file that reproduces `lattice` and `palette` exactly (explicit box, every CV).
+    pub fn describe(lattice: &Lattice, palette: &Palette) -> Self {
+        let bounds = lattice.bounds();
+        let rotate = (bounds.rotation != DQuat::IDENTITY).then(|| bounds.rotation.to_array());
+        Self {
+            preset: None,
+            dims: Some(lattice.dims),
+            bounds: Some(BoxSpec {
+                min: bounds.min.to_array(),
+                max: bounds.max.to_array(),
+                rotate,
+            }),
+            padding: None,
+            align: None,
+            outside: Some(lattice.outside),
+            cvs: palette
+                .transforms
+                .iter()
+                .map(|t: &CvTransform| CvSpec {
+                    translate: Some(t.translate.to_array()),
+                    rotate: (t.rotate != DQuat::IDENTITY).then(|| t.rotate.to_array()),
+                    scale: (t.scale != DVec3::ONE).then(|| t.scale.to_array()),
+                })
+                .collect(),
+        }
+    }
+
+    /// Pretty JSON text.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+    }
+}
+
+fn check_finite(source: &str, field: &str, values: &[f64]) -> Result<()> {
+    if values.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(Error::field(source, field, "values must be finite"))
+    }
+}
+
+fn quaternion(source: &str, field: &str, q: [f64; 4]) -> Result<DQuat> {
+    check_finite(source, field, &q)?;
+    let quat = DQuat::from_array(q);
+    let length = quat.length();
+    if length < 1e-9 {
+        return Err(Error::field(source, field, "quaternion has zero length"));
+    }
+    Ok(quat / length)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const POINTS: [DVec3; 2] = [DVec3::new(-1.0, 0.0, -2.0), DVec3::new(1.0, 3.0, 2.0)];
+
+    #[test]
+    fn the_documented_example_parses() {
+        let text = r#"{"dims": [4, 4, 4],
+            "box": {"min": [-3, 0, -6], "max": [3, 4.2, 6]},
+            "cvs": [{"translate": [0, -1, 0], "rotate": [0, 0, 0, 1], "scale": [1, 1, 1]}]}"#;
+        let (lattice, palette) = LatticeFile::parse("t.json", text)
+            .unwrap()
+            .resolve("t.json", &POINTS)
+            .unwrap();
+        assert_eq!(lattice.dims, [4, 4, 4]);
+        assert_eq!(lattice.extent, DVec3::new(6.0, 4.2, 12.0));
+        assert_eq!(palette.transforms[0].translate, DVec3::new(0.0, -1.0, 0.0));
+        assert!(
+            palette.transforms[1..]
+                .iter()
+                .all(|t| *t == CvTransform::IDENTITY)
+        );
+    }
+
+    #[test]
+    fn empty_file_fits_the_mesh() {
+        let (lattice, palette) = LatticeFile::parse("t.json", "{}")
+            .unwrap()
+            .resolve("t.json", &POINTS)
+            .unwrap();
+        assert_eq!(lattice.min, POINTS[0]);
+        assert_eq!(lattice.extent, POINTS[1] - POINTS[0]);
+        assert_eq!(palette, Palette::identity(&lattice));
+    }
+
+    #[test]
+    fn errors_name_the_field() {
+        let cases = [
+            (r#"{"dims": [4, 4]}"#, "dims"),
+            (r#"{"dims": [4, 1, 4]}"#, "dims.y"),
+            (r#"{"dimz": [4, 4, 4]}"#, "dimz"),
+            (
+                r#"{"cvs": [{}, {"translate": [0, "a", 0]}]}"#,
+                "cvs[1].translate",
+            ),
+            (r#"{"cvs": [{"rotate": [0, 0, 0, 0]}]}"#, "cvs[0].rotate"),
+            (r#"{"box": {"min": [0, 0, 0], "max": [1, 1]}}"#, "box.max"),
+            (r#"{"box": {"min": [2, 0, 0], "max": [1, 1, 1]}}"#, "box"),
+            (r#"{"outside": "wrap"}"#, "outside"),
+            (r#"{"cvs": [{"scale": [1, 1, 1e999]}]}"#, "cvs[0].scale"),
+            ("[1, 2", "line 1"),
+        ];
+        for (text, field) in cases {
+            let error = LatticeFile::parse("bad.json", text)
+                .and_then(|f| f.resolve("bad.json", &POINTS))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                error.contains("bad.json") && error.contains(field),
+                "{text}: {error}"
+            );
+        }
+        let too_many = format!(r#"{{"dims": [2, 2, 2], "cvs": [{}]}}"#, ["{}"; 9].join(","));
+        let error = LatticeFile::parse("bad.json", &too_many)
+            .unwrap()
+            .resolve("bad.json", &POINTS)
+            .unwrap_err();
+        assert!(error.to_string().contains("9 entries"), "{error}");
+    }
+
+    #[test]
+    fn describe_round_trips() {
+        let lattice = Lattice::lander();
+        let mut palette = Palette::identity(&lattice);
+        palette.transforms[10].translate = DVec3::new(0.1, -0.2, 0.3);
+        palette.transforms[11].rotate = DQuat::from_rotation_y(0.4);
+        palette.transforms[12].scale = DVec3::new(1.0, 0.5, 2.0);
+        let text = LatticeFile::describe(&lattice, &palette).to_json();
+        let (l2, p2) = LatticeFile::parse("x", &text)
+            .unwrap()
+            .resolve("x", &[])
+            .unwrap();
+        assert_eq!(l2.dims, lattice.dims);
+        assert!(
+            (l2.min - lattice.min).length() < 1e-12
+                && (l2.extent - lattice.extent).length() < 1e-12
+        );
+        assert_eq!(l2.outside, lattice.outside);
+        for (a, b) in p2.transforms.iter().zip(&palette.transforms) {
+            assert!((a.translate - b.translate).length() < 1e-12);
+            assert!(a.rotate.abs_diff_eq(b.rotate, 1e-12));
+            assert!((a.scale - b.scale).length() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn lander_preset_and_name() {
+        let file = LatticeFile::load(Path::new("lander")).unwrap();
+        let (lattice, _) = file.resolve("lander", &POINTS).unwrap();
+        assert_eq!(lattice, Lattice::lander());
+    }
+}

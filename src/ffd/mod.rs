@@ -1,0 +1,24 @@
+//! Free-form deformation: the article's mathematics, exactly, with no Vulkan in sight.
+//!
+//! - [`lattice`]: the Bézier lattice of any l×m×n (2..=16 per axis), its box and CV order;
+//! - [`basis`]: Bernstein polynomials and their derivatives;
+//! - [`weights`]: per-vertex weights Bᵢ(u)Bⱼ(v)Bₖ(w) and their gradients;
+//! - [`palette`]: one affine transform per CV, M = T(p)·R·S·T(−p₀);
+//! - [`prune`]: top-K selection (renormalised and continuous) and compact packing;
+//! - [`deform`]: the f64 reference, the fast f32 and the pruned CPU deformers;
+//! - [`file`]: the lattice JSON format.
+
+pub mod basis;
+pub mod blend;
+pub mod deform;
+pub mod file;
+pub mod lattice;
+pub mod palette;
+pub mod prune;
+pub mod weights;
+
+pub use blend::BlendMode;
+pub use deform::{FastDeformer, FastPalette, NormalMode, deform_pruned, deform_reference};
+pub use lattice::{BoxFit, Lattice, LatticeBox, OutsidePolicy};
+pub use palette::{CvTransform, Palette};
+pub use prune::{PruneMode, PrunedWeights};

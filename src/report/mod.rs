@@ -1,0 +1,5 @@
+//! Reports users read: the pruning analysis, image and vertex comparisons, frame profiles, and
+//! the charts that show them. Domain code: no Vulkan here.
+
+pub mod chart;
+pub mod pruning;
