@@ -6,7 +6,7 @@
 //! - [`palette`]: one affine transform per CV, M = T(p)·R·S·T(−p₀);
 //! - [`prune`]: top-K selection (renormalised and continuous) and compact packing;
 //! - [`deform`]: the f64 reference, the fast f32 and the pruned CPU deformers;
-//! - [`file`]: the lattice JSON format.
+//! - [`mod@file`]: the lattice JSON format.
 
 pub mod basis;
 pub mod blend;
