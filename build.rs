@@ -2,6 +2,16 @@
 //! writes `shaders.rs`, which embeds them as byte arrays named after the files
 //! (`toon.vert` -> `TOON_VERT`). `*.glsl` files are includes only.
 //!
+//! A shader may declare compile-time variants with lines `// @variants NAME NAME ...`: each line
+//! is a group, one name of each group is `#define`d, and every combination is compiled, named
+//! after the file and the chosen names (`surface.vert` with `BLEND_TOP4` and `PALETTE_UBO` ->
+//! `SURFACE_VERT__BLEND_TOP4__PALETTE_UBO`). Everything else varies by specialisation constant.
+//!
+//! A shader may declare compile-time variants with lines `// @variants NAME NAME ...`: each line
+//! is a group, one name of each group is `#define`d, and every combination is compiled, named
+//! after the file and the chosen names (`surface.vert` with `BLEND_TOP4` and `PALETTE_UBO` ->
+//! `SURFACE_VERT__BLEND_TOP4__PALETTE_UBO`). Everything else varies by specialisation constant.
+//!
 //! A compile error fails the build and prints glslang's `file:line: error` messages.
 //! See `.cargo/config.toml` for how shaderc is linked on Debian.
 
@@ -33,43 +43,62 @@ fn main() {
         };
         let file_name = path.file_name().unwrap().to_string_lossy().into_owned();
         let source = fs::read_to_string(path).expect("shader source is readable UTF-8");
-        let mut options = shaderc::CompileOptions::new().expect("shaderc options");
-        options.set_target_env(
-            shaderc::TargetEnv::Vulkan,
-            shaderc::EnvVersion::Vulkan1_3 as u32,
-        );
-        options.set_optimization_level(shaderc::OptimizationLevel::Performance);
-        options.set_warnings_as_errors();
-        options.set_generate_debug_info();
-        let include_dir = shader_dir.clone();
-        options.set_include_callback(move |name, _kind, _from, _depth| {
-            let included = include_dir.join(name);
-            fs::read_to_string(&included)
-                .map(|content| shaderc::ResolvedInclude {
-                    resolved_name: included.display().to_string(),
-                    content,
-                })
-                .map_err(|e| format!("cannot include {}: {e}", included.display()))
-        });
-        match compiler.compile_into_spirv(
-            &source,
-            kind,
-            &path.display().to_string(),
-            "main",
-            Some(&options),
-        ) {
-            Ok(artifact) => {
-                let spv_name = format!("{file_name}.spv");
-                fs::write(out_dir.join(&spv_name), artifact.as_binary_u8())
-                    .expect("OUT_DIR is writable");
-                let constant = file_name.replace(['.', '-'], "_").to_uppercase();
-                writeln!(
-                    generated,
-                    "/// SPIR-V of `shaders/{file_name}`.\npub const {constant}: &[u8] = include_bytes!(concat!(env!(\"OUT_DIR\"), \"/{spv_name}\"));"
-                )
-                .unwrap();
+        for defines in variants(&source) {
+            let mut options = shaderc::CompileOptions::new().expect("shaderc options");
+            options.set_target_env(
+                shaderc::TargetEnv::Vulkan,
+                shaderc::EnvVersion::Vulkan1_3 as u32,
+            );
+            options.set_optimization_level(shaderc::OptimizationLevel::Performance);
+            options.set_warnings_as_errors();
+            options.set_generate_debug_info();
+            for define in &defines {
+                options.add_macro_definition(define, Some("1"));
             }
-            Err(e) => failures.push(e.to_string()),
+            let include_dir = shader_dir.clone();
+            options.set_include_callback(move |name, _kind, _from, _depth| {
+                let included = include_dir.join(name);
+                fs::read_to_string(&included)
+                    .map(|content| shaderc::ResolvedInclude {
+                        resolved_name: included.display().to_string(),
+                        content,
+                    })
+                    .map_err(|e| format!("cannot include {}: {e}", included.display()))
+            });
+            let mut spv_name = file_name.clone();
+            let mut constant = file_name.replace(['.', '-'], "_").to_uppercase();
+            for define in &defines {
+                spv_name.push('.');
+                spv_name.push_str(define);
+                constant.push_str("__");
+                constant.push_str(define);
+            }
+            spv_name.push_str(".spv");
+            let result = compiler.compile_into_spirv(
+                &source,
+                kind,
+                &path.display().to_string(),
+                "main",
+                Some(&options),
+            );
+            match result {
+                Ok(artifact) => {
+                    fs::write(out_dir.join(&spv_name), artifact.as_binary_u8())
+                        .expect("OUT_DIR is writable");
+                    let with = if defines.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" with {}", defines.join(", "))
+                    };
+                    writeln!(
+                        generated,
+                        "/// SPIR-V of `shaders/{file_name}`{with}.\npub const {constant}: &[u8] = include_bytes!(concat!(env!(\"OUT_DIR\"), \"/{spv_name}\"));"
+                    )
+                    .unwrap();
+                }
+                Err(e) if defines.is_empty() => failures.push(e.to_string()),
+                Err(e) => failures.push(format!("[variant {}] {e}", defines.join(" "))),
+            }
         }
     }
     if !failures.is_empty() {
@@ -84,6 +113,28 @@ fn main() {
         );
     }
     fs::write(out_dir.join("shaders.rs"), generated).expect("OUT_DIR is writable");
+}
+
+/// Every combination of the `// @variants` groups in `source` (one empty set when none).
+fn variants(source: &str) -> Vec<Vec<String>> {
+    let mut combinations: Vec<Vec<String>> = vec![Vec::new()];
+    for line in source.lines() {
+        let Some(group) = line.trim().strip_prefix("// @variants") else {
+            continue;
+        };
+        let names: Vec<String> = group.split_whitespace().map(str::to_string).collect();
+        combinations = combinations
+            .iter()
+            .flat_map(|prefix| {
+                names.iter().map(move |name| {
+                    let mut next = prefix.clone();
+                    next.push(name.clone());
+                    next
+                })
+            })
+            .collect();
+    }
+    combinations
 }
 
 fn shader_kind(path: &Path) -> Option<shaderc::ShaderKind> {

@@ -1,5 +1,10 @@
 #version 450
+// Outline pass: a flat colour. It declares the surface shader's outputs (unused) so the
+// interface between the stages matches exactly.
 #include "common.glsl"
+
+layout(location = 0) in vec3 in_color;
+layout(location = 1) in float in_shade;
 
 layout(location = 0) out vec4 out_color;
 

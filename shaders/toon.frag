@@ -1,7 +1,8 @@
 #version 450
 // Toon pass: material colour modulated by the nearest shade-table texel. The coordinate is
 // interpolated per fragment and looked up with nearest filtering, as the demo's 1-D texture is;
-// the demo's GL_REPEAT would wrap n.l == 1 to texel 0, clamping does not.
+// the demo's GL_REPEAT would wrap n.l == 1 to texel 0, clamping does not. A negative shade
+// coordinate marks the unshaded debug views.
 #include "common.glsl"
 
 layout(location = 0) in vec3 in_color;
@@ -10,6 +11,6 @@ layout(location = 1) in float in_shade;
 layout(location = 0) out vec4 out_color;
 
 void main() {
-    float shade = texture(shade_table, in_shade).r;
+    float shade = in_shade < 0.0 ? 1.0 : texture(shade_table, in_shade).r;
     out_color = vec4(in_color * shade, 1.0);
 }

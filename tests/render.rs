@@ -218,3 +218,138 @@ fn absurd_sizes_are_refused_against_device_limits() {
     }
     common::finish_clean(ctx);
 }
+
+fn flat_roof() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/lattices/flat-roof.json")
+}
+
+#[test]
+fn golden_flattened_roof_in_every_blend_mode() {
+    let Some(ctx) = common::gpu() else { return };
+    let Some(car) = common::shared_model("lander-car.obj") else {
+        return;
+    };
+    {
+        let session = Session::with_context(ctx.clone());
+        let lattice = flat_roof();
+        let mut images = Vec::new();
+        for mode in [
+            "top4",
+            "top8",
+            "top4-cont",
+            "top8-cont",
+            "full64",
+            "exact",
+            "cpu",
+        ] {
+            let image = render_png(
+                &session,
+                &format!("roof-{mode}"),
+                &[
+                    "--model",
+                    car.to_str().unwrap(),
+                    "--lattice",
+                    lattice.to_str().unwrap(),
+                    "--blend",
+                    mode,
+                    "--size",
+                    "256x192",
+                ],
+            );
+            common::assert_golden(
+                &format!("lander-car-flat-roof-{mode}-256x192"),
+                &image,
+                common::GOLDEN_TOLERANCE,
+            );
+            images.push((mode, image));
+        }
+        // Full weights on the GPU and on the CPU draw the same car; pruning changes it.
+        let find = |m: &str| &images.iter().find(|(n, _)| *n == m).unwrap().1;
+        let differing = |a: &image::RgbImage, b: &image::RgbImage| {
+            a.pixels().zip(b.pixels()).filter(|(p, q)| p != q).count()
+        };
+        assert!(
+            differing(find("exact"), find("cpu")) < 60,
+            "exact and cpu agree"
+        );
+        assert!(
+            differing(find("top4"), find("exact")) > 100,
+            "top4 differs from exact"
+        );
+    }
+    common::finish_clean(ctx);
+}
+
+#[test]
+fn debug_views_render_cleanly() {
+    let Some(ctx) = common::gpu() else { return };
+    let Some(car) = common::shared_model("lander-car.obj") else {
+        return;
+    };
+    {
+        let session = Session::with_context(ctx.clone());
+        let lattice = flat_roof();
+        let base = [
+            "--model",
+            car.to_str().unwrap(),
+            "--lattice",
+            lattice.to_str().unwrap(),
+            "--size",
+            "200x150",
+        ];
+        fn with<'a>(base: &[&'a str], extra: &[&'a str]) -> Vec<&'a str> {
+            let mut args = base.to_vec();
+            args.extend_from_slice(extra);
+            args
+        }
+        let toon = render_png(&session, "view-toon", &with(&base, &[]));
+        let normals = render_png(
+            &session,
+            "view-normals",
+            &with(
+                &base,
+                &[
+                    "--view",
+                    "normals",
+                    "--blend",
+                    "exact",
+                    "--normals",
+                    "jacobian",
+                ],
+            ),
+        );
+        let influence = render_png(
+            &session,
+            "view-influence",
+            &with(&base, &["--view", "influence", "--cv", "21"]),
+        );
+        let lattice_view = render_png(
+            &session,
+            "view-lattice",
+            &with(&base, &["--view", "lattice"]),
+        );
+        assert!(toon != normals && toon != influence && toon != lattice_view);
+        let count = |img: &image::RgbImage, f: &dyn Fn(&image::Rgb<u8>) -> bool| {
+            img.pixels().filter(|p| f(p)).count()
+        };
+        // The demo's magenta CVs and cyan grid lines appear over the car.
+        assert!(
+            count(&lattice_view, &|p| p[0] > 150 && p[1] < 60 && p[2] > 150) > 50,
+            "magenta CV points"
+        );
+        assert!(
+            count(&lattice_view, &|p| p[0] < 60 && p[1] > 150 && p[2] > 150) > 50,
+            "cyan lattice lines"
+        );
+        // The heatmap spans blue to red; normal colours are not the toon palette.
+        assert!(
+            count(&influence, &|p| p[2] > 120 && p[0] < 80 && p[1] < 120) > 20,
+            "cold vertices"
+        );
+        assert!(
+            count(&normals, &|p| p[2] > 200 && p[0] > 90 && p[0] < 170) > 100,
+            "normal colours"
+        );
+    }
+    common::finish_clean(ctx);
+}

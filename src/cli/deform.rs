@@ -46,6 +46,12 @@ pub struct DeformArgs {
     /// Use the exact f64 reference deformer (CPU backend, exact or full64).
     #[arg(long)]
     pub reference: bool,
+    /// GPU backend: deform in the compute pre-pass instead of the vertex shader.
+    #[arg(long)]
+    pub prepass: bool,
+    /// GPU backend: where full64 keeps its weights.
+    #[arg(long, value_enum, default_value_t = super::FullPathArg::Auto)]
+    pub full64_path: super::FullPathArg,
     /// OBJ file to write.
     #[arg(long)]
     pub out: PathBuf,
@@ -106,10 +112,44 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
     let deform_started = Instant::now();
     let (positions, normals) = match args.backend {
         Backend::Gpu => {
-            let _ = session;
-            return Err(Error::Invalid(
-                "--backend gpu is not available in this build yet; use --backend cpu".into(),
-            ));
+            if args.reference {
+                return Err(Error::Invalid(
+                    "--reference is a CPU deformer: use --backend cpu".into(),
+                ));
+            }
+            if args.blend == BlendMode::Cpu {
+                return Err(Error::Invalid(
+                    "--blend cpu deforms on the CPU: use --backend cpu".into(),
+                ));
+            }
+            let settings = crate::render::DeformSettings {
+                blend: args.blend,
+                normals: args.normals,
+                prepass: args.prepass,
+                full_path: super::BlendArgs {
+                    blend: None,
+                    normals: None,
+                    prepass: false,
+                    full64_path: args.full64_path,
+                }
+                .settings()?
+                .full_path,
+                capture: true,
+            };
+            settings.check()?;
+            let ctx = session.context()?;
+            let mesh = crate::render::point_mesh(&vertices);
+            let captured =
+                crate::render::capture_deformed(ctx, &mesh, &lattice, &palette, settings)?;
+            captured
+                .iter()
+                .map(|v| {
+                    (
+                        glam::Vec3::from(v.position).as_dvec3(),
+                        glam::Vec3::from(v.normal).as_dvec3(),
+                    )
+                })
+                .unzip()
         }
         Backend::Cpu if args.reference => {
             if args.blend.is_pruned() {

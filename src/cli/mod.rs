@@ -313,6 +313,7 @@ impl StyleArgs {
             background: unit("--background", self.background)?,
             outline_width_px: self.outline_width,
             outline_color: unit("--outline-color", self.outline_color)?,
+            view_mode: crate::render::ViewMode::Toon,
         })
     }
 }
@@ -329,6 +330,63 @@ pub fn run_in(session: &Session, command: Command) -> Result<()> {
         Command::Render(args) => render::run(session, &args),
         Command::Deform(args) => deform::run(session, &args),
         Command::Analyze(args) => analyze::run(&args),
+    }
+}
+
+/// How the deformable mesh is blended on the GPU.
+#[derive(Debug, Clone, Args)]
+pub struct BlendArgs {
+    /// Blend mode: top4, top8, top4-cont, top8-cont, full64, exact or cpu.
+    #[arg(long, value_name = "MODE")]
+    pub blend: Option<crate::ffd::BlendMode>,
+    /// Normals: rest (the article), blended (skinning), recompute (face normals after
+    /// deformation) or jacobian (exact; exact and cpu modes).
+    #[arg(long, value_name = "MODE", value_parser = parse_normal_mode)]
+    pub normals: Option<crate::ffd::NormalMode>,
+    /// Deform once in a compute pre-pass shared by the toon and outline passes.
+    #[arg(long)]
+    pub prepass: bool,
+    /// Where full64 keeps its 64 weights: vertex attributes, a storage buffer, or auto.
+    #[arg(long, value_enum, default_value_t = FullPathArg::Auto)]
+    pub full64_path: FullPathArg,
+}
+
+/// `--full64-path`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FullPathArg {
+    Auto,
+    Attributes,
+    Storage,
+}
+
+fn parse_normal_mode(name: &str) -> std::result::Result<crate::ffd::NormalMode, String> {
+    crate::ffd::NormalMode::parse(name).map_err(|e| e.to_string())
+}
+
+impl BlendArgs {
+    /// Whether any blend option was given.
+    pub fn given(&self) -> bool {
+        self.blend.is_some()
+            || self.normals.is_some()
+            || self.prepass
+            || self.full64_path != FullPathArg::Auto
+    }
+
+    /// The settings, checked.
+    pub fn settings(&self) -> Result<crate::render::DeformSettings> {
+        let settings = crate::render::DeformSettings {
+            blend: self.blend.unwrap_or(crate::ffd::BlendMode::TOP4),
+            normals: self.normals.unwrap_or_default(),
+            prepass: self.prepass,
+            full_path: match self.full64_path {
+                FullPathArg::Auto => crate::render::FullPath::Auto,
+                FullPathArg::Attributes => crate::render::FullPath::Attributes,
+                FullPathArg::Storage => crate::render::FullPath::Storage,
+            },
+            capture: false,
+        };
+        settings.check()?;
+        Ok(settings)
     }
 }
 

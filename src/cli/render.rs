@@ -1,13 +1,33 @@
-//! `crusher render`: one toon-shaded, outlined image of a model.
+//! `crusher render`: one toon-shaded, outlined image of a model, optionally deformed by a
+//! lattice through any blend mode, or one of the debug views.
 
 use std::path::PathBuf;
 use std::time::Instant;
 
-use clap::Args;
+use clap::{Args, ValueEnum};
+use glam::{DVec3, Vec3};
 
-use super::{CameraArgs, Session, Size, StyleArgs, check_png_path};
-use crate::render::{GpuMesh, Renderer, TargetDesc};
-use crate::{Result, assets, output};
+use super::{BlendArgs, CameraArgs, Session, Size, StyleArgs, check_png_path};
+use crate::ffd::file::LatticeFile;
+use crate::ffd::{BoxFit, Lattice, OutsidePolicy, Palette};
+use crate::render::overlay::Overlay;
+use crate::render::{DeformDraw, DeformableMesh, Frame, GpuMesh, Renderer, TargetDesc, ViewMode};
+use crate::report::colormap;
+use crate::{Error, Result, assets, output};
+
+/// What the image shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum DebugView {
+    /// Toon shading with outlines.
+    Toon,
+    /// Eye-space normals as colours: shows the normal errors that toon bands hide.
+    Normals,
+    /// Each vertex coloured by its weight for one CV (`--cv`), from 0 (dark blue) to the CV's
+    /// largest weight (dark red).
+    Influence,
+    /// The lattice's CVs (magenta) and grid lines (cyan) over the toon-shaded model.
+    Lattice,
+}
 
 /// `crusher render`.
 #[derive(Debug, Clone, Args)]
@@ -15,6 +35,17 @@ pub struct RenderArgs {
     /// OBJ model to render (its MTL is read from beside it); `builtin:taxi` is the taxicab.
     #[arg(long, default_value = assets::TAXI_NAME)]
     pub model: PathBuf,
+    /// Deform the model with this lattice file (or `lander`, the demo's lattice at rest).
+    #[arg(long)]
+    pub lattice: Option<PathBuf>,
+    #[command(flatten)]
+    pub blend: BlendArgs,
+    /// What to show.
+    #[arg(long, value_enum, default_value_t = DebugView::Toon)]
+    pub view: DebugView,
+    /// The CV whose influence `--view influence` shows (default: the most influential).
+    #[arg(long)]
+    pub cv: Option<usize>,
     /// Image size.
     #[arg(long, default_value = "1024x768")]
     pub size: Size,
@@ -31,11 +62,38 @@ pub struct RenderArgs {
 pub fn run(session: &Session, args: &RenderArgs) -> Result<()> {
     let started = Instant::now();
     check_png_path(&args.out)?;
-    let style = args.style.style()?;
+    let mut style = args.style.style()?;
     let loaded = assets::load_model(&args.model)?;
     let mesh = &loaded.mesh;
-    let aspect = args.size.width as f32 / args.size.height.max(1) as f32;
+    let aspect = args.size.width as f32 / args.size.height as f32;
     let view = args.camera.view(&mesh.bounds(), aspect)?;
+    let settings = args.blend.settings()?;
+    let deforming = args.lattice.is_some()
+        || matches!(args.view, DebugView::Influence | DebugView::Lattice)
+        || args.blend.given();
+    let points = loaded.lattice_points();
+    let (lattice, palette) = match &args.lattice {
+        Some(path) => LatticeFile::load(path)?.resolve(&path.display().to_string(), &points)?,
+        None => {
+            let lattice =
+                Lattice::around(&points, [4, 4, 4], BoxFit::default(), OutsidePolicy::Clamp)?;
+            (lattice, Palette::identity(&lattice))
+        }
+    };
+    if let Some(cv) = args.cv
+        && cv >= lattice.cv_count()
+    {
+        return Err(Error::Invalid(format!(
+            "--cv {cv}: the lattice has CVs 0 to {}",
+            lattice.cv_count() - 1
+        )));
+    }
+    match args.view {
+        DebugView::Normals => style.view_mode = ViewMode::Normals,
+        DebugView::Influence => style.view_mode = ViewMode::Color,
+        DebugView::Toon | DebugView::Lattice => {}
+    }
+
     let ctx = session.context()?;
     let mut renderer = Renderer::new(
         ctx,
@@ -45,13 +103,54 @@ pub fn run(session: &Session, args: &RenderArgs) -> Result<()> {
             samples: args.style.samples,
         },
     )?;
-    let gpu_mesh = GpuMesh::upload(ctx, mesh)?;
-    let image = renderer.render(&[&gpu_mesh], &view, &style)?;
+    let image = if deforming {
+        let mut deformable = DeformableMesh::new(ctx, mesh, &lattice)?;
+        if args.view == DebugView::Influence {
+            let cv = args
+                .cv
+                .unwrap_or_else(|| most_influential_cv(&lattice, &deformable.rest_points()));
+            let colors = influence_colors(&lattice, &deformable.rest_points(), cv);
+            deformable.set_colors(&colors)?;
+            log::info!("influence of CV {cv} {:?}", lattice.ijk(cv));
+        }
+        let mut overlay = Overlay::default();
+        if args.view == DebugView::Lattice {
+            let positions: Vec<Vec3> = palette
+                .positions(&lattice)
+                .iter()
+                .map(|p| p.as_vec3())
+                .collect();
+            overlay.lattice(&positions, &lattice.edges());
+        }
+        let frame = Frame {
+            deform: Some(DeformDraw {
+                mesh: &mut deformable,
+                palette: &palette,
+                settings,
+            }),
+            statics: &[],
+            overlay: Some(&overlay),
+            skip_readback: false,
+        };
+        renderer.render_frame(frame, &view, &style)?.image
+    } else {
+        let gpu_mesh = GpuMesh::upload(ctx, mesh)?;
+        renderer.render(&[&gpu_mesh], &view, &style)?
+    };
     output::write_png(&args.out, &image)?;
     log::info!(
-        "rendered {} ({} triangles) at {}x{} on {} in {:.0} ms -> {}",
+        "rendered {} ({} triangles{}) at {}x{} on {} in {:.0} ms -> {}",
         mesh.name,
         mesh.triangle_count(),
+        if deforming {
+            format!(
+                ", {} blend, {} normals",
+                settings.blend,
+                settings.normals.name()
+            )
+        } else {
+            String::new()
+        },
         args.size.width,
         args.size.height,
         ctx.info.name,
@@ -59,4 +158,41 @@ pub fn run(session: &Session, args: &RenderArgs) -> Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+/// The CV with the largest summed weight over `points`.
+fn most_influential_cv(lattice: &Lattice, points: &[DVec3]) -> usize {
+    let mut totals = vec![0.0; lattice.cv_count()];
+    let mut weights = vec![0.0; lattice.cv_count()];
+    for &p in points {
+        lattice.weights(p, &mut weights);
+        for (t, w) in totals.iter_mut().zip(&weights) {
+            *t += w;
+        }
+    }
+    totals
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1).then(b.0.cmp(&a.0)))
+        .map_or(0, |(i, _)| i)
+}
+
+/// Each vertex's weight for `cv`, as a turbo heatmap scaled to the CV's largest weight.
+fn influence_colors(lattice: &Lattice, points: &[DVec3], cv: usize) -> Vec<[u8; 4]> {
+    let mut weights = vec![0.0; lattice.cv_count()];
+    let values: Vec<f64> = points
+        .iter()
+        .map(|&p| {
+            lattice.weights(p, &mut weights);
+            weights[cv]
+        })
+        .collect();
+    let largest = values.iter().copied().fold(1e-12, f64::max);
+    values
+        .iter()
+        .map(|&w| {
+            let [r, g, b] = colormap::rgb8(colormap::turbo((w / largest) as f32));
+            [r, g, b, 255]
+        })
+        .collect()
 }

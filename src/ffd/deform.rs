@@ -466,11 +466,16 @@ pub fn deform_pruned(
     Ok(())
 }
 
-/// Replaces the normals of `vertices` by area-weighted face normals of the deformed triangles
-/// (vertices at the same position are welded, as at load time).
-pub fn recompute_normals(vertices: &mut [SurfaceVertex], indices: &[u32]) {
+/// Replaces the normals of `vertices` by area-weighted face normals of the deformed triangles;
+/// `groups` (built from the *rest* positions) weld vertices that share a rest position, as the
+/// GPU's recompute pass does.
+pub fn recompute_normals(
+    vertices: &mut [SurfaceVertex],
+    indices: &[u32],
+    groups: &crate::mesh::PositionGroups,
+) {
     let positions: Vec<Vec3> = vertices.iter().map(|v| Vec3::from(v.position)).collect();
-    let normals = crate::mesh::smooth_normals(&positions, indices);
+    let normals = groups.normals(&positions, indices);
     for (v, n) in vertices.iter_mut().zip(normals) {
         v.normal = n.to_array();
     }

@@ -246,6 +246,29 @@ impl Lattice {
             .collect()
     }
 
+    /// Pairs of neighbouring CVs along each axis (the lattice's grid lines), in index order.
+    pub fn edges(&self) -> Vec<(usize, usize)> {
+        let [nx, ny, nz] = self.dims;
+        let mut edges = Vec::new();
+        for k in 0..nz {
+            for j in 0..ny {
+                for i in 0..nx {
+                    let a = self.index(i, j, k);
+                    if i + 1 < nx {
+                        edges.push((a, self.index(i + 1, j, k)));
+                    }
+                    if j + 1 < ny {
+                        edges.push((a, self.index(i, j + 1, k)));
+                    }
+                    if k + 1 < nz {
+                        edges.push((a, self.index(i, j, k + 1)));
+                    }
+                }
+            }
+        }
+        edges
+    }
+
     /// Local coordinates (u, v, w) of a world point, unclamped: 0..=1 inside the box.
     pub fn local(&self, p: DVec3) -> DVec3 {
         (self.rotation.inverse() * p - self.min) / self.extent

@@ -200,14 +200,14 @@ fn quantize_unorm16(weights: &[f32]) -> Vec<u16> {
 }
 
 /// How packed CV indices are stored.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum IndexFormat {
     U8,
     U16,
 }
 
 /// How packed weights are stored.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum WeightFormat {
     /// UNORM16 (the last weight implicit when [`PackedWeights::implicit_last`]).
     Unorm16,

@@ -91,6 +91,7 @@ pub struct OptionalFeatures {
     pub fill_mode_non_solid: bool,
     pub wide_lines: bool,
     pub large_points: bool,
+    pub maintenance4: bool,
 }
 
 /// What the chosen device is.
@@ -434,6 +435,7 @@ impl PartialInstance {
             fill_mode_non_solid: core.fill_mode_non_solid == vk::TRUE,
             wide_lines: core.wide_lines == vk::TRUE,
             large_points: core.large_points == vk::TRUE,
+            maintenance4: features13.maintenance4 == vk::TRUE,
         };
         let c_string = |bytes: Result<&CStr, _>| {
             bytes
@@ -469,7 +471,9 @@ impl PartialInstance {
             .large_points(optional.large_points);
         let mut features13 = vk::PhysicalDeviceVulkan13Features::default()
             .dynamic_rendering(true)
-            .synchronization2(true);
+            .synchronization2(true)
+            // Relaxed stage interfaces: the outline pass ignores the surface shader's outputs.
+            .maintenance4(optional.maintenance4);
         let mut features2 = vk::PhysicalDeviceFeatures2::default()
             .features(core)
             .push_next(&mut features13);

@@ -170,6 +170,10 @@ pub struct GraphicsPipelineDesc<'a> {
     pub color_format: vk::Format,
     pub depth_format: vk::Format,
     pub samples: vk::SampleCountFlags,
+    /// Specialisation constants of the vertex stage.
+    pub vertex_specialization: Option<&'a vk::SpecializationInfo<'a>>,
+    /// Discard primitives after the vertex stage (capture-only draws).
+    pub rasterizer_discard: bool,
 }
 
 /// A graphics or compute pipeline.
@@ -189,11 +193,15 @@ impl Pipeline {
         layout: &PipelineLayout,
         desc: &GraphicsPipelineDesc,
     ) -> Result<Self> {
+        let mut vertex_stage = vk::PipelineShaderStageCreateInfo::default()
+            .stage(vk::ShaderStageFlags::VERTEX)
+            .module(vertex.raw)
+            .name(ENTRY_POINT);
+        if let Some(specialization) = desc.vertex_specialization {
+            vertex_stage = vertex_stage.specialization_info(specialization);
+        }
         let stages = [
-            vk::PipelineShaderStageCreateInfo::default()
-                .stage(vk::ShaderStageFlags::VERTEX)
-                .module(vertex.raw)
-                .name(ENTRY_POINT),
+            vertex_stage,
             vk::PipelineShaderStageCreateInfo::default()
                 .stage(vk::ShaderStageFlags::FRAGMENT)
                 .module(fragment.raw)
@@ -211,6 +219,7 @@ impl Pipeline {
             .polygon_mode(desc.polygon_mode)
             .cull_mode(desc.cull_mode)
             .front_face(desc.front_face)
+            .rasterizer_discard_enable(desc.rasterizer_discard)
             .line_width(1.0);
         if let Some((constant, slope)) = desc.depth_bias {
             rasterization = rasterization
@@ -283,11 +292,15 @@ impl Pipeline {
         name: &str,
         shader: &ShaderModule,
         layout: &PipelineLayout,
+        specialization: Option<&vk::SpecializationInfo>,
     ) -> Result<Self> {
-        let stage = vk::PipelineShaderStageCreateInfo::default()
+        let mut stage = vk::PipelineShaderStageCreateInfo::default()
             .stage(vk::ShaderStageFlags::COMPUTE)
             .module(shader.raw)
             .name(ENTRY_POINT);
+        if let Some(specialization) = specialization {
+            stage = stage.specialization_info(specialization);
+        }
         let info = vk::ComputePipelineCreateInfo::default()
             .stage(stage)
             .layout(layout.raw);

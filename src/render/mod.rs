@@ -1,14 +1,20 @@
-//! Rendering: the toon and outline passes into an offscreen target, and readback to an image.
+//! Rendering: the deformation passes (CPU, compute pre-pass, recomputed normals), the toon and
+//! outline passes into an offscreen target, capture of the deformed surface, and readback.
 //!
-//! Ownership: a [`Renderer`] owns its target, pipelines, descriptors, uniform buffer, shade
-//! texture and command ring. Its fields are declared so that the command ring drops first
-//! (waiting for the last submission), then the resources it used, then its `Arc<Context>`.
-//! A [`GpuMesh`] owns its vertex and index buffers; keep it alive while a renderer draws it.
+//! Ownership: a [`Renderer`] owns its target, layouts, pipeline cache, frame uniforms, shade
+//! texture and command ring; its fields are declared so that the command ring drops first
+//! (waiting for the last submission), then everything it used, then its `Arc<Context>`.
+//! [`GpuMesh`] and [`DeformableMesh`] own their own buffers; keep them alive while drawn.
 //!
-//! Synchronisation: [`Renderer::render`] records one command buffer (shade-table upload when the
-//! table changed, both passes, the copy into the readback buffer), submits it and waits, so the
-//! uniform buffer and readback buffer are never written while the GPU uses them.
+//! Synchronisation: [`Renderer::render`] waits for the previous frame's fence, then writes the
+//! uniforms, palette and (for the CPU path) the deformed surface from the host, records one
+//! command buffer (shade-table upload when it changed, deformation compute passes, both surface
+//! passes, the copy into the readback buffer), submits it and waits. Barriers between the
+//! passes come from the access table in [`crate::gpu::sync`].
 
+pub mod deformable;
+pub mod overlay;
+pub mod pipelines;
 pub mod target;
 pub mod uniforms;
 
@@ -18,20 +24,26 @@ pub mod shaders {
 }
 
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 use ash::vk;
 use glam::Vec4;
 
+use crate::ffd::{BlendMode, FastDeformer, FastPalette, NormalMode, Palette, deform_pruned};
 use crate::gpu::{
     self, Access, Buffer, BufferDesc, CommandRing, Context, DescriptorPool, DescriptorSetLayout,
-    GraphicsPipelineDesc, Image, ImageDesc, Pipeline, PipelineLayout, Sampler, ShaderModule,
+    Image, ImageDesc, PipelineLayout, Sampler,
 };
-use crate::mesh::Mesh;
+use crate::mesh::{Mesh, SurfaceVertex};
 use crate::scene::{Camera, Light};
 use crate::shade::{SHADE_TEXELS, ShadeTable};
 use crate::{Error, Result};
+pub use deformable::{BlendKey, DeformableMesh, FullPath, MeshLayouts};
+pub use overlay::Overlay;
+use pipelines::{ComputeKey, DeformSpec, Pass, PipelineCache, SurfaceKey, VertexBlend};
 pub use target::{OffscreenTarget, TargetDesc};
-use uniforms::{FrameUniforms, SurfaceVertex, color_to_unorm8};
+pub use uniforms::ViewMode;
+use uniforms::{ComputePush, FrameUniforms, color_to_unorm8};
 
 /// How the frame looks: shade table, background and outline.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -41,6 +53,7 @@ pub struct Style {
     /// Outline width in pixels; 0 turns outlines off.
     pub outline_width_px: f32,
     pub outline_color: [f32; 3],
+    pub view_mode: ViewMode,
 }
 
 impl Default for Style {
@@ -50,6 +63,7 @@ impl Default for Style {
             background: DEFAULT_BACKGROUND,
             outline_width_px: 2.0,
             outline_color: [0.0, 0.0, 0.0],
+            view_mode: ViewMode::Toon,
         }
     }
 }
@@ -64,7 +78,7 @@ pub struct View {
     pub light: Light,
 }
 
-/// A mesh's vertex and index buffers on the GPU.
+/// A static mesh's vertex and index buffers on the GPU.
 pub struct GpuMesh {
     pub surface: Buffer,
     pub colors: Buffer,
@@ -116,44 +130,186 @@ impl GpuMesh {
     }
 }
 
+/// How the deformable mesh of a frame is deformed and drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DeformSettings {
+    pub blend: BlendMode,
+    pub normals: NormalMode,
+    /// Deform once in a compute pre-pass and draw the result in both passes.
+    pub prepass: bool,
+    pub full_path: FullPath,
+    /// Read back the deformed surface the GPU actually drew.
+    pub capture: bool,
+}
+
+impl Default for DeformSettings {
+    fn default() -> Self {
+        Self {
+            blend: BlendMode::TOP4,
+            normals: NormalMode::Rest,
+            prepass: false,
+            full_path: FullPath::Auto,
+            capture: false,
+        }
+    }
+}
+
+impl DeformSettings {
+    /// Refuses combinations that mean nothing (before any GPU work).
+    pub fn check(&self) -> Result<()> {
+        if self.normals == NormalMode::Jacobian
+            && !matches!(self.blend, BlendMode::Exact | BlendMode::Cpu)
+        {
+            return Err(Error::Invalid(format!(
+                "jacobian normals need the weight gradients: use --blend exact or cpu, not {}",
+                self.blend
+            )));
+        }
+        if let BlendMode::Top { k, .. } = self.blend
+            && k != 4
+            && k != 8
+        {
+            return Err(Error::Invalid(format!(
+                "the GPU blends top4 or top8 (two attribute sets), not top{k}; `crusher deform --backend cpu` takes any K"
+            )));
+        }
+        Ok(())
+    }
+
+    /// Whether the vertex shader draws an already-deformed buffer.
+    fn draws_deformed_buffer(&self) -> bool {
+        self.blend == BlendMode::Cpu || self.prepass || self.normals == NormalMode::Recompute
+    }
+}
+
+/// The deformable mesh of a frame and how to deform it.
+pub struct DeformDraw<'a> {
+    pub mesh: &'a mut DeformableMesh,
+    pub palette: &'a Palette,
+    pub settings: DeformSettings,
+}
+
+/// What to draw in one frame.
+#[derive(Default)]
+pub struct Frame<'a> {
+    pub deform: Option<DeformDraw<'a>>,
+    pub statics: &'a [&'a GpuMesh],
+    /// Unlit lines, points and triangles drawn after the surfaces.
+    pub overlay: Option<&'a Overlay>,
+    /// Skip the readback (profiling the draw alone); the returned image is then empty.
+    pub skip_readback: bool,
+}
+
+/// CPU time spent in each phase of a frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct FrameTimings {
+    /// Palette and uniform writes (and the CPU deformation for the `cpu` mode).
+    pub upload: Duration,
+    pub cpu_deform: Duration,
+    pub record: Duration,
+    pub submit_wait: Duration,
+    pub readback: Duration,
+}
+
+/// What a frame produced.
+pub struct FrameOutput {
+    pub image: image::RgbaImage,
+    /// The deformed surface the GPU drew, when capture was asked for.
+    pub captured: Option<Vec<SurfaceVertex>>,
+    pub timings: FrameTimings,
+}
+
 /// Draws meshes with the toon and outline passes and reads the image back.
 pub struct Renderer {
     // Drop order matters: the ring waits for the GPU before anything below is destroyed.
     commands: CommandRing,
-    toon: Pipeline,
-    outline: Pipeline,
-    pipeline_layout: PipelineLayout,
-    descriptor_set: vk::DescriptorSet,
-    _descriptor_pool: DescriptorPool,
-    _set_layout: DescriptorSetLayout,
+    pipelines: PipelineCache,
+    layout_uniform_palette: PipelineLayout,
+    layout_storage_palette: PipelineLayout,
+    layout_normals: PipelineLayout,
+    frame_set: vk::DescriptorSet,
+    _frame_pool: DescriptorPool,
+    _frame_set_layout: DescriptorSetLayout,
+    mesh_set_layout_uniform: DescriptorSetLayout,
+    mesh_set_layout_storage: DescriptorSetLayout,
+    normals_set_layout: DescriptorSetLayout,
     frame_uniforms: Buffer,
     shade_staging: Buffer,
     shade_image: Image,
     _sampler: Sampler,
     uploaded_shade: Option<ShadeTable>,
+    overlay_buffer: Option<Buffer>,
     target: OffscreenTarget,
     ctx: Arc<Context>,
+}
+
+fn binding(
+    index: u32,
+    ty: vk::DescriptorType,
+    stages: vk::ShaderStageFlags,
+) -> vk::DescriptorSetLayoutBinding<'static> {
+    vk::DescriptorSetLayoutBinding::default()
+        .binding(index)
+        .descriptor_type(ty)
+        .descriptor_count(1)
+        .stage_flags(stages)
 }
 
 impl Renderer {
     pub fn new(ctx: &Arc<Context>, target: TargetDesc) -> Result<Self> {
         let target = OffscreenTarget::new(ctx, target)?;
-        let set_layout = DescriptorSetLayout::new(
+        let all = vk::ShaderStageFlags::VERTEX
+            | vk::ShaderStageFlags::FRAGMENT
+            | vk::ShaderStageFlags::COMPUTE;
+        let deforming = vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::COMPUTE;
+        let frame_set_layout = DescriptorSetLayout::new(
             ctx,
             &[
-                vk::DescriptorSetLayoutBinding::default()
-                    .binding(0)
-                    .descriptor_type(vk::DescriptorType::UNIFORM_BUFFER)
-                    .descriptor_count(1)
-                    .stage_flags(vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT),
-                vk::DescriptorSetLayoutBinding::default()
-                    .binding(1)
-                    .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
-                    .descriptor_count(1)
-                    .stage_flags(vk::ShaderStageFlags::FRAGMENT),
+                binding(0, vk::DescriptorType::UNIFORM_BUFFER, all),
+                binding(
+                    1,
+                    vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+                    vk::ShaderStageFlags::FRAGMENT,
+                ),
             ],
         )?;
-        let descriptor_pool = DescriptorPool::new(
+        let mesh_layout = |palette: vk::DescriptorType| {
+            DescriptorSetLayout::new(
+                ctx,
+                &[
+                    binding(0, palette, deforming),
+                    binding(1, palette, deforming),
+                    binding(2, vk::DescriptorType::UNIFORM_BUFFER, deforming),
+                    binding(3, vk::DescriptorType::STORAGE_BUFFER, deforming),
+                    binding(4, vk::DescriptorType::STORAGE_BUFFER, deforming),
+                    binding(5, vk::DescriptorType::STORAGE_BUFFER, deforming),
+                ],
+            )
+        };
+        let mesh_set_layout_uniform = mesh_layout(vk::DescriptorType::UNIFORM_BUFFER)?;
+        let mesh_set_layout_storage = mesh_layout(vk::DescriptorType::STORAGE_BUFFER)?;
+        let normals_bindings: Vec<_> = (0..5)
+            .map(|i| {
+                binding(
+                    i,
+                    vk::DescriptorType::STORAGE_BUFFER,
+                    vk::ShaderStageFlags::COMPUTE,
+                )
+            })
+            .collect();
+        let normals_set_layout = DescriptorSetLayout::new(ctx, &normals_bindings)?;
+        let push = [vk::PushConstantRange {
+            stage_flags: vk::ShaderStageFlags::COMPUTE,
+            offset: 0,
+            size: std::mem::size_of::<ComputePush>() as u32,
+        }];
+        let layout_uniform_palette =
+            PipelineLayout::new(ctx, &[&frame_set_layout, &mesh_set_layout_uniform], &push)?;
+        let layout_storage_palette =
+            PipelineLayout::new(ctx, &[&frame_set_layout, &mesh_set_layout_storage], &push)?;
+        let layout_normals = PipelineLayout::new(ctx, &[&normals_set_layout], &push)?;
+
+        let frame_pool = DescriptorPool::new(
             ctx,
             1,
             &[
@@ -167,7 +323,7 @@ impl Renderer {
                 },
             ],
         )?;
-        let descriptor_set = descriptor_pool.allocate(&set_layout)?;
+        let frame_set = frame_pool.allocate(&frame_set_layout)?;
         let frame_uniforms = Buffer::new(
             ctx,
             "frame uniforms",
@@ -194,69 +350,27 @@ impl Renderer {
             ),
         )?;
         let sampler = Sampler::nearest_clamped(ctx)?;
-        write_descriptors(ctx, descriptor_set, &frame_uniforms, &shade_image, &sampler);
-
-        let pipeline_layout = PipelineLayout::new(ctx, &[&set_layout], &[])?;
-        let toon_vert = ShaderModule::new(ctx, "toon.vert", shaders::TOON_VERT)?;
-        let toon_frag = ShaderModule::new(ctx, "toon.frag", shaders::TOON_FRAG)?;
-        let outline_vert = ShaderModule::new(ctx, "outline.vert", shaders::OUTLINE_VERT)?;
-        let outline_frag = ShaderModule::new(ctx, "outline.frag", shaders::OUTLINE_FRAG)?;
-        let bindings = mesh_bindings();
-        let attributes = mesh_attributes();
-        let samples = target.draw_image().desc.samples;
-        let surface_desc = GraphicsPipelineDesc {
-            vertex_bindings: &bindings,
-            vertex_attributes: &attributes,
-            topology: vk::PrimitiveTopology::TRIANGLE_LIST,
-            polygon_mode: vk::PolygonMode::FILL,
-            cull_mode: vk::CullModeFlags::BACK,
-            front_face: vk::FrontFace::COUNTER_CLOCKWISE,
-            depth_test: true,
-            depth_write: true,
-            depth_compare: vk::CompareOp::LESS_OR_EQUAL,
-            depth_bias: None,
-            alpha_blend: false,
-            color_format: target::COLOR_FORMAT,
-            depth_format: target.depth_format,
-            samples,
-        };
-        let toon = Pipeline::graphics(
-            ctx,
-            "toon",
-            &toon_vert,
-            &toon_frag,
-            &pipeline_layout,
-            &surface_desc,
-        )?;
-        let outline_attributes = &attributes[..2];
-        let outline_desc = GraphicsPipelineDesc {
-            vertex_bindings: &bindings[..1],
-            vertex_attributes: outline_attributes,
-            // The inverted hull: only back faces, pushed outwards, show around the silhouette.
-            cull_mode: vk::CullModeFlags::FRONT,
-            ..surface_desc.clone()
-        };
-        let outline = Pipeline::graphics(
-            ctx,
-            "outline",
-            &outline_vert,
-            &outline_frag,
-            &pipeline_layout,
-            &outline_desc,
-        )?;
+        write_frame_descriptors(ctx, frame_set, &frame_uniforms, &shade_image, &sampler);
+        let pipelines =
+            PipelineCache::new(ctx, target.depth_format, target.draw_image().desc.samples);
         Ok(Self {
             commands: CommandRing::new(ctx)?,
-            toon,
-            outline,
-            pipeline_layout,
-            descriptor_set,
-            _descriptor_pool: descriptor_pool,
-            _set_layout: set_layout,
+            pipelines,
+            layout_uniform_palette,
+            layout_storage_palette,
+            layout_normals,
+            frame_set,
+            _frame_pool: frame_pool,
+            _frame_set_layout: frame_set_layout,
+            mesh_set_layout_uniform,
+            mesh_set_layout_storage,
+            normals_set_layout,
             frame_uniforms,
             shade_staging,
             shade_image,
             _sampler: sampler,
             uploaded_shade: None,
+            overlay_buffer: None,
             target,
             ctx: ctx.clone(),
         })
@@ -266,22 +380,63 @@ impl Renderer {
         self.target.desc
     }
 
-    /// Renders `meshes` as seen by `view` in `style` and returns the RGBA image.
+    /// The layouts a [`DeformableMesh`] binds.
+    pub fn mesh_layouts(&self) -> MeshLayouts<'_> {
+        MeshLayouts {
+            palette_uniform: &self.mesh_set_layout_uniform,
+            palette_storage: &self.mesh_set_layout_storage,
+            normals: &self.normals_set_layout,
+        }
+    }
+
+    /// Renders `meshes` (undeformed) as seen by `view` in `style`.
     pub fn render(
         &mut self,
         meshes: &[&GpuMesh],
         view: &View,
         style: &Style,
     ) -> Result<image::RgbaImage> {
+        Ok(self
+            .render_frame(
+                Frame {
+                    deform: None,
+                    statics: meshes,
+                    overlay: None,
+                    skip_readback: false,
+                },
+                view,
+                style,
+            )?
+            .image)
+    }
+
+    /// Renders one frame: the deformable mesh (if any), deformed as its settings say, and the
+    /// static meshes.
+    pub fn render_frame(
+        &mut self,
+        mut frame: Frame,
+        view: &View,
+        style: &Style,
+    ) -> Result<FrameOutput> {
+        let mut timings = FrameTimings::default();
+        if let Some(draw) = &frame.deform {
+            draw.settings.check()?;
+        }
         let TargetDesc { width, height, .. } = self.target.desc;
         let aspect = width as f32 / height as f32;
-        // The previous frame is complete before its uniforms are overwritten.
+        let upload_started = Instant::now();
+        // The previous frame is complete before anything it read is overwritten.
         self.commands.wait()?;
         let uniforms = FrameUniforms {
             view: view.camera.view,
             proj: view.camera.projection(aspect),
             light_eye: view.light.direction_eye.extend(0.0),
-            viewport: Vec4::new(width as f32, height as f32, style.outline_width_px, 0.0),
+            viewport: Vec4::new(
+                width as f32,
+                height as f32,
+                style.outline_width_px,
+                style.view_mode as i32 as f32,
+            ),
             outline_color: glam::Vec3::from(style.outline_color).extend(1.0),
         };
         self.frame_uniforms
@@ -291,9 +446,22 @@ impl Renderer {
             self.shade_staging
                 .write(0, bytemuck::cast_slice(&style.shade.texels))?;
         }
+        let overlay_ranges = match frame.overlay {
+            Some(overlay) if !overlay.is_empty() => Some(self.upload_overlay(overlay)?),
+            _ => None,
+        };
+        if let Some(draw) = frame.deform.as_mut() {
+            draw.mesh.write_palette(draw.palette)?;
+            if draw.settings.blend == BlendMode::Cpu {
+                let started = Instant::now();
+                cpu_deform(draw)?;
+                timings.cpu_deform = started.elapsed();
+            }
+        }
+        timings.upload = upload_started.elapsed() - timings.cpu_deform;
 
+        let record_started = Instant::now();
         let cmd = self.commands.begin()?;
-        let device = self.ctx.device();
         if upload_shade {
             let from = if self.uploaded_shade.is_some() {
                 Access::FragmentShaderRead
@@ -303,44 +471,218 @@ impl Renderer {
             self.record_shade_upload(cmd, from);
             self.uploaded_shade = Some(style.shade);
         }
-        self.record_passes(cmd, meshes, style);
-
-        let color = &self.target.color;
-        gpu::sync::record(
-            device,
-            cmd,
-            &[],
-            &[gpu::sync::image_barrier(
-                color.raw,
-                color.desc.full_range(),
-                Access::ColorAttachmentWrite,
-                Access::TransferRead,
-            )],
-        );
-        let region = [self.target.readback_region()];
-        // SAFETY: recording; the image is in TRANSFER_SRC layout and the buffer is large enough.
-        unsafe {
-            device.cmd_copy_image_to_buffer(
-                cmd,
-                color.raw,
-                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-                self.target.readback.raw,
-                &region,
-            )
+        let prepared = match frame.deform.as_mut() {
+            Some(draw) => Some(self.record_deformation(cmd, draw)?),
+            None => None,
         };
+        self.record_passes(cmd, &frame, prepared.as_ref(), overlay_ranges, style)?;
+        let device = self.ctx.device();
+        if !frame.skip_readback {
+            let color = &self.target.color;
+            gpu::sync::record(
+                device,
+                cmd,
+                &[],
+                &[gpu::sync::image_barrier(
+                    color.raw,
+                    color.desc.full_range(),
+                    Access::ColorAttachmentWrite,
+                    Access::TransferRead,
+                )],
+            );
+            let region = [self.target.readback_region()];
+            // SAFETY: recording; the image is in TRANSFER_SRC layout and the buffer is large enough.
+            unsafe {
+                device.cmd_copy_image_to_buffer(
+                    cmd,
+                    color.raw,
+                    vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                    self.target.readback.raw,
+                    &region,
+                )
+            };
+        }
+        let captured_by_gpu = frame.deform.as_ref().is_some_and(|d| d.settings.capture);
         gpu::sync::record(
             device,
             cmd,
-            &[gpu::sync::memory_barrier(
-                Access::TransferWrite,
-                Access::HostRead,
-            )],
+            &[
+                gpu::sync::memory_barrier(Access::TransferWrite, Access::HostRead),
+                gpu::sync::memory_barrier(Access::VertexShaderWrite, Access::HostRead),
+                gpu::sync::memory_barrier(Access::ComputeShaderWrite, Access::HostRead),
+            ][..if captured_by_gpu { 3 } else { 1 }],
             &[],
         );
+        timings.record = record_started.elapsed();
+        let submit_started = Instant::now();
         self.commands.submit_and_wait()?;
-        let pixels = self.target.read_pixels()?;
-        image::RgbaImage::from_raw(width, height, pixels)
-            .ok_or_else(|| Error::Invalid("read-back image has the wrong size".into()))
+        timings.submit_wait = submit_started.elapsed();
+
+        let readback_started = Instant::now();
+        let image = if frame.skip_readback {
+            image::RgbaImage::new(0, 0)
+        } else {
+            let pixels = self.target.read_pixels()?;
+            image::RgbaImage::from_raw(width, height, pixels)
+                .ok_or_else(|| Error::Invalid("read-back image has the wrong size".into()))?
+        };
+        let captured = match &frame.deform {
+            Some(draw) if draw.settings.capture => Some(draw.mesh.read_deformed()?),
+            _ => None,
+        };
+        timings.readback = readback_started.elapsed();
+        Ok(FrameOutput {
+            image,
+            captured,
+            timings,
+        })
+    }
+
+    /// Records the compute passes a deformable draw needs and returns what the surface passes
+    /// bind.
+    fn record_deformation(
+        &mut self,
+        cmd: vk::CommandBuffer,
+        draw: &mut DeformDraw,
+    ) -> Result<PreparedDeform> {
+        let settings = draw.settings;
+        let key = BlendKey {
+            mode: settings.blend,
+            full_path: settings.full_path,
+        };
+        let layouts = MeshLayouts {
+            palette_uniform: &self.mesh_set_layout_uniform,
+            palette_storage: &self.mesh_set_layout_storage,
+            normals: &self.normals_set_layout,
+        };
+        let matrix_palette = !draw.palette.is_translation_only();
+        let mesh = &mut *draw.mesh;
+        let palette_storage = mesh.palette_storage;
+        let layout = if palette_storage {
+            &self.layout_storage_palette
+        } else {
+            &self.layout_uniform_palette
+        };
+        let lattice = mesh.lattice;
+        let blend = mesh.blend(key, &layouts)?;
+        let mut spec = DeformSpec::new(&lattice, settings.normals, matrix_palette);
+        spec.top_k = blend.top_k;
+        spec.implicit_last = blend.implicit_last;
+        let (blend_kind, set, vertex_blend, top) =
+            (blend.compute_kind, blend.set, blend.blend, blend.top);
+        let attribute_buffers: Vec<vk::Buffer> =
+            blend.attribute_buffers.iter().map(|b| b.raw).collect();
+        let vertex_count = mesh.vertex_count;
+        let push = ComputePush { vertex_count };
+        let groups = vertex_count.div_ceil(64);
+        let device = self.ctx.device().clone();
+        let uses_buffer = settings.draws_deformed_buffer();
+        if uses_buffer && settings.blend != BlendMode::Cpu {
+            let pipeline = self.pipelines.compute(
+                ComputeKey {
+                    kind: blend_kind,
+                    palette_storage,
+                    spec,
+                },
+                layout,
+            )?;
+            // SAFETY: recording; the set and pipeline match `layout`, and the previous frame
+            // (the last reader of the deformed buffer) has completed.
+            unsafe {
+                device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, pipeline);
+                device.cmd_bind_descriptor_sets(
+                    cmd,
+                    vk::PipelineBindPoint::COMPUTE,
+                    layout.raw,
+                    1,
+                    &[set],
+                    &[],
+                );
+                device.cmd_push_constants(
+                    cmd,
+                    layout.raw,
+                    vk::ShaderStageFlags::COMPUTE,
+                    0,
+                    bytemuck::bytes_of(&push),
+                );
+                device.cmd_dispatch(cmd, groups, 1, 1);
+            }
+        }
+        if settings.normals == NormalMode::Recompute {
+            if settings.blend != BlendMode::Cpu {
+                gpu::sync::record(
+                    &device,
+                    cmd,
+                    &[gpu::sync::memory_barrier(
+                        Access::ComputeShaderWrite,
+                        Access::ComputeShaderWrite,
+                    )],
+                    &[],
+                );
+            }
+            let normals_set = mesh.normals_set(&layouts)?;
+            let pipeline = self.pipelines.normals(&self.layout_normals)?;
+            // SAFETY: as above; the barrier orders the pre-pass writes before these reads.
+            unsafe {
+                device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, pipeline);
+                device.cmd_bind_descriptor_sets(
+                    cmd,
+                    vk::PipelineBindPoint::COMPUTE,
+                    self.layout_normals.raw,
+                    0,
+                    &[normals_set],
+                    &[],
+                );
+                device.cmd_push_constants(
+                    cmd,
+                    self.layout_normals.raw,
+                    vk::ShaderStageFlags::COMPUTE,
+                    0,
+                    bytemuck::bytes_of(&push),
+                );
+                device.cmd_dispatch(cmd, groups, 1, 1);
+            }
+        }
+        if uses_buffer {
+            gpu::sync::record(
+                &device,
+                cmd,
+                &[gpu::sync::memory_barrier(
+                    Access::ComputeShaderWrite,
+                    Access::VertexInput,
+                )],
+                &[],
+            );
+        }
+        Ok(PreparedDeform {
+            set,
+            palette_storage,
+            spec: if uses_buffer {
+                DeformSpec::passthrough()
+            } else {
+                spec
+            },
+            blend: if uses_buffer {
+                VertexBlend::None
+            } else {
+                vertex_blend
+            },
+            top,
+            capture: settings.capture && !uses_buffer,
+            surface: if uses_buffer {
+                mesh.deformed.raw
+            } else {
+                mesh.surface.raw
+            },
+            colors: mesh.colors.raw,
+            attributes: if uses_buffer {
+                Vec::new()
+            } else {
+                attribute_buffers
+            },
+            indices: mesh.index_buffer.raw,
+            index_count: mesh.index_count,
+        })
     }
 
     fn record_shade_upload(&self, cmd: vk::CommandBuffer, from: Access) {
@@ -390,10 +732,106 @@ impl Renderer {
         );
     }
 
-    fn record_passes(&self, cmd: vk::CommandBuffer, meshes: &[&GpuMesh], style: &Style) {
-        let device = self.ctx.device();
+    /// Writes `overlay` into the (grown as needed) overlay buffer; returns the vertex ranges of
+    /// its triangles, lines and points.
+    fn upload_overlay(&mut self, overlay: &Overlay) -> Result<[(u32, u32); 3]> {
+        let mut vertices = Vec::with_capacity(
+            overlay.triangles.len() + overlay.lines.len() + overlay.points.len(),
+        );
+        let mut ranges = [(0u32, 0u32); 3];
+        for (slot, part) in [&overlay.triangles, &overlay.lines, &overlay.points]
+            .into_iter()
+            .enumerate()
+        {
+            ranges[slot] = (vertices.len() as u32, part.len() as u32);
+            vertices.extend_from_slice(part);
+        }
+        let bytes: &[u8] = bytemuck::cast_slice(&vertices);
+        let too_small = self
+            .overlay_buffer
+            .as_ref()
+            .is_none_or(|b| (b.desc.size as usize) < bytes.len());
+        if too_small {
+            let size = (bytes.len() as u64).next_power_of_two().max(4096);
+            self.overlay_buffer = Some(Buffer::new(
+                &self.ctx,
+                "overlay",
+                BufferDesc::new_cpu_to_gpu(size, vk::BufferUsageFlags::VERTEX_BUFFER),
+            )?);
+        }
+        if let Some(buffer) = self.overlay_buffer.as_mut() {
+            buffer.write(0, bytes)?;
+        }
+        Ok(ranges)
+    }
+
+    fn record_passes(
+        &mut self,
+        cmd: vk::CommandBuffer,
+        frame: &Frame,
+        deform: Option<&PreparedDeform>,
+        overlay: Option<[(u32, u32); 3]>,
+        style: &Style,
+    ) -> Result<()> {
+        let device = self.ctx.device().clone();
+        let TargetDesc { width, height, .. } = self.target.desc;
+        // Pipelines first: building one must not happen inside the rendering scope's borrows.
+        let passes: &[Pass] = if style.outline_width_px > 0.0 {
+            &[Pass::Toon, Pass::Outline]
+        } else {
+            &[Pass::Toon]
+        };
+        let mut static_pipelines = Vec::new();
+        let mut deform_pipelines = Vec::new();
+        for &pass in passes {
+            let static_key = SurfaceKey {
+                blend: VertexBlend::None,
+                palette_storage: false,
+                capture: false,
+                pass,
+                spec: DeformSpec::passthrough(),
+                top: None,
+            };
+            static_pipelines.push(
+                self.pipelines
+                    .surface(static_key, &self.layout_uniform_palette)?,
+            );
+            if let Some(d) = deform {
+                let key = SurfaceKey {
+                    blend: d.blend,
+                    palette_storage: d.palette_storage,
+                    capture: d.capture && pass == Pass::Toon,
+                    pass,
+                    spec: d.spec,
+                    top: d.top,
+                };
+                let layout = if d.palette_storage {
+                    &self.layout_storage_palette
+                } else {
+                    &self.layout_uniform_palette
+                };
+                deform_pipelines.push((self.pipelines.surface(key, layout)?, layout.raw));
+            }
+        }
+        let topologies = [
+            vk::PrimitiveTopology::TRIANGLE_LIST,
+            vk::PrimitiveTopology::LINE_LIST,
+            vk::PrimitiveTopology::POINT_LIST,
+        ];
+        let mut overlay_draws = Vec::new();
+        if let (Some(ranges), Some(buffer)) = (overlay, self.overlay_buffer.as_ref()) {
+            let buffer = buffer.raw;
+            for (topology, (first, count)) in topologies.into_iter().zip(ranges) {
+                if count > 0 {
+                    let pipeline = self
+                        .pipelines
+                        .overlay(topology, &self.layout_uniform_palette)?;
+                    overlay_draws.push((pipeline, buffer, first, count));
+                }
+            }
+        }
+
         let target = &self.target;
-        let TargetDesc { width, height, .. } = target.desc;
         let draw = target.draw_image();
         let mut barriers = vec![
             gpu::sync::image_barrier(
@@ -417,7 +855,7 @@ impl Renderer {
                 Access::ColorAttachmentWrite,
             ));
         }
-        gpu::sync::record(device, cmd, &[], &barriers);
+        gpu::sync::record(&device, cmd, &[], &barriers);
 
         let [r, g, b] = style.background;
         let mut color_attachment = vk::RenderingAttachmentInfo::default()
@@ -466,8 +904,8 @@ impl Renderer {
             min_depth: 0.0,
             max_depth: 1.0,
         };
-        // SAFETY: recording; every handle below is owned by this renderer or by `meshes`, which
-        // the caller keeps alive until `render` returns (it waits for the GPU).
+        // SAFETY: recording; every handle is owned by this renderer or by the meshes of
+        // `frame`, which outlive the submission because `render_frame` waits for it.
         unsafe {
             device.cmd_begin_rendering(cmd, &rendering);
             device.cmd_set_viewport(cmd, 0, &[viewport]);
@@ -475,74 +913,138 @@ impl Renderer {
             device.cmd_bind_descriptor_sets(
                 cmd,
                 vk::PipelineBindPoint::GRAPHICS,
-                self.pipeline_layout.raw,
+                self.layout_uniform_palette.raw,
                 0,
-                &[self.descriptor_set],
+                &[self.frame_set],
                 &[],
             );
-            device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, self.toon.raw);
-            for mesh in meshes {
-                device.cmd_bind_vertex_buffers(
+            for (pass_index, _) in passes.iter().enumerate() {
+                device.cmd_bind_pipeline(
                     cmd,
-                    0,
-                    &[mesh.surface.raw, mesh.colors.raw],
-                    &[0, 0],
+                    vk::PipelineBindPoint::GRAPHICS,
+                    static_pipelines[pass_index],
                 );
-                device.cmd_bind_index_buffer(cmd, mesh.indices.raw, 0, vk::IndexType::UINT32);
-                device.cmd_draw_indexed(cmd, mesh.index_count, 1, 0, 0, 0);
-            }
-            if style.outline_width_px > 0.0 {
-                device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, self.outline.raw);
-                for mesh in meshes {
-                    device.cmd_bind_vertex_buffers(cmd, 0, &[mesh.surface.raw], &[0]);
+                for mesh in frame.statics {
+                    device.cmd_bind_vertex_buffers(
+                        cmd,
+                        0,
+                        &[mesh.surface.raw, mesh.colors.raw],
+                        &[0, 0],
+                    );
                     device.cmd_bind_index_buffer(cmd, mesh.indices.raw, 0, vk::IndexType::UINT32);
                     device.cmd_draw_indexed(cmd, mesh.index_count, 1, 0, 0, 0);
                 }
+                if let Some(d) = deform {
+                    let (pipeline, layout) = deform_pipelines[pass_index];
+                    device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, pipeline);
+                    // Set 0 stays bound: both layouts share it (compatible up to set 0).
+                    device.cmd_bind_descriptor_sets(
+                        cmd,
+                        vk::PipelineBindPoint::GRAPHICS,
+                        layout,
+                        1,
+                        &[d.set],
+                        &[],
+                    );
+                    let mut buffers = vec![d.surface, d.colors];
+                    buffers.extend_from_slice(&d.attributes);
+                    let offsets = vec![0u64; buffers.len()];
+                    device.cmd_bind_vertex_buffers(cmd, 0, &buffers, &offsets);
+                    device.cmd_bind_index_buffer(cmd, d.indices, 0, vk::IndexType::UINT32);
+                    device.cmd_draw_indexed(cmd, d.index_count, 1, 0, 0, 0);
+                }
+            }
+            for &(pipeline, buffer, first, count) in &overlay_draws {
+                device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, pipeline);
+                device.cmd_bind_vertex_buffers(cmd, 0, &[buffer], &[0]);
+                device.cmd_draw(cmd, count, 1, first, 0);
             }
             device.cmd_end_rendering(cmd);
         }
+        Ok(())
     }
 }
 
-fn mesh_bindings() -> [vk::VertexInputBindingDescription; 2] {
-    [
-        vk::VertexInputBindingDescription {
-            binding: 0,
-            stride: std::mem::size_of::<SurfaceVertex>() as u32,
-            input_rate: vk::VertexInputRate::VERTEX,
-        },
-        vk::VertexInputBindingDescription {
-            binding: 1,
-            stride: 4,
-            input_rate: vk::VertexInputRate::VERTEX,
-        },
-    ]
+/// What the surface passes bind for the deformable mesh.
+struct PreparedDeform {
+    set: vk::DescriptorSet,
+    palette_storage: bool,
+    spec: DeformSpec,
+    blend: VertexBlend,
+    top: Option<pipelines::TopFormats>,
+    capture: bool,
+    surface: vk::Buffer,
+    colors: vk::Buffer,
+    attributes: Vec<vk::Buffer>,
+    indices: vk::Buffer,
+    index_count: u32,
 }
 
-fn mesh_attributes() -> [vk::VertexInputAttributeDescription; 3] {
-    [
-        vk::VertexInputAttributeDescription {
-            location: 0,
-            binding: 0,
-            format: vk::Format::R32G32B32_SFLOAT,
-            offset: 0,
-        },
-        vk::VertexInputAttributeDescription {
-            location: 1,
-            binding: 0,
-            format: vk::Format::R32G32B32_SFLOAT,
-            offset: 12,
-        },
-        vk::VertexInputAttributeDescription {
-            location: 2,
-            binding: 1,
-            format: vk::Format::R8G8B8A8_UNORM,
-            offset: 0,
-        },
-    ]
+/// The article's path: deform on the CPU straight into the mapped vertex buffer.
+fn cpu_deform(draw: &mut DeformDraw) -> Result<()> {
+    let mesh = &mut *draw.mesh;
+    let lattice = mesh.lattice;
+    let normals = match draw.settings.normals {
+        // Recomputed on the GPU afterwards from the CPU-deformed positions.
+        NormalMode::Recompute => NormalMode::Rest,
+        other => other,
+    };
+    let rest = std::mem::take(&mut mesh.rest);
+    let result = (|| {
+        let out = mesh.deformed_mut()?;
+        FastDeformer::new(&lattice, draw.palette)?.deform_into(&rest, normals, out)
+    })();
+    mesh.rest = rest;
+    result
 }
 
-fn write_descriptors(
+/// Deforms `rest` on the CPU with the semantics of the GPU `mode` (pruned weights packed the
+/// GPU's way for top-K), for comparisons against captured GPU output.
+pub fn cpu_reference(
+    mesh: &DeformableMesh,
+    palette: &Palette,
+    settings: &DeformSettings,
+) -> Result<Vec<SurfaceVertex>> {
+    let mut out = vec![SurfaceVertex::default(); mesh.rest.len()];
+    let normals = if settings.normals == NormalMode::Recompute {
+        NormalMode::Rest
+    } else {
+        settings.normals
+    };
+    match settings.blend {
+        BlendMode::Top { k, mode } => {
+            let key = BlendKey {
+                mode: settings.blend,
+                full_path: settings.full_path,
+            };
+            let pruned = match mesh.pruned(key) {
+                Some(p) => p.clone(),
+                None => {
+                    let mut p = crate::ffd::PrunedWeights::new(
+                        &mesh.lattice,
+                        &mesh.rest_points(),
+                        k,
+                        mode,
+                    )?;
+                    p.pack(mesh.lattice.cv_count());
+                    p
+                }
+            };
+            let fast = FastPalette::new(&mesh.lattice, palette)?;
+            deform_pruned(&fast, &pruned, &mesh.rest, normals, &mut out)?;
+        }
+        BlendMode::Full64 | BlendMode::Exact | BlendMode::Cpu => {
+            FastDeformer::new(&mesh.lattice, palette)?
+                .deform_into(&mesh.rest, normals, &mut out)?;
+        }
+    }
+    if settings.normals == NormalMode::Recompute {
+        crate::ffd::deform::recompute_normals(&mut out, &mesh.indices, &mesh.groups);
+    }
+    Ok(out)
+}
+
+fn write_frame_descriptors(
     ctx: &Context,
     set: vk::DescriptorSet,
     uniforms: &Buffer,
@@ -573,4 +1075,86 @@ fn write_descriptors(
     ];
     // SAFETY: the set is not in use by any pending command buffer (none exist yet).
     unsafe { ctx.device().update_descriptor_sets(&writes, &[]) };
+}
+
+/// Deforms `mesh` on the GPU as `settings` say (capture forced on) and returns the deformed
+/// surface the GPU drew, read back from the compute output or the capturing vertex shader.
+pub fn capture_deformed(
+    ctx: &Arc<Context>,
+    mesh: &Mesh,
+    lattice: &crate::ffd::Lattice,
+    palette: &Palette,
+    settings: DeformSettings,
+) -> Result<Vec<SurfaceVertex>> {
+    let mut renderer = Renderer::new(
+        ctx,
+        TargetDesc {
+            width: 1,
+            height: 1,
+            samples: 1,
+        },
+    )?;
+    let mut deformable = DeformableMesh::new(ctx, mesh, lattice)?;
+    capture_with(&mut renderer, &mut deformable, palette, settings)
+}
+
+/// [`capture_deformed`] with an existing renderer and mesh (so blend data is built once).
+pub fn capture_with(
+    renderer: &mut Renderer,
+    mesh: &mut DeformableMesh,
+    palette: &Palette,
+    settings: DeformSettings,
+) -> Result<Vec<SurfaceVertex>> {
+    let settings = DeformSettings {
+        capture: true,
+        ..settings
+    };
+    let camera = Camera::look_at(glam::Vec3::Z, glam::Vec3::ZERO, glam::Vec3::Y, 60.0);
+    let view = View {
+        camera,
+        light: Light::demo(),
+    };
+    let style = Style {
+        outline_width_px: 0.0,
+        ..Style::default()
+    };
+    let output = renderer.render_frame(
+        Frame {
+            deform: Some(DeformDraw {
+                mesh,
+                palette,
+                settings,
+            }),
+            statics: &[],
+            overlay: None,
+            skip_readback: true,
+        },
+        &view,
+        &style,
+    )?;
+    output
+        .captured
+        .ok_or_else(|| Error::Invalid("the frame captured nothing".into()))
+}
+
+/// A point cloud as a "mesh" of degenerate triangles, one per vertex, so that the vertex
+/// stage (and its capture) runs once for each point.
+pub fn point_mesh(vertices: &[SurfaceVertex]) -> Mesh {
+    Mesh {
+        name: "points".into(),
+        positions: vertices
+            .iter()
+            .map(|v| glam::Vec3::from(v.position))
+            .collect(),
+        normals: vertices
+            .iter()
+            .map(|v| glam::Vec3::from(v.normal))
+            .collect(),
+        vertex_materials: vec![0; vertices.len()],
+        indices: (0..vertices.len() as u32).flat_map(|i| [i, i, i]).collect(),
+        materials: vec![crate::mesh::Material {
+            name: "default".into(),
+            color: crate::mesh::DEFAULT_COLOR,
+        }],
+    }
 }

@@ -12,12 +12,24 @@ pub struct FrameUniforms {
     pub proj: Mat4,
     /// xyz: unit direction towards the light in eye space.
     pub light_eye: Vec4,
-    /// xy: target size in pixels; z: outline width in pixels.
+    /// xy: target size in pixels; z: outline width in pixels; w: view mode (see [`ViewMode`]).
     pub viewport: Vec4,
     /// rgb: outline colour.
     pub outline_color: Vec4,
 }
 const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 2 * 64 + 3 * 16);
+
+/// What the surface shows (`VIEW_*` in `shaders/common.glsl`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ViewMode {
+    /// Material colour times the shade table.
+    #[default]
+    Toon = 0,
+    /// The eye-space normal as a colour, unshaded: shows normal errors that toon bands hide.
+    Normals = 1,
+    /// The colour stream as it is, unshaded (influence heatmaps).
+    Color = 2,
+}
 
 /// Binding 0 of the mesh: where each vertex is and which way it faces. The CPU deformers
 /// write this layout straight into a mapped vertex buffer.
@@ -32,4 +44,39 @@ pub type ColorVertex = [u8; 4];
 pub fn color_to_unorm8(color: [f32; 3]) -> ColorVertex {
     let q = |c: f32| (c.clamp(0.0, 1.0) * 255.0).round() as u8;
     [q(color[0]), q(color[1]), q(color[2]), 255]
+}
+
+/// `LatticeBlock` in `shaders/deform.glsl` (std140).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct LatticeUniforms {
+    /// World to (u, v, w).
+    pub to_local: Mat4,
+    /// Upper 3x3: derivatives by (u, v, w) to derivatives by world position.
+    pub to_world_gradient: Mat4,
+}
+const _: () = assert!(std::mem::size_of::<LatticeUniforms>() == 128);
+
+impl LatticeUniforms {
+    pub fn new(lattice: &crate::ffd::Lattice) -> Self {
+        use glam::{DMat3, DMat4};
+        let rotation = lattice.axes();
+        let inverse_extent = lattice.extent.recip();
+        // uvw = (Rᵀ·x − min) / extent
+        let to_local = DMat4::from_scale(inverse_extent)
+            * DMat4::from_translation(-lattice.min)
+            * DMat4::from_mat3(rotation.transpose());
+        let gradient = rotation * DMat3::from_diagonal(inverse_extent);
+        Self {
+            to_local: to_local.as_mat4(),
+            to_world_gradient: DMat4::from_mat3(gradient).as_mat4(),
+        }
+    }
+}
+
+/// Push constants of the compute passes.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct ComputePush {
+    pub vertex_count: u32,
 }

@@ -2,4 +2,5 @@
 //! the charts that show them. Domain code: no Vulkan here.
 
 pub mod chart;
+pub mod colormap;
 pub mod pruning;

@@ -1,0 +1,114 @@
+#version 450
+// The surface vertex shader of every pass: reads the rest (or already deformed) vertex,
+// deforms it with the blend mode of its variant, then either shades it for the toon pass or
+// pushes it out for the outline pass. With CAPTURE it also stores the deformed vertex, so the
+// GPU path actually drawn can be read back.
+//
+// @variants BLEND_NONE BLEND_TOP4 BLEND_TOP8 BLEND_FULL_ATTR BLEND_FULL_SSBO BLEND_EXACT
+// @variants PALETTE_UBO PALETTE_SSBO
+// @variants DRAW CAPTURE
+
+#include "common.glsl"
+
+layout(constant_id = 10) const int PASS = 0; // 0 toon, 1 outline
+
+layout(location = 0) in vec3 in_position;
+layout(location = 1) in vec3 in_normal;
+layout(location = 2) in vec4 in_color;
+
+#if defined(BLEND_TOP4) || defined(BLEND_TOP8)
+layout(location = 3) in uvec4 in_indices0;
+layout(location = 4) in vec4 in_weights0;
+#endif
+#ifdef BLEND_TOP8
+layout(location = 5) in uvec4 in_indices1;
+layout(location = 6) in vec4 in_weights1;
+#endif
+#ifdef BLEND_FULL_ATTR
+// 64 weights as 16 vec4 attributes (zero past the lattice's CV count).
+layout(location = 3) in vec4 in_full_weights[16];
+#define FULL_WEIGHT(i) in_full_weights[(i) >> 2][(i) & 3]
+#endif
+#ifdef BLEND_FULL_SSBO
+layout(set = 1, binding = 4, std430) readonly buffer FullWeights { float w[]; } full_weights;
+#define FULL_WEIGHT(i) full_weights.w[gl_VertexIndex * CV_COUNT + (i)]
+#endif
+
+#include "deform.glsl"
+
+#ifdef CAPTURE
+// The deformed surface, six floats per vertex (position, normal): SurfaceVertex on the CPU.
+layout(set = 1, binding = 3, std430) writeonly buffer Captured { float v[]; } captured;
+#endif
+
+layout(location = 0) out vec3 out_color;
+layout(location = 1) out float out_shade;
+
+Deformed deform(vec3 x, vec3 n) {
+#if defined(BLEND_TOP4) || defined(BLEND_TOP8)
+    uint indices[8];
+    float weights[8];
+    int count = 4;
+    for (int s = 0; s < 4; ++s) {
+        indices[s] = in_indices0[s];
+        weights[s] = in_weights0[s];
+    }
+#ifdef BLEND_TOP8
+    count = 8;
+    for (int s = 0; s < 4; ++s) {
+        indices[4 + s] = in_indices1[s];
+        weights[4 + s] = in_weights1[s];
+    }
+#endif
+    if (IMPLICIT_LAST) {
+        float others = 0.0;
+        for (int s = 0; s < count - 1; ++s) {
+            others += weights[s];
+        }
+        weights[count - 1] = 1.0 - others;
+    }
+    return blend_pruned(x, n, indices, weights, count);
+#elif defined(BLEND_FULL_ATTR) || defined(BLEND_FULL_SSBO)
+    return blend_full(x, n);
+#elif defined(BLEND_EXACT)
+    return blend_exact(x, n);
+#else
+    return Deformed(x, n);
+#endif
+}
+
+void main() {
+    Deformed v = deform(in_position, in_normal);
+#ifdef CAPTURE
+    int base = gl_VertexIndex * 6;
+    captured.v[base + 0] = v.position.x;
+    captured.v[base + 1] = v.position.y;
+    captured.v[base + 2] = v.position.z;
+    captured.v[base + 3] = v.normal.x;
+    captured.v[base + 4] = v.normal.y;
+    captured.v[base + 5] = v.normal.z;
+#endif
+    vec4 eye = frame.view * vec4(v.position, 1.0);
+    vec3 normal_eye = unit_or(mat3(frame.view) * v.normal, vec3(0.0));
+    vec4 clip = frame.proj * eye;
+    if (PASS == 1) {
+        // The inverted hull: push back faces out along the screen-space normal by a fixed
+        // number of pixels (2 / size per pixel in clip units, times w to undo the divide).
+        vec2 direction = (frame.proj * vec4(normal_eye, 0.0)).xy;
+        float len = length(direction);
+        direction = len > 1e-12 ? direction / len : vec2(0.0);
+        clip.xy += direction * frame.viewport.z * 2.0 / frame.viewport.xy * clip.w;
+    }
+    int mode = int(frame.viewport.w);
+    if (mode == VIEW_NORMALS) {
+        out_color = normal_eye * 0.5 + 0.5;
+        out_shade = -1.0;
+    } else if (mode == VIEW_COLOR) {
+        out_color = in_color.rgb;
+        out_shade = -1.0;
+    } else {
+        out_color = in_color.rgb;
+        out_shade = max(0.0, dot(normal_eye, frame.light_eye.xyz));
+    }
+    gl_Position = clip;
+}

@@ -1,0 +1,149 @@
+//! Generated meshes for tests, benchmarks and profiling sweeps: a dense ellipsoid of any size
+//! and midpoint subdivision of a model (four triangles per triangle per level).
+
+use std::collections::HashMap;
+
+use glam::Vec3;
+
+use super::{Bounds, Material, Mesh, smooth_normals};
+
+/// A closed UV ellipsoid filling `bounds`, with at least `target_vertices` vertices (one
+/// vertex per pole, the seam column duplicated), counter-clockwise outwards.
+pub fn ellipsoid(bounds: &Bounds, target_vertices: usize, color: [f32; 3]) -> Mesh {
+    // 2 + (rings - 1) x (segments + 1) vertices with segments = 2 rings.
+    let rings = ((target_vertices as f64 / 2.0).sqrt().ceil() as usize).max(3);
+    let segments = 2 * rings;
+    let center = bounds.center();
+    let half = (bounds.max - bounds.min) * 0.5;
+    let row = segments + 1;
+    let mut positions = Vec::with_capacity(2 + (rings - 1) * row);
+    positions.push(center + Vec3::Y * half);
+    for r in 1..rings {
+        let theta = std::f32::consts::PI * r as f32 / rings as f32;
+        for s in 0..=segments {
+            let phi = std::f32::consts::TAU * s as f32 / segments as f32;
+            let unit = Vec3::new(
+                theta.sin() * phi.cos(),
+                theta.cos(),
+                theta.sin() * phi.sin(),
+            );
+            positions.push(center + unit * half);
+        }
+    }
+    positions.push(center - Vec3::Y * half);
+    let top = 0u32;
+    let bottom = (positions.len() - 1) as u32;
+    let ring = |r: usize, s: usize| (1 + (r - 1) * row + s) as u32;
+    let mut indices = Vec::with_capacity(rings * segments * 6);
+    for s in 0..segments {
+        indices.extend_from_slice(&[top, ring(1, s + 1), ring(1, s)]);
+        indices.extend_from_slice(&[bottom, ring(rings - 1, s), ring(rings - 1, s + 1)]);
+    }
+    for r in 1..rings - 1 {
+        for s in 0..segments {
+            let (a, b) = (ring(r, s), ring(r + 1, s));
+            indices.extend_from_slice(&[a, a + 1, b, a + 1, b + 1, b]);
+        }
+    }
+    finish("generated ellipsoid", positions, indices, color)
+}
+
+/// Splits every triangle into four at its edge midpoints, `levels` times. Colours and
+/// materials carry over; normals are recomputed smooth. The shape does not change.
+pub fn subdivide(mesh: &Mesh, levels: usize) -> Mesh {
+    let mut positions = mesh.positions.clone();
+    let mut materials = mesh.vertex_materials.clone();
+    let mut indices = mesh.indices.clone();
+    for _ in 0..levels {
+        let mut midpoint: HashMap<(u32, u32), u32> = HashMap::new();
+        let mut next = Vec::with_capacity(indices.len() * 4);
+        for t in indices.chunks_exact(3) {
+            let mut mid = |a: u32, b: u32| -> u32 {
+                let key = (a.min(b), a.max(b));
+                *midpoint.entry(key).or_insert_with(|| {
+                    positions.push((positions[a as usize] + positions[b as usize]) * 0.5);
+                    materials.push(materials[a as usize]);
+                    (positions.len() - 1) as u32
+                })
+            };
+            let (a, b, c) = (t[0], t[1], t[2]);
+            let (ab, bc, ca) = (mid(a, b), mid(b, c), mid(c, a));
+            next.extend_from_slice(&[a, ab, ca, ab, b, bc, ca, bc, c, ab, bc, ca]);
+        }
+        indices = next;
+    }
+    let normals = smooth_normals(&positions, &indices);
+    Mesh {
+        name: format!("{} subdivided x{levels}", mesh.name),
+        positions,
+        normals,
+        vertex_materials: materials,
+        indices,
+        materials: mesh.materials.clone(),
+    }
+}
+
+/// Subdivides `mesh` until it has at least `target_vertices` vertices.
+pub fn subdivide_to(mesh: &Mesh, target_vertices: usize) -> Mesh {
+    let mut levels = 0;
+    let mut estimate = mesh.vertex_count();
+    while estimate < target_vertices && levels < 8 {
+        // Each level adds one vertex per edge (about 1.5 per triangle).
+        estimate += (mesh.triangle_count() * 4usize.pow(levels as u32)) * 3 / 2;
+        levels += 1;
+    }
+    subdivide(mesh, levels)
+}
+
+fn finish(name: &str, positions: Vec<Vec3>, indices: Vec<u32>, color: [f32; 3]) -> Mesh {
+    let normals = smooth_normals(&positions, &indices);
+    Mesh {
+        name: name.into(),
+        vertex_materials: vec![0; positions.len()],
+        positions,
+        normals,
+        indices,
+        materials: vec![Material {
+            name: "generated".into(),
+            color,
+        }],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ellipsoid_has_the_requested_size_and_faces_outwards() {
+        let bounds = Bounds {
+            min: Vec3::new(-2.0, 0.0, -5.0),
+            max: Vec3::new(2.0, 4.0, 5.0),
+        };
+        let mesh = ellipsoid(&bounds, 100_000, [1.0, 0.8, 0.0]);
+        assert!(mesh.vertex_count() >= 100_000 && mesh.vertex_count() < 110_000);
+        let center = bounds.center();
+        let inward = mesh
+            .positions
+            .iter()
+            .zip(&mesh.normals)
+            .filter(|(p, n)| (**p - center).dot(**n) < 0.0)
+            .count();
+        assert_eq!(inward, 0);
+        let b = mesh.bounds();
+        assert!((b.max - bounds.max).length() < 1e-3 && (b.min - bounds.min).length() < 1e-3);
+    }
+
+    #[test]
+    fn subdivision_quadruples_triangles_and_keeps_bounds() {
+        let bounds = Bounds {
+            min: Vec3::ZERO,
+            max: Vec3::ONE,
+        };
+        let mesh = ellipsoid(&bounds, 100, [1.0; 3]);
+        let finer = subdivide(&mesh, 2);
+        assert_eq!(finer.triangle_count(), mesh.triangle_count() * 16);
+        assert_eq!(finer.bounds(), mesh.bounds());
+        assert!(subdivide_to(&mesh, 2000).vertex_count() >= 2000);
+    }
+}

@@ -1,0 +1,527 @@
+//! A mesh on the GPU together with its lattice: the per-mesh half of hardware vertex blending.
+//!
+//! Ownership: a [`DeformableMesh`] owns its vertex buffers, the palette, displacement and
+//! lattice uniform buffers, the deformed-surface buffer (written by the CPU path, the compute
+//! pre-pass or a capturing vertex shader, and read back for capture), the blend data of every
+//! mode drawn so far (built on first use) and the descriptor sets that bind them (set 1).
+//! The renderer waits for its fence before writing any of these, so nothing is written while
+//! the GPU reads it.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use ash::vk;
+use glam::DVec3;
+
+use super::pipelines::{TopFormats, VertexBlend};
+use super::uniforms::{LatticeUniforms, color_to_unorm8};
+use crate::ffd::prune::{IndexFormat, WeightFormat};
+use crate::ffd::{BlendMode, Lattice, Palette, PrunedWeights};
+use crate::gpu::{Buffer, BufferDesc, Context, DescriptorPool, DescriptorSetLayout};
+use crate::mesh::{Mesh, PositionGroups, SurfaceVertex};
+use crate::{Error, Result};
+
+/// How many blend modes one mesh can hold descriptor sets for.
+const MAX_BLEND_SETS: u32 = 24;
+
+/// The descriptor set layouts a deformable mesh binds (owned by the renderer).
+pub struct MeshLayouts<'a> {
+    pub palette_uniform: &'a DescriptorSetLayout,
+    pub palette_storage: &'a DescriptorSetLayout,
+    pub normals: &'a DescriptorSetLayout,
+}
+
+/// What a blend mode stores on the GPU.
+pub struct BlendData {
+    /// The vertex-shader variant and the attribute formats.
+    pub blend: VertexBlend,
+    pub top: Option<TopFormats>,
+    /// The pruned weights exactly as the GPU blends them (for top-K modes).
+    pub pruned: Option<PrunedWeights>,
+    /// Vertex bindings 2 and 3 (top-K indices and weights, or all 64 weights in binding 2).
+    pub attribute_buffers: Vec<Buffer>,
+    /// Storage words for the compute pre-pass and the storage full path.
+    pub words: Buffer,
+    /// Set 1 with these buffers bound.
+    pub set: vk::DescriptorSet,
+    /// 0 copy, 1 top-K, 2 full, 3 exact: `BLEND_KIND` of the compute pre-pass.
+    pub compute_kind: i32,
+    pub top_k: i32,
+    pub implicit_last: bool,
+}
+
+/// Where all-weights modes keep their 64 weights.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum FullPath {
+    /// 16 vec4 vertex attributes when the device has enough, else a storage buffer.
+    #[default]
+    Auto,
+    Attributes,
+    Storage,
+}
+
+/// The key of one mode's blend data.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct BlendKey {
+    pub mode: BlendMode,
+    pub full_path: FullPath,
+}
+
+/// A mesh, its lattice, and everything needed to draw it deformed.
+pub struct DeformableMesh {
+    pub lattice: Lattice,
+    pub vertex_count: u32,
+    pub index_count: u32,
+    /// The rest surface on the CPU (the CPU deformers' input).
+    pub rest: Vec<SurfaceVertex>,
+    pub indices: Vec<u32>,
+    /// Vertices grouped by rest position, for recomputed normals.
+    pub groups: PositionGroups,
+    pub palette_storage: bool,
+    blends: HashMap<BlendKey, BlendData>,
+    normals_set: Option<(vk::DescriptorSet, Vec<Buffer>)>,
+    // GPU buffers; the pool goes last so sets never outlive it in any drop order.
+    pub surface: Buffer,
+    pub colors: Buffer,
+    pub index_buffer: Buffer,
+    /// The deformed surface: CPU-written, pre-pass output, or capture target.
+    pub deformed: Buffer,
+    pub palette: Buffer,
+    pub displacement: Buffer,
+    pub lattice_uniforms: Buffer,
+    pool: DescriptorPool,
+    ctx: Arc<Context>,
+}
+
+impl DeformableMesh {
+    /// Uploads `mesh` for deformation by `lattice`. Checks the palette and storage sizes
+    /// against the device limits first.
+    pub fn new(ctx: &Arc<Context>, mesh: &Mesh, lattice: &Lattice) -> Result<Self> {
+        let limits = &ctx.info.limits;
+        let cv_count = lattice.cv_count();
+        let palette_bytes = (cv_count * 64) as u64;
+        let palette_storage = palette_bytes > limits.max_uniform_buffer_range as u64;
+        if palette_storage && palette_bytes > limits.max_storage_buffer_range as u64 {
+            return Err(Error::Limit(format!(
+                "a {cv_count}-CV palette needs {palette_bytes} bytes, more than the device's uniform ({}) and storage ({}) buffer ranges",
+                limits.max_uniform_buffer_range, limits.max_storage_buffer_range
+            )));
+        }
+        if palette_storage {
+            log::info!(
+                "the {cv_count}-CV palette ({palette_bytes} bytes) exceeds maxUniformBufferRange {}: using storage buffers",
+                limits.max_uniform_buffer_range
+            );
+        }
+        let surface_bytes =
+            mesh.vertex_count() as u64 * std::mem::size_of::<SurfaceVertex>() as u64;
+        if surface_bytes > limits.max_storage_buffer_range as u64 {
+            return Err(Error::Limit(format!(
+                "{}: {} vertices need {surface_bytes} bytes of deformed surface, more than maxStorageBufferRange {}",
+                mesh.name,
+                mesh.vertex_count(),
+                limits.max_storage_buffer_range
+            )));
+        }
+        if mesh.vertex_count() as u64 > limits.max_draw_indexed_index_value as u64 {
+            return Err(Error::Limit(format!(
+                "{}: {} vertices exceed maxDrawIndexedIndexValue {}",
+                mesh.name,
+                mesh.vertex_count(),
+                limits.max_draw_indexed_index_value
+            )));
+        }
+        let rest = mesh.surface();
+        let storage_vertex =
+            vk::BufferUsageFlags::VERTEX_BUFFER | vk::BufferUsageFlags::STORAGE_BUFFER;
+        let palette_usage = if palette_storage {
+            vk::BufferUsageFlags::STORAGE_BUFFER
+        } else {
+            vk::BufferUsageFlags::UNIFORM_BUFFER
+        };
+        let colors: Vec<[u8; 4]> = mesh
+            .vertex_colors()
+            .into_iter()
+            .map(color_to_unorm8)
+            .collect();
+        let surface = Buffer::with_data(ctx, "rest surface", storage_vertex, &rest)?;
+        let deformed = Buffer::with_data(ctx, "deformed surface", storage_vertex, &rest)?;
+        let pool = DescriptorPool::new(
+            ctx,
+            MAX_BLEND_SETS + 1,
+            &[
+                vk::DescriptorPoolSize {
+                    ty: vk::DescriptorType::UNIFORM_BUFFER,
+                    descriptor_count: 3 * MAX_BLEND_SETS,
+                },
+                vk::DescriptorPoolSize {
+                    ty: vk::DescriptorType::STORAGE_BUFFER,
+                    descriptor_count: 5 * MAX_BLEND_SETS + 5,
+                },
+            ],
+        )?;
+        let mut this = Self {
+            lattice: *lattice,
+            vertex_count: mesh.vertex_count() as u32,
+            index_count: mesh.indices.len() as u32,
+            groups: PositionGroups::new(&mesh.positions, &mesh.indices),
+            rest,
+            indices: mesh.indices.clone(),
+            palette_storage,
+            blends: HashMap::new(),
+            normals_set: None,
+            colors: Buffer::with_data(
+                ctx,
+                "vertex colours",
+                vk::BufferUsageFlags::VERTEX_BUFFER,
+                &colors,
+            )?,
+            index_buffer: Buffer::with_data(
+                ctx,
+                "indices",
+                vk::BufferUsageFlags::INDEX_BUFFER | vk::BufferUsageFlags::STORAGE_BUFFER,
+                &mesh.indices,
+            )?,
+            surface,
+            deformed,
+            palette: Buffer::new(
+                ctx,
+                "palette",
+                BufferDesc::new_cpu_to_gpu(palette_bytes, palette_usage),
+            )?,
+            displacement: Buffer::new(
+                ctx,
+                "displacement palette",
+                BufferDesc::new_cpu_to_gpu((cv_count * 16) as u64, palette_usage),
+            )?,
+            lattice_uniforms: Buffer::with_data(
+                ctx,
+                "lattice",
+                vk::BufferUsageFlags::UNIFORM_BUFFER,
+                std::slice::from_ref(&LatticeUniforms::new(lattice)),
+            )?,
+            pool,
+            ctx: ctx.clone(),
+        };
+        this.write_palette(&Palette::identity(lattice))?;
+        Ok(this)
+    }
+
+    /// Writes the palette and displacement buffers. The GPU must not be using them.
+    pub fn write_palette(&mut self, palette: &Palette) -> Result<()> {
+        if palette.transforms.len() != self.lattice.cv_count() {
+            return Err(Error::Invalid(format!(
+                "a palette of {} CVs for a lattice of {}",
+                palette.transforms.len(),
+                self.lattice.cv_count()
+            )));
+        }
+        palette.validate()?;
+        self.palette.write(
+            0,
+            bytemuck::cast_slice(&palette.matrices_f32(&self.lattice)),
+        )?;
+        self.displacement
+            .write(0, bytemuck::cast_slice(&palette.displacements_f32()))?;
+        Ok(())
+    }
+
+    /// Replaces the vertex colours (for heatmap views). The GPU must not be using them.
+    pub fn set_colors(&mut self, colors: &[[u8; 4]]) -> Result<()> {
+        if colors.len() != self.vertex_count as usize {
+            return Err(Error::Invalid(format!(
+                "{} colours for {} vertices",
+                colors.len(),
+                self.vertex_count
+            )));
+        }
+        self.colors.write(0, bytemuck::cast_slice(colors))
+    }
+
+    /// The rest positions in f64 (what weights are computed from).
+    pub fn rest_points(&self) -> Vec<DVec3> {
+        self.rest
+            .iter()
+            .map(|v| glam::Vec3::from(v.position).as_dvec3())
+            .collect()
+    }
+
+    /// The blend data for `key`, built on first use; `layouts` give set 1's layout.
+    pub fn blend(&mut self, key: BlendKey, layouts: &MeshLayouts) -> Result<&BlendData> {
+        if !self.blends.contains_key(&key) {
+            let data = self.build_blend(key, layouts)?;
+            self.blends.insert(key, data);
+        }
+        Ok(&self.blends[&key])
+    }
+
+    fn build_blend(&self, key: BlendKey, layouts: &MeshLayouts) -> Result<BlendData> {
+        let ctx = &self.ctx;
+        let limits = &ctx.info.limits;
+        let n = self.lattice.cv_count();
+        let points = self.rest_points();
+        let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
+        let vertex = vk::BufferUsageFlags::VERTEX_BUFFER;
+        let check_storage = |bytes: u64, what: &str| -> Result<()> {
+            if bytes > limits.max_storage_buffer_range as u64 {
+                Err(Error::Limit(format!(
+                    "{what} for {} vertices needs {bytes} bytes, more than maxStorageBufferRange {}",
+                    self.vertex_count, limits.max_storage_buffer_range
+                )))
+            } else {
+                Ok(())
+            }
+        };
+        let (blend, top, pruned, attribute_buffers, words, compute_kind, top_k, implicit_last) =
+            match key.mode {
+                BlendMode::Top { k, mode } => {
+                    if k != 4 && k != 8 {
+                        return Err(Error::Invalid(format!(
+                            "the GPU blends top4 or top8 (two attribute sets), not top{k}; the CPU deformer takes any K"
+                        )));
+                    }
+                    let mut pruned = PrunedWeights::new(&self.lattice, &points, k, mode)?;
+                    let packed = pruned.pack(n);
+                    let formats = TopFormats {
+                        indices: packed.index_format,
+                        weights: packed.weight_format,
+                    };
+                    // Storage words: K indices then K weights per vertex, as the pre-pass reads them.
+                    let mut words: Vec<u32> = Vec::with_capacity(pruned.vertex_count() * 2 * k);
+                    for v in 0..pruned.vertex_count() {
+                        let (indices, weights) = pruned.vertex(v);
+                        words.extend(indices.iter().map(|&i| i as u32));
+                        words.extend(weights.iter().map(|w| w.to_bits()));
+                    }
+                    check_storage(words.len() as u64 * 4, "top-K weights")?;
+                    (
+                        if k == 4 {
+                            VertexBlend::Top4
+                        } else {
+                            VertexBlend::Top8
+                        },
+                        Some(formats),
+                        Some(pruned),
+                        vec![
+                            Buffer::with_data(ctx, "top-K indices", vertex, &packed.index_bytes)?,
+                            Buffer::with_data(ctx, "top-K weights", vertex, &packed.weight_bytes)?,
+                        ],
+                        Buffer::with_data(ctx, "top-K words", storage, &words)?,
+                        1,
+                        k as i32,
+                        packed.implicit_last,
+                    )
+                }
+                BlendMode::Full64 => {
+                    let fits_attributes = n <= 64
+                        && limits.max_vertex_input_attributes
+                            >= super::pipelines::attribute_count(VertexBlend::FullAttributes);
+                    let use_attributes = match key.full_path {
+                        FullPath::Auto => fits_attributes,
+                        FullPath::Attributes if fits_attributes => true,
+                        FullPath::Attributes => {
+                            return Err(Error::Limit(format!(
+                                "full64 as vertex attributes needs at most 64 CVs (this lattice has {n}) and 19 vertex attributes (the device has {})",
+                                limits.max_vertex_input_attributes
+                            )));
+                        }
+                        FullPath::Storage => false,
+                    };
+                    let mut weights = vec![0.0f64; n];
+                    let stride = if use_attributes { 64 } else { n };
+                    let mut all = vec![0.0f32; points.len() * stride];
+                    for (p, row) in points.iter().zip(all.chunks_exact_mut(stride)) {
+                        self.lattice.weights(*p, &mut weights);
+                        for (slot, w) in row.iter_mut().zip(&weights) {
+                            *slot = *w as f32;
+                        }
+                    }
+                    if use_attributes {
+                        // The pre-pass reads n weights per vertex; the attributes carry 64.
+                        let compact: Vec<f32> = all
+                            .chunks_exact(64)
+                            .flat_map(|row| row[..n].iter().copied())
+                            .collect();
+                        check_storage(compact.len() as u64 * 4, "all weights")?;
+                        (
+                            VertexBlend::FullAttributes,
+                            None,
+                            None,
+                            vec![Buffer::with_data(
+                                ctx,
+                                "all weights (attributes)",
+                                vertex,
+                                &all,
+                            )?],
+                            Buffer::with_data(ctx, "all weights", storage, &compact)?,
+                            2,
+                            4,
+                            true,
+                        )
+                    } else {
+                        check_storage(all.len() as u64 * 4, "all weights")?;
+                        (
+                            VertexBlend::FullStorage,
+                            None,
+                            None,
+                            Vec::new(),
+                            Buffer::with_data(ctx, "all weights", storage, &all)?,
+                            2,
+                            4,
+                            true,
+                        )
+                    }
+                }
+                BlendMode::Exact | BlendMode::Cpu => (
+                    if key.mode == BlendMode::Exact {
+                        VertexBlend::Exact
+                    } else {
+                        VertexBlend::None
+                    },
+                    None,
+                    None,
+                    Vec::new(),
+                    Buffer::new(
+                        ctx,
+                        "no blend words",
+                        BufferDesc::new_cpu_to_gpu(16, storage),
+                    )?,
+                    if key.mode == BlendMode::Exact { 3 } else { 0 },
+                    4,
+                    true,
+                ),
+            };
+        let layout = if self.palette_storage {
+            layouts.palette_storage
+        } else {
+            layouts.palette_uniform
+        };
+        let set = self.pool.allocate(layout)?;
+        self.write_set(set, &words);
+        Ok(BlendData {
+            blend,
+            top,
+            pruned,
+            attribute_buffers,
+            words,
+            set,
+            compute_kind,
+            top_k,
+            implicit_last,
+        })
+    }
+
+    fn write_set(&self, set: vk::DescriptorSet, words: &Buffer) {
+        let whole = |buffer: &Buffer| {
+            [vk::DescriptorBufferInfo {
+                buffer: buffer.raw,
+                offset: 0,
+                range: vk::WHOLE_SIZE,
+            }]
+        };
+        let palette_type = if self.palette_storage {
+            vk::DescriptorType::STORAGE_BUFFER
+        } else {
+            vk::DescriptorType::UNIFORM_BUFFER
+        };
+        let infos = [
+            (0, palette_type, whole(&self.palette)),
+            (1, palette_type, whole(&self.displacement)),
+            (
+                2,
+                vk::DescriptorType::UNIFORM_BUFFER,
+                whole(&self.lattice_uniforms),
+            ),
+            (3, vk::DescriptorType::STORAGE_BUFFER, whole(&self.deformed)),
+            (4, vk::DescriptorType::STORAGE_BUFFER, whole(words)),
+            (5, vk::DescriptorType::STORAGE_BUFFER, whole(&self.surface)),
+        ];
+        let writes: Vec<vk::WriteDescriptorSet> = infos
+            .iter()
+            .map(|(binding, ty, info)| {
+                vk::WriteDescriptorSet::default()
+                    .dst_set(set)
+                    .dst_binding(*binding)
+                    .descriptor_type(*ty)
+                    .buffer_info(info)
+            })
+            .collect();
+        // SAFETY: the set was just allocated and no command buffer uses it yet.
+        unsafe { self.ctx.device().update_descriptor_sets(&writes, &[]) };
+    }
+
+    /// The descriptor set of the normal-recomputation pass, built on first use.
+    pub fn normals_set(&mut self, layouts: &MeshLayouts) -> Result<vk::DescriptorSet> {
+        if let Some((set, _)) = &self.normals_set {
+            return Ok(*set);
+        }
+        let groups = &self.groups;
+        let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
+        let buffers = vec![
+            Buffer::with_data(&self.ctx, "vertex groups", storage, &groups.group_of_vertex)?,
+            Buffer::with_data(&self.ctx, "group starts", storage, &groups.group_start)?,
+            Buffer::with_data(
+                &self.ctx,
+                "group triangles",
+                storage,
+                &groups.group_triangles,
+            )?,
+        ];
+        let set = self.pool.allocate(layouts.normals)?;
+        let info = |buffer: &Buffer| {
+            [vk::DescriptorBufferInfo {
+                buffer: buffer.raw,
+                offset: 0,
+                range: vk::WHOLE_SIZE,
+            }]
+        };
+        let infos = [
+            info(&self.deformed),
+            info(&self.index_buffer),
+            info(&buffers[0]),
+            info(&buffers[1]),
+            info(&buffers[2]),
+        ];
+        let writes: Vec<vk::WriteDescriptorSet> = infos
+            .iter()
+            .enumerate()
+            .map(|(binding, info)| {
+                vk::WriteDescriptorSet::default()
+                    .dst_set(set)
+                    .dst_binding(binding as u32)
+                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .buffer_info(info)
+            })
+            .collect();
+        // SAFETY: the set was just allocated and no command buffer uses it yet.
+        unsafe { self.ctx.device().update_descriptor_sets(&writes, &[]) };
+        self.normals_set = Some((set, buffers));
+        Ok(set)
+    }
+
+    /// The deformed surface as last written (by the CPU, the pre-pass or a capture).
+    pub fn read_deformed(&self) -> Result<Vec<SurfaceVertex>> {
+        let bytes = self.deformed.mapped()?;
+        Ok(bytemuck::pod_collect_to_vec(bytes))
+    }
+
+    /// The deformed surface buffer for the CPU deformers to write into.
+    pub fn deformed_mut(&mut self) -> Result<&mut [SurfaceVertex]> {
+        let bytes = self.deformed.mapped_mut()?;
+        bytemuck::try_cast_slice_mut(bytes)
+            .map_err(|e| Error::Invalid(format!("deformed buffer is misaligned: {e}")))
+    }
+
+    /// The CPU copy of the pruned weights a top-K mode blends with, once it has been drawn.
+    pub fn pruned(&self, key: BlendKey) -> Option<&PrunedWeights> {
+        self.blends.get(&key).and_then(|b| b.pruned.as_ref())
+    }
+
+    /// The index and weight formats (`None` before the mode is drawn or for other modes).
+    pub fn top_formats(&self, key: BlendKey) -> Option<(IndexFormat, WeightFormat)> {
+        self.blends
+            .get(&key)
+            .and_then(|b| b.top)
+            .map(|t| (t.indices, t.weights))
+    }
+}

@@ -1,0 +1,446 @@
+//! Pipeline variants: which compiled shader, which specialisation constants and which vertex
+//! inputs each (blend mode, normals, palette, pass) combination needs, and a cache that builds
+//! each pipeline once on first use.
+//!
+//! Specialisation constant ids match `shaders/deform.glsl` (0-9) and `shaders/surface.vert`
+//! (10). Vertex bindings: 0 surface (position + normal), 1 colour, 2 blend indices or all 64
+//! weights, 3 blend weights.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use ash::vk;
+
+use super::shaders;
+use super::target;
+use crate::Result;
+use crate::ffd::prune::{IndexFormat, WeightFormat};
+use crate::ffd::{Lattice, NormalMode, OutsidePolicy};
+use crate::gpu::{Context, GraphicsPipelineDesc, Pipeline, PipelineLayout, ShaderModule};
+use crate::mesh::SurfaceVertex;
+
+/// How the vertex shader gets its deformed vertex.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum VertexBlend {
+    /// The vertex buffer already holds the surface to draw (rest, CPU-deformed or pre-passed).
+    None,
+    Top4,
+    Top8,
+    /// All weights as 16 vec4 vertex attributes.
+    FullAttributes,
+    /// All weights read from a storage buffer.
+    FullStorage,
+    /// (u, v, w) from the rest position; Bernstein basis in the shader.
+    Exact,
+}
+
+/// Which pass a surface pipeline draws.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Pass {
+    Toon,
+    Outline,
+}
+
+/// The specialisation constants of the deformation code.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct DeformSpec {
+    pub normals: i32,
+    pub matrix_palette: bool,
+    pub cv_count: i32,
+    pub dims: [i32; 3],
+    pub outside: i32,
+    pub implicit_last: bool,
+    pub top_k: i32,
+}
+
+impl DeformSpec {
+    /// Constants for `lattice` with the given normal mode and palette kind.
+    pub fn new(lattice: &Lattice, normals: NormalMode, matrix_palette: bool) -> Self {
+        let [nx, ny, nz] = lattice.dims;
+        Self {
+            normals: match normals {
+                NormalMode::Rest | NormalMode::Recompute => 0,
+                NormalMode::Blended => 1,
+                NormalMode::Jacobian => 2,
+            },
+            matrix_palette,
+            cv_count: lattice.cv_count() as i32,
+            dims: [nx as i32, ny as i32, nz as i32],
+            outside: match lattice.outside {
+                OutsidePolicy::Clamp => 0,
+                OutsidePolicy::Extrapolate => 1,
+                OutsidePolicy::Lander => 2,
+            },
+            implicit_last: true,
+            top_k: 4,
+        }
+    }
+
+    /// Constants for drawing a surface that needs no deformation.
+    pub fn passthrough() -> Self {
+        Self {
+            normals: 0,
+            matrix_palette: false,
+            cv_count: 1,
+            dims: [2, 2, 2],
+            outside: 0,
+            implicit_last: true,
+            top_k: 4,
+        }
+    }
+
+    fn values(&self, extra: &[(u32, i32)]) -> (Vec<vk::SpecializationMapEntry>, Vec<u8>) {
+        let mut pairs: Vec<(u32, i32)> = vec![
+            (0, self.normals),
+            (1, self.matrix_palette as i32),
+            (2, self.cv_count),
+            (3, self.dims[0]),
+            (4, self.dims[1]),
+            (5, self.dims[2]),
+            (6, self.outside),
+            (7, self.implicit_last as i32),
+            (8, self.top_k),
+        ];
+        pairs.extend_from_slice(extra);
+        let entries = pairs
+            .iter()
+            .enumerate()
+            .map(|(slot, (id, _))| vk::SpecializationMapEntry {
+                constant_id: *id,
+                offset: (slot * 4) as u32,
+                size: 4,
+            })
+            .collect();
+        // Booleans are 32-bit VkBool32 (0 or 1), the same bytes as these i32s.
+        let data = pairs.iter().flat_map(|(_, v)| v.to_ne_bytes()).collect();
+        (entries, data)
+    }
+}
+
+/// Formats of the packed top-K attributes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct TopFormats {
+    pub indices: IndexFormat,
+    pub weights: WeightFormat,
+}
+
+/// Everything that selects one surface pipeline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct SurfaceKey {
+    pub blend: VertexBlend,
+    pub palette_storage: bool,
+    pub capture: bool,
+    pub pass: Pass,
+    pub spec: DeformSpec,
+    pub top: Option<TopFormats>,
+}
+
+/// Everything that selects one deformation compute pipeline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct ComputeKey {
+    /// 0 copy, 1 top-K, 2 full, 3 exact (`BLEND_KIND` in `shaders/deform.comp`).
+    pub kind: i32,
+    pub palette_storage: bool,
+    pub spec: DeformSpec,
+}
+
+/// Builds and keeps pipelines by key.
+pub struct PipelineCache {
+    surface: HashMap<SurfaceKey, Pipeline>,
+    compute: HashMap<ComputeKey, Pipeline>,
+    normals: Option<Pipeline>,
+    overlay: HashMap<i32, Pipeline>,
+    color_format: vk::Format,
+    depth_format: vk::Format,
+    samples: vk::SampleCountFlags,
+    ctx: Arc<Context>,
+}
+
+impl PipelineCache {
+    pub fn new(
+        ctx: &Arc<Context>,
+        depth_format: vk::Format,
+        samples: vk::SampleCountFlags,
+    ) -> Self {
+        Self {
+            surface: HashMap::new(),
+            compute: HashMap::new(),
+            normals: None,
+            overlay: HashMap::new(),
+            color_format: target::COLOR_FORMAT,
+            depth_format,
+            samples,
+            ctx: ctx.clone(),
+        }
+    }
+
+    /// The surface pipeline for `key`, built on first use with `layout`.
+    pub fn surface(&mut self, key: SurfaceKey, layout: &PipelineLayout) -> Result<vk::Pipeline> {
+        if let Some(p) = self.surface.get(&key) {
+            return Ok(p.raw);
+        }
+        let ctx = self.ctx.clone();
+        let vertex = ShaderModule::new(
+            &ctx,
+            "surface.vert",
+            surface_spirv(key.blend, key.palette_storage, key.capture),
+        )?;
+        let fragment_spirv = match key.pass {
+            Pass::Toon => shaders::TOON_FRAG,
+            Pass::Outline => shaders::OUTLINE_FRAG,
+        };
+        let fragment = ShaderModule::new(&ctx, "fragment", fragment_spirv)?;
+        let (bindings, attributes) = vertex_inputs(key.blend, key.top);
+        let pass = match key.pass {
+            Pass::Toon => 0,
+            Pass::Outline => 1,
+        };
+        let (entries, data) = key.spec.values(&[(10, pass)]);
+        let specialization = vk::SpecializationInfo::default()
+            .map_entries(&entries)
+            .data(&data);
+        let desc = GraphicsPipelineDesc {
+            vertex_bindings: &bindings,
+            vertex_attributes: &attributes,
+            topology: vk::PrimitiveTopology::TRIANGLE_LIST,
+            polygon_mode: vk::PolygonMode::FILL,
+            // The outline is the inverted hull: only back faces, pushed out, show.
+            cull_mode: match key.pass {
+                Pass::Toon => vk::CullModeFlags::BACK,
+                Pass::Outline => vk::CullModeFlags::FRONT,
+            },
+            front_face: vk::FrontFace::COUNTER_CLOCKWISE,
+            depth_test: true,
+            depth_write: true,
+            depth_compare: vk::CompareOp::LESS_OR_EQUAL,
+            depth_bias: None,
+            alpha_blend: false,
+            color_format: self.color_format,
+            depth_format: self.depth_format,
+            samples: self.samples,
+            vertex_specialization: Some(&specialization),
+            rasterizer_discard: false,
+        };
+        let pipeline = Pipeline::graphics(&ctx, "surface", &vertex, &fragment, layout, &desc)?;
+        let raw = pipeline.raw;
+        self.surface.insert(key, pipeline);
+        Ok(raw)
+    }
+
+    /// The deformation compute pipeline for `key`.
+    pub fn compute(&mut self, key: ComputeKey, layout: &PipelineLayout) -> Result<vk::Pipeline> {
+        if let Some(p) = self.compute.get(&key) {
+            return Ok(p.raw);
+        }
+        let spirv = if key.palette_storage {
+            shaders::DEFORM_COMP__PALETTE_SSBO
+        } else {
+            shaders::DEFORM_COMP__PALETTE_UBO
+        };
+        let module = ShaderModule::new(&self.ctx, "deform.comp", spirv)?;
+        let (entries, data) = key.spec.values(&[(9, key.kind)]);
+        let specialization = vk::SpecializationInfo::default()
+            .map_entries(&entries)
+            .data(&data);
+        let pipeline = Pipeline::compute(
+            &self.ctx,
+            "deform.comp",
+            &module,
+            layout,
+            Some(&specialization),
+        )?;
+        let raw = pipeline.raw;
+        self.compute.insert(key, pipeline);
+        Ok(raw)
+    }
+
+    /// The normal-recomputation compute pipeline.
+    pub fn normals(&mut self, layout: &PipelineLayout) -> Result<vk::Pipeline> {
+        if let Some(p) = &self.normals {
+            return Ok(p.raw);
+        }
+        let module = ShaderModule::new(&self.ctx, "normals.comp", shaders::NORMALS_COMP)?;
+        let pipeline = Pipeline::compute(&self.ctx, "normals.comp", &module, layout, None)?;
+        let raw = pipeline.raw;
+        self.normals = Some(pipeline);
+        Ok(raw)
+    }
+}
+
+impl PipelineCache {
+    /// The overlay pipeline for `topology` (triangle, line or point list).
+    pub fn overlay(
+        &mut self,
+        topology: vk::PrimitiveTopology,
+        layout: &PipelineLayout,
+    ) -> Result<vk::Pipeline> {
+        if let Some(p) = self.overlay.get(&topology.as_raw()) {
+            return Ok(p.raw);
+        }
+        let vertex = ShaderModule::new(&self.ctx, "overlay.vert", shaders::OVERLAY_VERT)?;
+        let fragment = ShaderModule::new(&self.ctx, "overlay.frag", shaders::OVERLAY_FRAG)?;
+        let bindings = [vk::VertexInputBindingDescription {
+            binding: 0,
+            stride: std::mem::size_of::<super::overlay::ColoredVertex>() as u32,
+            input_rate: vk::VertexInputRate::VERTEX,
+        }];
+        let attributes = [
+            vk::VertexInputAttributeDescription {
+                location: 0,
+                binding: 0,
+                format: vk::Format::R32G32B32_SFLOAT,
+                offset: 0,
+            },
+            vk::VertexInputAttributeDescription {
+                location: 1,
+                binding: 0,
+                format: vk::Format::R8G8B8A8_UNORM,
+                offset: 12,
+            },
+        ];
+        let desc = GraphicsPipelineDesc {
+            vertex_bindings: &bindings,
+            vertex_attributes: &attributes,
+            topology,
+            polygon_mode: vk::PolygonMode::FILL,
+            cull_mode: vk::CullModeFlags::NONE,
+            front_face: vk::FrontFace::COUNTER_CLOCKWISE,
+            depth_test: true,
+            depth_write: true,
+            depth_compare: vk::CompareOp::LESS_OR_EQUAL,
+            depth_bias: None,
+            alpha_blend: false,
+            color_format: self.color_format,
+            depth_format: self.depth_format,
+            samples: self.samples,
+            vertex_specialization: None,
+            rasterizer_discard: false,
+        };
+        let pipeline = Pipeline::graphics(&self.ctx, "overlay", &vertex, &fragment, layout, &desc)?;
+        let raw = pipeline.raw;
+        self.overlay.insert(topology.as_raw(), pipeline);
+        Ok(raw)
+    }
+}
+
+fn surface_spirv(blend: VertexBlend, palette_storage: bool, capture: bool) -> &'static [u8] {
+    use shaders::*;
+    macro_rules! pick {
+        ($none:ident, $top4:ident, $top8:ident, $fa:ident, $fs:ident, $exact:ident) => {
+            match blend {
+                VertexBlend::None => $none,
+                VertexBlend::Top4 => $top4,
+                VertexBlend::Top8 => $top8,
+                VertexBlend::FullAttributes => $fa,
+                VertexBlend::FullStorage => $fs,
+                VertexBlend::Exact => $exact,
+            }
+        };
+    }
+    match (palette_storage, capture) {
+        (false, false) => pick!(
+            SURFACE_VERT__BLEND_NONE__PALETTE_UBO__DRAW,
+            SURFACE_VERT__BLEND_TOP4__PALETTE_UBO__DRAW,
+            SURFACE_VERT__BLEND_TOP8__PALETTE_UBO__DRAW,
+            SURFACE_VERT__BLEND_FULL_ATTR__PALETTE_UBO__DRAW,
+            SURFACE_VERT__BLEND_FULL_SSBO__PALETTE_UBO__DRAW,
+            SURFACE_VERT__BLEND_EXACT__PALETTE_UBO__DRAW
+        ),
+        (false, true) => pick!(
+            SURFACE_VERT__BLEND_NONE__PALETTE_UBO__CAPTURE,
+            SURFACE_VERT__BLEND_TOP4__PALETTE_UBO__CAPTURE,
+            SURFACE_VERT__BLEND_TOP8__PALETTE_UBO__CAPTURE,
+            SURFACE_VERT__BLEND_FULL_ATTR__PALETTE_UBO__CAPTURE,
+            SURFACE_VERT__BLEND_FULL_SSBO__PALETTE_UBO__CAPTURE,
+            SURFACE_VERT__BLEND_EXACT__PALETTE_UBO__CAPTURE
+        ),
+        (true, false) => pick!(
+            SURFACE_VERT__BLEND_NONE__PALETTE_SSBO__DRAW,
+            SURFACE_VERT__BLEND_TOP4__PALETTE_SSBO__DRAW,
+            SURFACE_VERT__BLEND_TOP8__PALETTE_SSBO__DRAW,
+            SURFACE_VERT__BLEND_FULL_ATTR__PALETTE_SSBO__DRAW,
+            SURFACE_VERT__BLEND_FULL_SSBO__PALETTE_SSBO__DRAW,
+            SURFACE_VERT__BLEND_EXACT__PALETTE_SSBO__DRAW
+        ),
+        (true, true) => pick!(
+            SURFACE_VERT__BLEND_NONE__PALETTE_SSBO__CAPTURE,
+            SURFACE_VERT__BLEND_TOP4__PALETTE_SSBO__CAPTURE,
+            SURFACE_VERT__BLEND_TOP8__PALETTE_SSBO__CAPTURE,
+            SURFACE_VERT__BLEND_FULL_ATTR__PALETTE_SSBO__CAPTURE,
+            SURFACE_VERT__BLEND_FULL_SSBO__PALETTE_SSBO__CAPTURE,
+            SURFACE_VERT__BLEND_EXACT__PALETTE_SSBO__CAPTURE
+        ),
+    }
+}
+
+/// Vertex attributes the surface shader of `blend` reads.
+pub fn attribute_count(blend: VertexBlend) -> u32 {
+    match blend {
+        VertexBlend::None | VertexBlend::FullStorage | VertexBlend::Exact => 3,
+        VertexBlend::Top4 => 5,
+        VertexBlend::Top8 => 7,
+        VertexBlend::FullAttributes => 3 + 16,
+    }
+}
+
+fn vertex_inputs(
+    blend: VertexBlend,
+    top: Option<TopFormats>,
+) -> (
+    Vec<vk::VertexInputBindingDescription>,
+    Vec<vk::VertexInputAttributeDescription>,
+) {
+    let binding = |binding: u32, stride: u32| vk::VertexInputBindingDescription {
+        binding,
+        stride,
+        input_rate: vk::VertexInputRate::VERTEX,
+    };
+    let attribute = |location: u32, binding: u32, format: vk::Format, offset: u32| {
+        vk::VertexInputAttributeDescription {
+            location,
+            binding,
+            format,
+            offset,
+        }
+    };
+    let mut bindings = vec![
+        binding(0, std::mem::size_of::<SurfaceVertex>() as u32),
+        binding(1, 4),
+    ];
+    let mut attributes = vec![
+        attribute(0, 0, vk::Format::R32G32B32_SFLOAT, 0),
+        attribute(1, 0, vk::Format::R32G32B32_SFLOAT, 12),
+        attribute(2, 1, vk::Format::R8G8B8A8_UNORM, 0),
+    ];
+    match blend {
+        VertexBlend::Top4 | VertexBlend::Top8 => {
+            let sets = if blend == VertexBlend::Top8 { 2 } else { 1 };
+            let formats = top.unwrap_or(TopFormats {
+                indices: IndexFormat::U8,
+                weights: WeightFormat::Unorm16,
+            });
+            let (index_format, index_size) = match formats.indices {
+                IndexFormat::U8 => (vk::Format::R8G8B8A8_UINT, 4),
+                IndexFormat::U16 => (vk::Format::R16G16B16A16_UINT, 8),
+            };
+            let (weight_format, weight_size) = match formats.weights {
+                WeightFormat::Unorm16 => (vk::Format::R16G16B16A16_UNORM, 8),
+                WeightFormat::F32 => (vk::Format::R32G32B32A32_SFLOAT, 16),
+            };
+            bindings.push(binding(2, index_size * sets));
+            bindings.push(binding(3, weight_size * sets));
+            for set in 0..sets {
+                attributes.push(attribute(3 + 2 * set, 2, index_format, index_size * set));
+                attributes.push(attribute(4 + 2 * set, 3, weight_format, weight_size * set));
+            }
+        }
+        VertexBlend::FullAttributes => {
+            bindings.push(binding(2, 64 * 4));
+            for i in 0..16 {
+                attributes.push(attribute(3 + i, 2, vk::Format::R32G32B32A32_SFLOAT, i * 16));
+            }
+        }
+        VertexBlend::None | VertexBlend::FullStorage | VertexBlend::Exact => {}
+    }
+    (bindings, attributes)
+}

@@ -1,0 +1,220 @@
+//! Hardware vertex blending against the CPU deformers with the same semantics: every blend mode,
+//! every normal mode it supports, vertex-shader and compute pre-pass paths, on the demo car,
+//! spot and a generated 100k-vertex mesh, for random lattices that translate, rotate and scale
+//! CVs. Positions must agree within 1e-5 of the box diagonal; validation must stay silent.
+
+mod common;
+
+use crusher::ffd::{
+    BlendMode, BoxFit, CvTransform, Lattice, NormalMode, OutsidePolicy, Palette, PruneMode,
+};
+use crusher::mesh::{Mesh, SurfaceVertex};
+use crusher::render::{
+    DeformSettings, DeformableMesh, FullPath, Renderer, TargetDesc, capture_with, cpu_reference,
+};
+use glam::{DQuat, DVec3, Vec3};
+
+fn random_palette(lattice: &Lattice, seed: u64, rigid_only: bool) -> Palette {
+    let mut state = seed;
+    let mut next = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((state >> 33) as f64 / (1u64 << 31) as f64) * 2.0 - 1.0
+    };
+    let scale = lattice.diagonal() * 0.05;
+    let mut palette = Palette::identity(lattice);
+    for t in &mut palette.transforms {
+        *t = CvTransform {
+            translate: DVec3::new(next(), next(), next()) * scale,
+            rotate: if rigid_only {
+                DQuat::IDENTITY
+            } else {
+                DQuat::from_axis_angle(
+                    DVec3::new(next(), next(), next()).normalize_or(DVec3::Y),
+                    next() * 0.4,
+                )
+            },
+            scale: if rigid_only {
+                DVec3::ONE
+            } else {
+                DVec3::new(1.0 + 0.2 * next(), 1.0 + 0.2 * next(), 1.0 + 0.2 * next())
+            },
+        };
+    }
+    palette
+}
+
+fn modes() -> Vec<(BlendMode, FullPath)> {
+    let top = |k, mode| BlendMode::Top { k, mode };
+    vec![
+        (top(4, PruneMode::Renormalized), FullPath::Auto),
+        (top(8, PruneMode::Renormalized), FullPath::Auto),
+        (top(4, PruneMode::Continuous), FullPath::Auto),
+        (top(8, PruneMode::Continuous), FullPath::Auto),
+        (BlendMode::Full64, FullPath::Attributes),
+        (BlendMode::Full64, FullPath::Storage),
+        (BlendMode::Exact, FullPath::Auto),
+        (BlendMode::Cpu, FullPath::Auto),
+    ]
+}
+
+fn normal_modes(blend: BlendMode) -> Vec<NormalMode> {
+    let mut modes = vec![NormalMode::Rest, NormalMode::Blended, NormalMode::Recompute];
+    if matches!(blend, BlendMode::Exact | BlendMode::Cpu) {
+        modes.push(NormalMode::Jacobian);
+    }
+    modes
+}
+
+/// Largest position error over the diagonal, and largest normal angle in radians.
+fn compare(gpu: &[SurfaceVertex], cpu: &[SurfaceVertex], diagonal: f64) -> (f64, f64) {
+    let mut position = 0.0f64;
+    let mut angle = 0.0f64;
+    for (g, c) in gpu.iter().zip(cpu) {
+        let dp = (Vec3::from(g.position) - Vec3::from(c.position)).length() as f64;
+        position = position.max(dp / diagonal);
+        let dot = Vec3::from(g.normal)
+            .dot(Vec3::from(c.normal))
+            .clamp(-1.0, 1.0) as f64;
+        angle = angle.max(dot.acos());
+    }
+    (position, angle)
+}
+
+fn check_mesh(name: &str, mesh: &Mesh, seeds: &[(u64, bool)], full: bool) {
+    let Some(ctx) = common::gpu() else { return };
+    {
+        let points: Vec<DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
+        let lattice = Lattice::around(
+            &points,
+            [4, 4, 4],
+            BoxFit {
+                padding: 0.02,
+                principal_axes: false,
+            },
+            OutsidePolicy::Clamp,
+        )
+        .unwrap();
+        let mut renderer = Renderer::new(
+            &ctx,
+            TargetDesc {
+                width: 1,
+                height: 1,
+                samples: 1,
+            },
+        )
+        .unwrap();
+        let mut deformable = DeformableMesh::new(&ctx, mesh, &lattice).unwrap();
+        for &(seed, rigid) in seeds {
+            let palette = random_palette(&lattice, seed, rigid);
+            for (blend, full_path) in modes() {
+                let normals_list = if full {
+                    normal_modes(blend)
+                } else if matches!(blend, BlendMode::Exact | BlendMode::Cpu) {
+                    vec![NormalMode::Jacobian]
+                } else {
+                    vec![NormalMode::Blended]
+                };
+                for normals in normals_list {
+                    for prepass in [false, true] {
+                        if blend == BlendMode::Cpu && prepass {
+                            continue;
+                        }
+                        let settings = DeformSettings {
+                            blend,
+                            normals,
+                            prepass,
+                            full_path,
+                            capture: true,
+                        };
+                        let gpu = capture_with(&mut renderer, &mut deformable, &palette, settings)
+                            .unwrap();
+                        let cpu = cpu_reference(&deformable, &palette, &settings).unwrap();
+                        let (position, angle) = compare(&gpu, &cpu, lattice.diagonal());
+                        // The comparison means something only if the surface really moved.
+                        let (moved, turned) = compare(&gpu, &deformable.rest, lattice.diagonal());
+                        assert!(
+                            moved > 1e-3,
+                            "{name} {blend}: the GPU output did not move ({moved:e})"
+                        );
+                        if normals != NormalMode::Rest && !(rigid && normals == NormalMode::Blended)
+                        {
+                            assert!(
+                                turned > 1e-3,
+                                "{name} {blend} {}: normals did not turn",
+                                normals.name()
+                            );
+                        }
+                        let context = format!(
+                            "{name} seed {seed} {blend} {full_path:?} normals {} prepass {prepass}",
+                            normals.name()
+                        );
+                        assert!(
+                            position < 1e-5,
+                            "{context}: position error {position:e} of the diagonal"
+                        );
+                        // Normals: f32 on both sides; recompute sums in f32 on the GPU, f64 here.
+                        assert!(angle < 2e-3, "{context}: normal error {angle:e} rad");
+                    }
+                }
+            }
+        }
+    }
+    common::finish_clean(ctx);
+}
+
+#[test]
+fn lander_car_matches_the_cpu_in_every_mode() {
+    let Some(path) = common::shared_model("lander-car.obj") else {
+        return;
+    };
+    let mesh = crusher::mesh::load_obj(&path).unwrap().mesh;
+    check_mesh("lander-car", &mesh, &[(1, false), (2, true)], true);
+}
+
+#[test]
+fn spot_matches_the_cpu_in_every_mode() {
+    let Some(path) = common::shared_model("spot.obj") else {
+        return;
+    };
+    let mesh = crusher::mesh::load_obj(&path).unwrap().mesh;
+    check_mesh("spot", &mesh, &[(3, false)], true);
+}
+
+#[test]
+fn generated_100k_mesh_matches_the_cpu() {
+    let bounds = crusher::mesh::Bounds {
+        min: Vec3::new(-2.6, 0.0, -5.3),
+        max: Vec3::new(2.6, 4.3, 5.4),
+    };
+    let mesh = crusher::mesh::generate::ellipsoid(&bounds, 100_000, [1.0, 0.8, 0.0]);
+    assert!(mesh.vertex_count() >= 100_000);
+    check_mesh("ellipsoid-100k", &mesh, &[(4, false)], false);
+}
+
+#[test]
+fn meaningless_combinations_are_refused() {
+    let refused = [
+        DeformSettings {
+            blend: BlendMode::TOP4,
+            normals: NormalMode::Jacobian,
+            ..DeformSettings::default()
+        },
+        DeformSettings {
+            blend: BlendMode::Full64,
+            normals: NormalMode::Jacobian,
+            ..DeformSettings::default()
+        },
+        DeformSettings {
+            blend: BlendMode::Top {
+                k: 6,
+                mode: PruneMode::Renormalized,
+            },
+            ..DeformSettings::default()
+        },
+    ];
+    for settings in refused {
+        assert!(settings.check().is_err(), "{settings:?}");
+    }
+}
