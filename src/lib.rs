@@ -15,9 +15,11 @@ pub mod ffd;
 pub mod gpu;
 pub mod mesh;
 pub mod output;
+pub mod player;
 pub mod render;
 pub mod report;
 pub mod scene;
 pub mod shade;
+pub mod sim;
 
 pub use error::{Error, Result};

@@ -4,6 +4,7 @@
 //! line and exits with code 2. Output files are written atomically (see [`crate::output`]).
 
 mod analyze;
+mod animate;
 mod deform;
 mod render;
 
@@ -17,6 +18,7 @@ use glam::Vec3;
 use crate::gpu::{Context, ContextDesc};
 
 pub use analyze::AnalyzeArgs;
+pub use animate::AnimateArgs;
 pub use deform::{Backend, DeformArgs};
 pub use render::RenderArgs;
 
@@ -121,6 +123,10 @@ pub enum Command {
     Deform(DeformArgs),
     /// Report what pruning to K weights per vertex keeps and costs, against the exact FFD.
     Analyze(AnalyzeArgs),
+    /// Play a scene: numbered PNG frames and an animated GIF.
+    Animate(AnimateArgs),
+    /// List the built-in scenes.
+    Scenes,
 }
 
 /// An image size, `WIDTHxHEIGHT`.
@@ -321,15 +327,22 @@ impl StyleArgs {
 /// Runs the parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
     let session = Session::new(cli.gpu.clone());
-    run_in(&session, cli.command)
+    let quiet = cli.quiet;
+    run_command(&session, cli.command, quiet)
 }
 
-/// Runs `command` in `session`.
+/// Runs `command` in `session` (progress bars hidden).
 pub fn run_in(session: &Session, command: Command) -> Result<()> {
+    run_command(session, command, true)
+}
+
+fn run_command(session: &Session, command: Command, quiet: bool) -> Result<()> {
     match command {
         Command::Render(args) => render::run(session, &args),
         Command::Deform(args) => deform::run(session, &args),
         Command::Analyze(args) => analyze::run(&args),
+        Command::Animate(args) => animate::run(session, &args, quiet),
+        Command::Scenes => animate::list_scenes(),
     }
 }
 

@@ -10,9 +10,11 @@ use glam::{DVec3, Vec3};
 use super::{BlendArgs, CameraArgs, Session, Size, StyleArgs, check_png_path};
 use crate::ffd::file::LatticeFile;
 use crate::ffd::{BoxFit, Lattice, OutsidePolicy, Palette};
+use crate::player::{Player, PlayerOverrides};
 use crate::render::overlay::Overlay;
 use crate::render::{DeformDraw, DeformableMesh, Frame, GpuMesh, Renderer, TargetDesc, ViewMode};
 use crate::report::colormap;
+use crate::scene::Scene;
 use crate::{Error, Result, assets, output};
 
 /// What the image shows.
@@ -35,6 +37,12 @@ pub struct RenderArgs {
     /// OBJ model to render (its MTL is read from beside it); `builtin:taxi` is the taxicab.
     #[arg(long, default_value = assets::TAXI_NAME)]
     pub model: PathBuf,
+    /// Render a frame of this scene instead (built-in name or file; see `crusher scenes`).
+    #[arg(long, conflicts_with_all = ["lattice", "view", "cv"])]
+    pub scene: Option<String>,
+    /// The scene frame to render.
+    #[arg(long, default_value_t = 0, requires = "scene")]
+    pub frame: usize,
     /// Deform the model with this lattice file (or `lander`, the demo's lattice at rest).
     #[arg(long)]
     pub lattice: Option<PathBuf>,
@@ -46,9 +54,9 @@ pub struct RenderArgs {
     /// The CV whose influence `--view influence` shows (default: the most influential).
     #[arg(long)]
     pub cv: Option<usize>,
-    /// Image size.
-    #[arg(long, default_value = "1024x768")]
-    pub size: Size,
+    /// Image size (default 1024x768, or the scene's).
+    #[arg(long)]
+    pub size: Option<Size>,
     #[command(flatten)]
     pub camera: CameraArgs,
     #[command(flatten)]
@@ -62,10 +70,17 @@ pub struct RenderArgs {
 pub fn run(session: &Session, args: &RenderArgs) -> Result<()> {
     let started = Instant::now();
     check_png_path(&args.out)?;
+    if let Some(scene) = &args.scene {
+        return render_scene(session, args, scene, started);
+    }
+    let size = args.size.unwrap_or(Size {
+        width: 1024,
+        height: 768,
+    });
     let mut style = args.style.style()?;
     let loaded = assets::load_model(&args.model)?;
     let mesh = &loaded.mesh;
-    let aspect = args.size.width as f32 / args.size.height as f32;
+    let aspect = size.width as f32 / size.height as f32;
     let view = args.camera.view(&mesh.bounds(), aspect)?;
     let settings = args.blend.settings()?;
     let deforming = args.lattice.is_some()
@@ -98,8 +113,8 @@ pub fn run(session: &Session, args: &RenderArgs) -> Result<()> {
     let mut renderer = Renderer::new(
         ctx,
         TargetDesc {
-            width: args.size.width,
-            height: args.size.height,
+            width: size.width,
+            height: size.height,
             samples: args.style.samples,
         },
     )?;
@@ -151,9 +166,45 @@ pub fn run(session: &Session, args: &RenderArgs) -> Result<()> {
         } else {
             String::new()
         },
-        args.size.width,
-        args.size.height,
+        size.width,
+        size.height,
         ctx.info.name,
+        started.elapsed().as_secs_f64() * 1e3,
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// `crusher render --scene`: one frame of a scene, with the scene's own look unless blend
+/// options are given.
+fn render_scene(session: &Session, args: &RenderArgs, spec: &str, started: Instant) -> Result<()> {
+    let scene = Scene::load(spec)?;
+    if args.frame >= scene.frames {
+        log::warn!(
+            "frame {} is past the scene's {} frames; the simulation runs on",
+            args.frame,
+            scene.frames
+        );
+    }
+    let overrides = PlayerOverrides {
+        size: args.size.map(|s| [s.width, s.height]),
+        settings: if args.blend.given() {
+            Some(args.blend.settings()?)
+        } else {
+            None
+        },
+        samples: None,
+    };
+    let name = scene.name.clone();
+    let ctx = session.context()?;
+    let mut player = Player::new(ctx, scene, overrides)?;
+    player.advance(args.frame)?;
+    let image = player.render(false)?.image;
+    output::write_png(&args.out, &image)?;
+    log::info!(
+        "rendered {name} frame {} (t = {:.3} s) in {:.0} ms -> {}",
+        args.frame,
+        player.frame_time(args.frame),
         started.elapsed().as_secs_f64() * 1e3,
         args.out.display()
     );

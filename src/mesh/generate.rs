@@ -95,6 +95,68 @@ pub fn subdivide_to(mesh: &Mesh, target_vertices: usize) -> Mesh {
     subdivide(mesh, levels)
 }
 
+/// A cartoon anvil filling the box `center ± half`: a base, a waist, a face block and a horn,
+/// each a closed box, counter-clockwise outwards. Dark iron grey.
+pub fn anvil(center: Vec3, half: Vec3) -> Mesh {
+    let size = half * 2.0;
+    let bottom = center.y - half.y;
+    // (min, max) of each block in fractions of the box: x across, y up, z along.
+    let blocks: [([f32; 3], [f32; 3]); 4] = [
+        ([0.1, 0.0, 0.15], [0.9, 0.22, 0.85]),  // base
+        ([0.28, 0.22, 0.3], [0.72, 0.55, 0.7]), // waist
+        ([0.0, 0.55, 0.0], [1.0, 1.0, 0.75]),   // face
+        ([0.15, 0.7, 0.75], [0.85, 1.0, 1.0]),  // horn
+    ];
+    let origin = Vec3::new(center.x - half.x, bottom, center.z - half.z);
+    let mut positions = Vec::new();
+    let mut indices = Vec::new();
+    for (lo, hi) in blocks {
+        let lo = origin + Vec3::from(lo) * size;
+        let hi = origin + Vec3::from(hi) * size;
+        let base = positions.len() as u32;
+        for corner in 0..8 {
+            positions.push(Vec3::new(
+                if corner & 1 == 0 { lo.x } else { hi.x },
+                if corner & 2 == 0 { lo.y } else { hi.y },
+                if corner & 4 == 0 { lo.z } else { hi.z },
+            ));
+        }
+        // Faces as corner quads, counter-clockwise seen from outside.
+        for quad in [
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+        ] {
+            let [a, b, c, d] = quad.map(|q| base + q);
+            indices.extend_from_slice(&[a, b, c, a, c, d]);
+        }
+    }
+    // Flat shading: every triangle gets its own three vertices and its face normal.
+    let flat_positions: Vec<Vec3> = indices.iter().map(|&i| positions[i as usize]).collect();
+    let flat_indices: Vec<u32> = (0..flat_positions.len() as u32).collect();
+    let normals = flat_positions
+        .chunks_exact(3)
+        .flat_map(|t| {
+            let n = (t[1] - t[0]).cross(t[2] - t[0]).normalize_or_zero();
+            [n, n, n]
+        })
+        .collect();
+    Mesh {
+        name: "generated anvil".into(),
+        vertex_materials: vec![0; flat_positions.len()],
+        positions: flat_positions,
+        normals,
+        indices: flat_indices,
+        materials: vec![Material {
+            name: "iron".into(),
+            color: [0.32, 0.33, 0.36],
+        }],
+    }
+}
+
 fn finish(name: &str, positions: Vec<Vec3>, indices: Vec<u32>, color: [f32; 3]) -> Mesh {
     let normals = smooth_normals(&positions, &indices);
     Mesh {
@@ -132,6 +194,27 @@ mod tests {
         assert_eq!(inward, 0);
         let b = mesh.bounds();
         assert!((b.max - bounds.max).length() < 1e-3 && (b.min - bounds.min).length() < 1e-3);
+    }
+
+    #[test]
+    fn anvil_fills_its_box_and_faces_outwards() {
+        let anvil = anvil(Vec3::new(0.0, 5.0, 0.0), Vec3::new(2.0, 1.5, 2.5));
+        let b = anvil.bounds();
+        assert!(
+            (b.min - Vec3::new(-2.0, 3.5, -2.5)).length() < 1e-5,
+            "{b:?}"
+        );
+        assert!((b.max - Vec3::new(2.0, 6.5, 2.5)).length() < 1e-5, "{b:?}");
+        // Every block is closed and outward: the signed volume is positive.
+        let volume: f32 = anvil
+            .indices
+            .chunks_exact(3)
+            .map(|t| {
+                let [a, b, c] = [0, 1, 2].map(|k| anvil.positions[t[k] as usize]);
+                a.dot(b.cross(c)) / 6.0
+            })
+            .sum();
+        assert!(volume > 10.0, "{volume}");
     }
 
     #[test]

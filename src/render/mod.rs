@@ -128,6 +128,18 @@ impl GpuMesh {
             vertex_count: mesh.vertex_count() as u32,
         })
     }
+
+    /// Rewrites the surface (moving objects). The GPU must not be using it.
+    pub fn write_surface(&mut self, surface: &[SurfaceVertex]) -> Result<()> {
+        if surface.len() != self.vertex_count as usize {
+            return Err(Error::Invalid(format!(
+                "{} vertices for a mesh of {}",
+                surface.len(),
+                self.vertex_count
+            )));
+        }
+        self.surface.write(0, bytemuck::cast_slice(surface))
+    }
 }
 
 /// How the deformable mesh of a frame is deformed and drawn.

@@ -1,5 +1,659 @@
-//! What is looked at and how: cameras and lights (scene files come with the simulation).
+//! Scenes: what is simulated, drawn and seen. A scene file (TOML, see [`mod@file`]) names a mesh, a
+//! lattice, the simulation and its events, the camera, light and look, and the animation length;
+//! [`Scene::load`] resolves it into the domain objects the player runs. The built-in scenes are
+//! files in `assets/scenes/`, embedded in the binary.
 
 pub mod camera;
+pub mod file;
 
+use std::path::{Path, PathBuf};
+
+use glam::{DVec3, Vec3};
+
+use crate::ffd::file::LatticeFile;
+use crate::ffd::{BlendMode, Lattice, NormalMode};
+use crate::mesh::Mesh;
+use crate::render::overlay::Overlay;
+use crate::render::{DeformSettings, FullPath, Style, ViewMode};
+use crate::shade::ShadeTable;
+use crate::sim::{
+    self, Anvil, Drag, Impulse, Meteor, Muscle, Pin, Plane, Proxies, SimConfig, World,
+};
+use crate::{Error, Result, assets};
 pub use camera::{Camera, Light};
+use file::{Event, SceneFile};
+
+/// The built-in scenes: (name, description, TOML).
+pub const BUILTIN: [(&str, &str, &str); 3] = [
+    (
+        "meteor-storm",
+        "the taxicab in a meteor storm, the article's Figure 4",
+        include_str!("../../assets/scenes/meteor-storm.toml"),
+    ),
+    (
+        "taxi-anvil",
+        "an anvil falls on the taxicab and crushes its roof flat",
+        include_str!("../../assets/scenes/taxi-anvil.toml"),
+    ),
+    (
+        "lander",
+        "Lander's ToonTown demo reproduced: his car drops in his lattice and bounces",
+        include_str!("../../assets/scenes/lander.toml"),
+    ),
+];
+
+/// The scene `crusher animate` plays when none is named.
+pub const DEFAULT_SCENE: &str = "meteor-storm";
+
+/// How the scene's camera is placed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CameraSpec {
+    Demo,
+    Fit,
+    Auto,
+    LookAt {
+        eye: Vec3,
+        target: Vec3,
+        up: Vec3,
+        fov: f32,
+    },
+}
+
+/// A drawn floor quad.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Floor {
+    pub y: f32,
+    pub half: f32,
+    pub color: [f32; 3],
+}
+
+/// A resolved, runnable scene.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    pub name: String,
+    pub description: String,
+    pub mesh: Mesh,
+    /// The model file's positions, which the lattice box is fitted around.
+    pub points: Vec<DVec3>,
+    pub lattice: Lattice,
+    /// The lattice's initial palette (from the scene or its lattice file).
+    pub palette: crate::ffd::Palette,
+    pub simulation: Option<(SimConfig, World)>,
+    pub camera: CameraSpec,
+    pub light: Light,
+    pub style: Style,
+    pub settings: DeformSettings,
+    pub size: [u32; 2],
+    pub samples: u32,
+    pub draw_lattice: bool,
+    pub floor: Option<Floor>,
+    /// The world box's half size and colour, drawn as white lines in the demo.
+    pub world_box: Option<(f32, [f32; 3])>,
+    pub frames: usize,
+    pub fps: f64,
+}
+
+/// The built-in scene names and descriptions.
+pub fn builtin_list() -> Vec<(&'static str, &'static str)> {
+    BUILTIN.iter().map(|(n, d, _)| (*n, *d)).collect()
+}
+
+impl Scene {
+    /// A built-in scene by name, or a scene file.
+    pub fn load(spec: &str) -> Result<Self> {
+        if let Some((name, _, text)) = BUILTIN.iter().find(|(n, _, _)| *n == spec) {
+            return Self::from_text(&format!("builtin:{name}"), None, text);
+        }
+        let path = Path::new(spec);
+        if !path.exists() && !spec.contains(['/', '.']) {
+            let names: Vec<&str> = BUILTIN.iter().map(|(n, _, _)| *n).collect();
+            return Err(Error::Invalid(format!(
+                "unknown scene `{spec}`: use one of {} or a .toml file",
+                names.join(", ")
+            )));
+        }
+        let text = crate::mesh::read_text(path)?;
+        Self::from_text(&path.display().to_string(), path.parent(), &text)
+    }
+
+    /// Resolves scene `text` named `source`; relative paths are taken from `directory`.
+    pub fn from_text(source: &str, directory: Option<&Path>, text: &str) -> Result<Self> {
+        let file = SceneFile::parse(source, text)?;
+        let named = |e: Error| match e {
+            Error::Field { field, reason, .. } => Error::field(source, field, reason),
+            other => other,
+        };
+        let loaded = load_model(&file.model, directory)?;
+        let points = loaded.lattice_points();
+        let lattice_file = LatticeFile {
+            preset: file.lattice.preset,
+            dims: file.lattice.dims,
+            bounds: file.lattice.bounds.clone(),
+            padding: file.lattice.padding,
+            align: file.lattice.align,
+            outside: file.lattice.outside,
+            cvs: Vec::new(),
+        };
+        let (lattice, palette) = lattice_file.resolve(source, &points).map_err(named)?;
+
+        let simulation = if file.simulation.enabled {
+            Some(Self::simulation_of(&file, &lattice, &loaded.mesh).map_err(named)?)
+        } else {
+            None
+        };
+        let r = &file.render;
+        let blend = BlendMode::parse(&r.blend)
+            .map_err(|e| Error::field(source, "render.blend", e.to_string()))?;
+        let normals = NormalMode::parse(&r.normals)
+            .map_err(|e| Error::field(source, "render.normals", e.to_string()))?;
+        let settings = DeformSettings {
+            blend,
+            normals,
+            prepass: r.prepass,
+            full_path: FullPath::Auto,
+            capture: false,
+        };
+        settings
+            .check()
+            .map_err(|e| Error::field(source, "render", e.to_string()))?;
+        let unit = |field: &str, c: [f32; 3]| -> Result<[f32; 3]> {
+            if c.iter().all(|v| (0.0..=1.0).contains(v)) {
+                Ok(c)
+            } else {
+                Err(Error::field(
+                    source,
+                    field,
+                    "colour components must be within 0..1",
+                ))
+            }
+        };
+        if !(0.0..=64.0).contains(&r.outline) {
+            return Err(Error::field(
+                source,
+                "render.outline",
+                "outline width must be 0 to 64 pixels",
+            ));
+        }
+        let shade = match ShadeTable::builtin(&r.shade) {
+            Some(table) => table,
+            None => {
+                let path = directory
+                    .map(|d| d.join(&r.shade))
+                    .unwrap_or_else(|| PathBuf::from(&r.shade));
+                ShadeTable::load(&path)
+                    .map_err(|e| Error::field(source, "render.shade", e.to_string()))?
+            }
+        };
+        let style = Style {
+            shade,
+            background: unit("render.background", r.background)?,
+            outline_width_px: r.outline,
+            outline_color: unit("render.outline_color", r.outline_color)?,
+            view_mode: ViewMode::Toon,
+        };
+        if r.size[0] == 0 || r.size[1] == 0 {
+            return Err(Error::field(
+                source,
+                "render.size",
+                "both sides must be at least 1",
+            ));
+        }
+        let camera = camera_of(source, &file.camera)?;
+        let light = match file.light.direction {
+            Some(d) => Light::new(Vec3::from(d))
+                .ok_or_else(|| Error::field(source, "light.direction", "must not be zero"))?,
+            None => Light::demo(),
+        };
+        let w = &file.world;
+        let floor_y = w.size.map(|s| -s / 2.0).or(w.floor);
+        let floor = (w.draw_floor && floor_y.is_some()).then(|| Floor {
+            y: floor_y.unwrap_or(0.0) as f32,
+            half: w
+                .size
+                .map_or(lattice.diagonal() as f32 * 2.5, |s| (s / 2.0) as f32),
+            color: w.floor_color,
+        });
+        let world_box = match (w.draw_box, w.size) {
+            (true, Some(size)) => Some(((size / 2.0) as f32, w.box_color)),
+            _ => None,
+        };
+        let a = file.animation;
+        if a.frames == 0 {
+            return Err(Error::field(
+                source,
+                "animation.frames",
+                "must be at least 1",
+            ));
+        }
+        if !(a.fps.is_finite() && a.fps > 0.0) {
+            return Err(Error::field(
+                source,
+                "animation.fps",
+                "must be a positive number",
+            ));
+        }
+        Ok(Self {
+            name: file.name.clone().unwrap_or_else(|| source.to_string()),
+            description: file.description.clone().unwrap_or_default(),
+            mesh: loaded.mesh,
+            points,
+            lattice,
+            palette,
+            simulation,
+            camera,
+            light,
+            style,
+            settings,
+            size: r.size,
+            samples: r.samples,
+            draw_lattice: r.lattice,
+            floor,
+            world_box,
+            frames: a.frames,
+            fps: a.fps,
+        })
+    }
+
+    fn simulation_of(
+        file: &SceneFile,
+        lattice: &Lattice,
+        mesh: &Mesh,
+    ) -> Result<(SimConfig, World)> {
+        let s = &file.simulation;
+        let config = SimConfig {
+            integrator: s.integrator,
+            topology: s.springs,
+            ks: s.ks,
+            kd: s.kd,
+            mass: s.mass,
+            gravity: DVec3::from(s.gravity),
+            damping: s.damping,
+            friction: s.friction,
+            collision: s.collision,
+            shape_matching: s.shape_matching,
+            plasticity: s.plasticity,
+            max_step: s.max_step,
+            substeps: s.substeps,
+        };
+        config.validate()?;
+        let w = &file.world;
+        let mut planes: Vec<Plane> = match (w.size, w.floor) {
+            (Some(size), _) => sim::collide::world_planes(size, w.restitution, w.friction),
+            (None, Some(y)) => vec![Plane {
+                normal: DVec3::Y,
+                offset: -y,
+                restitution: w.restitution,
+                friction: w.friction,
+            }],
+            (None, None) => Vec::new(),
+        };
+        for (i, p) in file.planes.iter().enumerate() {
+            let normal = DVec3::from(p.normal);
+            if !normal.is_finite() || normal.length() < 1e-9 || !p.offset.is_finite() {
+                return Err(Error::field(
+                    "scene",
+                    format!("plane[{i}]"),
+                    "normal must be non-zero and finite",
+                ));
+            }
+            let length = normal.length();
+            planes.push(Plane {
+                normal: normal / length,
+                offset: p.offset / length,
+                restitution: p.restitution,
+                friction: p.friction,
+            });
+        }
+        let dims = lattice.dims;
+        let mut world = World {
+            planes,
+            object_restitution: w.object_restitution,
+            ..World::default()
+        };
+        for (i, event) in file.events.iter().enumerate() {
+            let field = |name: &str| format!("event[{i}].{name}");
+            match event {
+                Event::Drag(d) => {
+                    let keys = d
+                        .keys
+                        .iter()
+                        .map(|k| (k[0], DVec3::new(k[1], k[2], k[3])))
+                        .collect::<Vec<_>>();
+                    if keys.windows(2).any(|w| w[1].0 < w[0].0) {
+                        return Err(Error::field("scene", field("keys"), "times must increase"));
+                    }
+                    world
+                        .drags
+                        .push(Drag::new(d.cvs.resolve(&field("cvs"), dims)?, d.ks, keys));
+                }
+                Event::Impulse(e) => world.impulses.push(Impulse {
+                    time: e.time,
+                    cvs: e.cvs.resolve(&field("cvs"), dims)?,
+                    velocity: DVec3::from(e.velocity),
+                }),
+                Event::Pin(p) => world.pins.push(Pin {
+                    cvs: p.cvs.resolve(&field("cvs"), dims)?,
+                    from: p.from,
+                    until: p.until,
+                }),
+                Event::Meteor(m) => {
+                    if !(m.radius.is_finite() && m.radius > 0.0) {
+                        return Err(Error::field("scene", field("radius"), "must be positive"));
+                    }
+                    world.meteors.push(Meteor {
+                        spawn_time: m.time,
+                        start: DVec3::from(m.position),
+                        velocity: DVec3::from(m.velocity),
+                        radius: m.radius,
+                        mass: m.mass.unwrap_or_else(|| rock_mass(m.radius, 1.0)),
+                        restitution: m.restitution,
+                    });
+                }
+                Event::Storm(storm) => {
+                    if storm.radius[0] <= 0.0
+                        || storm.radius[1] < storm.radius[0]
+                        || storm.end < storm.start
+                    {
+                        return Err(Error::field(
+                            "scene",
+                            field("radius"),
+                            "needs 0 < min <= max and start <= end",
+                        ));
+                    }
+                    world.meteors.extend(storm_meteors(storm));
+                }
+                Event::Anvil(a) => {
+                    let half = DVec3::from(a.size) * 0.5;
+                    if half.min_element() <= 0.0 || !half.is_finite() {
+                        return Err(Error::field("scene", field("size"), "must be positive"));
+                    }
+                    world.anvils.push(Anvil {
+                        drop_time: a.time,
+                        start: DVec3::from(a.position),
+                        half_extent: half,
+                        gravity: config.gravity.length(),
+                        stop_bottom: a.stop,
+                        restitution: a.restitution,
+                    });
+                }
+            }
+        }
+        for (i, m) in file.muscles.iter().enumerate() {
+            let pairs: Vec<(usize, usize)> = m.pairs.iter().map(|p| (p[0], p[1])).collect();
+            if pairs
+                .iter()
+                .any(|&(a, b)| a >= lattice.cv_count() || b >= lattice.cv_count() || a == b)
+            {
+                return Err(Error::field(
+                    "scene",
+                    format!("muscle[{i}].pairs"),
+                    "pairs must join two different existing CVs",
+                ));
+            }
+            world.muscles.push(Muscle {
+                pairs,
+                amplitude: m.amplitude,
+                frequency: m.frequency,
+                phase: m.phase,
+                ks: m.ks,
+                kd: m.kd,
+            });
+        }
+        if s.proxies > 0 {
+            world.proxies = Some(proxies(lattice, mesh, s.proxies));
+        }
+        Ok((config, world))
+    }
+
+    /// The camera for an image of width/height `aspect`.
+    pub fn camera(&self, aspect: f32) -> Camera {
+        let bounds = self.mesh.bounds();
+        match self.camera {
+            CameraSpec::Demo => Camera::demo(),
+            CameraSpec::Fit => Camera::fit(&bounds, aspect),
+            CameraSpec::Auto => Camera::auto(&bounds, aspect).0,
+            CameraSpec::LookAt {
+                eye,
+                target,
+                up,
+                fov,
+            } => Camera::look_at(eye, target, up, fov),
+        }
+    }
+
+    /// A fresh simulation of this scene, if it has one.
+    pub fn new_simulation(&self) -> Result<Option<sim::Simulation>> {
+        self.simulation
+            .as_ref()
+            .map(|(config, world)| {
+                sim::Simulation::new(&self.lattice, config.clone(), world.clone())
+            })
+            .transpose()
+    }
+
+    /// The floor and world box, drawn every frame.
+    pub fn furniture(&self) -> Overlay {
+        let mut overlay = Overlay::default();
+        if let Some(floor) = self.floor {
+            let (h, y) = (floor.half, floor.y);
+            overlay.quad(
+                [
+                    Vec3::new(-h, y, -h),
+                    Vec3::new(-h, y, h),
+                    Vec3::new(h, y, h),
+                    Vec3::new(h, y, -h),
+                ],
+                floor.color,
+            );
+        }
+        if let Some((half, color)) = self.world_box {
+            overlay.box_edges(Vec3::splat(-half), Vec3::splat(half), color);
+        }
+        overlay
+    }
+}
+
+fn camera_of(source: &str, c: &file::CameraSection) -> Result<CameraSpec> {
+    if let Some(eye) = c.eye {
+        let target = c.target.unwrap_or([0.0, 0.0, 0.0]);
+        let up = c.up.unwrap_or([0.0, 1.0, 0.0]);
+        let fov = c.fov.unwrap_or(60.0);
+        if !(1.0..=179.0).contains(&fov) {
+            return Err(Error::field(
+                source,
+                "camera.fov",
+                "must be 1 to 179 degrees",
+            ));
+        }
+        let (eye, target, up) = (Vec3::from(eye), Vec3::from(target), Vec3::from(up));
+        if (target - eye).length() < 1e-6 || (target - eye).cross(up).length() < 1e-9 {
+            return Err(Error::field(
+                source,
+                "camera",
+                "eye, target and up must not be degenerate",
+            ));
+        }
+        return Ok(CameraSpec::LookAt {
+            eye,
+            target,
+            up,
+            fov,
+        });
+    }
+    match c.preset.as_deref() {
+        None | Some("auto") => Ok(CameraSpec::Auto),
+        Some("demo") => Ok(CameraSpec::Demo),
+        Some("fit") => Ok(CameraSpec::Fit),
+        Some(other) => Err(Error::field(
+            source,
+            "camera.preset",
+            format!("unknown preset `{other}`: use demo, fit or auto"),
+        )),
+    }
+}
+
+/// Where model names without a directory are looked for, in order.
+pub fn model_search_path(directory: Option<&Path>) -> Vec<PathBuf> {
+    let mut places = Vec::new();
+    if let Some(paths) = std::env::var_os("CRUSHER_MODEL_PATH") {
+        places.extend(std::env::split_paths(&paths));
+    }
+    if let Some(dir) = directory {
+        places.push(dir.to_path_buf());
+    }
+    places.push(PathBuf::from("shared/models"));
+    places.push(PathBuf::from("../shared/models"));
+    places.push(Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/models"));
+    places
+}
+
+fn load_model(spec: &str, directory: Option<&Path>) -> Result<crate::mesh::LoadedMesh> {
+    if spec.starts_with("builtin:") {
+        return assets::load_model(Path::new(spec));
+    }
+    let path = Path::new(spec);
+    let relative = directory.map(|d| d.join(path));
+    if path.is_absolute() || path.components().count() > 1 {
+        let candidate = relative
+            .filter(|p| p.exists())
+            .unwrap_or_else(|| path.to_path_buf());
+        return crate::mesh::load_obj(&candidate);
+    }
+    let places = model_search_path(directory);
+    for place in &places {
+        let candidate = place.join(path);
+        if candidate.exists() {
+            return crate::mesh::load_obj(&candidate);
+        }
+    }
+    let searched: Vec<String> = places.iter().map(|p| p.display().to_string()).collect();
+    Err(Error::Invalid(format!(
+        "model `{spec}` not found in {} (set CRUSHER_MODEL_PATH to the folder that holds it)",
+        searched.join(", ")
+    )))
+}
+
+/// The mass of a rock of `radius` and `density`.
+fn rock_mass(radius: f64, density: f64) -> f64 {
+    density * 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3)
+}
+
+/// Deterministic meteors of a storm (a 64-bit LCG from the seed).
+fn storm_meteors(storm: &file::StormEvent) -> Vec<Meteor> {
+    let mut state = storm
+        .seed
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add(1);
+    let mut next = move || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    (0..storm.count)
+        .map(|_| {
+            let time = storm.start + (storm.end - storm.start) * next();
+            let radius = storm.radius[0] + (storm.radius[1] - storm.radius[0]) * next();
+            let aim = DVec3::from(storm.target)
+                + DVec3::new(
+                    (next() * 2.0 - 1.0) * storm.spread[0],
+                    0.0,
+                    (next() * 2.0 - 1.0) * storm.spread[1],
+                );
+            // Up to 40 degrees off vertical, any heading.
+            let tilt = next() * 40f64.to_radians();
+            let heading = next() * std::f64::consts::TAU;
+            let direction = DVec3::new(
+                tilt.sin() * heading.cos(),
+                tilt.cos(),
+                tilt.sin() * heading.sin(),
+            );
+            let start = aim + direction * storm.height;
+            Meteor {
+                spawn_time: time,
+                start,
+                velocity: -direction * storm.speed,
+                radius,
+                mass: rock_mass(radius, storm.density),
+                restitution: storm.restitution,
+            }
+        })
+        .collect()
+}
+
+/// `count` mesh vertices spread evenly through the vertex list, with their FFD weights.
+fn proxies(lattice: &Lattice, mesh: &Mesh, count: usize) -> Proxies {
+    let n = mesh.vertex_count();
+    let step = (n / count.max(1)).max(1);
+    let rest: Vec<DVec3> = (0..n)
+        .step_by(step)
+        .take(count)
+        .map(|i| mesh.positions[i].as_dvec3())
+        .collect();
+    let mut weights = vec![0.0; rest.len() * lattice.cv_count()];
+    for (p, w) in rest
+        .iter()
+        .zip(weights.chunks_exact_mut(lattice.cv_count()))
+    {
+        lattice.weights(*p, w);
+    }
+    Proxies { rest, weights }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_builtin_scene_resolves() {
+        for (name, _, _) in BUILTIN {
+            if name == "lander"
+                && model_search_path(None)
+                    .iter()
+                    .all(|p| !p.join("lander-car.obj").exists())
+            {
+                eprintln!("skipping lander: lander-car.obj is not on the model path");
+                continue;
+            }
+            let scene = Scene::load(name).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert!(scene.frames > 0 && scene.simulation.is_some(), "{name}");
+            assert!(scene.new_simulation().unwrap().is_some());
+        }
+    }
+
+    #[test]
+    fn unknown_scene_is_a_clear_error() {
+        let error = Scene::load("nosuchscene").unwrap_err().to_string();
+        assert!(error.contains("meteor-storm"), "{error}");
+        let error = Scene::from_text("x.toml", None, "model = \"nosuch.obj\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            error.contains("nosuch.obj") && error.contains("CRUSHER_MODEL_PATH"),
+            "{error}"
+        );
+    }
+
+    #[test]
+    fn storms_are_deterministic() {
+        let storm = file::StormEvent {
+            count: 5,
+            seed: 3,
+            start: 0.0,
+            end: 2.0,
+            radius: [0.5, 1.0],
+            target: [0.0, 0.0, 0.0],
+            spread: [2.0, 2.0],
+            height: 10.0,
+            speed: 5.0,
+            density: 1.0,
+            restitution: 0.3,
+        };
+        let a = storm_meteors(&storm);
+        assert_eq!(a, storm_meteors(&storm));
+        assert!(
+            a.iter()
+                .all(|m| (0.0..=2.0).contains(&m.spawn_time) && m.start.y > 7.0)
+        );
+    }
+}

@@ -1,0 +1,147 @@
+//! `crusher animate`: a scene's animation as numbered PNG frames and an animated GIF, and
+//! `crusher scenes`, the list of built-in scenes.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use clap::Args;
+
+use super::{BlendArgs, Session, Size};
+use crate::player::{Player, PlayerOverrides};
+use crate::scene::{self, Scene};
+use crate::{Error, Result, output};
+
+/// `crusher animate`.
+#[derive(Debug, Clone, Args)]
+pub struct AnimateArgs {
+    /// A built-in scene (see `crusher scenes`) or a scene file.
+    #[arg(long, default_value = scene::DEFAULT_SCENE)]
+    pub scene: String,
+    /// Frames to render (default: the scene's).
+    #[arg(long)]
+    pub frames: Option<usize>,
+    /// Frames per second of simulated time (default: the scene's).
+    #[arg(long)]
+    pub fps: Option<f64>,
+    /// Image size (default: the scene's).
+    #[arg(long)]
+    pub size: Option<Size>,
+    #[command(flatten)]
+    pub blend: BlendArgs,
+    /// Also write each frame's lattice as JSON, in the format `deform --lattice` reads.
+    #[arg(long)]
+    pub dump_lattice: bool,
+    /// Skip the animated GIF (PNG frames only).
+    #[arg(long)]
+    pub no_gif: bool,
+    /// Directory for frame_NNNN.png, animation.gif and (with --dump-lattice) lattice_NNNN.json.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Runs `crusher animate`.
+pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
+    let started = Instant::now();
+    let mut scene = Scene::load(&args.scene)?;
+    if let Some(frames) = args.frames {
+        if frames == 0 {
+            return Err(Error::Invalid(
+                "--frames 0: render at least one frame".into(),
+            ));
+        }
+        scene.frames = frames;
+    }
+    if let Some(fps) = args.fps {
+        if !(fps.is_finite() && fps > 0.0 && fps <= 1000.0) {
+            return Err(Error::Invalid(format!(
+                "--fps {fps}: use a rate above 0 and at most 1000"
+            )));
+        }
+        scene.fps = fps;
+    }
+    let overrides = PlayerOverrides {
+        size: args.size.map(|s| [s.width, s.height]),
+        settings: if args.blend.given() {
+            Some(args.blend.settings()?)
+        } else {
+            None
+        },
+        samples: None,
+    };
+    output::create_dir(&args.out)?;
+    let ctx = session.context()?;
+    let frames = scene.frames;
+    let fps = scene.fps;
+    let name = scene.name.clone();
+    let mut player = Player::new(ctx, scene, overrides)?;
+    let progress = if quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(frames as u64)
+    };
+    progress.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{msg} [{bar:40}] {pos}/{len} frames, {elapsed} (eta {eta})",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    progress.set_message(name.clone());
+    let mut gif_frames = Vec::new();
+    for k in 0..frames {
+        player.advance(k)?;
+        let image = player.render(false)?.image;
+        output::write_png(&args.out.join(format!("frame_{k:04}.png")), &image)?;
+        if args.dump_lattice {
+            output::write_bytes(
+                &args.out.join(format!("lattice_{k:04}.json")),
+                player.lattice_json().as_bytes(),
+            )?;
+        }
+        if !args.no_gif {
+            gif_frames.push(image);
+        }
+        progress.inc(1);
+    }
+    progress.finish_and_clear();
+    if !args.no_gif {
+        let gif_path = args.out.join("animation.gif");
+        let bytes = encode_gif(&gif_frames, fps)?;
+        output::write_bytes(&gif_path, &bytes)?;
+    }
+    let stats = player.simulation().map(|s| s.stats).unwrap_or_default();
+    log::info!(
+        "{name}: {frames} frames at {fps} fps ({} simulation steps) in {:.1} s -> {}",
+        stats.steps,
+        started.elapsed().as_secs_f64(),
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// An animated GIF of `frames`, looping forever.
+pub fn encode_gif(frames: &[image::RgbaImage], fps: f64) -> Result<Vec<u8>> {
+    let mut bytes = Vec::new();
+    {
+        // Speed 10 (of 1..30) is NeuQuant's quality/speed balance; frames are toon-flat.
+        let mut encoder = image::codecs::gif::GifEncoder::new_with_speed(&mut bytes, 10);
+        encoder
+            .set_repeat(image::codecs::gif::Repeat::Infinite)
+            .map_err(|e| Error::Invalid(format!("GIF: {e}")))?;
+        let delay = image::Delay::from_numer_denom_ms(1000, fps.round().max(1.0) as u32);
+        for frame in frames {
+            encoder
+                .encode_frame(image::Frame::from_parts(frame.clone(), 0, 0, delay))
+                .map_err(|e| Error::Invalid(format!("GIF: {e}")))?;
+        }
+    }
+    Ok(bytes)
+}
+
+/// Prints the built-in scenes.
+pub fn list_scenes() -> Result<()> {
+    for (name, description) in scene::builtin_list() {
+        println!("{name:<14} {description}");
+    }
+    Ok(())
+}

@@ -1,0 +1,265 @@
+//! Plays a scene: steps its simulation to each frame's time, turns the CV positions into a
+//! palette, moves the meteors and the anvil, and renders the frame.
+//!
+//! Ownership: a [`Player`] owns the simulation, the renderer and every GPU mesh of the scene.
+//! Frames must be requested in increasing order (the simulation only runs forward); asking for
+//! an earlier frame restarts the simulation from rest, so any frame can be rendered alone and
+//! comes out bit-identical.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use glam::Vec3;
+
+use crate::ffd::Palette;
+use crate::ffd::file::LatticeFile;
+use crate::gpu::Context;
+use crate::mesh::{Mesh, SurfaceVertex};
+use crate::render::overlay::Overlay;
+use crate::render::{
+    DeformDraw, DeformSettings, DeformableMesh, Frame, FrameOutput, GpuMesh, Renderer, Style,
+    TargetDesc, View,
+};
+use crate::scene::Scene;
+use crate::sim::Simulation;
+use crate::{Result, mesh};
+
+/// A moving object of the scene and its GPU mesh.
+struct MovingObject {
+    kind: ObjectKind,
+    rest: Vec<SurfaceVertex>,
+    gpu: GpuMesh,
+}
+
+#[derive(Debug, Clone, Copy)]
+enum ObjectKind {
+    Meteor(usize),
+    Anvil(usize),
+}
+
+/// Options that override the scene's own.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct PlayerOverrides {
+    pub size: Option<[u32; 2]>,
+    pub settings: Option<DeformSettings>,
+    pub samples: Option<u32>,
+}
+
+/// Timings of one played frame, with the simulation's share.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct PlayedFrame {
+    pub simulate: Duration,
+    pub palette: Duration,
+}
+
+/// A scene being played on a GPU.
+pub struct Player {
+    pub scene: Scene,
+    pub settings: DeformSettings,
+    pub style: Style,
+    simulation: Option<Simulation>,
+    frame: Option<usize>,
+    palette: Palette,
+    furniture: Overlay,
+    objects: Vec<MovingObject>,
+    deformable: DeformableMesh,
+    renderer: Renderer,
+    view: View,
+}
+
+impl Player {
+    pub fn new(ctx: &Arc<Context>, scene: Scene, overrides: PlayerOverrides) -> Result<Self> {
+        let [width, height] = overrides.size.unwrap_or(scene.size);
+        let settings = overrides.settings.unwrap_or(scene.settings);
+        settings.check()?;
+        let renderer = Renderer::new(
+            ctx,
+            TargetDesc {
+                width,
+                height,
+                samples: overrides.samples.unwrap_or(scene.samples),
+            },
+        )?;
+        let deformable = DeformableMesh::new(ctx, &scene.mesh, &scene.lattice)?;
+        let simulation = scene.new_simulation()?;
+        let mut objects = Vec::new();
+        if let Some((_, world)) = &scene.simulation {
+            for (i, meteor) in world.meteors.iter().enumerate() {
+                let rock = mesh::generate::ellipsoid(
+                    &mesh::Bounds {
+                        min: Vec3::splat(-meteor.radius as f32),
+                        max: Vec3::splat(meteor.radius as f32),
+                    },
+                    260,
+                    [0.46, 0.36, 0.3],
+                );
+                objects.push(MovingObject {
+                    kind: ObjectKind::Meteor(i),
+                    rest: rock.surface(),
+                    gpu: GpuMesh::upload(ctx, &rock)?,
+                });
+            }
+            for (i, anvil) in world.anvils.iter().enumerate() {
+                let shape = mesh::generate::anvil(Vec3::ZERO, anvil.half_extent.as_vec3());
+                objects.push(MovingObject {
+                    kind: ObjectKind::Anvil(i),
+                    rest: shape.surface(),
+                    gpu: GpuMesh::upload(ctx, &shape)?,
+                });
+            }
+        }
+        let aspect = width as f32 / height as f32;
+        let view = View {
+            camera: scene.camera(aspect),
+            light: scene.light,
+        };
+        Ok(Self {
+            settings,
+            style: scene.style,
+            furniture: scene.furniture(),
+            palette: scene.palette.clone(),
+            simulation,
+            frame: None,
+            objects,
+            deformable,
+            renderer,
+            view,
+            scene,
+        })
+    }
+
+    /// Seconds at frame `k`.
+    pub fn frame_time(&self, k: usize) -> f64 {
+        k as f64 / self.scene.fps
+    }
+
+    /// Runs the simulation to frame `k` and updates the palette.
+    pub fn advance(&mut self, k: usize) -> Result<PlayedFrame> {
+        let mut played = PlayedFrame::default();
+        if self.frame.is_some_and(|f| f > k) {
+            self.simulation = self.scene.new_simulation()?;
+            self.frame = None;
+        }
+        let first = self.frame.map_or(1, |f| f + 1);
+        let fps = self.scene.fps;
+        if let Some(sim) = self.simulation.as_mut() {
+            let started = Instant::now();
+            // Frame by frame, so that sub-steps (sized per frame interval) are the same however
+            // the frames are requested.
+            for j in first..=k {
+                sim.advance_to(j as f64 / fps)?;
+            }
+            played.simulate = started.elapsed();
+            let started = Instant::now();
+            self.palette = sim.palette()?;
+            played.palette = started.elapsed();
+        }
+        self.frame = Some(k);
+        Ok(played)
+    }
+
+    /// The simulation, if the scene has one.
+    pub fn simulation(&self) -> Option<&Simulation> {
+        self.simulation.as_ref()
+    }
+
+    /// The palette of the current frame.
+    pub fn palette(&self) -> &Palette {
+        &self.palette
+    }
+
+    /// The current lattice in the lattice-file format `deform` reads.
+    pub fn lattice_json(&self) -> String {
+        LatticeFile::describe(&self.scene.lattice, &self.palette).to_json()
+    }
+
+    /// The view (camera and light).
+    pub fn view(&self) -> &View {
+        &self.view
+    }
+
+    /// The deformable mesh (for CPU references).
+    pub fn deformable(&self) -> &DeformableMesh {
+        &self.deformable
+    }
+
+    /// Renders the current frame (call [`Player::advance`] first).
+    pub fn render(&mut self, skip_readback: bool) -> Result<FrameOutput> {
+        self.render_with(self.settings, &self.style.clone(), skip_readback)
+    }
+
+    /// Renders the current frame with other blend settings or style (comparisons).
+    pub fn render_with(
+        &mut self,
+        settings: DeformSettings,
+        style: &Style,
+        skip_readback: bool,
+    ) -> Result<FrameOutput> {
+        let t = self.frame.map_or(0.0, |k| self.frame_time(k));
+        let mut overlay = self.furniture.clone();
+        if self.scene.draw_lattice {
+            let positions: Vec<Vec3> = self
+                .palette
+                .positions(&self.scene.lattice)
+                .iter()
+                .map(|p| p.as_vec3())
+                .collect();
+            let edges: Vec<(usize, usize)> = match &self.simulation {
+                Some(sim) => sim.springs().iter().map(|s| (s.a, s.b)).collect(),
+                None => self.scene.lattice.edges(),
+            };
+            overlay.lattice(&positions, &edges);
+        }
+        let mut visible = Vec::new();
+        if let (Some((_, world)), Some(sim)) = (&self.scene.simulation, &self.simulation) {
+            for (index, object) in self.objects.iter_mut().enumerate() {
+                let placement = match object.kind {
+                    ObjectKind::Meteor(i) => {
+                        let state = sim.meteors()[i];
+                        state.active.then_some(state.position)
+                    }
+                    ObjectKind::Anvil(i) => Some(world.anvils[i].motion(t).0),
+                };
+                if let Some(center) = placement {
+                    let offset = center.as_vec3();
+                    let moved: Vec<SurfaceVertex> = object
+                        .rest
+                        .iter()
+                        .map(|v| SurfaceVertex {
+                            position: (Vec3::from(v.position) + offset).to_array(),
+                            normal: v.normal,
+                        })
+                        .collect();
+                    object.gpu.write_surface(&moved)?;
+                    visible.push(index);
+                }
+            }
+        }
+        let statics: Vec<&GpuMesh> = visible.iter().map(|&i| &self.objects[i].gpu).collect();
+        self.renderer.render_frame(
+            Frame {
+                deform: Some(DeformDraw {
+                    mesh: &mut self.deformable,
+                    palette: &self.palette,
+                    settings,
+                }),
+                statics: &statics,
+                overlay: Some(&overlay),
+                skip_readback,
+            },
+            &self.view,
+            style,
+        )
+    }
+
+    /// The current frame's deformed surface computed on the CPU with the semantics of
+    /// `settings` (for checks against the GPU).
+    pub fn cpu_surface(&self, settings: &DeformSettings) -> Result<Vec<SurfaceVertex>> {
+        crate::render::cpu_reference(&self.deformable, &self.palette, settings)
+    }
+
+    /// The scene's mesh.
+    pub fn mesh(&self) -> &Mesh {
+        &self.scene.mesh
+    }
+}

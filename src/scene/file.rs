@@ -1,0 +1,538 @@
+//! The scene file format (TOML), as written. See `assets/scenes/example.toml` for a commented
+//! example of every field; [`super::Scene::load`] turns a file into a runnable scene.
+//!
+//! Unknown fields are errors, and every error names the file, its line and the field
+//! (`meteor-storm.toml:12: `simulation.integrator`: unknown variant ...`).
+
+use serde::{Deserialize, Serialize};
+
+use crate::ffd::OutsidePolicy;
+use crate::ffd::file::{Alignment, BoxSpec, Preset};
+use crate::sim::{CollisionMode, Friction, Integrator, Plasticity, Topology};
+use crate::{Error, Result};
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    pub name: Option<String>,
+    pub description: Option<String>,
+    /// OBJ path (relative to the scene file), `builtin:taxi`, or a name looked up on the model
+    /// path (`lander-car.obj`).
+    pub model: String,
+    #[serde(default)]
+    pub lattice: LatticeSection,
+    #[serde(default)]
+    pub simulation: SimulationSection,
+    #[serde(default)]
+    pub world: WorldSection,
+    #[serde(default, rename = "plane")]
+    pub planes: Vec<PlaneSection>,
+    #[serde(default, rename = "event")]
+    pub events: Vec<Event>,
+    #[serde(default, rename = "muscle")]
+    pub muscles: Vec<MuscleSection>,
+    #[serde(default)]
+    pub camera: CameraSection,
+    #[serde(default)]
+    pub light: LightSection,
+    #[serde(default)]
+    pub render: RenderSection,
+    #[serde(default)]
+    pub animation: AnimationSection,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LatticeSection {
+    pub preset: Option<Preset>,
+    pub dims: Option<[usize; 3]>,
+    #[serde(rename = "box")]
+    pub bounds: Option<BoxSpec>,
+    pub padding: Option<f64>,
+    pub align: Option<Alignment>,
+    pub outside: Option<OutsidePolicy>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimulationSection {
+    pub enabled: bool,
+    pub integrator: Integrator,
+    pub springs: Topology,
+    pub ks: f64,
+    pub kd: f64,
+    pub mass: f64,
+    pub gravity: [f64; 3],
+    pub damping: f64,
+    pub friction: Friction,
+    pub collision: CollisionMode,
+    pub shape_matching: f64,
+    pub plasticity: Option<Plasticity>,
+    pub max_step: f64,
+    pub substeps: Option<usize>,
+    /// Mesh points that collide and push back onto the CVs (0 = off).
+    pub proxies: usize,
+}
+
+impl Default for SimulationSection {
+    fn default() -> Self {
+        let d = crate::sim::SimConfig::default();
+        Self {
+            enabled: true,
+            integrator: d.integrator,
+            springs: d.topology,
+            ks: d.ks,
+            kd: d.kd,
+            mass: d.mass,
+            gravity: d.gravity.to_array(),
+            damping: d.damping,
+            friction: d.friction,
+            collision: d.collision,
+            shape_matching: d.shape_matching,
+            plasticity: d.plasticity,
+            max_step: d.max_step,
+            substeps: d.substeps,
+            proxies: 0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WorldSection {
+    /// The demo's world: a floor and four walls this far apart, centred at the origin.
+    pub size: Option<f64>,
+    /// Or just a floor at this height.
+    pub floor: Option<f64>,
+    pub restitution: f64,
+    pub friction: f64,
+    /// Restitution of CV contacts with meteors and the anvil.
+    pub object_restitution: f64,
+    pub draw_floor: bool,
+    pub draw_box: bool,
+    pub floor_color: [f32; 3],
+    pub box_color: [f32; 3],
+}
+
+impl Default for WorldSection {
+    fn default() -> Self {
+        Self {
+            size: None,
+            floor: None,
+            restitution: 0.6,
+            friction: 0.3,
+            object_restitution: 0.2,
+            draw_floor: true,
+            draw_box: false,
+            floor_color: [0.0, 0.0, 0.5],
+            box_color: [1.0, 1.0, 1.0],
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlaneSection {
+    pub normal: [f64; 3],
+    pub offset: f64,
+    #[serde(default = "default_restitution")]
+    pub restitution: f64,
+    #[serde(default)]
+    pub friction: f64,
+}
+
+fn default_restitution() -> f64 {
+    0.6
+}
+
+/// Which CVs: a list of indices, a name (`all`, `top`, `bottom`, `left`, `right`, `front`,
+/// `back`), or a grid range `{ i = 1, j = [2, 3] }` (omitted axes take every index).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum CvSelector {
+    List(Vec<usize>),
+    Name(String),
+    Grid(GridSelector),
+}
+
+impl Default for CvSelector {
+    fn default() -> Self {
+        CvSelector::Name("all".into())
+    }
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GridSelector {
+    pub i: Option<IndexRange>,
+    pub j: Option<IndexRange>,
+    pub k: Option<IndexRange>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum IndexRange {
+    One(usize),
+    Span([usize; 2]),
+}
+
+impl CvSelector {
+    /// The selected CV indices of a lattice with `dims`, in index order.
+    pub fn resolve(&self, field: &str, dims: [usize; 3]) -> Result<Vec<usize>> {
+        let [nx, ny, nz] = dims;
+        let count = nx * ny * nz;
+        let ijk = |index: usize| [index % nx, (index / nx) % ny, index / (nx * ny)];
+        let chosen: Vec<usize> = match self {
+            CvSelector::List(list) => {
+                if let Some(bad) = list.iter().find(|&&c| c >= count) {
+                    return Err(Error::field(
+                        "scene",
+                        field,
+                        format!("CV {bad} does not exist (the lattice has {count})"),
+                    ));
+                }
+                list.clone()
+            }
+            CvSelector::Name(name) => {
+                let pick = |axis: usize, value: usize| {
+                    (0..count).filter(|&c| ijk(c)[axis] == value).collect()
+                };
+                match name.as_str() {
+                    "all" => (0..count).collect(),
+                    "top" => pick(1, ny - 1),
+                    "bottom" => pick(1, 0),
+                    "left" => pick(0, 0),
+                    "right" => pick(0, nx - 1),
+                    "back" => pick(2, 0),
+                    "front" => pick(2, nz - 1),
+                    other => {
+                        return Err(Error::field(
+                            "scene",
+                            field,
+                            format!(
+                                "unknown CV set `{other}`: use all, top, bottom, left, right, front, back, a list or {{i, j, k}}"
+                            ),
+                        ));
+                    }
+                }
+            }
+            CvSelector::Grid(grid) => {
+                let within = |range: &Option<IndexRange>, value: usize| match range {
+                    None => true,
+                    Some(IndexRange::One(v)) => value == *v,
+                    Some(IndexRange::Span([a, b])) => (*a..=*b).contains(&value),
+                };
+                (0..count)
+                    .filter(|&c| {
+                        let [i, j, k] = ijk(c);
+                        within(&grid.i, i) && within(&grid.j, j) && within(&grid.k, k)
+                    })
+                    .collect()
+            }
+        };
+        if chosen.is_empty() {
+            return Err(Error::field("scene", field, "selects no CV"));
+        }
+        Ok(chosen)
+    }
+}
+
+/// A timed or scripted happening.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum Event {
+    /// Pull CVs with zero-length springs towards targets moving along `keys`
+    /// ([time, dx, dy, dz] offsets from where each CV is when the drag starts).
+    Drag(DragEvent),
+    /// Add `velocity` to CVs at `time`.
+    Impulse(ImpulseEvent),
+    /// Hold CVs still from `from` until `until`.
+    Pin(PinEvent),
+    /// A sphere thrown at `time` from `position` with `velocity`.
+    Meteor(MeteorEvent),
+    /// `count` meteors at random (seeded) times, places and angles, aimed around `target`.
+    Storm(StormEvent),
+    /// A box (drawn as an anvil) dropped at `time` from `position` (its centre) until its bottom
+    /// reaches `stop`.
+    Anvil(AnvilEvent),
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DragEvent {
+    #[serde(default)]
+    pub cvs: CvSelector,
+    /// The demo's drag spring: Ks 8.8, zero rest length, no damping.
+    #[serde(default = "default_drag_ks")]
+    pub ks: f64,
+    pub keys: Vec<[f64; 4]>,
+}
+
+fn default_drag_ks() -> f64 {
+    8.8
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImpulseEvent {
+    pub time: f64,
+    #[serde(default)]
+    pub cvs: CvSelector,
+    pub velocity: [f64; 3],
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PinEvent {
+    pub cvs: CvSelector,
+    #[serde(default)]
+    pub from: f64,
+    pub until: Option<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeteorEvent {
+    pub time: f64,
+    pub position: [f64; 3],
+    pub velocity: [f64; 3],
+    pub radius: f64,
+    /// Default: a rock of density 1 (4/3 π r³).
+    pub mass: Option<f64>,
+    #[serde(default = "default_object_restitution")]
+    pub restitution: f64,
+}
+
+fn default_object_restitution() -> f64 {
+    0.3
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StormEvent {
+    pub count: usize,
+    #[serde(default)]
+    pub seed: u64,
+    pub start: f64,
+    pub end: f64,
+    /// Smallest and largest radius.
+    pub radius: [f64; 2],
+    /// Where the meteors are aimed (a random point within `spread` of it on x and z).
+    pub target: [f64; 3],
+    pub spread: [f64; 2],
+    /// Height above the target they start from, and their speed.
+    pub height: f64,
+    pub speed: f64,
+    /// Mass per unit volume of the rocks.
+    #[serde(default = "default_density")]
+    pub density: f64,
+    #[serde(default = "default_object_restitution")]
+    pub restitution: f64,
+}
+
+fn default_density() -> f64 {
+    1.0
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AnvilEvent {
+    pub time: f64,
+    pub position: [f64; 3],
+    pub size: [f64; 3],
+    pub stop: f64,
+    #[serde(default)]
+    pub restitution: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MuscleSection {
+    pub pairs: Vec<[usize; 2]>,
+    pub amplitude: f64,
+    pub frequency: f64,
+    #[serde(default)]
+    pub phase: f64,
+    #[serde(default = "default_muscle_ks")]
+    pub ks: f64,
+    #[serde(default = "default_muscle_kd")]
+    pub kd: f64,
+}
+
+fn default_muscle_ks() -> f64 {
+    200.0
+}
+
+fn default_muscle_kd() -> f64 {
+    1.0
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSection {
+    /// `demo` (Lander's camera), `fit` (the demo's direction, framing the model) or `auto`.
+    pub preset: Option<String>,
+    pub eye: Option<[f32; 3]>,
+    pub target: Option<[f32; 3]>,
+    pub up: Option<[f32; 3]>,
+    pub fov: Option<f32>,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LightSection {
+    /// Towards the light, in eye space (the demo's is [0, 0.8, 0.3]).
+    pub direction: Option<[f32; 3]>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RenderSection {
+    pub shade: String,
+    pub outline: f32,
+    pub outline_color: [f32; 3],
+    pub background: [f32; 3],
+    pub blend: String,
+    pub normals: String,
+    pub prepass: bool,
+    pub size: [u32; 2],
+    pub samples: u32,
+    /// Draw the lattice's springs (cyan) and CVs (magenta) as the demo does.
+    pub lattice: bool,
+}
+
+impl Default for RenderSection {
+    fn default() -> Self {
+        Self {
+            shade: "twoshad".into(),
+            outline: 2.0,
+            outline_color: [0.0, 0.0, 0.0],
+            background: crate::render::DEFAULT_BACKGROUND,
+            blend: "top4".into(),
+            normals: "rest".into(),
+            prepass: false,
+            size: [640, 480],
+            samples: 4,
+            lattice: false,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AnimationSection {
+    pub frames: usize,
+    pub fps: f64,
+}
+
+impl Default for AnimationSection {
+    fn default() -> Self {
+        Self {
+            frames: 120,
+            fps: 30.0,
+        }
+    }
+}
+
+impl SceneFile {
+    /// Parses TOML `text`; `source` names it in errors.
+    pub fn parse(source: &str, text: &str) -> Result<Self> {
+        let deserializer =
+            toml::Deserializer::parse(text).map_err(|e| toml_error(source, text, &e, None))?;
+        serde_path_to_error::deserialize(deserializer).map_err(|e| {
+            let path = e.path().to_string();
+            toml_error(source, text, e.inner(), Some(path))
+        })
+    }
+}
+
+/// One line: `source:line: `field`: message`.
+fn toml_error(source: &str, text: &str, error: &toml::de::Error, path: Option<String>) -> Error {
+    let line = error
+        .span()
+        .map(|span| text[..span.start.min(text.len())].matches('\n').count() + 1)
+        .unwrap_or(0);
+    let location = if line > 0 {
+        format!("{source}:{line}")
+    } else {
+        source.to_string()
+    };
+    let message = error.message().replace('\n', " ");
+    match path.filter(|p| p != ".") {
+        Some(path) => Error::field(location, path, message),
+        None => Error::Invalid(format!("{location}: {message}")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn minimal_scene_takes_defaults() {
+        let scene = SceneFile::parse("s.toml", "model = \"builtin:taxi\"\n").unwrap();
+        assert_eq!(scene.model, "builtin:taxi");
+        assert!(scene.simulation.enabled);
+        assert_eq!(scene.animation.frames, 120);
+    }
+
+    #[test]
+    fn errors_name_file_line_and_field() {
+        let cases = [
+            (
+                "model = \"x\"\n[simulation]\nintegrator = \"rk5\"\n",
+                "s.toml:3",
+                "simulation.integrator",
+            ),
+            ("model = \"x\"\nspeed = 3\n", "s.toml", "speed"),
+            (
+                "model = \"x\"\n[render]\nsize = [1, \"a\"]\n",
+                "s.toml:3",
+                "render.size",
+            ),
+            (
+                "model = \"x\"\n[[event]]\nkind = \"teleport\"\n",
+                "s.toml",
+                "event",
+            ),
+            ("model = [\n", "s.toml", ""),
+            ("[simulation]\nks = 1.0\n", "s.toml", "model"),
+        ];
+        for (text, location, field) in cases {
+            let error = SceneFile::parse("s.toml", text).unwrap_err().to_string();
+            assert!(
+                error.contains(location) && error.contains(field),
+                "{text:?}: {error}"
+            );
+            assert!(!error.contains('\n'), "one line: {error}");
+        }
+    }
+
+    #[test]
+    fn cv_selectors() {
+        let dims = [4, 4, 4];
+        assert_eq!(
+            CvSelector::Name("top".into())
+                .resolve("f", dims)
+                .unwrap()
+                .len(),
+            16
+        );
+        assert_eq!(
+            CvSelector::List(vec![1, 2]).resolve("f", dims).unwrap(),
+            vec![1, 2]
+        );
+        let grid = CvSelector::Grid(GridSelector {
+            i: Some(IndexRange::Span([1, 2])),
+            j: Some(IndexRange::One(3)),
+            k: None,
+        });
+        assert_eq!(grid.resolve("f", dims).unwrap().len(), 8);
+        assert!(CvSelector::List(vec![64]).resolve("f", dims).is_err());
+        assert!(
+            CvSelector::Name("middle".into())
+                .resolve("f", dims)
+                .is_err()
+        );
+    }
+}

@@ -1,0 +1,292 @@
+//! Scenes end to end: the built-in scenes resolve, simulate and render deterministically
+//! (bit-identical frames and lattice dumps, whatever the thread counts), `animate` writes what
+//! it promises, the lander drop behaves like the original, and small goldens pin selected frames.
+
+mod common;
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use clap::Parser as _;
+use crusher::cli::{Cli, Session};
+use crusher::player::{Player, PlayerOverrides};
+use crusher::scene::Scene;
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("crusher-scenes-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn lander_available() -> bool {
+    common::shared_model("lander-car.obj").is_some()
+}
+
+fn small() -> PlayerOverrides {
+    PlayerOverrides {
+        size: Some([160, 120]),
+        ..PlayerOverrides::default()
+    }
+}
+
+#[test]
+fn golden_frames_of_every_builtin_scene() {
+    let Some(ctx) = common::gpu() else { return };
+    {
+        let frames: &[(&str, &[usize])] = &[
+            ("lander", &[30, 239]),
+            ("taxi-anvil", &[50, 119]),
+            ("meteor-storm", &[45, 149]),
+        ];
+        for (name, picks) in frames {
+            if *name == "lander" && !lander_available() {
+                continue;
+            }
+            let scene = Scene::load(name).unwrap();
+            let mut player = Player::new(&ctx, scene, small()).unwrap();
+            for &k in *picks {
+                player.advance(k).unwrap();
+                let image = player.render(false).unwrap().image;
+                let rgb = image::DynamicImage::ImageRgba8(image).into_rgb8();
+                common::assert_golden(
+                    &format!("scene-{name}-{k:04}-160x120"),
+                    &rgb,
+                    common::GOLDEN_TOLERANCE,
+                );
+            }
+        }
+    }
+    common::finish_clean(ctx);
+}
+
+#[test]
+fn frames_and_lattice_dumps_are_bit_identical_across_runs() {
+    let Some(ctx) = common::gpu() else { return };
+    {
+        let run = || {
+            let scene = Scene::load("meteor-storm").unwrap();
+            let mut player = Player::new(&ctx, scene, small()).unwrap();
+            let mut out = Vec::new();
+            for k in [10, 40, 41] {
+                player.advance(k).unwrap();
+                out.push((player.render(false).unwrap().image, player.lattice_json()));
+            }
+            out
+        };
+        let (a, b) = (run(), run());
+        for ((image_a, json_a), (image_b, json_b)) in a.iter().zip(&b) {
+            assert!(image_a == image_b, "frames differ between runs");
+            assert_eq!(json_a, json_b, "lattice dumps differ between runs");
+        }
+        // Rendering one frame alone gives the same picture as reaching it frame by frame.
+        let scene = Scene::load("meteor-storm").unwrap();
+        let mut alone = Player::new(&ctx, scene, small()).unwrap();
+        alone.advance(41).unwrap();
+        assert!(
+            alone.render(false).unwrap().image == a[2].0,
+            "a frame rendered alone differs"
+        );
+    }
+    common::finish_clean(ctx);
+}
+
+#[test]
+fn output_does_not_depend_on_thread_counts() {
+    if common::gpu().is_none() {
+        return;
+    }
+    let dir = temp_dir("threads");
+    let run = |threads: Option<&str>, name: &str| {
+        let out = dir.join(name);
+        let mut command = Command::new(env!("CARGO_BIN_EXE_crusher"));
+        command.args([
+            "-q",
+            "animate",
+            "--scene",
+            "taxi-anvil",
+            "--frames",
+            "50",
+            "--size",
+            "120x90",
+            "--no-gif",
+            "--dump-lattice",
+            "--out",
+        ]);
+        command.arg(&out);
+        if let Some(threads) = threads {
+            command
+                .env("LP_NUM_THREADS", threads)
+                .env("RAYON_NUM_THREADS", threads);
+        }
+        let status = command.status().unwrap();
+        assert!(status.success());
+        out
+    };
+    let a = run(Some("1"), "one");
+    let b = run(None, "default");
+    for file in ["frame_0049.png", "lattice_0049.json", "frame_0030.png"] {
+        assert_eq!(
+            std::fs::read(a.join(file)).unwrap(),
+            std::fs::read(b.join(file)).unwrap(),
+            "{file} depends on threads"
+        );
+    }
+}
+
+#[test]
+fn animate_writes_frames_gif_and_lattices_that_deform_reads() {
+    let Some(ctx) = common::gpu() else { return };
+    {
+        let dir = temp_dir("animate");
+        let argv = [
+            "crusher",
+            "animate",
+            "--scene",
+            "taxi-anvil",
+            "--frames",
+            "6",
+            "--fps",
+            "10",
+            "--size",
+            "96x72",
+            "--dump-lattice",
+            "--out",
+            dir.to_str().unwrap(),
+        ];
+        let cli = Cli::try_parse_from(argv).unwrap();
+        crusher::cli::run_in(&Session::with_context(ctx.clone()), cli.command).unwrap();
+        for k in 0..6 {
+            let frame = image::open(dir.join(format!("frame_{k:04}.png"))).unwrap();
+            assert_eq!((frame.width(), frame.height()), (96, 72));
+            let text = std::fs::read_to_string(dir.join(format!("lattice_{k:04}.json"))).unwrap();
+            crusher::ffd::file::LatticeFile::parse("dump", &text)
+                .unwrap()
+                .resolve("dump", &[])
+                .unwrap();
+        }
+        let gif = std::fs::File::open(dir.join("animation.gif")).unwrap();
+        let decoder = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(gif)).unwrap();
+        let frames = image::AnimationDecoder::into_frames(decoder)
+            .collect_frames()
+            .unwrap();
+        assert_eq!(frames.len(), 6);
+        // A dumped lattice deforms the taxi through `deform` without complaint.
+        let out = dir.join("taxi.obj");
+        let lattice = dir.join("lattice_0005.json");
+        let taxi = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/taxi/taxi.obj");
+        let argv = [
+            "crusher",
+            "deform",
+            "--model",
+            taxi.to_str().unwrap(),
+            "--lattice",
+            lattice.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        let cli = Cli::try_parse_from(argv).unwrap();
+        crusher::cli::run_in(&Session::with_context(ctx.clone()), cli.command).unwrap();
+        assert!(out.exists());
+    }
+    common::finish_clean(ctx);
+}
+
+#[test]
+fn lander_drops_bounces_and_settles_like_the_original() {
+    if !lander_available() {
+        return;
+    }
+    let scene = Scene::load("lander").unwrap();
+    let mut sim = scene.new_simulation().unwrap().unwrap();
+    let bottom = |sim: &crusher::sim::Simulation| {
+        sim.positions()
+            .iter()
+            .map(|p| p.y)
+            .fold(f64::INFINITY, f64::min)
+    };
+    let height = |sim: &crusher::sim::Simulation| {
+        let ys: Vec<f64> = sim.positions().iter().map(|p| p.y).collect();
+        ys.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+            - ys.iter().copied().fold(f64::INFINITY, f64::min)
+    };
+    let mut first_contact = None;
+    let mut rose_after_contact = false;
+    let mut previous_centre = f64::INFINITY;
+    for frame in 1..=240 {
+        sim.advance_to(frame as f64 / 30.0).unwrap();
+        let centre = sim.positions().iter().map(|p| p.y).sum::<f64>() / 64.0;
+        if first_contact.is_none() && bottom(&sim) < -7.45 {
+            first_contact = Some(frame as f64 / 30.0);
+        }
+        if first_contact.is_some() && centre > previous_centre + 1e-3 {
+            rose_after_contact = true;
+        }
+        previous_centre = centre;
+        assert!(
+            bottom(&sim) > -7.5 - 1e-6,
+            "a CV went through the floor at frame {frame}"
+        );
+    }
+    // The lattice bottom starts 7.5 above the floor: under gravity 16 it lands near 1 s
+    // (the original's montage shows the drop and first bounce between 0.8 and 2 s).
+    let landed = first_contact.expect("the lattice reached the floor");
+    assert!((0.9..1.3).contains(&landed), "landed at {landed} s");
+    assert!(rose_after_contact, "the lattice bounced");
+    // Settled at 8 s: at rest on the floor, slightly squashed (the original's 8 s capture).
+    let speed = sim.state.v.iter().map(|v| v.length()).sum::<f64>() / 64.0;
+    assert!(speed < 0.25, "still moving at {speed} on average");
+    assert!(bottom(&sim) < -7.45);
+    let h = height(&sim);
+    assert!(h < 4.2 && h > 2.5, "settled height {h} (rest 4.2)");
+}
+
+#[test]
+fn the_commented_example_scene_loads_and_runs() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/example.toml");
+    let scene = Scene::load(path.to_str().unwrap()).unwrap();
+    let mut sim = scene.new_simulation().unwrap().unwrap();
+    sim.advance_to(4.0).unwrap();
+    assert!(sim.stats.steps > 0);
+    assert!(sim.positions().iter().all(|p| p.is_finite()));
+}
+
+#[test]
+fn scene_errors_name_the_field() {
+    let dir = temp_dir("errors");
+    let bad = [
+        (
+            "model = \"builtin:taxi\"\n[simulation]\nmass = -1.0\n",
+            "simulation.mass",
+        ),
+        (
+            "model = \"builtin:taxi\"\n[render]\nblend = \"top5x\"\n",
+            "render.blend",
+        ),
+        (
+            "model = \"builtin:taxi\"\n[[event]]\nkind = \"pin\"\ncvs = [999]\n",
+            "event[0].cvs",
+        ),
+        (
+            "model = \"builtin:taxi\"\n[animation]\nframes = 0\n",
+            "animation.frames",
+        ),
+        (
+            "model = \"builtin:taxi\"\n[render]\nblend = \"top4\"\nnormals = \"jacobian\"\n",
+            "jacobian",
+        ),
+        (
+            "model = \"builtin:taxi\"\n[lattice]\ndims = [4, 4, 40]\n",
+            "dims.z",
+        ),
+    ];
+    for (i, (text, expected)) in bad.iter().enumerate() {
+        let path = dir.join(format!("bad{i}.toml"));
+        std::fs::write(&path, text).unwrap();
+        let error = Scene::load(path.to_str().unwrap()).unwrap_err().to_string();
+        assert!(
+            error.contains(expected) && error.contains(&format!("bad{i}.toml")),
+            "{text:?}: {error}"
+        );
+    }
+}
