@@ -262,4 +262,43 @@ impl Player {
     pub fn mesh(&self) -> &Mesh {
         &self.scene.mesh
     }
+
+    /// Replaces the model's vertex colours (heatmap renders); `None` restores the materials.
+    pub fn set_colors(&mut self, colors: Option<&[[u8; 4]]>) -> Result<()> {
+        match colors {
+            Some(colors) => self.deformable.set_colors(colors),
+            None => {
+                let original: Vec<[u8; 4]> = self
+                    .scene
+                    .mesh
+                    .vertex_colors()
+                    .into_iter()
+                    .map(crate::render::uniforms::color_to_unorm8)
+                    .collect();
+                self.deformable.set_colors(&original)
+            }
+        }
+    }
+
+    /// The current frame deformed exactly (all weights, f64, Jacobian normals) on the CPU.
+    pub fn exact_surface(&self) -> Result<Vec<SurfaceVertex>> {
+        let mesh = &self.scene.mesh;
+        let points: Vec<glam::DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
+        let normals: Vec<glam::DVec3> = mesh.normals.iter().map(|n| n.as_dvec3()).collect();
+        let (positions, normals) = crate::ffd::deform_reference(
+            &self.scene.lattice,
+            &self.palette,
+            &points,
+            &normals,
+            crate::ffd::NormalMode::Jacobian,
+        )?;
+        Ok(positions
+            .iter()
+            .zip(&normals)
+            .map(|(p, n)| SurfaceVertex {
+                position: p.as_vec3().to_array(),
+                normal: n.as_vec3().to_array(),
+            })
+            .collect())
+    }
 }

@@ -5,6 +5,7 @@
 
 mod analyze;
 mod animate;
+mod compare;
 mod deform;
 mod render;
 
@@ -19,6 +20,7 @@ use crate::gpu::{Context, ContextDesc};
 
 pub use analyze::AnalyzeArgs;
 pub use animate::AnimateArgs;
+pub use compare::{CompareArgs, FrameRange};
 pub use deform::{Backend, DeformArgs};
 pub use render::RenderArgs;
 
@@ -125,6 +127,8 @@ pub enum Command {
     Analyze(AnalyzeArgs),
     /// Play a scene: numbered PNG frames and an animated GIF.
     Animate(AnimateArgs),
+    /// Compare blend modes on a scene frame (or two images): heatmaps, montage, metrics.
+    Compare(CompareArgs),
     /// List the built-in scenes.
     Scenes,
 }
@@ -342,6 +346,7 @@ fn run_command(session: &Session, command: Command, quiet: bool) -> Result<()> {
         Command::Deform(args) => deform::run(session, &args),
         Command::Analyze(args) => analyze::run(&args),
         Command::Animate(args) => animate::run(session, &args, quiet),
+        Command::Compare(args) => compare::run(session, &args),
         Command::Scenes => animate::list_scenes(),
     }
 }
@@ -372,7 +377,7 @@ pub enum FullPathArg {
     Storage,
 }
 
-fn parse_normal_mode(name: &str) -> std::result::Result<crate::ffd::NormalMode, String> {
+pub(crate) fn parse_normal_mode(name: &str) -> std::result::Result<crate::ffd::NormalMode, String> {
     crate::ffd::NormalMode::parse(name).map_err(|e| e.to_string())
 }
 

@@ -3,4 +3,6 @@
 
 pub mod chart;
 pub mod colormap;
+pub mod compare;
+pub mod metrics;
 pub mod pruning;
