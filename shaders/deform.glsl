@@ -12,13 +12,15 @@ layout(constant_id = 5) const int NZ = 4;
 layout(constant_id = 6) const int OUTSIDE = 0;          // 0 clamp, 1 extrapolate, 2 lander
 layout(constant_id = 7) const bool IMPLICIT_LAST = true; // last top-K weight = 1 - sum of others
 layout(constant_id = 8) const int TOP_K = 4;            // compute pre-pass: 4 or 8
+// The largest of NX, NY, NZ: local arrays are sized by it, so a cubic lattice's basis lives in
+// registers rather than in 16-entry scratch arrays.
+layout(constant_id = 11) const int TERMS = 4;
 
 const int NORMALS_REST = 0;
 const int NORMALS_BLENDED = 1;
 const int NORMALS_JACOBIAN = 2;
 const int OUTSIDE_CLAMP = 0;
 const int OUTSIDE_LANDER = 2;
-const int MAX_TERMS = 16;
 
 // Set 1: per deformable mesh.
 #ifdef PALETTE_SSBO
@@ -77,10 +79,10 @@ Deformed blend_pruned(vec3 x, vec3 n, uint indices[8], float weights[8], int cou
 }
 
 // The degree-`degree` Bernstein basis and its derivative at t (power form, as on the CPU).
-void bernstein(int degree, float t, out float value[MAX_TERMS], out float slope[MAX_TERMS]) {
+void bernstein(int degree, float t, out float value[TERMS], out float slope[TERMS]) {
     float s = 1.0 - t;
-    float tp[MAX_TERMS];
-    float sp[MAX_TERMS];
+    float tp[TERMS];
+    float sp[TERMS];
     tp[0] = 1.0;
     sp[0] = 1.0;
     for (int i = 1; i <= degree; ++i) {
@@ -105,7 +107,7 @@ void bernstein(int degree, float t, out float value[MAX_TERMS], out float slope[
 }
 
 // One axis of (u, v, w) after the outside policy.
-void axis_basis(int degree, float t, out float value[MAX_TERMS], out float slope[MAX_TERMS]) {
+void axis_basis(int degree, float t, out float value[TERMS], out float slope[TERMS]) {
     bool clamped = OUTSIDE == OUTSIDE_CLAMP && (t < 0.0 || t > 1.0);
     bernstein(degree, clamped ? clamp(t, 0.0, 1.0) : t, value, slope);
     if (clamped) {
@@ -118,7 +120,7 @@ void axis_basis(int degree, float t, out float value[MAX_TERMS], out float slope
 // The exact FFD: all weights from the Bernstein basis, normals from its gradient.
 Deformed blend_exact(vec3 x, vec3 n) {
     vec3 uvw = (lattice.to_local * vec4(x, 1.0)).xyz;
-    float bu[MAX_TERMS], dbu[MAX_TERMS], bv[MAX_TERMS], dbv[MAX_TERMS], bw[MAX_TERMS], dbw[MAX_TERMS];
+    float bu[TERMS], dbu[TERMS], bv[TERMS], dbv[TERMS], bw[TERMS], dbw[TERMS];
     axis_basis(NX - 1, uvw.x, bu, dbu);
     axis_basis(NY - 1, uvw.y, bv, dbv);
     axis_basis(NZ - 1, uvw.z, bw, dbw);

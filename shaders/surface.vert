@@ -99,11 +99,10 @@ void main() {
         direction = len > 1e-12 ? direction / len : vec2(0.0);
         clip.xy += direction * frame.viewport.z * 2.0 / frame.viewport.xy * clip.w;
     }
-    int mode = int(frame.viewport.w);
-    if (mode == VIEW_NORMALS) {
+    if (VIEW_MODE == VIEW_NORMALS) {
         out_color = normal_eye * 0.5 + 0.5;
         out_shade = -1.0;
-    } else if (mode == VIEW_COLOR) {
+    } else if (VIEW_MODE == VIEW_COLOR) {
         out_color = in_color.rgb;
         out_shade = -1.0;
     } else {

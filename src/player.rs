@@ -43,6 +43,9 @@ pub struct PlayerOverrides {
     pub size: Option<[u32; 2]>,
     pub settings: Option<DeformSettings>,
     pub samples: Option<u32>,
+    /// Keep the model file's triangle and vertex order instead of reordering for the vertex
+    /// cache (see [`Mesh::optimize_vertex_order`]).
+    pub keep_vertex_order: bool,
 }
 
 /// Timings of one played frame, with the simulation's share.
@@ -62,13 +65,18 @@ pub struct Player {
     palette: Palette,
     furniture: Overlay,
     objects: Vec<MovingObject>,
+    /// The undeformed mesh for pass-through renders (built on first use).
+    rest_mesh: Option<GpuMesh>,
     deformable: DeformableMesh,
     renderer: Renderer,
     view: View,
 }
 
 impl Player {
-    pub fn new(ctx: &Arc<Context>, scene: Scene, overrides: PlayerOverrides) -> Result<Self> {
+    pub fn new(ctx: &Arc<Context>, mut scene: Scene, overrides: PlayerOverrides) -> Result<Self> {
+        if !overrides.keep_vertex_order {
+            scene.mesh.optimize_vertex_order();
+        }
         let [width, height] = overrides.size.unwrap_or(scene.size);
         let settings = overrides.settings.unwrap_or(scene.settings);
         settings.check()?;
@@ -121,6 +129,7 @@ impl Player {
             simulation,
             frame: None,
             objects,
+            rest_mesh: None,
             deformable,
             renderer,
             view,
@@ -188,14 +197,33 @@ impl Player {
         self.render_with(self.settings, &self.style.clone(), skip_readback)
     }
 
-    /// Renders the current frame with other blend settings or style (comparisons).
-    pub fn render_with(
-        &mut self,
-        settings: DeformSettings,
-        style: &Style,
-        skip_readback: bool,
-    ) -> Result<FrameOutput> {
-        let t = self.frame.map_or(0.0, |k| self.frame_time(k));
+    /// Renders the current frame with the model undeformed, drawn as a static mesh: the
+    /// pass-through baseline of profiles.
+    pub fn render_rest(&mut self, skip_readback: bool) -> Result<FrameOutput> {
+        if self.rest_mesh.is_none() {
+            self.rest_mesh = Some(GpuMesh::upload(self.renderer.context(), &self.scene.mesh)?);
+        }
+        // The same furniture and lattice as a deformed frame, so the two differ only by the
+        // deformation.
+        let overlay = self.frame_overlay();
+        let mut statics: Vec<&GpuMesh> = self.rest_mesh.iter().collect();
+        statics.extend(self.objects.iter().map(|o| &o.gpu));
+        let style = self.style;
+        self.renderer.render_frame(
+            Frame {
+                deform: None,
+                statics: &statics,
+                overlay: Some(&overlay),
+                skip_readback,
+            },
+            &self.view,
+            &style,
+        )
+    }
+
+    /// The scene furniture plus, when the scene draws it, the current lattice: its springs
+    /// (or its grid edges without a simulation) and CVs.
+    fn frame_overlay(&self) -> Overlay {
         let mut overlay = self.furniture.clone();
         if self.scene.draw_lattice {
             let positions: Vec<Vec3> = self
@@ -205,11 +233,38 @@ impl Player {
                 .map(|p| p.as_vec3())
                 .collect();
             let edges: Vec<(usize, usize)> = match &self.simulation {
-                Some(sim) => sim.springs().iter().map(|s| (s.a, s.b)).collect(),
+                // Doubled springs (the demo's 36) are drawn once.
+                Some(sim) => {
+                    let mut pairs: Vec<(usize, usize)> = sim
+                        .springs()
+                        .iter()
+                        .map(|s| (s.a.min(s.b), s.a.max(s.b)))
+                        .collect();
+                    pairs.sort_unstable();
+                    pairs.dedup();
+                    pairs
+                }
                 None => self.scene.lattice.edges(),
             };
             overlay.lattice(&positions, &edges);
         }
+        overlay
+    }
+
+    /// Turns on vertex-shader counts (and timestamps where meaningful) for every frame.
+    pub fn enable_profiling(&mut self) -> Result<crate::render::Profiling> {
+        self.renderer.enable_profiling()
+    }
+
+    /// Renders the current frame with other blend settings or style (comparisons).
+    pub fn render_with(
+        &mut self,
+        settings: DeformSettings,
+        style: &Style,
+        skip_readback: bool,
+    ) -> Result<FrameOutput> {
+        let t = self.frame.map_or(0.0, |k| self.frame_time(k));
+        let overlay = self.frame_overlay();
         let mut visible = Vec::new();
         if let (Some((_, world)), Some(sim)) = (&self.scene.simulation, &self.simulation) {
             for (index, object) in self.objects.iter_mut().enumerate() {

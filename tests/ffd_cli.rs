@@ -404,3 +404,70 @@ fn analyze_prints_the_pruning_table_for_the_lander_car() {
     let chart = image::open(dir.join("pruning.png")).unwrap();
     assert!(chart.width() > 600);
 }
+
+#[test]
+fn generate_writes_meshes_that_load_back_at_the_requested_size() {
+    let dir = temp_dir("generate");
+    let ellipsoid = dir.join("ellipsoid.obj");
+    run(&[
+        "generate",
+        "--vertices",
+        "5000",
+        "--out",
+        ellipsoid.to_str().unwrap(),
+    ])
+    .unwrap();
+    let loaded = crusher::assets::load_model(&ellipsoid).unwrap().mesh;
+    assert!(
+        loaded.vertex_count() >= 5000 && loaded.vertex_count() < 5400,
+        "{}",
+        loaded.vertex_count()
+    );
+    assert!(dir.join("ellipsoid.mtl").exists());
+
+    let Some(car) = common::shared_model("lander-car.obj") else {
+        return;
+    };
+    let original = crusher::assets::load_model(&car).unwrap().mesh;
+    let dense = dir.join("dense-car.obj");
+    run(&[
+        "generate",
+        "--vertices",
+        "20000",
+        "--shape",
+        "subdivide",
+        "--like",
+        car.to_str().unwrap(),
+        "--out",
+        dense.to_str().unwrap(),
+    ])
+    .unwrap();
+    let subdivided = crusher::assets::load_model(&dense).unwrap().mesh;
+    // Each level quadruples the triangles; the nearest level to 20k is chosen.
+    let ratio = subdivided.triangle_count() as f64 / original.triangle_count() as f64;
+    assert!([4.0, 16.0, 64.0].contains(&ratio), "{ratio}");
+    let (a, b) = (original.bounds(), subdivided.bounds());
+    assert!((a.min - b.min).length() < 1e-4 && (a.max - b.max).length() < 1e-4);
+
+    let err = run(&[
+        "generate",
+        "--vertices",
+        "10",
+        "--out",
+        dir.join("x.ply").to_str().unwrap(),
+    ])
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("x.ply") && err.contains(".obj"), "{err}");
+    let err = run(&[
+        "generate",
+        "--vertices",
+        "0",
+        "--out",
+        dir.join("y.obj").to_str().unwrap(),
+    ])
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("--vertices 0"), "{err}");
+    assert!(!dir.join("y.obj").exists());
+}

@@ -66,7 +66,7 @@ pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
         } else {
             None
         },
-        samples: None,
+        ..PlayerOverrides::default()
     };
     output::create_dir(&args.out)?;
     let ctx = session.context()?;

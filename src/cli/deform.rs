@@ -16,6 +16,11 @@ use crate::ffd::{
 use crate::mesh::{self, SurfaceVertex, obj_text};
 use crate::{Error, Result, output};
 
+/// Untimed deformations before a `--repeat` measurement: at least this many, for at least
+/// [`WARMUP_TIME`].
+const WARMUP_RUNS: usize = 2;
+const WARMUP_TIME: std::time::Duration = std::time::Duration::from_millis(200);
+
 /// Where the deformation runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Backend {
@@ -46,6 +51,12 @@ pub struct DeformArgs {
     /// Use the exact f64 reference deformer (CPU backend, exact or full64).
     #[arg(long)]
     pub reference: bool,
+    /// Run the deformation this many times and report the median time (benchmarking; the
+    /// output is the same every time). Untimed runs come first (at least two, for at least
+    /// 0.2 s, as in the Blender peer script): on a VM the second core takes tens of
+    /// milliseconds to come up to speed, and the median is of the steady state.
+    #[arg(long, default_value_t = 1)]
+    pub repeat: usize,
     /// GPU backend: deform in the compute pre-pass instead of the vertex shader.
     #[arg(long)]
     pub prepass: bool,
@@ -70,6 +81,8 @@ fn parse_normals(name: &str) -> std::result::Result<NormalMode, String> {
 /// Runs `crusher deform`.
 pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
     let started = Instant::now();
+    // Start rayon's workers now, while the file is read, not inside the timed deformation.
+    rayon::spawn(|| {});
     check_obj_path(&args.out)?;
     let text = mesh::read_text(&args.model)?;
     let loaded = mesh::load_obj_from_text(&args.model, &text)?;
@@ -109,7 +122,9 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
         }
     }
 
-    let deform_started = Instant::now();
+    // The time of the deformation itself (the CPU deformer's setup and run; for the GPU the
+    // whole capture), without file reading, conversions or writing.
+    let deform_seconds: f64;
     let (positions, normals) = match args.backend {
         Backend::Gpu => {
             if args.reference {
@@ -139,8 +154,10 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
             settings.check()?;
             let ctx = session.context()?;
             let mesh = crate::render::point_mesh(&vertices);
+            let started = Instant::now();
             let captured =
                 crate::render::capture_deformed(ctx, &mesh, &lattice, &palette, settings)?;
+            deform_seconds = started.elapsed().as_secs_f64();
             captured
                 .iter()
                 .map(|v| {
@@ -165,28 +182,53 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
                 points.push(DVec3::from(scan.positions[p]));
                 rest_normals.push(DVec3::from(scan.normals[k]).normalize_or(DVec3::Z));
             }
-            deform_reference(&lattice, &palette, &points, &rest_normals, args.normals)?
+            let started = Instant::now();
+            let deformed =
+                deform_reference(&lattice, &palette, &points, &rest_normals, args.normals)?;
+            deform_seconds = started.elapsed().as_secs_f64();
+            deformed
         }
         Backend::Cpu => {
-            let mut out = vec![SurfaceVertex::default(); vertices.len()];
+            // A copy, so the output's pages are touched here rather than inside the timing.
+            let mut out = vertices.clone();
             match args.blend {
                 BlendMode::Top { k, mode } => {
                     let points: Vec<DVec3> = vertices
                         .iter()
                         .map(|v| glam::Vec3::from(v.position).as_dvec3())
                         .collect();
+                    let started = Instant::now();
                     let mut pruned = PrunedWeights::new(&lattice, &points, k, mode)?;
                     // The GPU's packing, so CPU and GPU top-K agree.
                     pruned.pack(lattice.cv_count());
                     let fast = FastPalette::new(&lattice, &palette)?;
                     deform_pruned(&fast, &pruned, &vertices, args.normals, &mut out)?;
+                    deform_seconds = started.elapsed().as_secs_f64();
                 }
                 BlendMode::Exact | BlendMode::Full64 | BlendMode::Cpu => {
-                    FastDeformer::new(&lattice, &palette)?.deform_into(
-                        &vertices,
-                        args.normals,
-                        &mut out,
-                    )?;
+                    let mut times = Vec::with_capacity(args.repeat.max(1));
+                    let deform = |out: &mut [SurfaceVertex]| {
+                        FastDeformer::new(&lattice, &palette)?.deform_into(
+                            &vertices,
+                            args.normals,
+                            out,
+                        )
+                    };
+                    if args.repeat > 1 {
+                        let warm_started = Instant::now();
+                        let mut runs = 0;
+                        while runs < WARMUP_RUNS || warm_started.elapsed() < WARMUP_TIME {
+                            deform(&mut out)?;
+                            runs += 1;
+                        }
+                    }
+                    for _ in 0..args.repeat.max(1) {
+                        let started = Instant::now();
+                        deform(&mut out)?;
+                        times.push(started.elapsed().as_secs_f64());
+                    }
+                    times.sort_by(f64::total_cmp);
+                    deform_seconds = times[times.len() / 2];
                 }
             }
             out.iter()
@@ -199,7 +241,6 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
                 .unzip()
         }
     };
-    let deform_seconds = deform_started.elapsed().as_secs_f64();
 
     let v_count = scan.positions.len();
     let new_positions: Vec<[f64; 3]> = positions[..v_count].iter().map(|p| p.to_array()).collect();
@@ -213,7 +254,7 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
     let rewritten = obj_text::rewrite_vertices(&text, &new_positions, new_normals.as_deref());
     output::write_bytes(&args.out, rewritten.as_bytes())?;
     log::info!(
-        "deformed {} vertices ({} with {} normals, {} backend{}) in {:.3} ms ({:.1} M vertices/s); total {:.0} ms -> {}",
+        "deformed {} vertices ({} with {} normals, {} backend{}) in {:.3} ms{} ({:.1} M vertices/s); total {:.0} ms -> {}",
         vertices.len(),
         args.blend,
         args.normals.name(),
@@ -227,6 +268,11 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
             ""
         },
         deform_seconds * 1e3,
+        if args.repeat > 1 {
+            format!(" (median of {})", args.repeat)
+        } else {
+            String::new()
+        },
         vertices.len() as f64 / deform_seconds.max(1e-9) / 1e6,
         started.elapsed().as_secs_f64() * 1e3,
         args.out.display()

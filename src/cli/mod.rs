@@ -7,6 +7,8 @@ mod analyze;
 mod animate;
 mod compare;
 mod deform;
+mod generate;
+mod profile;
 mod render;
 
 use std::path::Path;
@@ -22,6 +24,8 @@ pub use analyze::AnalyzeArgs;
 pub use animate::AnimateArgs;
 pub use compare::{CompareArgs, FrameRange};
 pub use deform::{Backend, DeformArgs};
+pub use generate::GenerateArgs;
+pub use profile::ProfileArgs;
 pub use render::RenderArgs;
 
 use crate::render::{Style, View};
@@ -129,6 +133,10 @@ pub enum Command {
     Animate(AnimateArgs),
     /// Compare blend modes on a scene frame (or two images): heatmaps, montage, metrics.
     Compare(CompareArgs),
+    /// Profile frame times of several modes, interleaved, per phase, with vertex-shader counts.
+    Profile(ProfileArgs),
+    /// Write a dense test mesh (an ellipsoid or a subdivided model) as OBJ.
+    Generate(GenerateArgs),
     /// List the built-in scenes.
     Scenes,
 }
@@ -347,6 +355,8 @@ fn run_command(session: &Session, command: Command, quiet: bool) -> Result<()> {
         Command::Analyze(args) => analyze::run(&args),
         Command::Animate(args) => animate::run(session, &args, quiet),
         Command::Compare(args) => compare::run(session, &args),
+        Command::Profile(args) => profile::run(session, &args, quiet),
+        Command::Generate(args) => generate::run(&args),
         Command::Scenes => animate::list_scenes(),
     }
 }

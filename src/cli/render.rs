@@ -193,7 +193,7 @@ fn render_scene(session: &Session, args: &RenderArgs, spec: &str, started: Insta
         } else {
             None
         },
-        samples: None,
+        ..PlayerOverrides::default()
     };
     let name = scene.name.clone();
     let ctx = session.context()?;

@@ -17,6 +17,7 @@
 use glam::{DMat3, DVec3, Mat3, Vec3};
 use rayon::prelude::*;
 
+use super::kernel::{Batch, GENERAL_TERMS, KernelLattice, KernelNormals, LANES, deform_batch};
 use super::lattice::Lattice;
 use super::palette::Palette;
 use super::prune::PrunedWeights;
@@ -166,10 +167,6 @@ fn check_lengths(points: usize, normals: usize) -> Result<()> {
     Ok(())
 }
 
-/// Lanes of the blend loops: weights and coefficient planes are padded to a multiple of this
-/// so the dot products vectorise (8 f32 = one AVX register) with a fixed summation order.
-const LANES: usize = 8;
-
 /// The palette in f32, per CV: linear part minus identity (A − I) and translation b.
 #[derive(Debug, Clone)]
 pub struct FastPalette {
@@ -198,57 +195,44 @@ impl FastPalette {
     }
 }
 
-/// The fast f32 FFD: all weights, evaluated from (u, v, w) per vertex, blended over a
-/// structure-of-arrays palette, rayon-parallel over vertices.
+/// The fast f32 FFD: all weights, evaluated from (u, v, w) per vertex by the batched kernel
+/// (see [`super::kernel`]), rayon-parallel over chunks of vertices.
 #[derive(Debug, Clone)]
 pub struct FastDeformer {
-    lattice: Lattice,
-    inverse_rotation: Mat3,
-    rotation: Mat3,
-    min: Vec3,
-    inverse_extent: Vec3,
-    /// CV count rounded up to [`LANES`].
-    padded: usize,
+    kernel: KernelLattice,
+    /// Per CV: the translation (translation-only palettes).
+    translations: Vec<[f32; 3]>,
+    /// Per CV: A − I column-major, then b (affine palettes).
+    affines: Vec<[f32; 12]>,
     translation_only: bool,
-    /// Coefficient planes, each `padded` long: for translation-only palettes the three
-    /// components of the translation; else the nine entries of A − I (column-major), then b.
-    planes: Vec<f32>,
-    plane_count: usize,
+    /// Whether the AVX2 + FMA build of the kernel runs on this CPU.
+    wide: bool,
 }
 
 /// Vertices per rayon task.
-const CHUNK: usize = 2048;
+const CHUNK: usize = 4096;
 
 impl FastDeformer {
     pub fn new(lattice: &Lattice, palette: &Palette) -> Result<Self> {
         let fast = FastPalette::new(lattice, palette)?;
-        let n = lattice.cv_count();
-        let padded = n.div_ceil(LANES) * LANES;
-        let plane_count = if fast.translation_only { 3 } else { 12 };
-        let mut planes = vec![0.0f32; plane_count * padded];
-        for i in 0..n {
-            let mut values = [0.0f32; 12];
-            if fast.translation_only {
-                values[..3].copy_from_slice(&fast.translation[i].to_array());
-            } else {
-                values[..9].copy_from_slice(&fast.linear_minus_identity[i].to_cols_array());
-                values[9..].copy_from_slice(&fast.translation[i].to_array());
-            }
-            for (plane, value) in values.iter().take(plane_count).enumerate() {
-                planes[plane * padded + i] = *value;
-            }
-        }
-        let rotation = lattice.axes().as_mat3();
+        let translations = fast.translation.iter().map(|t| t.to_array()).collect();
+        let affines = fast
+            .linear_minus_identity
+            .iter()
+            .zip(&fast.translation)
+            .map(|(a, t)| {
+                let mut c = [0.0f32; 12];
+                c[..9].copy_from_slice(&a.to_cols_array());
+                c[9..].copy_from_slice(&t.to_array());
+                c
+            })
+            .collect();
         Ok(Self {
-            lattice: *lattice,
-            inverse_rotation: rotation.transpose(),
-            rotation,
-            min: lattice.min.as_vec3(),
-            inverse_extent: lattice.extent.recip().as_vec3(),
-            padded,
+            kernel: KernelLattice::new(lattice),
+            translations,
+            affines,
             translation_only: fast.translation_only,
-            planes,
-            plane_count,
+            wide: wide_kernel_available(),
         })
     }
 
@@ -266,151 +250,121 @@ impl FastDeformer {
                 out.len()
             )));
         }
+        let normals = match mode {
+            NormalMode::Rest | NormalMode::Recompute => KernelNormals::Keep,
+            NormalMode::Blended => KernelNormals::Blended,
+            NormalMode::Jacobian => KernelNormals::Jacobian,
+        };
         out.par_chunks_mut(CHUNK)
             .zip(rest.par_chunks(CHUNK))
-            .for_each(|(out, rest)| {
-                let mut scratch = Scratch::new(self.padded, mode == NormalMode::Jacobian);
-                for (o, r) in out.iter_mut().zip(rest) {
-                    *o = self.deform_vertex(r, mode, &mut scratch);
-                }
-            });
+            .for_each(|(out, rest)| self.chunk(rest, normals, out));
         Ok(())
     }
 
-    /// Deforms positions only (rest normals are copied).
+    /// Deforms positions only.
     pub fn deform_positions(&self, rest: &[Vec3]) -> Vec<Vec3> {
-        rest.par_chunks(CHUNK)
-            .flat_map_iter(|chunk| {
-                let mut scratch = Scratch::new(self.padded, false);
-                chunk
-                    .iter()
-                    .map(|&p| {
-                        let v = SurfaceVertex {
-                            position: p.to_array(),
-                            normal: [0.0, 0.0, 1.0],
-                        };
-                        Vec3::from(
-                            self.deform_vertex(&v, NormalMode::Rest, &mut scratch)
-                                .position,
-                        )
-                    })
-                    .collect::<Vec<_>>()
+        let surface: Vec<SurfaceVertex> = rest
+            .iter()
+            .map(|p| SurfaceVertex {
+                position: p.to_array(),
+                normal: [0.0, 0.0, 1.0],
             })
-            .collect()
+            .collect();
+        let mut out = vec![SurfaceVertex::default(); surface.len()];
+        out.par_chunks_mut(CHUNK)
+            .zip(surface.par_chunks(CHUNK))
+            .for_each(|(out, rest)| self.chunk(rest, KernelNormals::Keep, out));
+        out.iter().map(|v| Vec3::from(v.position)).collect()
     }
 
-    fn deform_vertex(
+    fn chunk(&self, rest: &[SurfaceVertex], normals: KernelNormals, out: &mut [SurfaceVertex]) {
+        #[cfg(target_arch = "x86_64")]
+        if self.wide {
+            // SAFETY: `wide` is set only when the CPU reports AVX2 and FMA.
+            unsafe { self.chunk_avx2(rest, normals, out) };
+            return;
+        }
+        self.chunk_with(rest, normals, out, false);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn chunk_avx2(
         &self,
-        rest: &SurfaceVertex,
-        mode: NormalMode,
-        scratch: &mut Scratch,
-    ) -> SurfaceVertex {
-        let x = Vec3::from(rest.position);
-        let normal = Vec3::from(rest.normal);
-        let uvw = (self.inverse_rotation * x - self.min) * self.inverse_extent;
-        let basis = self.lattice.basis_at::<f32>(uvw.to_array());
-        basis.weights(&self.lattice, &mut scratch.weights);
-        let blend = |weights: &[f32], plane: usize| {
-            dot(
-                weights,
-                &self.planes[plane * self.padded..(plane + 1) * self.padded],
-            )
-        };
-        let mut g = [0.0f32; 12];
-        for (plane, slot) in g.iter_mut().enumerate().take(self.plane_count) {
-            *slot = blend(&scratch.weights, plane);
-        }
-        let (linear, translation) = self.split(&g);
-        let position = x + linear * x + translation;
-        let deformed_normal = match mode {
-            NormalMode::Rest | NormalMode::Recompute => normal,
-            NormalMode::Blended => {
-                if self.translation_only {
-                    normal
-                } else {
-                    unit_or_f32(cofactor_times_f32(Mat3::IDENTITY + linear, normal), normal)
+        rest: &[SurfaceVertex],
+        normals: KernelNormals,
+        out: &mut [SurfaceVertex],
+    ) {
+        self.chunk_with(rest, normals, out, true);
+    }
+
+    #[inline(always)]
+    fn chunk_with(
+        &self,
+        rest: &[SurfaceVertex],
+        normals: KernelNormals,
+        out: &mut [SurfaceVertex],
+        wide: bool,
+    ) {
+        for (rest, out) in rest.chunks(LANES).zip(out.chunks_mut(LANES)) {
+            let mut batch = Batch::default();
+            for l in 0..LANES {
+                // A short last batch repeats its final vertex; the extra lanes are dropped.
+                let v = &rest[l.min(rest.len() - 1)];
+                for axis in 0..3 {
+                    batch.position[axis][l] = v.position[axis];
+                    batch.normal[axis][l] = v.normal[axis];
                 }
             }
-            NormalMode::Jacobian => {
-                // ∂w/∂u, ∂w/∂v, ∂w/∂w as weight arrays: swap in each axis's derivative.
-                let mut columns = [Vec3::ZERO; 3];
-                for (axis, column) in columns.iter_mut().enumerate() {
-                    let mut derived = basis;
-                    derived.axes[axis].value = basis.axes[axis].derivative;
-                    derived.skip_negative = false;
-                    derived.weights(&self.lattice, &mut scratch.derivative);
-                    if basis.skip_negative {
-                        // Dropped weights carry no gradient.
-                        for (d, w) in scratch.derivative.iter_mut().zip(&scratch.weights) {
-                            if *w == 0.0 {
-                                *d = 0.0;
-                            }
-                        }
-                    }
-                    let mut gd = [0.0f32; 12];
-                    for (plane, slot) in gd.iter_mut().enumerate().take(self.plane_count) {
-                        *slot = blend(&scratch.derivative, plane);
-                    }
-                    let (dl, dt) = self.split(&gd);
-                    *column = (dl * x + dt) * self.inverse_extent[axis];
+            let cubic = self.kernel.dims.iter().all(|&d| d <= 4);
+            let result = match (self.translation_only, cubic) {
+                (true, true) => {
+                    deform_batch::<3, 4>(&self.kernel, &self.translations, normals, &batch, wide)
                 }
-                let k = Mat3::from_cols(columns[0], columns[1], columns[2]);
-                let jacobian = Mat3::IDENTITY + linear + k * self.inverse_rotation;
-                unit_or_f32(cofactor_times_f32(jacobian, normal), normal)
+                (true, false) => deform_batch::<3, GENERAL_TERMS>(
+                    &self.kernel,
+                    &self.translations,
+                    normals,
+                    &batch,
+                    wide,
+                ),
+                (false, true) => {
+                    deform_batch::<12, 4>(&self.kernel, &self.affines, normals, &batch, wide)
+                }
+                (false, false) => deform_batch::<12, GENERAL_TERMS>(
+                    &self.kernel,
+                    &self.affines,
+                    normals,
+                    &batch,
+                    wide,
+                ),
+            };
+            for (l, o) in out.iter_mut().enumerate() {
+                o.position = [
+                    result.position[0][l],
+                    result.position[1][l],
+                    result.position[2][l],
+                ];
+                o.normal = [
+                    result.normal[0][l],
+                    result.normal[1][l],
+                    result.normal[2][l],
+                ];
             }
-        };
-        SurfaceVertex {
-            position: position.to_array(),
-            normal: deformed_normal.to_array(),
-        }
-    }
-
-    /// The blended (A − I, b) from the blended planes.
-    fn split(&self, g: &[f32; 12]) -> (Mat3, Vec3) {
-        if self.translation_only {
-            (Mat3::ZERO, Vec3::new(g[0], g[1], g[2]))
-        } else {
-            (
-                Mat3::from_cols_slice(&g[..9]),
-                Vec3::new(g[9], g[10], g[11]),
-            )
-        }
-    }
-
-    /// The rotation of the lattice frame (world = rotation · frame).
-    pub fn rotation(&self) -> Mat3 {
-        self.rotation
-    }
-}
-
-struct Scratch {
-    weights: Vec<f32>,
-    derivative: Vec<f32>,
-}
-
-impl Scratch {
-    fn new(padded: usize, with_derivative: bool) -> Self {
-        Self {
-            weights: vec![0.0; padded],
-            derivative: vec![0.0; if with_derivative { padded } else { 0 }],
         }
     }
 }
 
-/// Σ a·b over equal-length slices whose length is a multiple of [`LANES`], with per-lane
-/// accumulators (vectorisable, and always the same summation order).
-fn dot(a: &[f32], b: &[f32]) -> f32 {
-    let mut lanes = [0.0f32; LANES];
-    for (ca, cb) in a.chunks_exact(LANES).zip(b.chunks_exact(LANES)) {
-        for l in 0..LANES {
-            lanes[l] += ca[l] * cb[l];
-        }
+/// Whether the AVX2 + FMA kernel can run here.
+fn wide_kernel_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
     }
-    let mut sum = 0.0;
-    for lane in lanes {
-        sum += lane;
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
     }
-    sum
 }
 
 /// Deforms with pruned weights: x' = x + Σₖ wₖ·(M·x − x) over each vertex's kept CVs.
@@ -621,6 +575,59 @@ mod tests {
                         angle < 1e-3,
                         "seed {seed} {mode:?}: normal off by {angle} rad"
                     );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn both_kernel_builds_match_the_reference_at_every_degree_and_policy() {
+        let cases = [
+            ([4, 4, 4], OutsidePolicy::Lander),
+            ([2, 3, 5], OutsidePolicy::Clamp),
+            ([3, 3, 3], OutsidePolicy::Extrapolate),
+            ([6, 2, 4], OutsidePolicy::Clamp),
+            ([4, 4, 4], OutsidePolicy::Extrapolate),
+        ];
+        for (dims, outside) in cases {
+            let lattice = Lattice::new(
+                dims,
+                LatticeBox::aligned(DVec3::new(-1.0, -2.0, -3.0), DVec3::new(1.0, 2.0, 3.0)),
+                outside,
+            )
+            .unwrap();
+            // Some points a little outside the box, where the policies differ.
+            let center = lattice.min + lattice.extent * 0.5;
+            let points: Vec<DVec3> = sample_points(&lattice, 203)
+                .into_iter()
+                .map(|p| center + (p - center) * 1.1)
+                .collect();
+            let normals: Vec<DVec3> = points.iter().map(|p| p.normalize_or(DVec3::Y)).collect();
+            let rest = to_surface(&points, &normals);
+            for (seed, rigid) in [(5, true), (6, false)] {
+                let palette = random_palette(&lattice, seed, rigid);
+                let mut fast = FastDeformer::new(&lattice, &palette).unwrap();
+                let builds = if fast.wide {
+                    vec![true, false]
+                } else {
+                    vec![false]
+                };
+                for wide in builds {
+                    fast.wide = wide;
+                    for mode in [NormalMode::Rest, NormalMode::Blended, NormalMode::Jacobian] {
+                        let (reference, _) =
+                            deform_reference(&lattice, &palette, &points, &normals, mode).unwrap();
+                        let mut out = vec![SurfaceVertex::default(); rest.len()];
+                        fast.deform_into(&rest, mode, &mut out).unwrap();
+                        for (o, r) in out.iter().zip(&reference) {
+                            let error = (Vec3::from(o.position).as_dvec3() - *r).length()
+                                / lattice.diagonal();
+                            assert!(
+                                error < 1e-5,
+                                "{dims:?} {outside:?} seed {seed} wide {wide} {mode:?}: {error}"
+                            );
+                        }
+                    }
                 }
             }
         }

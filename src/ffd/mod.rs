@@ -12,6 +12,7 @@ pub mod basis;
 pub mod blend;
 pub mod deform;
 pub mod file;
+pub mod kernel;
 pub mod lattice;
 pub mod palette;
 pub mod prune;

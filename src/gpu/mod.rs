@@ -10,12 +10,13 @@
 //! the CPU waits on the ring's fence before reusing anything the GPU touched. Barriers inside a
 //! command buffer are built from the access table in [`sync`].
 //!
-//! Nothing above this layer names a Vulkan type except through these wrappers.
+//! The render layer records commands with these objects; the domain modules never see Vulkan.
 
 pub mod commands;
 pub mod context;
 pub mod memory;
 pub mod pipeline;
+pub mod query;
 pub mod sync;
 
 pub use commands::CommandRing;
@@ -25,4 +26,5 @@ pub use pipeline::{
     DescriptorPool, DescriptorSetLayout, GraphicsPipelineDesc, Pipeline, PipelineLayout, Sampler,
     ShaderModule,
 };
+pub use query::QueryPool;
 pub use sync::Access;

@@ -10,8 +10,13 @@ use super::{Bounds, Material, Mesh, smooth_normals};
 /// A closed UV ellipsoid filling `bounds`, with at least `target_vertices` vertices (one
 /// vertex per pole, the seam column duplicated), counter-clockwise outwards.
 pub fn ellipsoid(bounds: &Bounds, target_vertices: usize, color: [f32; 3]) -> Mesh {
-    // 2 + (rings - 1) x (segments + 1) vertices with segments = 2 rings.
-    let rings = ((target_vertices as f64 / 2.0).sqrt().ceil() as usize).max(3);
+    // 2 + (rings - 1) x (segments + 1) = 2 rings^2 - rings + 1 vertices with segments =
+    // 2 rings: the fewest rings that reach the target.
+    let count = |rings: usize| 2 * rings * rings - rings + 1;
+    let mut rings = ((target_vertices as f64 / 2.0).sqrt() as usize).max(3);
+    while count(rings) < target_vertices {
+        rings += 1;
+    }
     let segments = 2 * rings;
     let center = bounds.center();
     let half = (bounds.max - bounds.min) * 0.5;
@@ -83,14 +88,21 @@ pub fn subdivide(mesh: &Mesh, levels: usize) -> Mesh {
     }
 }
 
-/// Subdivides `mesh` until it has at least `target_vertices` vertices.
+/// Subdivides `mesh` by the number of levels whose vertex count is closest to
+/// `target_vertices` (on a log scale; each level roughly quadruples the count).
 pub fn subdivide_to(mesh: &Mesh, target_vertices: usize) -> Mesh {
+    let target = target_vertices.max(1) as f64;
+    let distance = |count: usize| (count.max(1) as f64 / target).ln().abs();
     let mut levels = 0;
     let mut estimate = mesh.vertex_count();
-    while estimate < target_vertices && levels < 8 {
+    for level in 1..=8 {
         // Each level adds one vertex per edge (about 1.5 per triangle).
-        estimate += (mesh.triangle_count() * 4usize.pow(levels as u32)) * 3 / 2;
-        levels += 1;
+        let next = estimate + mesh.triangle_count() * 4usize.pow(level - 1) * 3 / 2;
+        if distance(next) >= distance(estimate) {
+            break;
+        }
+        estimate = next;
+        levels = level as usize;
     }
     subdivide(mesh, levels)
 }
@@ -182,6 +194,13 @@ mod tests {
             min: Vec3::new(-2.0, 0.0, -5.0),
             max: Vec3::new(2.0, 4.0, 5.0),
         };
+        for target in [10, 1_000, 5_000, 12_345, 1_000_000] {
+            let n = ellipsoid(&bounds, target, [1.0, 0.8, 0.0]).vertex_count();
+            assert!(
+                n >= target && n < target + 4 * (target as f64).sqrt() as usize + 30,
+                "{target}: {n}"
+            );
+        }
         let mesh = ellipsoid(&bounds, 100_000, [1.0, 0.8, 0.0]);
         assert!(mesh.vertex_count() >= 100_000 && mesh.vertex_count() < 110_000);
         let center = bounds.center();
@@ -227,6 +246,7 @@ mod tests {
         let finer = subdivide(&mesh, 2);
         assert_eq!(finer.triangle_count(), mesh.triangle_count() * 16);
         assert_eq!(finer.bounds(), mesh.bounds());
-        assert!(subdivide_to(&mesh, 2000).vertex_count() >= 2000);
+        let near = subdivide_to(&mesh, 2000).vertex_count();
+        assert!((1000..4000).contains(&near), "{near}");
     }
 }

@@ -107,6 +107,32 @@ impl Mesh {
             .collect()
     }
 
+    /// Reorders triangles for the post-transform vertex cache and then vertices for fetch
+    /// locality (meshopt). lavapipe's cache is direct-mapped on index mod 256, so indices that
+    /// rise with the triangle order keep hits high. The surface is unchanged: only the order
+    /// of triangles and vertices (and with it the vertex numbering) is.
+    pub fn optimize_vertex_order(&mut self) {
+        let n = self.vertex_count();
+        let indices = meshopt::optimize_vertex_cache(&self.indices, n);
+        let remap = meshopt::optimize_vertex_fetch_remap(&indices, n);
+        if remap.len() != n || remap.iter().any(|&r| r as usize >= n) {
+            // Unreferenced vertices: keep the vertex numbering, use the better triangle order.
+            self.indices = indices;
+            return;
+        }
+        fn permute<T: Copy + Default>(values: &[T], remap: &[u32]) -> Vec<T> {
+            let mut out = vec![T::default(); values.len()];
+            for (old, &new) in remap.iter().enumerate() {
+                out[new as usize] = values[old];
+            }
+            out
+        }
+        self.positions = permute(&self.positions, &remap);
+        self.normals = permute(&self.normals, &remap);
+        self.vertex_materials = permute(&self.vertex_materials, &remap);
+        self.indices = indices.iter().map(|&i| remap[i as usize]).collect();
+    }
+
     /// The colour of each vertex, from its material.
     pub fn vertex_colors(&self) -> Vec<[f32; 3]> {
         self.vertex_materials
@@ -584,6 +610,35 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("no triangles"), "{err}");
+    }
+
+    #[test]
+    fn vertex_order_optimisation_keeps_the_surface() {
+        let bounds = Bounds {
+            min: Vec3::ZERO,
+            max: Vec3::ONE,
+        };
+        let mesh = generate::ellipsoid(&bounds, 2000, [1.0, 0.0, 0.0]);
+        let mut optimized = mesh.clone();
+        optimized.optimize_vertex_order();
+        let triangles = |m: &Mesh| {
+            let mut t: Vec<[[u32; 3]; 3]> = m
+                .indices
+                .chunks_exact(3)
+                .map(|c| {
+                    let mut corners =
+                        [0, 1, 2].map(|k| m.positions[c[k] as usize].to_array().map(f32::to_bits));
+                    // Same triangle, same winding: rotate so the smallest corner leads.
+                    let lead = (0..3).min_by_key(|&k| corners[k]).unwrap_or(0);
+                    corners.rotate_left(lead);
+                    corners
+                })
+                .collect();
+            t.sort();
+            t
+        };
+        assert_eq!(triangles(&mesh), triangles(&optimized));
+        assert_ne!(mesh.indices, optimized.indices);
     }
 
     #[test]

@@ -249,6 +249,48 @@ fn format_coordinate(value: f64) -> String {
     format!("{single}")
 }
 
+/// A mesh as OBJ text (positions, normals, faces grouped by material) and its MTL text;
+/// `mtl_name` is the file name the OBJ's `mtllib` line refers to.
+pub fn write_obj(mesh: &super::Mesh, mtl_name: &str) -> (String, String) {
+    use std::fmt::Write as _;
+    let mut obj = String::with_capacity(mesh.vertex_count() * 64 + mesh.indices.len() * 8);
+    let _ = writeln!(
+        obj,
+        "# {} ({} vertices, {} triangles), written by crusher",
+        mesh.name,
+        mesh.vertex_count(),
+        mesh.triangle_count()
+    );
+    let _ = writeln!(obj, "mtllib {mtl_name}");
+    for p in &mesh.positions {
+        let _ = writeln!(obj, "v {} {} {}", p.x, p.y, p.z);
+    }
+    for n in &mesh.normals {
+        let _ = writeln!(obj, "vn {} {} {}", n.x, n.y, n.z);
+    }
+    let mut by_material: Vec<Vec<usize>> = vec![Vec::new(); mesh.materials.len()];
+    for (t, triangle) in mesh.indices.chunks_exact(3).enumerate() {
+        let material = mesh.vertex_materials[triangle[0] as usize] as usize;
+        by_material[material.min(mesh.materials.len() - 1)].push(t);
+    }
+    for (material, triangles) in mesh.materials.iter().zip(&by_material) {
+        if triangles.is_empty() {
+            continue;
+        }
+        let _ = writeln!(obj, "usemtl {}", material.name);
+        for &t in triangles {
+            let [a, b, c] = [0, 1, 2].map(|k| mesh.indices[t * 3 + k] + 1);
+            let _ = writeln!(obj, "f {a}//{a} {b}//{b} {c}//{c}");
+        }
+    }
+    let mut mtl = String::new();
+    for material in &mesh.materials {
+        let [r, g, b] = material.color;
+        let _ = writeln!(mtl, "newmtl {}\nKd {r} {g} {b}\n", material.name);
+    }
+    (obj, mtl)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -50,6 +50,18 @@ pub struct BlendData {
     pub implicit_last: bool,
 }
 
+impl BlendData {
+    /// Whether the compute pre-pass has the storage words it reads.
+    pub fn prepass_ready(&self, vertices: u32, cv_count: usize) -> bool {
+        let needed = match self.compute_kind {
+            1 => vertices as u64 * 2 * self.top_k as u64 * 4,
+            2 => vertices as u64 * cv_count as u64 * 4,
+            _ => 0,
+        };
+        self.words.desc.size >= needed
+    }
+}
+
 /// Where all-weights modes keep their 64 weights.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum FullPath {
@@ -337,12 +349,23 @@ impl DeformableMesh {
                         }
                     }
                     if use_attributes {
-                        // The pre-pass reads n weights per vertex; the attributes carry 64.
-                        let compact: Vec<f32> = all
-                            .chunks_exact(64)
-                            .flat_map(|row| row[..n].iter().copied())
-                            .collect();
-                        check_storage(compact.len() as u64 * 4, "all weights")?;
+                        // The pre-pass reads n weights per vertex; the attributes carry 64. When
+                        // the compact copy exceeds the storage range only the vertex-shader path
+                        // exists (the pre-pass refuses; see `BlendData::prepass_ready`).
+                        let compact_bytes = (points.len() * n * 4) as u64;
+                        let words = if compact_bytes <= limits.max_storage_buffer_range as u64 {
+                            let compact: Vec<f32> = all
+                                .chunks_exact(64)
+                                .flat_map(|row| row[..n].iter().copied())
+                                .collect();
+                            Buffer::with_data(ctx, "all weights", storage, &compact)?
+                        } else {
+                            Buffer::new(
+                                ctx,
+                                "no blend words",
+                                BufferDesc::new_cpu_to_gpu(16, storage),
+                            )?
+                        };
                         (
                             VertexBlend::FullAttributes,
                             None,
@@ -353,7 +376,7 @@ impl DeformableMesh {
                                 vertex,
                                 &all,
                             )?],
-                            Buffer::with_data(ctx, "all weights", storage, &compact)?,
+                            words,
                             2,
                             4,
                             true,

@@ -212,15 +212,39 @@ pub struct Frame<'a> {
     pub skip_readback: bool,
 }
 
-/// CPU time spent in each phase of a frame.
+/// CPU time spent in each phase of a frame, and what the GPU counted.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct FrameTimings {
-    /// Palette and uniform writes (and the CPU deformation for the `cpu` mode).
+    /// Palette, uniform and overlay writes.
     pub upload: Duration,
+    /// The CPU deformation of the `cpu` mode, written into the mapped vertex buffer.
     pub cpu_deform: Duration,
     pub record: Duration,
-    pub submit_wait: Duration,
+    /// The `vkQueueSubmit2` call itself.
+    pub submit: Duration,
+    /// Waiting on the fence: the GPU's (for lavapipe, the CPU threads') work.
+    pub wait: Duration,
     pub readback: Duration,
+    /// Vertex-shader invocations of all surface passes (when profiling). One query brackets
+    /// the whole rendering scope: lavapipe 22.3 crashes on statistics queries begun inside a
+    /// dynamic-rendering instance.
+    pub vertex_invocations: Option<u64>,
+    /// Surface passes drawn (toon, plus outline when on).
+    pub surface_passes: u32,
+    /// Vertices of the meshes each surface pass draws (deformable and static).
+    pub surface_vertices: u64,
+    /// Overlay vertices drawn (each invokes the vertex shader once: non-indexed).
+    pub overlay_vertices: u64,
+    /// GPU time of the compute passes and of the surface passes in ms, where the device's
+    /// timestamps bracket work (not on lavapipe).
+    pub gpu_ms: Option<[f64; 2]>,
+}
+
+/// What the device can measure for profiles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Profiling {
+    pub vertex_invocations: bool,
+    pub timestamps: bool,
 }
 
 /// What a frame produced.
@@ -251,6 +275,8 @@ pub struct Renderer {
     _sampler: Sampler,
     uploaded_shade: Option<ShadeTable>,
     overlay_buffer: Option<Buffer>,
+    statistics: Option<gpu::QueryPool>,
+    timestamps: Option<gpu::QueryPool>,
     target: OffscreenTarget,
     ctx: Arc<Context>,
 }
@@ -383,13 +409,40 @@ impl Renderer {
             _sampler: sampler,
             uploaded_shade: None,
             overlay_buffer: None,
+            statistics: None,
+            timestamps: None,
             target,
             ctx: ctx.clone(),
         })
     }
 
+    /// Turns on per-frame vertex-shader invocation counts and, where timestamps bracket GPU
+    /// work, pass timings. lavapipe writes timestamps from its rasteriser threads, so they do
+    /// not bracket a draw there: CPU devices get no timestamps.
+    pub fn enable_profiling(&mut self) -> Result<Profiling> {
+        if self.ctx.info.features.pipeline_statistics_query && self.statistics.is_none() {
+            self.statistics = Some(gpu::QueryPool::vertex_invocations(&self.ctx, 1)?);
+        }
+        let info = &self.ctx.info;
+        let timestamps_meaningful = info.device_type != vk::PhysicalDeviceType::CPU
+            && info.limits.timestamp_compute_and_graphics
+            && info.limits.timestamp_period_ns > 0.0;
+        if timestamps_meaningful && self.timestamps.is_none() {
+            self.timestamps = Some(gpu::QueryPool::timestamps(&self.ctx, 3)?);
+        }
+        Ok(Profiling {
+            vertex_invocations: self.statistics.is_some(),
+            timestamps: self.timestamps.is_some(),
+        })
+    }
+
     pub fn target(&self) -> TargetDesc {
         self.target.desc
+    }
+
+    /// The context this renderer draws with.
+    pub fn context(&self) -> &Arc<Context> {
+        &self.ctx
     }
 
     /// The layouts a [`DeformableMesh`] binds.
@@ -443,12 +496,7 @@ impl Renderer {
             view: view.camera.view,
             proj: view.camera.projection(aspect),
             light_eye: view.light.direction_eye.extend(0.0),
-            viewport: Vec4::new(
-                width as f32,
-                height as f32,
-                style.outline_width_px,
-                style.view_mode as i32 as f32,
-            ),
+            viewport: Vec4::new(width as f32, height as f32, style.outline_width_px, 0.0),
             outline_color: glam::Vec3::from(style.outline_color).extend(1.0),
         };
         self.frame_uniforms
@@ -474,6 +522,21 @@ impl Renderer {
 
         let record_started = Instant::now();
         let cmd = self.commands.begin()?;
+        if let Some(pool) = &self.statistics {
+            pool.reset(cmd);
+        }
+        if let Some(pool) = &self.timestamps {
+            pool.reset(cmd);
+            // SAFETY: recording; the pool was reset above.
+            unsafe {
+                self.ctx.device().cmd_write_timestamp2(
+                    cmd,
+                    vk::PipelineStageFlags2::TOP_OF_PIPE,
+                    pool.raw,
+                    0,
+                )
+            };
+        }
         if upload_shade {
             let from = if self.uploaded_shade.is_some() {
                 Access::FragmentShaderRead
@@ -487,8 +550,25 @@ impl Renderer {
             Some(draw) => Some(self.record_deformation(cmd, draw)?),
             None => None,
         };
+        if let Some(pool) = &self.timestamps {
+            // SAFETY: recording; query 1 marks the end of the compute passes.
+            unsafe {
+                self.ctx.device().cmd_write_timestamp2(
+                    cmd,
+                    vk::PipelineStageFlags2::ALL_COMMANDS,
+                    pool.raw,
+                    1,
+                )
+            };
+        }
         self.record_passes(cmd, &frame, prepared.as_ref(), overlay_ranges, style)?;
         let device = self.ctx.device();
+        if let Some(pool) = &self.timestamps {
+            // SAFETY: recording; query 2 marks the end of the surface passes.
+            unsafe {
+                device.cmd_write_timestamp2(cmd, vk::PipelineStageFlags2::ALL_COMMANDS, pool.raw, 2)
+            };
+        }
         if !frame.skip_readback {
             let color = &self.target.color;
             gpu::sync::record(
@@ -527,8 +607,11 @@ impl Renderer {
         );
         timings.record = record_started.elapsed();
         let submit_started = Instant::now();
-        self.commands.submit_and_wait()?;
-        timings.submit_wait = submit_started.elapsed();
+        self.commands.submit()?;
+        timings.submit = submit_started.elapsed();
+        let wait_started = Instant::now();
+        self.commands.wait()?;
+        timings.wait = wait_started.elapsed();
 
         let readback_started = Instant::now();
         let image = if frame.skip_readback {
@@ -543,6 +626,29 @@ impl Renderer {
             _ => None,
         };
         timings.readback = readback_started.elapsed();
+        timings.surface_passes = if style.outline_width_px > 0.0 { 2 } else { 1 };
+        timings.surface_vertices = frame
+            .statics
+            .iter()
+            .map(|m| m.vertex_count as u64)
+            .sum::<u64>()
+            + frame
+                .deform
+                .as_ref()
+                .map_or(0, |d| d.mesh.vertex_count as u64);
+        timings.overlay_vertices =
+            overlay_ranges.map_or(0, |r| r.iter().map(|(_, count)| *count as u64).sum());
+        if let Some(pool) = &self.statistics {
+            timings.vertex_invocations = Some(pool.results()?[0]);
+        }
+        if let Some(pool) = &self.timestamps {
+            let stamps = pool.results()?;
+            let period = self.ctx.info.limits.timestamp_period_ns as f64 * 1e-6;
+            timings.gpu_ms = Some([
+                stamps[1].saturating_sub(stamps[0]) as f64 * period,
+                stamps[2].saturating_sub(stamps[1]) as f64 * period,
+            ]);
+        }
         Ok(FrameOutput {
             image,
             captured,
@@ -576,7 +682,17 @@ impl Renderer {
             &self.layout_uniform_palette
         };
         let lattice = mesh.lattice;
+        let mesh_vertices = mesh.vertex_count;
         let blend = mesh.blend(key, &layouts)?;
+        if settings.draws_deformed_buffer()
+            && settings.blend != BlendMode::Cpu
+            && !blend.prepass_ready(mesh_vertices, lattice.cv_count())
+        {
+            return Err(Error::Limit(format!(
+                "the {} pre-pass would read more than maxStorageBufferRange ({} bytes) of weights; use the vertex-shader path",
+                settings.blend, self.ctx.info.limits.max_storage_buffer_range
+            )));
+        }
         let mut spec = DeformSpec::new(&lattice, settings.normals, matrix_palette);
         spec.top_k = blend.top_k;
         spec.implicit_last = blend.implicit_last;
@@ -801,6 +917,7 @@ impl Renderer {
                 palette_storage: false,
                 capture: false,
                 pass,
+                view: style.view_mode,
                 spec: DeformSpec::passthrough(),
                 top: None,
             };
@@ -814,6 +931,7 @@ impl Renderer {
                     palette_storage: d.palette_storage,
                     capture: d.capture && pass == Pass::Toon,
                     pass,
+                    view: style.view_mode,
                     spec: d.spec,
                     top: d.top,
                 };
@@ -843,6 +961,7 @@ impl Renderer {
             }
         }
 
+        let statistics = self.statistics.as_ref().map(|p| p.raw);
         let target = &self.target;
         let draw = target.draw_image();
         let mut barriers = vec![
@@ -919,6 +1038,9 @@ impl Renderer {
         // SAFETY: recording; every handle is owned by this renderer or by the meshes of
         // `frame`, which outlive the submission because `render_frame` waits for it.
         unsafe {
+            if let Some(pool) = statistics {
+                device.cmd_begin_query(cmd, pool, 0, vk::QueryControlFlags::empty());
+            }
             device.cmd_begin_rendering(cmd, &rendering);
             device.cmd_set_viewport(cmd, 0, &[viewport]);
             device.cmd_set_scissor(cmd, 0, &[area]);
@@ -972,6 +1094,9 @@ impl Renderer {
                 device.cmd_draw(cmd, count, 1, first, 0);
             }
             device.cmd_end_rendering(cmd);
+            if let Some(pool) = statistics {
+                device.cmd_end_query(cmd, pool, 0);
+            }
         }
         Ok(())
     }

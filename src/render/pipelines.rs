@@ -13,6 +13,7 @@ use ash::vk;
 
 use super::shaders;
 use super::target;
+use super::uniforms::ViewMode;
 use crate::Result;
 use crate::ffd::prune::{IndexFormat, WeightFormat};
 use crate::ffd::{Lattice, NormalMode, OutsidePolicy};
@@ -100,6 +101,7 @@ impl DeformSpec {
             (6, self.outside),
             (7, self.implicit_last as i32),
             (8, self.top_k),
+            (11, self.dims.iter().copied().max().unwrap_or(4)),
         ];
         pairs.extend_from_slice(extra);
         let entries = pairs
@@ -131,6 +133,7 @@ pub struct SurfaceKey {
     pub palette_storage: bool,
     pub capture: bool,
     pub pass: Pass,
+    pub view: ViewMode,
     pub spec: DeformSpec,
     pub top: Option<TopFormats>,
 }
@@ -195,7 +198,7 @@ impl PipelineCache {
             Pass::Toon => 0,
             Pass::Outline => 1,
         };
-        let (entries, data) = key.spec.values(&[(10, pass)]);
+        let (entries, data) = key.spec.values(&[(10, pass), (12, key.view as i32)]);
         let specialization = vk::SpecializationInfo::default()
             .map_entries(&entries)
             .data(&data);

@@ -12,15 +12,18 @@ pub struct FrameUniforms {
     pub proj: Mat4,
     /// xyz: unit direction towards the light in eye space.
     pub light_eye: Vec4,
-    /// xy: target size in pixels; z: outline width in pixels; w: view mode (see [`ViewMode`]).
+    /// xy: target size in pixels; z: outline width in pixels; w: unused (the view mode is a
+    /// specialisation constant: see [`ViewMode`]).
     pub viewport: Vec4,
     /// rgb: outline colour.
     pub outline_color: Vec4,
 }
 const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 2 * 64 + 3 * 16);
 
-/// What the surface shows (`VIEW_*` in `shaders/common.glsl`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// What the surface shows (`VIEW_*` in `shaders/common.glsl`): specialisation constant 12 of
+/// the surface pipelines, never a uniform, because lavapipe recompiles shaders whose control
+/// flow reads a uniform on every descriptor bind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum ViewMode {
     /// Material colour times the shade table.
     #[default]

@@ -76,7 +76,8 @@ pub fn err<E: std::fmt::Display>(e: E) -> String {
 
 /// A palette of distinguishable series colours.
 pub fn series_color(index: usize) -> RGBColor {
-    const COLORS: [RGBColor; 8] = [
+    // Tableau's ten: enough that every profile phase has its own colour.
+    const COLORS: [RGBColor; 10] = [
         RGBColor(31, 119, 180),
         RGBColor(255, 127, 14),
         RGBColor(44, 160, 44),
@@ -85,6 +86,8 @@ pub fn series_color(index: usize) -> RGBColor {
         RGBColor(140, 86, 75),
         RGBColor(227, 119, 194),
         RGBColor(127, 127, 127),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
     ];
     COLORS[index % COLORS.len()]
 }

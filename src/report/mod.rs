@@ -5,4 +5,5 @@ pub mod chart;
 pub mod colormap;
 pub mod compare;
 pub mod metrics;
+pub mod profile;
 pub mod pruning;

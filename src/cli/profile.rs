@@ -1,0 +1,399 @@
+//! `crusher profile`: frame times of several modes, interleaved frame by frame in one process,
+//! per phase, with vertex-shader counts; optionally a sweep over vertex counts.
+
+use std::io::Cursor;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use clap::Args;
+
+use super::{Session, Size};
+use crate::ffd::BlendMode;
+use crate::mesh::generate;
+use crate::player::{Player, PlayerOverrides};
+use crate::render::{DeformSettings, FrameOutput, FullPath};
+use crate::report::profile::{self, Environment, Profile, Sample, SkippedMode, SweepPoint};
+use crate::scene::Scene;
+use crate::{Error, Result, output};
+
+/// `crusher profile`.
+#[derive(Debug, Clone, Args)]
+pub struct ProfileArgs {
+    /// A built-in scene or scene file.
+    #[arg(long, default_value = "lander")]
+    pub scene: String,
+    /// Comma-separated modes: blend modes (top4, top8, top4-cont, top8-cont, full64, exact,
+    /// cpu), each optionally with `+prepass` (compute pre-pass) or `+storage` (full64 from a
+    /// storage buffer), and `rest` (the undeformed mesh, a pass-through baseline).
+    #[arg(long, default_value = "top4,full64,exact,cpu")]
+    pub modes: String,
+    /// Measured frames per mode.
+    #[arg(long, default_value_t = 200)]
+    pub frames: usize,
+    /// Simulated frames per second: each frame advances the simulation by 1/fps seconds
+    /// (default: the scene's rate; the demo advanced by real elapsed time).
+    #[arg(long)]
+    pub fps: Option<f64>,
+    /// Frames run first and not measured.
+    #[arg(long, default_value_t = 20)]
+    pub warmup: usize,
+    /// Image size (default: the scene's).
+    #[arg(long)]
+    pub size: Option<Size>,
+    /// Make the scene's model about this many vertices (see --shape).
+    #[arg(long)]
+    pub vertices: Option<usize>,
+    /// How --vertices is reached: subdivide the model (nearest level) or replace it by an
+    /// ellipsoid of at least that many vertices filling its bounds.
+    #[arg(long, value_enum, default_value_t = super::generate::Shape::Subdivide)]
+    pub shape: super::generate::Shape,
+    /// Also measure at about 10k, 100k and 1M vertices (or --sweep-vertices) and chart cost
+    /// against vertex count.
+    #[arg(long)]
+    pub sweep: bool,
+    /// The vertex counts of the sweep, comma-separated (implies --sweep).
+    #[arg(long, value_delimiter = ',')]
+    pub sweep_vertices: Option<Vec<usize>>,
+    /// Skip reading the image back (and encoding it): the draw alone.
+    #[arg(long)]
+    pub no_readback: bool,
+    /// Keep the model's own triangle order instead of optimising it for the vertex cache.
+    #[arg(long)]
+    pub keep_vertex_order: bool,
+    /// Output directory for profile.csv, profile.json and profile.png (and sweep files).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// One profiled mode.
+#[derive(Debug, Clone, PartialEq)]
+enum Mode {
+    Rest,
+    Deform(DeformSettings),
+}
+
+fn parse_modes(list: &str) -> Result<Vec<(String, Mode)>> {
+    let mut modes = Vec::new();
+    for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        if name == "rest" {
+            modes.push((name.to_string(), Mode::Rest));
+            continue;
+        }
+        let mut parts = name.split('+');
+        let blend = BlendMode::parse(parts.next().unwrap_or(""))?;
+        let mut settings = DeformSettings {
+            blend,
+            ..DeformSettings::default()
+        };
+        for option in parts {
+            match option {
+                "prepass" => settings.prepass = true,
+                "storage" => settings.full_path = FullPath::Storage,
+                "attributes" => settings.full_path = FullPath::Attributes,
+                other => {
+                    return Err(Error::Invalid(format!(
+                        "mode `{name}`: unknown option `+{other}` (use +prepass or +storage)"
+                    )));
+                }
+            }
+        }
+        settings.check()?;
+        modes.push((name.to_string(), Mode::Deform(settings)));
+    }
+    if modes.is_empty() {
+        return Err(Error::Invalid("--modes is empty".into()));
+    }
+    Ok(modes)
+}
+
+/// Runs `crusher profile`.
+pub fn run(session: &Session, args: &ProfileArgs, quiet: bool) -> Result<()> {
+    if args.frames == 0 {
+        return Err(Error::Invalid(
+            "--frames 0: profile at least one frame".into(),
+        ));
+    }
+    let modes = parse_modes(&args.modes)?;
+    let sweep = match (&args.sweep_vertices, args.sweep) {
+        (Some(counts), _) => counts.clone(),
+        (None, true) => DEFAULT_SWEEP.to_vec(),
+        (None, false) => Vec::new(),
+    };
+    if let Some(bad) = sweep.iter().find(|&&n| n == 0 || n > MAX_VERTICES) {
+        return Err(Error::Invalid(format!(
+            "--sweep-vertices {bad}: give counts from 1 to {MAX_VERTICES}"
+        )));
+    }
+    let scene = load_scene(args)?;
+    let scene = match args.vertices {
+        Some(n) => with_vertices(scene, n, args.shape)?,
+        None => scene,
+    };
+    let ctx = session.context()?;
+    output::create_dir(&args.out)?;
+    let result = measure(
+        session,
+        &scene,
+        &modes,
+        args,
+        args.frames,
+        args.warmup,
+        quiet,
+    )?;
+    print!("{}", result.table());
+    output::write_bytes(&args.out.join("profile.csv"), result.csv().as_bytes())?;
+    output::write_bytes(&args.out.join("profile.json"), result.to_json().as_bytes())?;
+    result.chart(&args.out.join("profile.png"))?;
+    if !sweep.is_empty() {
+        let mut points = Vec::new();
+        for &target in &sweep {
+            let dense = with_vertices(load_scene(args)?, target, args.shape)?;
+            let frames = (args.frames / 4).clamp(5, 40);
+            let p = measure(
+                session,
+                &dense,
+                &modes,
+                args,
+                frames,
+                3.min(args.warmup),
+                quiet,
+            )?;
+            let median = |name: &str| {
+                p.modes
+                    .iter()
+                    .find(|m| m.mode == name)
+                    .map(|m| m.phase("total").median)
+            };
+            points.push(SweepPoint {
+                vertices: p.vertices,
+                median_ms: modes
+                    .iter()
+                    .map(|(name, _)| (name.clone(), median(name)))
+                    .collect(),
+            });
+        }
+        print!("\n{}", profile::sweep_table(&points));
+        let json = serde_json::to_string_pretty(&points).unwrap_or_default();
+        output::write_bytes(&args.out.join("sweep.json"), json.as_bytes())?;
+        profile::sweep_chart(&points, &args.out.join("sweep.png"))?;
+    }
+    log::info!(
+        "wrote profile.csv, profile.json and profile.png to {} ({})",
+        args.out.display(),
+        ctx.info.name
+    );
+    Ok(())
+}
+
+/// The most vertices `--vertices` and `--sweep-vertices` accept.
+const MAX_VERTICES: usize = 16_000_000;
+
+/// The vertex counts `--sweep` measures: the 10k, 100k and 1M.
+const DEFAULT_SWEEP: [usize; 3] = [10_000, 100_000, 1_000_000];
+
+/// The scene, with `--fps` applied.
+fn load_scene(args: &ProfileArgs) -> Result<Scene> {
+    let mut scene = Scene::load(&args.scene)?;
+    if let Some(fps) = args.fps {
+        if !(fps.is_finite() && fps > 0.0 && fps <= 100_000.0) {
+            return Err(Error::Invalid(format!(
+                "--fps {fps}: use a rate above 0 and at most 100000"
+            )));
+        }
+        scene.fps = fps;
+    }
+    Ok(scene)
+}
+
+/// The scene with its model made about `vertices` vertices.
+fn with_vertices(
+    mut scene: Scene,
+    vertices: usize,
+    shape: super::generate::Shape,
+) -> Result<Scene> {
+    if vertices == 0 {
+        return Err(Error::Invalid("--vertices 0: give a vertex count".into()));
+    }
+    if vertices > MAX_VERTICES {
+        return Err(Error::Limit(format!(
+            "--vertices {vertices}: crusher profiles at most {MAX_VERTICES} vertices"
+        )));
+    }
+    scene.mesh = match shape {
+        super::generate::Shape::Subdivide => generate::subdivide_to(&scene.mesh, vertices),
+        super::generate::Shape::Ellipsoid => {
+            generate::ellipsoid(&scene.mesh.bounds(), vertices, [1.0, 0.8, 0.0])
+        }
+    };
+    Ok(scene)
+}
+
+fn measure(
+    session: &Session,
+    scene: &Scene,
+    modes: &[(String, Mode)],
+    args: &ProfileArgs,
+    frames: usize,
+    warmup: usize,
+    quiet: bool,
+) -> Result<Profile> {
+    let ctx = session.context()?;
+    let overrides = PlayerOverrides {
+        size: args.size.map(|s| [s.width, s.height]),
+        keep_vertex_order: args.keep_vertex_order,
+        ..PlayerOverrides::default()
+    };
+    let mut player = Player::new(ctx, scene.clone(), overrides)?;
+    let profiling = player.enable_profiling()?;
+    let vertices = player.mesh().vertex_count();
+    // Vertex-cache efficiency in the file's order against the optimised order.
+    let (cache_before, cache_after) = if profiling.vertex_invocations {
+        let mut original = Player::new(
+            ctx,
+            scene.clone(),
+            PlayerOverrides {
+                keep_vertex_order: true,
+                ..overrides
+            },
+        )?;
+        original.enable_profiling()?;
+        let count = |p: &mut Player| -> Result<Option<f64>> {
+            p.advance(0)?;
+            let out = p.render_rest(true)?;
+            let t = out.timings;
+            Ok(t.vertex_invocations.map(|v| {
+                v.saturating_sub(t.overlay_vertices) as f64
+                    / (t.surface_passes.max(1) as u64 * t.surface_vertices.max(1)) as f64
+            }))
+        };
+        let before = count(&mut original)?;
+        let after = if args.keep_vertex_order {
+            before
+        } else {
+            count(&mut player)?
+        };
+        (before, after)
+    } else {
+        (None, None)
+    };
+    let progress = if quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new((frames + warmup) as u64)
+    };
+    let draw_mode = |player: &mut Player, mode: &Mode| -> Result<FrameOutput> {
+        match mode {
+            Mode::Rest => player.render_rest(args.no_readback),
+            Mode::Deform(settings) => {
+                let style = player.style;
+                player.render_with(*settings, &style, args.no_readback)
+            }
+        }
+    };
+    // A mode that a device limit rules out at this size (full64 from a storage buffer at a
+    // million vertices, say) is left out with its reason rather than ending the profile.
+    player.advance(0)?;
+    let mut skipped = Vec::new();
+    let mut runnable = Vec::new();
+    for (name, mode) in modes {
+        match draw_mode(&mut player, mode) {
+            Ok(_) => runnable.push((name.clone(), mode.clone())),
+            Err(Error::Limit(reason)) => {
+                log::warn!("{name} skipped at {vertices} vertices: {reason}");
+                skipped.push(SkippedMode {
+                    mode: name.clone(),
+                    reason,
+                });
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    if runnable.is_empty() {
+        let reasons: Vec<String> = skipped
+            .iter()
+            .map(|s| format!("{}: {}", s.mode, s.reason))
+            .collect();
+        return Err(Error::Limit(format!(
+            "no requested mode can run at {vertices} vertices on this device ({})",
+            reasons.join("; ")
+        )));
+    }
+    let modes = &runnable;
+    let mut samples = Vec::with_capacity(frames * modes.len());
+    for k in 0..frames + warmup {
+        let played = player.advance(k)?;
+        for (m, (_, mode)) in modes.iter().enumerate() {
+            let started = Instant::now();
+            let output = draw_mode(&mut player, mode)?;
+            let render = started.elapsed();
+            let encode_started = Instant::now();
+            if !args.no_readback {
+                let mut bytes = Vec::new();
+                image::DynamicImage::ImageRgba8(output.image)
+                    .write_to(&mut Cursor::new(&mut bytes), image::ImageFormat::Png)
+                    .map_err(|e| Error::Invalid(format!("PNG encoding: {e}")))?;
+            }
+            let encode = encode_started.elapsed();
+            if k < warmup {
+                continue;
+            }
+            let t = output.timings;
+            let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+            let simulate = ms(played.simulate);
+            let palette = ms(played.palette);
+            samples.push(Sample {
+                frame: k,
+                mode: m,
+                ms: [
+                    simulate,
+                    palette,
+                    ms(t.upload),
+                    ms(t.cpu_deform),
+                    ms(t.record),
+                    ms(t.submit),
+                    ms(t.wait),
+                    ms(t.readback),
+                    ms(encode),
+                    simulate + palette + ms(render) + ms(encode),
+                ],
+                vertex_invocations: t.vertex_invocations,
+                surface_passes: t.surface_passes,
+                surface_vertices: t.surface_vertices,
+                overlay_vertices: t.overlay_vertices,
+                gpu_ms: t.gpu_ms,
+            });
+        }
+        progress.inc(1);
+    }
+    progress.finish_and_clear();
+    let names: Vec<String> = modes.iter().map(|(n, _)| n.clone()).collect();
+    let info = &ctx.info;
+    let timestamps = if profiling.timestamps {
+        "per pass, from device timestamps".to_string()
+    } else if info.device_type == ash::vk::PhysicalDeviceType::CPU {
+        "not reported: lavapipe writes timestamps from its rasteriser threads, so they do not bracket a draw; times are CPU wall clock per phase".to_string()
+    } else {
+        "not available on this device".to_string()
+    };
+    let size = args.size.map_or(scene.size, |s| [s.width, s.height]);
+    Ok(Profile {
+        scene: scene.name.clone(),
+        vertices,
+        triangles: player.mesh().triangle_count(),
+        width: size[0],
+        height: size[1],
+        frames,
+        warmup,
+        readback: !args.no_readback,
+        environment: Environment::here(
+            info.name.clone(),
+            format!("{} {}", info.driver_name, info.driver_info),
+            timestamps,
+        ),
+        cache_before,
+        cache_after,
+        modes: Profile::summarise(&names, &samples),
+        skipped,
+        samples,
+    })
+}
