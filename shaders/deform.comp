@@ -29,7 +29,7 @@ void main() {
     uint base = vertex * 6u;
     vec3 x = vec3(rest.v[base], rest.v[base + 1u], rest.v[base + 2u]);
     vec3 n = vec3(rest.v[base + 3u], rest.v[base + 4u], rest.v[base + 5u]);
-    Deformed result = Deformed(x, n);
+    Deformed result = Deformed(x, n, mat3(1.0));
     if (BLEND_KIND == 1) {
         // TOP_K indices, then TOP_K weights (as float bits), per vertex.
         uint indices[8];

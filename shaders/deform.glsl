@@ -15,6 +15,10 @@ layout(constant_id = 8) const int TOP_K = 4;            // compute pre-pass: 4 o
 // The largest of NX, NY, NZ: local arrays are sized by it, so a cubic lattice's basis lives in
 // registers rather than in 16-entry scratch arrays.
 layout(constant_id = 11) const int TERMS = 4;
+// Skinned meshes: the bones' skinning matrices follow the CV (or inner-joint) block of the
+// palette, at CV_COUNT + bone (see src/skeleton/layer.rs).
+layout(constant_id = 13) const int BONE_COUNT = 0;
+const int PALETTE_SIZE = CV_COUNT + BONE_COUNT;
 
 const int NORMALS_REST = 0;
 const int NORMALS_BLENDED = 1;
@@ -27,7 +31,7 @@ const int OUTSIDE_LANDER = 2;
 layout(set = 1, binding = 0, std430) readonly buffer PaletteBlock { mat4 cv[]; } palette;
 layout(set = 1, binding = 1, std430) readonly buffer DisplacementBlock { vec4 d[]; } displacement;
 #else
-layout(set = 1, binding = 0, std140) uniform PaletteBlock { mat4 cv[CV_COUNT]; } palette;
+layout(set = 1, binding = 0, std140) uniform PaletteBlock { mat4 cv[PALETTE_SIZE]; } palette;
 layout(set = 1, binding = 1, std140) uniform DisplacementBlock { vec4 d[CV_COUNT]; } displacement;
 #endif
 
@@ -39,6 +43,9 @@ layout(set = 1, binding = 2, std140) uniform LatticeBlock {
 struct Deformed {
     vec3 position;
     vec3 normal;
+    // The map's linear part the normal came from: I + Σ w(A − I) for blended normals, the
+    // Jacobian for Jacobian normals, I for rest normals (the skin step blends it with bones').
+    mat3 linear;
 };
 
 vec3 cv_displacement(int i, vec3 x) {
@@ -75,7 +82,7 @@ Deformed blend_pruned(vec3 x, vec3 n, uint indices[8], float weights[8], int cou
         }
     }
     vec3 normal = blend_linear ? unit_or(cofactor_times(mat3(1.0) + b, n), n) : n;
-    return Deformed(p, normal);
+    return Deformed(p, normal, mat3(1.0) + b);
 }
 
 // The degree-`degree` Bernstein basis and its derivative at t (power form, as on the CPU).
@@ -150,13 +157,14 @@ Deformed blend_exact(vec3 x, vec3 n) {
         }
     }
     vec3 normal = n;
+    mat3 linear = mat3(1.0) + b;
     if (NORMALS == NORMALS_BLENDED && MATRIX_PALETTE) {
-        normal = unit_or(cofactor_times(mat3(1.0) + b, n), n);
+        normal = unit_or(cofactor_times(linear, n), n);
     } else if (NORMALS == NORMALS_JACOBIAN) {
-        mat3 jacobian = mat3(1.0) + b + g * transpose(mat3(lattice.to_world_gradient));
-        normal = unit_or(cofactor_times(jacobian, n), n);
+        linear += g * transpose(mat3(lattice.to_world_gradient));
+        normal = unit_or(cofactor_times(linear, n), n);
     }
-    return Deformed(p, normal);
+    return Deformed(p, normal, linear);
 }
 
 #ifdef FULL_WEIGHT
@@ -176,6 +184,6 @@ Deformed blend_full(vec3 x, vec3 n) {
         }
     }
     vec3 normal = blend_linear ? unit_or(cofactor_times(mat3(1.0) + b, n), n) : n;
-    return Deformed(p, normal);
+    return Deformed(p, normal, mat3(1.0) + b);
 }
 #endif

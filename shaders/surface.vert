@@ -4,9 +4,23 @@
 // pushes it out for the outline pass. With CAPTURE it also stores the deformed vertex, so the
 // GPU path actually drawn can be read back.
 //
-// @variants BLEND_NONE BLEND_TOP4 BLEND_TOP8 BLEND_FULL_ATTR BLEND_FULL_SSBO BLEND_EXACT
+// @variants BLEND_NONE BLEND_TOP4 BLEND_TOP8 BLEND_FULL_ATTR BLEND_FULL_SSBO BLEND_EXACT BLEND_FULL_ATTR_SKIN BLEND_FULL_SSBO_SKIN BLEND_EXACT_SKIN
 // @variants PALETTE_UBO PALETTE_SSBO
 // @variants DRAW CAPTURE
+//
+// The _SKIN blends are the same deformations followed by the skin step of a skinned mesh
+// (its lattice rides a bone): pruned modes need none, their weights already include bones.
+
+#if defined(BLEND_FULL_ATTR_SKIN)
+#define BLEND_FULL_ATTR
+#define SKINNED
+#elif defined(BLEND_FULL_SSBO_SKIN)
+#define BLEND_FULL_SSBO
+#define SKINNED
+#elif defined(BLEND_EXACT_SKIN)
+#define BLEND_EXACT
+#define SKINNED
+#endif
 
 #include "common.glsl"
 
@@ -35,6 +49,39 @@ layout(set = 1, binding = 4, std430) readonly buffer FullWeights { float w[]; } 
 #endif
 
 #include "deform.glsl"
+
+#ifdef SKINNED
+// The bones other than the lattice's (palette indices CV_COUNT + bone) and their skin weights;
+// the lattice bone's share is the rest, 1 − Σ. After the 16 full-weight attributes when those
+// are present, else straight after the colour.
+#ifdef BLEND_FULL_ATTR
+const int SKIN_LOCATION = 19;
+#else
+const int SKIN_LOCATION = 3;
+#endif
+layout(location = SKIN_LOCATION) in uvec4 in_bone_indices;
+layout(location = SKIN_LOCATION + 1) in vec4 in_bone_weights;
+
+// The skin step: the lattice part (already carried by its bone through the composed CV
+// matrices) scaled by the lattice bone's share, plus the other bones' linear-blend skinning.
+Deformed skin(vec3 x, vec3 n, Deformed lattice_part) {
+    float share = 1.0 - (in_bone_weights.x + in_bone_weights.y + in_bone_weights.z + in_bone_weights.w);
+    vec3 p = x + share * (lattice_part.position - x);
+    mat3 m = share * lattice_part.linear;
+    for (int s = 0; s < 4; ++s) {
+        float w = in_bone_weights[s];
+        if (w > 0.0) {
+            mat4 bone = palette.cv[in_bone_indices[s]];
+            p += w * ((bone * vec4(x, 1.0)).xyz - x);
+            m += w * mat3(bone);
+        }
+    }
+    vec3 normal = NORMALS == NORMALS_REST ? n : unit_or(cofactor_times(m, n), n);
+    return Deformed(p, normal, m);
+}
+#else
+#define skin(x, n, lattice_part) (lattice_part)
+#endif
 
 #ifdef CAPTURE
 // The deformed surface, six floats per vertex (position, normal): SurfaceVertex on the CPU.
@@ -69,11 +116,11 @@ Deformed deform(vec3 x, vec3 n) {
     }
     return blend_pruned(x, n, indices, weights, count);
 #elif defined(BLEND_FULL_ATTR) || defined(BLEND_FULL_SSBO)
-    return blend_full(x, n);
+    return skin(x, n, blend_full(x, n));
 #elif defined(BLEND_EXACT)
-    return blend_exact(x, n);
+    return skin(x, n, blend_exact(x, n));
 #else
-    return Deformed(x, n);
+    return Deformed(x, n, mat3(1.0));
 #endif
 }
 

@@ -21,5 +21,6 @@ pub mod report;
 pub mod scene;
 pub mod shade;
 pub mod sim;
+pub mod skeleton;
 
 pub use error::{Error, Result};

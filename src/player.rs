@@ -1,5 +1,5 @@
 //! Plays a scene: steps its simulation to each frame's time, turns the CV positions into a
-//! palette, moves the meteors and the anvil, and renders the frame.
+//! palette, poses its skeleton, moves the meteors and the anvil, and renders the frame.
 //!
 //! Ownership: a [`Player`] owns the simulation, the renderer and every GPU mesh of the scene.
 //! Frames must be requested in increasing order (the simulation only runs forward); asking for
@@ -9,7 +9,7 @@
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use glam::Vec3;
+use glam::{DMat4, Vec3};
 
 use crate::ffd::Palette;
 use crate::ffd::file::LatticeFile;
@@ -22,7 +22,11 @@ use crate::render::{
 };
 use crate::scene::Scene;
 use crate::sim::Simulation;
+use crate::skeleton::layer::LayeredRig;
 use crate::{Result, mesh};
+
+/// The colour the skeleton's bones are drawn in.
+const BONE_COLOR: [f32; 3] = [0.1, 0.75, 0.2];
 
 /// A moving object of the scene and its GPU mesh.
 struct MovingObject {
@@ -63,6 +67,8 @@ pub struct Player {
     simulation: Option<Simulation>,
     frame: Option<usize>,
     palette: Palette,
+    /// The skeleton's skinning matrices at the current frame (empty without a skeleton).
+    skinning: Vec<DMat4>,
     furniture: Overlay,
     objects: Vec<MovingObject>,
     /// The undeformed mesh for pass-through renders (built on first use).
@@ -88,7 +94,19 @@ impl Player {
                 samples: overrides.samples.unwrap_or(scene.samples),
             },
         )?;
-        let deformable = DeformableMesh::new(ctx, &scene.mesh, &scene.lattice)?;
+        // Skin weights follow the mesh's final vertex order.
+        let rig: Option<LayeredRig> = match &scene.skeleton {
+            Some(spec) => Some(spec.rig_for(&scene.mesh)?),
+            None => None,
+        };
+        let deformable = match &rig {
+            Some(rig) => DeformableMesh::layered(ctx, &scene.mesh, &scene.lattice, rig)?,
+            None => DeformableMesh::new(ctx, &scene.mesh, &scene.lattice)?,
+        };
+        let skinning = match &scene.skeleton {
+            Some(spec) => spec.skeleton.skinning_matrices(0.0),
+            None => Vec::new(),
+        };
         let simulation = scene.new_simulation()?;
         let mut objects = Vec::new();
         if let Some((_, world)) = &scene.simulation {
@@ -126,6 +144,7 @@ impl Player {
             style: scene.style,
             furniture: scene.furniture(),
             palette: scene.palette.clone(),
+            skinning,
             simulation,
             frame: None,
             objects,
@@ -163,6 +182,9 @@ impl Player {
             self.palette = sim.palette()?;
             played.palette = started.elapsed();
         }
+        if let Some(spec) = &self.scene.skeleton {
+            self.skinning = spec.skeleton.skinning_matrices(k as f64 / fps);
+        }
         self.frame = Some(k);
         Ok(played)
     }
@@ -175,6 +197,11 @@ impl Player {
     /// The palette of the current frame.
     pub fn palette(&self) -> &Palette {
         &self.palette
+    }
+
+    /// The skeleton's skinning matrices at the current frame (empty without a skeleton).
+    pub fn skinning(&self) -> &[DMat4] {
+        &self.skinning
     }
 
     /// The current lattice in the lattice-file format `deform` reads.
@@ -225,12 +252,20 @@ impl Player {
     /// (or its grid edges without a simulation) and CVs.
     fn frame_overlay(&self) -> Overlay {
         let mut overlay = self.furniture.clone();
+        // A lattice on a bone is drawn where the bone carries it.
+        let carrier = self
+            .scene
+            .skeleton
+            .as_ref()
+            .and_then(|spec| self.skinning.get(spec.lattice_bone))
+            .copied()
+            .unwrap_or(DMat4::IDENTITY);
         if self.scene.draw_lattice {
             let positions: Vec<Vec3> = self
                 .palette
                 .positions(&self.scene.lattice)
                 .iter()
-                .map(|p| p.as_vec3())
+                .map(|p| carrier.transform_point3(*p).as_vec3())
                 .collect();
             let edges: Vec<(usize, usize)> = match &self.simulation {
                 // Doubled springs (the demo's 36) are drawn once.
@@ -247,6 +282,13 @@ impl Player {
                 None => self.scene.lattice.edges(),
             };
             overlay.lattice(&positions, &edges);
+        }
+        if let Some(spec) = self.scene.skeleton.as_ref().filter(|s| s.draw) {
+            let t = self.frame.map_or(0.0, |k| self.frame_time(k));
+            for (head, tail) in spec.skeleton.posed_segments(t) {
+                overlay.line(head.as_vec3(), tail.as_vec3(), BONE_COLOR);
+                overlay.point(head.as_vec3(), BONE_COLOR);
+            }
         }
         overlay
     }
@@ -296,6 +338,7 @@ impl Player {
                 deform: Some(DeformDraw {
                     mesh: &mut self.deformable,
                     palette: &self.palette,
+                    skinning: &self.skinning,
                     settings,
                 }),
                 statics: &statics,
@@ -310,7 +353,7 @@ impl Player {
     /// The current frame's deformed surface computed on the CPU with the semantics of
     /// `settings` (for checks against the GPU).
     pub fn cpu_surface(&self, settings: &DeformSettings) -> Result<Vec<SurfaceVertex>> {
-        crate::render::cpu_reference(&self.deformable, &self.palette, settings)
+        crate::render::cpu_reference(&self.deformable, &self.palette, &self.skinning, settings)
     }
 
     /// The scene's mesh.
@@ -340,13 +383,27 @@ impl Player {
         let mesh = &self.scene.mesh;
         let points: Vec<glam::DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
         let normals: Vec<glam::DVec3> = mesh.normals.iter().map(|n| n.as_dvec3()).collect();
-        let (positions, normals) = crate::ffd::deform_reference(
-            &self.scene.lattice,
-            &self.palette,
-            &points,
-            &normals,
-            crate::ffd::NormalMode::Jacobian,
-        )?;
+        let (positions, normals) = match &self.deformable.rig {
+            // A skinned mesh: the exact layered deformation (lattice on its bone, then skin).
+            Some(rig) => {
+                let palette =
+                    rig.vertex_palette(&self.scene.lattice, &self.palette, &self.skinning)?;
+                rig.deform_reference(
+                    &self.scene.lattice,
+                    &palette,
+                    &points,
+                    &normals,
+                    crate::ffd::NormalMode::Jacobian,
+                )?
+            }
+            None => crate::ffd::deform_reference(
+                &self.scene.lattice,
+                &self.palette,
+                &points,
+                &normals,
+                crate::ffd::NormalMode::Jacobian,
+            )?,
+        };
         Ok(positions
             .iter()
             .zip(&normals)

@@ -128,9 +128,10 @@ fn check_mesh(name: &str, mesh: &Mesh, seeds: &[(u64, bool)], full: bool) {
                             full_path,
                             capture: true,
                         };
-                        let gpu = capture_with(&mut renderer, &mut deformable, &palette, settings)
-                            .unwrap();
-                        let cpu = cpu_reference(&deformable, &palette, &settings).unwrap();
+                        let gpu =
+                            capture_with(&mut renderer, &mut deformable, &palette, &[], settings)
+                                .unwrap();
+                        let cpu = cpu_reference(&deformable, &palette, &[], &settings).unwrap();
                         let (position, angle) = compare(&gpu, &cpu, lattice.diagonal());
                         // The comparison means something only if the surface really moved.
                         let (moved, turned) = compare(&gpu, &deformable.rest, lattice.diagonal());

@@ -38,6 +38,7 @@ fn golden_frames_of_every_builtin_scene() {
             ("lander", &[30, 239]),
             ("taxi-anvil", &[50, 119]),
             ("meteor-storm", &[45, 149]),
+            ("arm", &[0, 55, 130]),
         ];
         for (name, picks) in frames {
             if *name == "lander" && !lander_available() {

@@ -192,6 +192,11 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
             // A copy, so the output's pages are touched here rather than inside the timing.
             let mut out = vertices.clone();
             match args.blend {
+                BlendMode::Joints => {
+                    return Err(Error::Invalid(
+                        "--blend joints deforms a skeleton's joints: use it on a scene with a [skeleton] (crusher animate --scene arm --blend joints)".into(),
+                    ));
+                }
                 BlendMode::Top { k, mode } => {
                     let points: Vec<DVec3> = vertices
                         .iter()

@@ -364,7 +364,8 @@ fn run_command(session: &Session, command: Command, quiet: bool) -> Result<()> {
 /// How the deformable mesh is blended on the GPU.
 #[derive(Debug, Clone, Args)]
 pub struct BlendArgs {
-    /// Blend mode: top4, top8, top4-cont, top8-cont, full64, exact or cpu.
+    /// Blend mode: top4, top8, top4-cont, top8-cont, full64, exact, cpu, or joints (scenes with a
+    /// skeleton: the lattice deforms the joints).
     #[arg(long, value_name = "MODE")]
     pub blend: Option<crate::ffd::BlendMode>,
     /// Normals: rest (the article), blended (skinning), recompute (face normals after

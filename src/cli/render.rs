@@ -141,6 +141,7 @@ pub fn run(session: &Session, args: &RenderArgs) -> Result<()> {
             deform: Some(DeformDraw {
                 mesh: &mut deformable,
                 palette: &palette,
+                skinning: &[],
                 settings,
             }),
             statics: &[],

@@ -7,6 +7,9 @@
 //! - `full64`: every weight stored per vertex (all CVs, whatever the lattice size).
 //! - `exact`: only (u, v, w) stored; the Bernstein basis and its gradient are evaluated per vertex.
 //! - `cpu`: the article's own path: the CPU deforms every frame and the GPU draws the result.
+//! - `joints`: for a lattice riding a bone of a skeleton, the article's second abstraction: the
+//!   lattice deforms a chain of joints inside the bone, and the GPU blends at most four joint
+//!   and bone matrices per vertex (see [`crate::skeleton::layer`]).
 
 use std::fmt;
 
@@ -20,6 +23,7 @@ pub enum BlendMode {
     Full64,
     Exact,
     Cpu,
+    Joints,
 }
 
 impl BlendMode {
@@ -33,13 +37,14 @@ impl BlendMode {
     pub fn parse(name: &str) -> Result<Self> {
         let unknown = || {
             Error::Invalid(format!(
-                "unknown blend mode `{name}`: use topK or topK-cont (K = 1..64), full64, exact or cpu"
+                "unknown blend mode `{name}`: use topK or topK-cont (K = 1..64), full64, exact, cpu or joints"
             ))
         };
         match name {
             "full64" => return Ok(BlendMode::Full64),
             "exact" => return Ok(BlendMode::Exact),
             "cpu" => return Ok(BlendMode::Cpu),
+            "joints" => return Ok(BlendMode::Joints),
             _ => {}
         }
         let rest = name.strip_prefix("top").ok_or_else(unknown)?;
@@ -90,6 +95,7 @@ impl fmt::Display for BlendMode {
             BlendMode::Full64 => f.write_str("full64"),
             BlendMode::Exact => f.write_str("exact"),
             BlendMode::Cpu => f.write_str("cpu"),
+            BlendMode::Joints => f.write_str("joints"),
         }
     }
 }
@@ -116,6 +122,7 @@ mod tests {
             "full64",
             "exact",
             "cpu",
+            "joints",
         ] {
             assert_eq!(BlendMode::parse(name).unwrap().to_string(), name);
         }

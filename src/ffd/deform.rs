@@ -14,7 +14,7 @@
 //! keeps its rest normal. The fast deformer is deterministic and independent of thread count:
 //! each vertex is computed alone, with a fixed summation order.
 
-use glam::{DMat3, DVec3, Mat3, Vec3};
+use glam::{DMat3, DMat4, DVec3, Mat3, Vec3};
 use rayon::prelude::*;
 
 use super::kernel::{Batch, GENERAL_TERMS, KernelLattice, KernelNormals, LANES, deform_batch};
@@ -79,7 +79,7 @@ fn cofactor_times_f32(m: Mat3, n: Vec3) -> Vec3 {
     b.cross(c) * n.x + c.cross(a) * n.y + a.cross(b) * n.z
 }
 
-fn unit_or(n: DVec3, fallback: DVec3) -> DVec3 {
+pub fn unit_or(n: DVec3, fallback: DVec3) -> DVec3 {
     let length = n.length();
     if length > 1e-300 && length.is_finite() {
         n / length
@@ -186,6 +186,24 @@ impl FastPalette {
                 .collect(),
             translation: affines.iter().map(|a| a.translation.as_vec3()).collect(),
             translation_only: palette.is_translation_only(),
+        })
+    }
+
+    /// The palette of explicit matrices (a skinned mesh's composed CV and bone matrices).
+    pub fn from_matrices(matrices: &[DMat4]) -> Result<Self> {
+        if matrices.iter().any(|m| !m.is_finite()) {
+            return Err(Error::Invalid("a palette matrix is not finite".into()));
+        }
+        Ok(Self {
+            linear_minus_identity: matrices
+                .iter()
+                .map(|m| (DMat3::from_mat4(*m) - DMat3::IDENTITY).as_mat3())
+                .collect(),
+            translation: matrices
+                .iter()
+                .map(|m| m.w_axis.truncate().as_vec3())
+                .collect(),
+            translation_only: false,
         })
     }
 

@@ -121,6 +121,35 @@ impl PrunedWeights {
         })
     }
 
+    /// Already-selected (indices, weights) of `k` entries per vertex (a skinned mesh's bones and
+    /// pruned lattice part, see [`crate::skeleton::layer::LayeredRig::pruned_rows`]).
+    pub fn from_selections(
+        selections: Vec<(Vec<u16>, Vec<f64>)>,
+        k: usize,
+        mode: PruneMode,
+    ) -> Result<Self> {
+        if selections
+            .iter()
+            .any(|(i, w)| i.len() != k || w.len() != k || w.iter().any(|w| !w.is_finite()))
+        {
+            return Err(Error::Invalid(format!(
+                "every vertex needs {k} finite (index, weight) pairs"
+            )));
+        }
+        let mut indices = Vec::with_capacity(selections.len() * k);
+        let mut weights = Vec::with_capacity(selections.len() * k);
+        for (i, w) in selections {
+            indices.extend_from_slice(&i);
+            weights.extend(w.iter().map(|&w| w as f32));
+        }
+        Ok(Self {
+            k,
+            mode,
+            indices,
+            weights,
+        })
+    }
+
     /// Vertex `v`'s (indices, weights).
     pub fn vertex(&self, v: usize) -> (&[u16], &[f32]) {
         let range = v * self.k..(v + 1) * self.k;

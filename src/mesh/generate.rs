@@ -169,6 +169,164 @@ pub fn anvil(center: Vec3, half: Vec3) -> Mesh {
     }
 }
 
+/// The cartoon arm of the `arm` scene, lying along +x with the shoulder joint at the origin:
+/// a sleeve, the upper arm (to the elbow at `upper`), the forearm (to the wrist at
+/// `upper + fore`) and a round white glove, as one closed surface of revolution. Rings are
+/// denser around the elbow, where it bends. Counter-clockwise outwards.
+pub fn arm(upper: f32, fore: f32) -> Mesh {
+    const SLEEVE: u32 = 0;
+    const SKIN: u32 = 1;
+    const GLOVE: u32 = 2;
+    let wrist = upper + fore;
+    let k = upper / 3.0;
+    let glove_radius = 0.62 * k;
+    let glove_center = wrist + glove_radius * 0.75;
+    // Radius along the arm: a smooth taper from shoulder to wrist, with the biceps' swell on
+    // the upper arm and a smaller one on the forearm, pinched a little at the elbow.
+    let radius = |x: f32| -> f32 {
+        let taper = 0.62 + (0.36 - 0.62) * (x / wrist).clamp(0.0, 1.0);
+        let bump = |centre: f32, width: f32, height: f32| {
+            let d = (x - centre) / width;
+            height * (-d * d).exp()
+        };
+        k * (taper + bump(0.5 * upper, 0.45 * upper, 0.1) - bump(upper, 0.18 * upper, 0.07)
+            + bump(upper + 0.35 * fore, 0.35 * fore, 0.06))
+    };
+    // The profile: (x, radius, material); a material change repeats the ring so the toon
+    // colours do not blend across it.
+    let mut profile: Vec<(f32, f32, u32)> = Vec::new();
+    let cap_steps = 8;
+    for s in 0..=cap_steps {
+        let angle = std::f32::consts::FRAC_PI_2 * s as f32 / cap_steps as f32;
+        let (sin, cos) = angle.sin_cos();
+        let r = radius(0.0) * 1.08;
+        profile.push((-r * 0.8 * cos, r * sin, SLEEVE));
+    }
+    let along = 80;
+    for s in 1..=along {
+        // Denser towards the elbow: u in 0..1 along shoulder-to-wrist.
+        let u = s as f32 / along as f32;
+        let elbow = upper / wrist;
+        let warped = if u < elbow {
+            elbow * (1.0 - (1.0 - u / elbow).powf(1.5))
+        } else {
+            elbow + (1.0 - elbow) * ((u - elbow) / (1.0 - elbow)).powf(1.5)
+        };
+        let x = warped * wrist;
+        let r = radius(x);
+        let material = if x < 0.2 * upper { SLEEVE } else { SKIN };
+        if let Some(&(_, _, previous)) = profile.last()
+            && previous != material
+        {
+            // The sleeve's hem stands out a little.
+            profile.push((x, radius(0.0) * 1.08, previous));
+            profile.push((x, r, material));
+            continue;
+        }
+        let r = if material == SLEEVE {
+            radius(0.0) * 1.08
+        } else {
+            r
+        };
+        profile.push((x, r, material));
+    }
+    // The glove: a cuff, then a ball closing at the tip.
+    let cuff = profile.last().map_or(0.2, |p| p.1);
+    profile.push((wrist, cuff, GLOVE));
+    profile.push((wrist, cuff * 1.45, GLOVE));
+    profile.push((wrist + 0.06 * k, cuff * 1.45, GLOVE));
+    let start = ((glove_center - wrist - 0.06 * k) / glove_radius)
+        .clamp(-1.0, 1.0)
+        .acos();
+    let ball_steps = 16;
+    for s in 0..ball_steps {
+        let a = start + (std::f32::consts::PI - start) * s as f32 / ball_steps as f32;
+        profile.push((
+            glove_center - glove_radius * a.cos(),
+            glove_radius * a.sin(),
+            GLOVE,
+        ));
+    }
+    let segments = 28;
+    let mut positions = Vec::new();
+    let mut vertex_materials = Vec::new();
+    let mut rows: Vec<(u32, usize)> = Vec::new(); // (first vertex, vertex count) per ring
+    for &(x, r, material) in &profile {
+        let first = positions.len() as u32;
+        if r <= 1e-6 {
+            positions.push(Vec3::new(x, 0.0, 0.0));
+            vertex_materials.push(material);
+            rows.push((first, 1));
+            continue;
+        }
+        for s in 0..segments {
+            let phi = std::f32::consts::TAU * s as f32 / segments as f32;
+            positions.push(Vec3::new(x, r * phi.cos(), r * phi.sin()));
+            vertex_materials.push(material);
+        }
+        rows.push((first, segments));
+    }
+    let mut indices = Vec::new();
+    for pair in rows.windows(2) {
+        let ((a, na), (b, nb)) = (pair[0], pair[1]);
+        match (na, nb) {
+            (1, 1) => {}
+            (1, _) => {
+                for s in 0..nb as u32 {
+                    let t = (s + 1) % nb as u32;
+                    indices.extend_from_slice(&[a, b + t, b + s]);
+                }
+            }
+            (_, 1) => {
+                for s in 0..na as u32 {
+                    let t = (s + 1) % na as u32;
+                    indices.extend_from_slice(&[a + s, a + t, b]);
+                }
+            }
+            _ => {
+                for s in 0..na as u32 {
+                    let t = (s + 1) % na as u32;
+                    indices.extend_from_slice(&[a + s, a + t, b + s, a + t, b + t, b + s]);
+                }
+            }
+        }
+    }
+    // Flat tip: the last ring closes onto a pole.
+    if let Some(&(last, count)) = rows.last()
+        && count > 1
+    {
+        let pole = positions.len() as u32;
+        positions.push(Vec3::new(glove_center + glove_radius, 0.0, 0.0));
+        vertex_materials.push(GLOVE);
+        for s in 0..count as u32 {
+            let t = (s + 1) % count as u32;
+            indices.extend_from_slice(&[last + s, last + t, pole]);
+        }
+    }
+    let normals = smooth_normals(&positions, &indices);
+    Mesh {
+        name: "builtin:arm".into(),
+        positions,
+        normals,
+        vertex_materials,
+        indices,
+        materials: vec![
+            Material {
+                name: "sleeve".into(),
+                color: [0.86, 0.2, 0.18],
+            },
+            Material {
+                name: "skin".into(),
+                color: [1.0, 0.8, 0.62],
+            },
+            Material {
+                name: "glove".into(),
+                color: [0.98, 0.98, 0.98],
+            },
+        ],
+    }
+}
+
 fn finish(name: &str, positions: Vec<Vec3>, indices: Vec<u32>, color: [f32; 3]) -> Mesh {
     let normals = smooth_normals(&positions, &indices);
     Mesh {
@@ -213,6 +371,37 @@ mod tests {
         assert_eq!(inward, 0);
         let b = mesh.bounds();
         assert!((b.max - bounds.max).length() < 1e-3 && (b.min - bounds.min).length() < 1e-3);
+    }
+
+    #[test]
+    fn arm_is_closed_lies_along_x_and_faces_outwards() {
+        let arm = arm(3.0, 3.0);
+        let b = arm.bounds();
+        assert!(b.min.x < -0.3 && b.max.x > 6.5 && b.max.y < 0.8, "{b:?}");
+        // Closed: every edge is shared by exactly two triangles (welding the repeated rings'
+        // positions is not needed for that, since they are separate rings joined by quads).
+        let mut edges = std::collections::HashMap::new();
+        for t in arm.indices.chunks_exact(3) {
+            for (a, c) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+                *edges.entry((a.min(c), a.max(c))).or_insert(0) += 1;
+            }
+        }
+        assert!(
+            edges.values().all(|&n| n == 2),
+            "the arm has holes or folds"
+        );
+        let outward = arm
+            .indices
+            .chunks_exact(3)
+            .filter(|t| {
+                let [a, b, c] = [t[0], t[1], t[2]].map(|i| arm.positions[i as usize]);
+                let n = (b - a).cross(c - a);
+                let center = (a + b + c) / 3.0;
+                n.dot(Vec3::new(0.0, center.y, center.z)) >= -1e-6
+            })
+            .count();
+        assert!(outward as f64 > 0.97 * arm.triangle_count() as f64);
+        assert_eq!(arm.materials.len(), 3);
     }
 
     #[test]

@@ -6,6 +6,10 @@
 //! mode drawn so far (built on first use) and the descriptor sets that bind them (set 1).
 //! The renderer waits for its fence before writing any of these, so nothing is written while
 //! the GPU reads it.
+//!
+//! A skinned mesh (its lattice rides a bone, see [`crate::skeleton::layer`]) also owns its rig
+//! and the skin attributes; its palette holds the CV (or inner-joint) block, then one
+//! skinning matrix per bone.
 
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -16,9 +20,10 @@ use glam::DVec3;
 use super::pipelines::{TopFormats, VertexBlend};
 use super::uniforms::{LatticeUniforms, color_to_unorm8};
 use crate::ffd::prune::{IndexFormat, WeightFormat};
-use crate::ffd::{BlendMode, Lattice, Palette, PrunedWeights};
+use crate::ffd::{BlendMode, Lattice, Palette, PruneMode, PrunedWeights};
 use crate::gpu::{Buffer, BufferDesc, Context, DescriptorPool, DescriptorSetLayout};
 use crate::mesh::{Mesh, PositionGroups, SurfaceVertex};
+use crate::skeleton::layer::{LatticeTarget, LayeredRig};
 use crate::{Error, Result};
 
 /// How many blend modes one mesh can hold descriptor sets for.
@@ -48,6 +53,9 @@ pub struct BlendData {
     pub compute_kind: i32,
     pub top_k: i32,
     pub implicit_last: bool,
+    /// Whether the vertex shader runs the skin step (full and exact blends of skinned meshes;
+    /// pruned weights of skinned meshes already include the bones).
+    pub skinned: bool,
 }
 
 impl BlendData {
@@ -90,6 +98,10 @@ pub struct DeformableMesh {
     /// Vertices grouped by rest position, for recomputed normals.
     pub groups: PositionGroups,
     pub palette_storage: bool,
+    /// The skeleton, skin and lattice bone of a skinned mesh.
+    pub rig: Option<LayeredRig>,
+    /// Skin attributes: the other bones' palette indices (u8 × 4) and weights (f32 × 4).
+    pub skin_attributes: Vec<Buffer>,
     blends: HashMap<BlendKey, BlendData>,
     normals_set: Option<(vk::DescriptorSet, Vec<Buffer>)>,
     // GPU buffers; the pool goes last so sets never outlive it in any drop order.
@@ -109,9 +121,46 @@ impl DeformableMesh {
     /// Uploads `mesh` for deformation by `lattice`. Checks the palette and storage sizes
     /// against the device limits first.
     pub fn new(ctx: &Arc<Context>, mesh: &Mesh, lattice: &Lattice) -> Result<Self> {
+        Self::with_rig(ctx, mesh, lattice, None)
+    }
+
+    /// [`Self::new`] for a mesh skinned by `rig`, whose lattice rides one of its bones.
+    pub fn layered(
+        ctx: &Arc<Context>,
+        mesh: &Mesh,
+        lattice: &Lattice,
+        rig: &LayeredRig,
+    ) -> Result<Self> {
+        Self::with_rig(ctx, mesh, lattice, Some(rig))
+    }
+
+    fn with_rig(
+        ctx: &Arc<Context>,
+        mesh: &Mesh,
+        lattice: &Lattice,
+        rig: Option<&LayeredRig>,
+    ) -> Result<Self> {
         let limits = &ctx.info.limits;
         let cv_count = lattice.cv_count();
-        let palette_bytes = (cv_count * 64) as u64;
+        if let Some(rig) = rig {
+            if rig.skin.vertices.len() != mesh.vertex_count() {
+                return Err(Error::Invalid(format!(
+                    "{}: skin weights for {} vertices, but the mesh has {}",
+                    mesh.name,
+                    rig.skin.vertices.len(),
+                    mesh.vertex_count()
+                )));
+            }
+            if cv_count + rig.bone_count() > 255 || rig.joints.len() > cv_count {
+                return Err(Error::Limit(format!(
+                    "a skinned palette holds at most 255 entries with room for the joints: {cv_count} CVs, {} bones, {} joints",
+                    rig.bone_count(),
+                    rig.joints.len()
+                )));
+            }
+        }
+        let entries = cv_count + rig.map_or(0, LayeredRig::bone_count);
+        let palette_bytes = (entries * 64) as u64;
         let palette_storage = palette_bytes > limits.max_uniform_buffer_range as u64;
         if palette_storage && palette_bytes > limits.max_storage_buffer_range as u64 {
             return Err(Error::Limit(format!(
@@ -157,6 +206,18 @@ impl DeformableMesh {
             .map(color_to_unorm8)
             .collect();
         let surface = Buffer::with_data(ctx, "rest surface", storage_vertex, &rest)?;
+        let mut skin_attributes = Vec::new();
+        if let Some(rig) = rig {
+            let (indices, weights): (Vec<[u8; 4]>, Vec<[f32; 4]>) = (0..mesh.vertex_count())
+                .map(|v| {
+                    let (i, w) = rig.other_bones(v, cv_count);
+                    (i.map(|i| i as u8), w)
+                })
+                .unzip();
+            let vertex = vk::BufferUsageFlags::VERTEX_BUFFER;
+            skin_attributes.push(Buffer::with_data(ctx, "skin bones", vertex, &indices)?);
+            skin_attributes.push(Buffer::with_data(ctx, "skin weights", vertex, &weights)?);
+        }
         let deformed = Buffer::with_data(ctx, "deformed surface", storage_vertex, &rest)?;
         let pool = DescriptorPool::new(
             ctx,
@@ -180,6 +241,8 @@ impl DeformableMesh {
             rest,
             indices: mesh.indices.clone(),
             palette_storage,
+            rig: rig.cloned(),
+            skin_attributes,
             blends: HashMap::new(),
             normals_set: None,
             colors: Buffer::with_data(
@@ -215,12 +278,20 @@ impl DeformableMesh {
             pool,
             ctx: ctx.clone(),
         };
-        this.write_palette(&Palette::identity(lattice))?;
+        let rest_bones = vec![glam::DMat4::IDENTITY; rig.map_or(0, LayeredRig::bone_count)];
+        this.write_palette(&Palette::identity(lattice), &rest_bones, BlendMode::TOP4)?;
         Ok(this)
     }
 
-    /// Writes the palette and displacement buffers. The GPU must not be using them.
-    pub fn write_palette(&mut self, palette: &Palette) -> Result<()> {
+    /// Writes the palette and displacement buffers for drawing in `mode`; `skinning` holds
+    /// one skinning matrix per bone of a skinned mesh (none for a plain one). The GPU must not
+    /// be using the buffers.
+    pub fn write_palette(
+        &mut self,
+        palette: &Palette,
+        skinning: &[glam::DMat4],
+        mode: BlendMode,
+    ) -> Result<()> {
         if palette.transforms.len() != self.lattice.cv_count() {
             return Err(Error::Invalid(format!(
                 "a palette of {} CVs for a lattice of {}",
@@ -229,6 +300,24 @@ impl DeformableMesh {
             )));
         }
         palette.validate()?;
+        if let Some(rig) = &self.rig {
+            let cv_count = self.lattice.cv_count();
+            let composed = if mode == BlendMode::Joints {
+                rig.joint_palette(&self.lattice, palette, skinning, cv_count)?
+            } else {
+                rig.vertex_palette(&self.lattice, palette, skinning)?
+            };
+            let matrices: Vec<glam::Mat4> = composed.iter().map(|m| m.as_mat4()).collect();
+            return self.palette.write(0, bytemuck::cast_slice(&matrices));
+        }
+        if !skinning.is_empty() {
+            return Err(Error::Invalid(
+                "skinning matrices for a mesh without a skeleton".into(),
+            ));
+        }
+        if mode == BlendMode::Joints {
+            return Err(joints_need_a_skeleton());
+        }
         self.palette.write(
             0,
             bytemuck::cast_slice(&palette.matrices_f32(&self.lattice)),
@@ -267,6 +356,43 @@ impl DeformableMesh {
         Ok(&self.blends[&key])
     }
 
+    /// The pruned weights of `mode` (top-K, or joints for a skinned mesh), exactly as the GPU
+    /// blends them once packed: a plain mesh's K largest FFD weights, a skinned one's K largest
+    /// combined CV and bone weights.
+    pub fn prune(&self, mode: BlendMode) -> Result<PrunedWeights> {
+        let points = self.rest_points();
+        let cv_count = self.lattice.cv_count();
+        let (k, prune) = match mode {
+            BlendMode::Top { k, mode } => (k, mode),
+            BlendMode::Joints => (4, PruneMode::Renormalized),
+            other => {
+                return Err(Error::Invalid(format!(
+                    "{other} does not prune its weights"
+                )));
+            }
+        };
+        match (&self.rig, mode) {
+            (None, BlendMode::Joints) => Err(joints_need_a_skeleton()),
+            (None, _) => PrunedWeights::new(&self.lattice, &points, k, prune),
+            (Some(rig), _) => {
+                let target = if mode == BlendMode::Joints {
+                    LatticeTarget::Joints {
+                        count: rig.joints.len(),
+                    }
+                } else {
+                    LatticeTarget::Vertices
+                };
+                let rows = rig.pruned_rows(&self.lattice, &points, target, cv_count, k, prune)?;
+                PrunedWeights::from_selections(rows, k, prune)
+            }
+        }
+    }
+
+    /// Palette entries: the CVs, then the bones of a skinned mesh.
+    pub fn palette_entries(&self) -> usize {
+        self.lattice.cv_count() + self.rig.as_ref().map_or(0, LayeredRig::bone_count)
+    }
+
     fn build_blend(&self, key: BlendKey, layouts: &MeshLayouts) -> Result<BlendData> {
         let ctx = &self.ctx;
         let limits = &ctx.info.limits;
@@ -284,16 +410,21 @@ impl DeformableMesh {
                 Ok(())
             }
         };
+        let skinned = self.rig.is_some();
         let (blend, top, pruned, attribute_buffers, words, compute_kind, top_k, implicit_last) =
             match key.mode {
-                BlendMode::Top { k, mode } => {
+                BlendMode::Top { .. } | BlendMode::Joints => {
+                    let k = match key.mode {
+                        BlendMode::Top { k, .. } => k,
+                        _ => 4,
+                    };
                     if k != 4 && k != 8 {
                         return Err(Error::Invalid(format!(
                             "the GPU blends top4 or top8 (two attribute sets), not top{k}; the CPU deformer takes any K"
                         )));
                     }
-                    let mut pruned = PrunedWeights::new(&self.lattice, &points, k, mode)?;
-                    let packed = pruned.pack(n);
+                    let mut pruned = self.prune(key.mode)?;
+                    let packed = pruned.pack(self.palette_entries());
                     let formats = TopFormats {
                         indices: packed.index_format,
                         weights: packed.weight_format,
@@ -431,6 +562,11 @@ impl DeformableMesh {
             compute_kind,
             top_k,
             implicit_last,
+            skinned: skinned
+                && matches!(
+                    blend,
+                    VertexBlend::FullAttributes | VertexBlend::FullStorage | VertexBlend::Exact
+                ),
         })
     }
 
@@ -547,4 +683,11 @@ impl DeformableMesh {
             .and_then(|b| b.top)
             .map(|t| (t.indices, t.weights))
     }
+}
+
+fn joints_need_a_skeleton() -> Error {
+    Error::Invalid(
+        "the joints mode needs a skeleton: its lattice deforms the joints of the bone it rides (a scene with [skeleton])"
+            .into(),
+    )
 }

@@ -198,6 +198,8 @@ impl DeformSettings {
 pub struct DeformDraw<'a> {
     pub mesh: &'a mut DeformableMesh,
     pub palette: &'a Palette,
+    /// One skinning matrix per bone of a skinned mesh's skeleton (empty for a plain mesh).
+    pub skinning: &'a [glam::DMat4],
     pub settings: DeformSettings,
 }
 
@@ -511,7 +513,8 @@ impl Renderer {
             _ => None,
         };
         if let Some(draw) = frame.deform.as_mut() {
-            draw.mesh.write_palette(draw.palette)?;
+            draw.mesh
+                .write_palette(draw.palette, draw.skinning, draw.settings.blend)?;
             if draw.settings.blend == BlendMode::Cpu {
                 let started = Instant::now();
                 cpu_deform(draw)?;
@@ -673,8 +676,20 @@ impl Renderer {
             palette_storage: &self.mesh_set_layout_storage,
             normals: &self.normals_set_layout,
         };
-        let matrix_palette = !draw.palette.is_translation_only();
         let mesh = &mut *draw.mesh;
+        // Bones rotate: a skinned mesh always blends matrices.
+        let skinned_mesh = mesh.rig.is_some();
+        let matrix_palette = skinned_mesh || !draw.palette.is_translation_only();
+        if skinned_mesh
+            && settings.draws_deformed_buffer()
+            && matches!(settings.blend, BlendMode::Full64 | BlendMode::Exact)
+        {
+            return Err(Error::Invalid(format!(
+                "the compute pre-pass (or recomputed normals) of {} does not apply a skeleton: draw a skinned mesh's {} in the vertex shader, or use a pruned mode or cpu",
+                settings.blend, settings.blend
+            )));
+        }
+        let bone_count = mesh.rig.as_ref().map_or(0, |r| r.bone_count());
         let palette_storage = mesh.palette_storage;
         let layout = if palette_storage {
             &self.layout_storage_palette
@@ -696,10 +711,19 @@ impl Renderer {
         let mut spec = DeformSpec::new(&lattice, settings.normals, matrix_palette);
         spec.top_k = blend.top_k;
         spec.implicit_last = blend.implicit_last;
-        let (blend_kind, set, vertex_blend, top) =
-            (blend.compute_kind, blend.set, blend.blend, blend.top);
-        let attribute_buffers: Vec<vk::Buffer> =
+        spec.bone_count = bone_count as i32;
+        let (blend_kind, set, vertex_blend, top, skinned) = (
+            blend.compute_kind,
+            blend.set,
+            blend.blend,
+            blend.top,
+            blend.skinned,
+        );
+        let mut attribute_buffers: Vec<vk::Buffer> =
             blend.attribute_buffers.iter().map(|b| b.raw).collect();
+        if skinned {
+            attribute_buffers.extend(mesh.skin_attributes.iter().map(|b| b.raw));
+        }
         let vertex_count = mesh.vertex_count;
         let push = ComputePush { vertex_count };
         let groups = vertex_count.div_ceil(64);
@@ -796,6 +820,7 @@ impl Renderer {
                 vertex_blend
             },
             top,
+            skinned: skinned && !uses_buffer,
             capture: settings.capture && !uses_buffer,
             surface: if uses_buffer {
                 mesh.deformed.raw
@@ -920,6 +945,7 @@ impl Renderer {
                 view: style.view_mode,
                 spec: DeformSpec::passthrough(),
                 top: None,
+                skinned: false,
             };
             static_pipelines.push(
                 self.pipelines
@@ -934,6 +960,7 @@ impl Renderer {
                     view: style.view_mode,
                     spec: d.spec,
                     top: d.top,
+                    skinned: d.skinned,
                 };
                 let layout = if d.palette_storage {
                     &self.layout_storage_palette
@@ -1109,6 +1136,7 @@ struct PreparedDeform {
     spec: DeformSpec,
     blend: VertexBlend,
     top: Option<pipelines::TopFormats>,
+    skinned: bool,
     capture: bool,
     surface: vk::Buffer,
     colors: vk::Buffer,
@@ -1117,7 +1145,8 @@ struct PreparedDeform {
     index_count: u32,
 }
 
-/// The article's path: deform on the CPU straight into the mapped vertex buffer.
+/// The article's path: deform on the CPU straight into the mapped vertex buffer (a skinned
+/// mesh through its exact layered deformation).
 fn cpu_deform(draw: &mut DeformDraw) -> Result<()> {
     let mesh = &mut *draw.mesh;
     let lattice = mesh.lattice;
@@ -1126,6 +1155,11 @@ fn cpu_deform(draw: &mut DeformDraw) -> Result<()> {
         NormalMode::Recompute => NormalMode::Rest,
         other => other,
     };
+    if mesh.rig.is_some() {
+        let surface = layered_surface(mesh, draw.palette, draw.skinning, normals)?;
+        mesh.deformed_mut()?.copy_from_slice(&surface);
+        return Ok(());
+    }
     let rest = std::mem::take(&mut mesh.rest);
     let result = (|| {
         let out = mesh.deformed_mut()?;
@@ -1135,11 +1169,43 @@ fn cpu_deform(draw: &mut DeformDraw) -> Result<()> {
     result
 }
 
+/// A skinned mesh's exact layered deformation (f64), as the surface to draw.
+fn layered_surface(
+    mesh: &DeformableMesh,
+    palette: &Palette,
+    skinning: &[glam::DMat4],
+    normals: NormalMode,
+) -> Result<Vec<SurfaceVertex>> {
+    let rig = mesh
+        .rig
+        .as_ref()
+        .ok_or_else(|| Error::Invalid("the mesh has no skeleton".into()))?;
+    let composed = rig.vertex_palette(&mesh.lattice, palette, skinning)?;
+    let points = mesh.rest_points();
+    let rest_normals: Vec<glam::DVec3> = mesh
+        .rest
+        .iter()
+        .map(|v| glam::Vec3::from(v.normal).as_dvec3())
+        .collect();
+    let (positions, normals) =
+        rig.deform_reference(&mesh.lattice, &composed, &points, &rest_normals, normals)?;
+    Ok(positions
+        .iter()
+        .zip(&normals)
+        .map(|(p, n)| SurfaceVertex {
+            position: p.as_vec3().to_array(),
+            normal: n.as_vec3().to_array(),
+        })
+        .collect())
+}
+
 /// Deforms `rest` on the CPU with the semantics of the GPU `mode` (pruned weights packed the
-/// GPU's way for top-K), for comparisons against captured GPU output.
+/// GPU's way for top-K and joints), for comparisons against captured GPU output; `skinning` as
+/// in [`DeformDraw`].
 pub fn cpu_reference(
     mesh: &DeformableMesh,
     palette: &Palette,
+    skinning: &[glam::DMat4],
     settings: &DeformSettings,
 ) -> Result<Vec<SurfaceVertex>> {
     let mut out = vec![SurfaceVertex::default(); mesh.rest.len()];
@@ -1149,7 +1215,7 @@ pub fn cpu_reference(
         settings.normals
     };
     match settings.blend {
-        BlendMode::Top { k, mode } => {
+        BlendMode::Top { .. } | BlendMode::Joints => {
             let key = BlendKey {
                 mode: settings.blend,
                 full_path: settings.full_path,
@@ -1157,22 +1223,36 @@ pub fn cpu_reference(
             let pruned = match mesh.pruned(key) {
                 Some(p) => p.clone(),
                 None => {
-                    let mut p = crate::ffd::PrunedWeights::new(
-                        &mesh.lattice,
-                        &mesh.rest_points(),
-                        k,
-                        mode,
-                    )?;
-                    p.pack(mesh.lattice.cv_count());
+                    let mut p = mesh.prune(settings.blend)?;
+                    p.pack(mesh.palette_entries());
                     p
                 }
             };
-            let fast = FastPalette::new(&mesh.lattice, palette)?;
+            let fast = match &mesh.rig {
+                Some(rig) => {
+                    let composed = if settings.blend == BlendMode::Joints {
+                        rig.joint_palette(
+                            &mesh.lattice,
+                            palette,
+                            skinning,
+                            mesh.lattice.cv_count(),
+                        )?
+                    } else {
+                        rig.vertex_palette(&mesh.lattice, palette, skinning)?
+                    };
+                    FastPalette::from_matrices(&composed)?
+                }
+                None => FastPalette::new(&mesh.lattice, palette)?,
+            };
             deform_pruned(&fast, &pruned, &mesh.rest, normals, &mut out)?;
         }
         BlendMode::Full64 | BlendMode::Exact | BlendMode::Cpu => {
-            FastDeformer::new(&mesh.lattice, palette)?
-                .deform_into(&mesh.rest, normals, &mut out)?;
+            if mesh.rig.is_some() {
+                out = layered_surface(mesh, palette, skinning, normals)?;
+            } else {
+                FastDeformer::new(&mesh.lattice, palette)?
+                    .deform_into(&mesh.rest, normals, &mut out)?;
+            }
         }
     }
     if settings.normals == NormalMode::Recompute {
@@ -1232,14 +1312,16 @@ pub fn capture_deformed(
         },
     )?;
     let mut deformable = DeformableMesh::new(ctx, mesh, lattice)?;
-    capture_with(&mut renderer, &mut deformable, palette, settings)
+    capture_with(&mut renderer, &mut deformable, palette, &[], settings)
 }
 
-/// [`capture_deformed`] with an existing renderer and mesh (so blend data is built once).
+/// [`capture_deformed`] with an existing renderer and mesh (so blend data is built once);
+/// `skinning` as in [`DeformDraw`].
 pub fn capture_with(
     renderer: &mut Renderer,
     mesh: &mut DeformableMesh,
     palette: &Palette,
+    skinning: &[glam::DMat4],
     settings: DeformSettings,
 ) -> Result<Vec<SurfaceVertex>> {
     let settings = DeformSettings {
@@ -1260,6 +1342,7 @@ pub fn capture_with(
             deform: Some(DeformDraw {
                 mesh,
                 palette,
+                skinning,
                 settings,
             }),
             statics: &[],

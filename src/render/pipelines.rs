@@ -52,6 +52,8 @@ pub struct DeformSpec {
     pub outside: i32,
     pub implicit_last: bool,
     pub top_k: i32,
+    /// Skinning matrices after the CV block of the palette (0: not skinned).
+    pub bone_count: i32,
 }
 
 impl DeformSpec {
@@ -74,6 +76,7 @@ impl DeformSpec {
             },
             implicit_last: true,
             top_k: 4,
+            bone_count: 0,
         }
     }
 
@@ -87,6 +90,7 @@ impl DeformSpec {
             outside: 0,
             implicit_last: true,
             top_k: 4,
+            bone_count: 0,
         }
     }
 
@@ -102,6 +106,7 @@ impl DeformSpec {
             (7, self.implicit_last as i32),
             (8, self.top_k),
             (11, self.dims.iter().copied().max().unwrap_or(4)),
+            (13, self.bone_count),
         ];
         pairs.extend_from_slice(extra);
         let entries = pairs
@@ -136,6 +141,8 @@ pub struct SurfaceKey {
     pub view: ViewMode,
     pub spec: DeformSpec,
     pub top: Option<TopFormats>,
+    /// The skin step after the lattice part (full and exact blends of skinned meshes).
+    pub skinned: bool,
 }
 
 /// Everything that selects one deformation compute pipeline.
@@ -186,14 +193,14 @@ impl PipelineCache {
         let vertex = ShaderModule::new(
             &ctx,
             "surface.vert",
-            surface_spirv(key.blend, key.palette_storage, key.capture),
+            surface_spirv(key.blend, key.palette_storage, key.capture, key.skinned),
         )?;
         let fragment_spirv = match key.pass {
             Pass::Toon => shaders::TOON_FRAG,
             Pass::Outline => shaders::OUTLINE_FRAG,
         };
         let fragment = ShaderModule::new(&ctx, "fragment", fragment_spirv)?;
-        let (bindings, attributes) = vertex_inputs(key.blend, key.top);
+        let (bindings, attributes) = vertex_inputs(key.blend, key.top, key.skinned);
         let pass = match key.pass {
             Pass::Toon => 0,
             Pass::Outline => 1,
@@ -326,17 +333,25 @@ impl PipelineCache {
     }
 }
 
-fn surface_spirv(blend: VertexBlend, palette_storage: bool, capture: bool) -> &'static [u8] {
+fn surface_spirv(
+    blend: VertexBlend,
+    palette_storage: bool,
+    capture: bool,
+    skinned: bool,
+) -> &'static [u8] {
     use shaders::*;
     macro_rules! pick {
-        ($none:ident, $top4:ident, $top8:ident, $fa:ident, $fs:ident, $exact:ident) => {
-            match blend {
-                VertexBlend::None => $none,
-                VertexBlend::Top4 => $top4,
-                VertexBlend::Top8 => $top8,
-                VertexBlend::FullAttributes => $fa,
-                VertexBlend::FullStorage => $fs,
-                VertexBlend::Exact => $exact,
+        ($none:ident, $top4:ident, $top8:ident, $fa:ident, $fs:ident, $exact:ident, $fa_skin:ident, $fs_skin:ident, $exact_skin:ident) => {
+            match (blend, skinned) {
+                (VertexBlend::None, _) => $none,
+                (VertexBlend::Top4, _) => $top4,
+                (VertexBlend::Top8, _) => $top8,
+                (VertexBlend::FullAttributes, false) => $fa,
+                (VertexBlend::FullStorage, false) => $fs,
+                (VertexBlend::Exact, false) => $exact,
+                (VertexBlend::FullAttributes, true) => $fa_skin,
+                (VertexBlend::FullStorage, true) => $fs_skin,
+                (VertexBlend::Exact, true) => $exact_skin,
             }
         };
     }
@@ -347,7 +362,10 @@ fn surface_spirv(blend: VertexBlend, palette_storage: bool, capture: bool) -> &'
             SURFACE_VERT__BLEND_TOP8__PALETTE_UBO__DRAW,
             SURFACE_VERT__BLEND_FULL_ATTR__PALETTE_UBO__DRAW,
             SURFACE_VERT__BLEND_FULL_SSBO__PALETTE_UBO__DRAW,
-            SURFACE_VERT__BLEND_EXACT__PALETTE_UBO__DRAW
+            SURFACE_VERT__BLEND_EXACT__PALETTE_UBO__DRAW,
+            SURFACE_VERT__BLEND_FULL_ATTR_SKIN__PALETTE_UBO__DRAW,
+            SURFACE_VERT__BLEND_FULL_SSBO_SKIN__PALETTE_UBO__DRAW,
+            SURFACE_VERT__BLEND_EXACT_SKIN__PALETTE_UBO__DRAW
         ),
         (false, true) => pick!(
             SURFACE_VERT__BLEND_NONE__PALETTE_UBO__CAPTURE,
@@ -355,7 +373,10 @@ fn surface_spirv(blend: VertexBlend, palette_storage: bool, capture: bool) -> &'
             SURFACE_VERT__BLEND_TOP8__PALETTE_UBO__CAPTURE,
             SURFACE_VERT__BLEND_FULL_ATTR__PALETTE_UBO__CAPTURE,
             SURFACE_VERT__BLEND_FULL_SSBO__PALETTE_UBO__CAPTURE,
-            SURFACE_VERT__BLEND_EXACT__PALETTE_UBO__CAPTURE
+            SURFACE_VERT__BLEND_EXACT__PALETTE_UBO__CAPTURE,
+            SURFACE_VERT__BLEND_FULL_ATTR_SKIN__PALETTE_UBO__CAPTURE,
+            SURFACE_VERT__BLEND_FULL_SSBO_SKIN__PALETTE_UBO__CAPTURE,
+            SURFACE_VERT__BLEND_EXACT_SKIN__PALETTE_UBO__CAPTURE
         ),
         (true, false) => pick!(
             SURFACE_VERT__BLEND_NONE__PALETTE_SSBO__DRAW,
@@ -363,7 +384,10 @@ fn surface_spirv(blend: VertexBlend, palette_storage: bool, capture: bool) -> &'
             SURFACE_VERT__BLEND_TOP8__PALETTE_SSBO__DRAW,
             SURFACE_VERT__BLEND_FULL_ATTR__PALETTE_SSBO__DRAW,
             SURFACE_VERT__BLEND_FULL_SSBO__PALETTE_SSBO__DRAW,
-            SURFACE_VERT__BLEND_EXACT__PALETTE_SSBO__DRAW
+            SURFACE_VERT__BLEND_EXACT__PALETTE_SSBO__DRAW,
+            SURFACE_VERT__BLEND_FULL_ATTR_SKIN__PALETTE_SSBO__DRAW,
+            SURFACE_VERT__BLEND_FULL_SSBO_SKIN__PALETTE_SSBO__DRAW,
+            SURFACE_VERT__BLEND_EXACT_SKIN__PALETTE_SSBO__DRAW
         ),
         (true, true) => pick!(
             SURFACE_VERT__BLEND_NONE__PALETTE_SSBO__CAPTURE,
@@ -371,12 +395,15 @@ fn surface_spirv(blend: VertexBlend, palette_storage: bool, capture: bool) -> &'
             SURFACE_VERT__BLEND_TOP8__PALETTE_SSBO__CAPTURE,
             SURFACE_VERT__BLEND_FULL_ATTR__PALETTE_SSBO__CAPTURE,
             SURFACE_VERT__BLEND_FULL_SSBO__PALETTE_SSBO__CAPTURE,
-            SURFACE_VERT__BLEND_EXACT__PALETTE_SSBO__CAPTURE
+            SURFACE_VERT__BLEND_EXACT__PALETTE_SSBO__CAPTURE,
+            SURFACE_VERT__BLEND_FULL_ATTR_SKIN__PALETTE_SSBO__CAPTURE,
+            SURFACE_VERT__BLEND_FULL_SSBO_SKIN__PALETTE_SSBO__CAPTURE,
+            SURFACE_VERT__BLEND_EXACT_SKIN__PALETTE_SSBO__CAPTURE
         ),
     }
 }
 
-/// Vertex attributes the surface shader of `blend` reads.
+/// Vertex attributes the surface shader of `blend` reads (two more when skinned).
 pub fn attribute_count(blend: VertexBlend) -> u32 {
     match blend {
         VertexBlend::None | VertexBlend::FullStorage | VertexBlend::Exact => 3,
@@ -386,9 +413,19 @@ pub fn attribute_count(blend: VertexBlend) -> u32 {
     }
 }
 
+/// The first location of the skin attributes (`SKIN_LOCATION` in `shaders/surface.vert`).
+pub fn skin_location(blend: VertexBlend) -> u32 {
+    if blend == VertexBlend::FullAttributes {
+        19
+    } else {
+        3
+    }
+}
+
 fn vertex_inputs(
     blend: VertexBlend,
     top: Option<TopFormats>,
+    skinned: bool,
 ) -> (
     Vec<vk::VertexInputBindingDescription>,
     Vec<vk::VertexInputAttributeDescription>,
@@ -444,6 +481,21 @@ fn vertex_inputs(
             }
         }
         VertexBlend::None | VertexBlend::FullStorage | VertexBlend::Exact => {}
+    }
+    if skinned {
+        // The next two bindings (after the blend's own): the other bones' palette indices
+        // (u8) and weights (f32), bound in that order after the blend's attribute buffers.
+        let location = skin_location(blend);
+        let first = bindings.len() as u32;
+        bindings.push(binding(first, 4));
+        bindings.push(binding(first + 1, 16));
+        attributes.push(attribute(location, first, vk::Format::R8G8B8A8_UINT, 0));
+        attributes.push(attribute(
+            location + 1,
+            first + 1,
+            vk::Format::R32G32B32A32_SFLOAT,
+            0,
+        ));
     }
     (bindings, attributes)
 }

@@ -31,6 +31,8 @@ pub struct SceneFile {
     pub events: Vec<Event>,
     #[serde(default, rename = "muscle")]
     pub muscles: Vec<MuscleSection>,
+    /// A skeleton whose bone the lattice rides (see `crate::skeleton::layer`).
+    pub skeleton: Option<SkeletonSection>,
     #[serde(default)]
     pub camera: CameraSection,
     #[serde(default)]
@@ -348,11 +350,20 @@ pub struct AnvilEvent {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MuscleSection {
+    /// CV pairs, each a new active spring; or `cvs` (with `along`) instead.
+    #[serde(default)]
     pub pairs: Vec<[usize; 2]>,
+    /// Every pair of neighbouring selected CVs along the lattice axis `along`.
+    pub cvs: Option<CvSelector>,
+    pub along: Option<Axis>,
     pub amplitude: f64,
-    pub frequency: f64,
+    /// A sine of this many cycles per second, or else `follow`.
+    pub frequency: Option<f64>,
     #[serde(default)]
     pub phase: f64,
+    /// A skeleton bone: the activation is (1 − cos θ)/2 of its bend θ from rest, so the muscle
+    /// works as the joint bends.
+    pub follow: Option<String>,
     #[serde(default = "default_muscle_ks")]
     pub ks: f64,
     #[serde(default = "default_muscle_kd")]
@@ -365,6 +376,64 @@ fn default_muscle_ks() -> f64 {
 
 fn default_muscle_kd() -> f64 {
     1.0
+}
+
+/// A lattice axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Axis {
+    X,
+    Y,
+    Z,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SkeletonSection {
+    /// The bone the lattice rides; its box is fitted around that bone's vertices unless
+    /// `[lattice] box` gives one.
+    pub lattice_bone: String,
+    /// The skin's blend distance across joints, in model units (default: a tenth of the
+    /// longest bone).
+    pub blend: Option<f64>,
+    /// Inner joints of the lattice bone for the `joints` blend mode.
+    #[serde(default = "default_joints")]
+    pub joints: usize,
+    /// Draw the bones as lines.
+    #[serde(default = "default_true")]
+    pub draw: bool,
+    #[serde(rename = "bone")]
+    pub bones: Vec<BoneSection>,
+    #[serde(default, rename = "key")]
+    pub keys: Vec<KeySection>,
+}
+
+fn default_joints() -> usize {
+    8
+}
+
+fn default_true() -> bool {
+    true
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoneSection {
+    pub name: String,
+    /// A bone listed before this one.
+    pub parent: Option<String>,
+    /// The joint it turns about, at rest, in model space.
+    pub head: [f64; 3],
+    pub tail: [f64; 3],
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KeySection {
+    pub bone: String,
+    pub time: f64,
+    /// Euler angles in degrees about x, then y, then z, relative to the parent.
+    pub rotate: [f64; 3],
 }
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]

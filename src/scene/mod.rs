@@ -17,14 +17,16 @@ use crate::render::overlay::Overlay;
 use crate::render::{DeformSettings, FullPath, Style, ViewMode};
 use crate::shade::ShadeTable;
 use crate::sim::{
-    self, Anvil, Drag, Impulse, Meteor, Muscle, Pin, Plane, Proxies, SimConfig, World,
+    self, Anvil, Drag, Impulse, Meteor, Muscle, MuscleDrive, Pin, Plane, Proxies, SimConfig, World,
 };
+use crate::skeleton::layer::{self, LayeredRig};
+use crate::skeleton::{Bone, BoneKey, Skeleton, SkinWeights, euler_degrees};
 use crate::{Error, Result, assets};
 pub use camera::{Camera, Light};
 use file::{Event, SceneFile};
 
 /// The built-in scenes: (name, description, TOML).
-pub const BUILTIN: [(&str, &str, &str); 3] = [
+pub const BUILTIN: [(&str, &str, &str); 4] = [
     (
         "meteor-storm",
         "the taxicab in a meteor storm, the article's Figure 4",
@@ -39,6 +41,11 @@ pub const BUILTIN: [(&str, &str, &str); 3] = [
         "lander",
         "Lander's ToonTown demo reproduced: his car drops in his lattice and bounces",
         include_str!("../../assets/scenes/lander.toml"),
+    ),
+    (
+        "arm",
+        "a cartoon arm curls; a lattice on its upper arm bulges the biceps",
+        include_str!("../../assets/scenes/arm.toml"),
     ),
 ];
 
@@ -91,6 +98,29 @@ pub struct Scene {
     pub world_box: Option<(f32, [f32; 3])>,
     pub frames: usize,
     pub fps: f64,
+    /// The skeleton whose bone the lattice rides, if any.
+    pub skeleton: Option<SkeletonSpec>,
+}
+
+/// A scene's skeleton and how its lattice rides it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SkeletonSpec {
+    pub skeleton: Skeleton,
+    pub lattice_bone: usize,
+    /// The skin's blend distance across joints (model units).
+    pub blend: f64,
+    /// Inner joints for the `joints` blend mode.
+    pub joints: usize,
+    pub draw: bool,
+}
+
+impl SkeletonSpec {
+    /// The rig of `mesh` (skin weights fitted to its vertices, in its vertex order).
+    pub fn rig_for(&self, mesh: &Mesh) -> Result<LayeredRig> {
+        let points: Vec<DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
+        let skin = SkinWeights::from_segments(&self.skeleton, &points, self.blend)?;
+        LayeredRig::new(self.skeleton.clone(), skin, self.lattice_bone, self.joints)
+    }
 }
 
 /// The built-in scene names and descriptions.
@@ -125,11 +155,42 @@ impl Scene {
         };
         let loaded = load_model(&file.model, directory)?;
         let points = loaded.lattice_points();
+        let skeleton = match &file.skeleton {
+            Some(section) => Some(skeleton_of(section).map_err(named)?),
+            None => None,
+        };
+        // A lattice on a bone fits that bone's part of the mesh (padded here) unless the scene
+        // boxes it.
+        let fitted_to_bone =
+            skeleton.is_some() && file.lattice.bounds.is_none() && file.lattice.preset.is_none();
+        let bounds = match (&skeleton, &file.lattice.bounds, file.lattice.preset) {
+            (Some(spec), None, None) => {
+                let skin = SkinWeights::from_segments(&spec.skeleton, &points, spec.blend)
+                    .map_err(named)?;
+                let b = layer::bone_box(
+                    &skin,
+                    spec.lattice_bone,
+                    &points,
+                    file.lattice.padding.unwrap_or(0.04),
+                )
+                .map_err(named)?;
+                Some(crate::ffd::file::BoxSpec {
+                    min: b.min.to_array(),
+                    max: b.max.to_array(),
+                    rotate: None,
+                })
+            }
+            _ => file.lattice.bounds.clone(),
+        };
         let lattice_file = LatticeFile {
             preset: file.lattice.preset,
             dims: file.lattice.dims,
-            bounds: file.lattice.bounds.clone(),
-            padding: file.lattice.padding,
+            bounds,
+            padding: if fitted_to_bone {
+                None
+            } else {
+                file.lattice.padding
+            },
             align: file.lattice.align,
             outside: file.lattice.outside,
             cvs: Vec::new(),
@@ -137,7 +198,16 @@ impl Scene {
         let (lattice, palette) = lattice_file.resolve(source, &points).map_err(named)?;
 
         let simulation = if file.simulation.enabled {
-            Some(Self::simulation_of(&file, &lattice, &loaded.mesh).map_err(named)?)
+            Some(
+                Self::simulation_of(
+                    &file,
+                    &lattice,
+                    &loaded.mesh,
+                    skeleton.as_ref(),
+                    a_duration(&file),
+                )
+                .map_err(named)?,
+            )
         } else {
             None
         };
@@ -251,6 +321,7 @@ impl Scene {
             world_box,
             frames: a.frames,
             fps: a.fps,
+            skeleton,
         })
     }
 
@@ -258,6 +329,8 @@ impl Scene {
         file: &SceneFile,
         lattice: &Lattice,
         mesh: &Mesh,
+        skeleton: Option<&SkeletonSpec>,
+        duration: f64,
     ) -> Result<(SimConfig, World)> {
         let s = &file.simulation;
         let config = SimConfig {
@@ -379,22 +452,67 @@ impl Scene {
             }
         }
         for (i, m) in file.muscles.iter().enumerate() {
-            let pairs: Vec<(usize, usize)> = m.pairs.iter().map(|p| (p[0], p[1])).collect();
+            let field = |name: &str| format!("muscle[{i}].{name}");
+            let pairs: Vec<(usize, usize)> = match (&m.cvs, m.pairs.is_empty()) {
+                (Some(cvs), true) => {
+                    let axis = m.along.ok_or_else(|| {
+                        Error::field("scene", field("along"), "`cvs` needs `along` (x, y or z)")
+                    })?;
+                    let chosen = cvs.resolve(&field("cvs"), dims)?;
+                    neighbour_pairs(lattice, &chosen, axis)
+                }
+                (None, false) => m.pairs.iter().map(|p| (p[0], p[1])).collect(),
+                _ => {
+                    return Err(Error::field(
+                        "scene",
+                        field("pairs"),
+                        "give either `pairs` or `cvs` with `along`",
+                    ));
+                }
+            };
+            if pairs.is_empty() {
+                return Err(Error::field(
+                    "scene",
+                    field("cvs"),
+                    "selects no neighbouring CVs",
+                ));
+            }
             if pairs
                 .iter()
                 .any(|&(a, b)| a >= lattice.cv_count() || b >= lattice.cv_count() || a == b)
             {
                 return Err(Error::field(
                     "scene",
-                    format!("muscle[{i}].pairs"),
+                    field("pairs"),
                     "pairs must join two different existing CVs",
                 ));
             }
+            let drive = match (&m.follow, m.frequency) {
+                (Some(bone), None) => {
+                    let spec = skeleton.ok_or_else(|| {
+                        Error::field("scene", field("follow"), "the scene has no [skeleton]")
+                    })?;
+                    let index = spec.skeleton.find(bone).ok_or_else(|| {
+                        Error::field("scene", field("follow"), format!("no bone `{bone}`"))
+                    })?;
+                    MuscleDrive::Keys(bend_keys(&spec.skeleton, index, duration))
+                }
+                (None, Some(frequency)) => MuscleDrive::Sine {
+                    frequency,
+                    phase: m.phase,
+                },
+                _ => {
+                    return Err(Error::field(
+                        "scene",
+                        field("frequency"),
+                        "give either `frequency` (a sine) or `follow` (a bone)",
+                    ));
+                }
+            };
             world.muscles.push(Muscle {
                 pairs,
                 amplitude: m.amplitude,
-                frequency: m.frequency,
-                phase: m.phase,
+                drive,
                 ks: m.ks,
                 kd: m.kd,
             });
@@ -531,6 +649,109 @@ fn load_model(spec: &str, directory: Option<&Path>) -> Result<crate::mesh::Loade
         "model `{spec}` not found in {} (set CRUSHER_MODEL_PATH to the folder that holds it)",
         searched.join(", ")
     )))
+}
+
+/// The scene's length in seconds.
+fn a_duration(file: &SceneFile) -> f64 {
+    file.animation.frames as f64 / file.animation.fps.max(1e-9)
+}
+
+/// Resolves the `[skeleton]` section: bones by name, keys, the lattice bone.
+fn skeleton_of(section: &file::SkeletonSection) -> Result<SkeletonSpec> {
+    let mut bones: Vec<Bone> = Vec::with_capacity(section.bones.len());
+    for b in &section.bones {
+        let parent = match &b.parent {
+            Some(name) => Some(bones.iter().position(|p| &p.name == name).ok_or_else(|| {
+                Error::field(
+                    "scene",
+                    format!("skeleton.bone.{}.parent", b.name),
+                    format!("no bone `{name}` before it"),
+                )
+            })?),
+            None => None,
+        };
+        bones.push(Bone {
+            name: b.name.clone(),
+            parent,
+            head: DVec3::from(b.head),
+            tail: DVec3::from(b.tail),
+        });
+    }
+    let mut skeleton = Skeleton::new(bones)?;
+    for key in &section.keys {
+        let bone = skeleton.find(&key.bone).ok_or_else(|| {
+            Error::field(
+                "scene",
+                "skeleton.key.bone",
+                format!("no bone `{}`", key.bone),
+            )
+        })?;
+        if !key.rotate.iter().all(|a| a.is_finite()) {
+            return Err(Error::field(
+                "scene",
+                format!("skeleton.key.{}.rotate", key.bone),
+                "angles must be finite",
+            ));
+        }
+        skeleton.add_key(
+            bone,
+            BoneKey {
+                time: key.time,
+                rotation: euler_degrees(key.rotate),
+            },
+        )?;
+    }
+    let lattice_bone = skeleton.find(&section.lattice_bone).ok_or_else(|| {
+        Error::field(
+            "scene",
+            "skeleton.lattice_bone",
+            format!("no bone `{}`", section.lattice_bone),
+        )
+    })?;
+    let longest = skeleton
+        .bones
+        .iter()
+        .map(|b| (b.tail - b.head).length())
+        .fold(0.0, f64::max);
+    Ok(SkeletonSpec {
+        skeleton,
+        lattice_bone,
+        blend: section.blend.unwrap_or(0.1 * longest),
+        joints: section.joints,
+        draw: section.draw,
+    })
+}
+
+/// Pairs of selected CVs that are neighbours along `axis` (i, j or k one apart).
+fn neighbour_pairs(lattice: &Lattice, chosen: &[usize], axis: file::Axis) -> Vec<(usize, usize)> {
+    let step = match axis {
+        file::Axis::X => [1, 0, 0],
+        file::Axis::Y => [0, 1, 0],
+        file::Axis::Z => [0, 0, 1],
+    };
+    let mut pairs = Vec::new();
+    for &a in chosen {
+        let [i, j, k] = lattice.ijk(a);
+        let [ni, nj, nk] = [i + step[0], j + step[1], k + step[2]];
+        if ni < lattice.dims[0] && nj < lattice.dims[1] && nk < lattice.dims[2] {
+            let b = lattice.index(ni, nj, nk);
+            if chosen.contains(&b) {
+                pairs.push((a, b));
+            }
+        }
+    }
+    pairs
+}
+
+/// A bone's bend as a muscle activation, (1 − cos θ)/2, sampled every 1/240 s over `duration`.
+fn bend_keys(skeleton: &Skeleton, bone: usize, duration: f64) -> Vec<(f64, f64)> {
+    let steps = ((duration * 240.0).ceil() as usize).clamp(1, 1_000_000);
+    (0..=steps)
+        .map(|s| {
+            let t = duration * s as f64 / steps as f64;
+            (t, 0.5 * (1.0 - skeleton.bend(bone, t).cos()))
+        })
+        .collect()
 }
 
 /// The mass of a rock of `radius` and `density`.

@@ -57,6 +57,13 @@ pub struct Plasticity {
 }
 
 /// Everything about the simulation that is not scripted.
+/// The shortest sub-step is 1 / this many seconds; a stiffer lattice is refused.
+pub const MAX_STEPS_PER_SECOND: f64 = 1e6;
+/// The most fixed sub-steps per frame a scene may ask for.
+pub const MAX_SUBSTEPS_PER_FRAME: usize = 100_000;
+/// The longest single `advance_to` span (a day of simulated time).
+pub const MAX_ADVANCE_SECONDS: f64 = 86_400.0;
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimConfig {
     pub integrator: Integrator,
@@ -122,6 +129,24 @@ impl SimConfig {
                 "scene",
                 "simulation.substeps",
                 "must be at least 1",
+            ));
+        }
+        if self.substeps.is_some_and(|n| n > MAX_SUBSTEPS_PER_FRAME) {
+            return Err(Error::field(
+                "scene",
+                "simulation.substeps",
+                format!("must be at most {MAX_SUBSTEPS_PER_FRAME}"),
+            ));
+        }
+        if 1.0 / self.max_step > MAX_STEPS_PER_SECOND {
+            return Err(Error::field(
+                "scene",
+                "simulation.max_step",
+                format!(
+                    "{} s is shorter than the shortest step crusher takes ({} s)",
+                    self.max_step,
+                    1.0 / MAX_STEPS_PER_SECOND
+                ),
             ));
         }
         Ok(())
@@ -206,15 +231,48 @@ pub struct Pin {
     pub until: Option<f64>,
 }
 
-/// Springs whose rest length follows rest·(1 + amplitude·sin(2π·frequency·t + phase)).
+/// Active springs: their rest length is rest·(1 + amplitude·drive(t)).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Muscle {
     pub pairs: Vec<(usize, usize)>,
     pub amplitude: f64,
-    pub frequency: f64,
-    pub phase: f64,
+    pub drive: MuscleDrive,
     pub ks: f64,
     pub kd: f64,
+}
+
+/// What a muscle's activation follows over time.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MuscleDrive {
+    /// sin(2π·frequency·t + phase).
+    Sine { frequency: f64, phase: f64 },
+    /// Piecewise linear between (time, activation) keys in time order, held outside them
+    /// (a skeleton's bend sampled over the animation, say).
+    Keys(Vec<(f64, f64)>),
+}
+
+impl MuscleDrive {
+    /// The activation at time `t`.
+    pub fn at(&self, t: f64) -> f64 {
+        match self {
+            MuscleDrive::Sine { frequency, phase } => {
+                (std::f64::consts::TAU * frequency * t + phase).sin()
+            }
+            MuscleDrive::Keys(keys) => {
+                let after = keys.partition_point(|k| k.0 <= t);
+                match (after, keys.len()) {
+                    (_, 0) => 0.0,
+                    (0, _) => keys[0].1,
+                    (a, n) if a == n => keys[n - 1].1,
+                    (a, _) => {
+                        let (t0, v0) = keys[a - 1];
+                        let (t1, v1) = keys[a];
+                        v0 + (v1 - v0) * (t - t0) / (t1 - t0)
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// Points on the mesh that collide with the planes and push back onto the CVs through their
@@ -311,6 +369,31 @@ impl Simulation {
         let mut springs = springs::build(lattice, config.topology, &rest, config.ks, config.kd)?;
         let mut muscle_springs = Vec::new();
         for muscle in &world.muscles {
+            let drive_ok = match &muscle.drive {
+                MuscleDrive::Sine { frequency, phase } => {
+                    frequency.is_finite() && *frequency >= 0.0 && phase.is_finite()
+                }
+                MuscleDrive::Keys(keys) => {
+                    keys.windows(2).all(|w| w[1].0 > w[0].0)
+                        && keys
+                            .iter()
+                            .all(|k| k.0.is_finite() && (-1.0..=1.0).contains(&k.1))
+                }
+            };
+            // |amplitude| < 1 keeps every rest length positive for activations in -1..=1.
+            let finite_non_negative = |value: f64| value.is_finite() && value >= 0.0;
+            let valid = muscle.amplitude.is_finite()
+                && muscle.amplitude.abs() < 1.0
+                && finite_non_negative(muscle.ks)
+                && finite_non_negative(muscle.kd)
+                && drive_ok;
+            if !valid {
+                return Err(Error::field(
+                    "scene",
+                    "muscle",
+                    "amplitude must be within -1..1 (exclusive), ks and kd finite and not negative, and the drive finite",
+                ));
+            }
             let mut indices = Vec::new();
             for &(a, b) in &muscle.pairs {
                 check_cvs("muscles.pairs", &[a, b])?;
@@ -363,6 +446,20 @@ impl Simulation {
                 "{} is unstable for this lattice at any step without more damping; use symplectic-euler, verlet or rk4",
                 simulation.config.integrator.name()
             )));
+        }
+        // A lattice so stiff for its mass that it would need millions of sub-steps per second
+        // would look frozen while the run never ends: refuse it instead.
+        if simulation.config.substeps.is_none()
+            && 1.0 / (0.9 * simulation.stable_step) > MAX_STEPS_PER_SECOND
+        {
+            return Err(Error::field(
+                "scene",
+                "simulation.ks",
+                format!(
+                    "the lattice is too stiff for its mass: its stable step is {:.2e} s, more than {MAX_STEPS_PER_SECOND:.0} sub-steps per simulated second; lower ks, kd or shape_matching, or raise mass",
+                    simulation.stable_step
+                ),
+            ));
         }
         Ok(simulation)
     }
@@ -426,6 +523,11 @@ impl Simulation {
         if span <= 0.0 {
             return Ok(());
         }
+        if !span.is_finite() || span > MAX_ADVANCE_SECONDS {
+            return Err(Error::Invalid(format!(
+                "cannot advance the simulation by {span} s at once (at most {MAX_ADVANCE_SECONDS} s)"
+            )));
+        }
         let count = match self.config.substeps {
             Some(n) => n.max(1),
             None => {
@@ -477,9 +579,7 @@ impl Simulation {
         }
         // Muscles set their rest lengths for this step.
         for (muscle, indices) in self.world.muscles.iter().zip(&self.muscle_springs) {
-            let factor = 1.0
-                + muscle.amplitude
-                    * (std::f64::consts::TAU * muscle.frequency * self.time + muscle.phase).sin();
+            let factor = 1.0 + muscle.amplitude * muscle.drive.at(self.time);
             for &s in indices {
                 self.springs[s].rest = self.springs[s].original_rest * factor;
             }
@@ -1080,6 +1180,36 @@ mod tests {
     }
 
     #[test]
+    fn absurd_stiffness_and_time_spans_are_refused_not_run() {
+        let lattice = Lattice::lander();
+        let stiff = SimConfig {
+            ks: 1e15,
+            ..SimConfig::default()
+        };
+        let Err(error) = Simulation::new(&lattice, stiff, World::default()) else {
+            panic!("a lattice needing billions of sub-steps is refused");
+        };
+        assert!(error.to_string().contains("simulation.ks"), "{error}");
+        let tiny_step = SimConfig {
+            max_step: 1e-12,
+            ..SimConfig::default()
+        };
+        let error = tiny_step
+            .validate()
+            .expect_err("a 1e-12 s max_step is refused");
+        assert!(error.to_string().contains("simulation.max_step"), "{error}");
+        let many = SimConfig {
+            substeps: Some(usize::MAX),
+            ..SimConfig::default()
+        };
+        assert!(many.validate().is_err());
+        let mut sim = kicked(SimConfig::default());
+        assert!(sim.advance_to(1e12).is_err());
+        assert!(sim.advance_to(f64::NAN).is_err());
+        assert!(sim.advance_to(f64::INFINITY).is_err());
+    }
+
+    #[test]
     fn no_cv_below_the_floor_after_contacts() {
         let lattice = Lattice::lander();
         for collision in [CollisionMode::Project, CollisionMode::Lander] {
@@ -1247,8 +1377,10 @@ mod tests {
             muscles: vec![Muscle {
                 pairs: vec![(lattice.index(0, 1, 1), lattice.index(3, 1, 1))],
                 amplitude: 0.3,
-                frequency: 1.0,
-                phase: 0.0,
+                drive: MuscleDrive::Sine {
+                    frequency: 1.0,
+                    phase: 0.0,
+                },
                 ks: 200.0,
                 kd: 1.0,
             }],

@@ -1,0 +1,489 @@
+//! Skeletal animation: a bone hierarchy posed by keyframes, and linear-blend skin weights.
+//!
+//! Owns: [`Skeleton`] (bones with parents, rest joints in model space, keyframed rotations),
+//! [`SkinWeights`] (up to [`MAX_INFLUENCES`] bones per vertex) and their automatic fit.
+//! The layered deformation that puts an FFD lattice on a bone is in [`layer`].
+//!
+//! Conventions: a bone's rest frame is its head joint in model space, unrotated. Its pose is a
+//! rotation about that joint, relative to its parent, so a child inherits its parent's motion:
+//! `world(b) = world(parent) · T(head_b − head_parent) · R_b`, and the skinning matrix that takes a
+//! rest vertex to the posed one is `S_b = world(b) · T(−head_b)` (the identity at rest).
+//! Invariants: parents come before their children; names are unique; every vertex's weights
+//! are finite, non-negative and sum to one.
+
+pub mod layer;
+
+use glam::{DMat4, DQuat, DVec3};
+
+use crate::{Error, Result};
+
+/// The most bones one vertex follows (DX7-class hardware blended four).
+pub const MAX_INFLUENCES: usize = 4;
+
+/// One bone: a segment from its head joint to its tail at rest.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Bone {
+    pub name: String,
+    pub parent: Option<usize>,
+    /// The joint it rotates about, at rest, in model space.
+    pub head: DVec3,
+    /// Its far end at rest (where a child usually starts).
+    pub tail: DVec3,
+}
+
+/// A rotation of one bone at one time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoneKey {
+    pub time: f64,
+    pub rotation: DQuat,
+}
+
+/// A bone hierarchy and its keyframed animation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Skeleton {
+    pub bones: Vec<Bone>,
+    /// Per bone, its keys in time order (none: it stays at rest).
+    pub keys: Vec<Vec<BoneKey>>,
+}
+
+impl Skeleton {
+    /// Checks the hierarchy and sorts nothing: `bones` must list parents before children.
+    pub fn new(bones: Vec<Bone>) -> Result<Self> {
+        if bones.is_empty() {
+            return Err(Error::field(
+                "scene",
+                "skeleton.bone",
+                "a skeleton needs a bone",
+            ));
+        }
+        if bones.len() > MAX_BONES {
+            return Err(Error::field(
+                "scene",
+                "skeleton.bone",
+                format!("{} bones; crusher takes at most {MAX_BONES}", bones.len()),
+            ));
+        }
+        for (index, bone) in bones.iter().enumerate() {
+            let field = format!("skeleton.bone.{}", bone.name);
+            if bones[..index].iter().any(|b| b.name == bone.name) {
+                return Err(Error::field("scene", field, "two bones have this name"));
+            }
+            if let Some(parent) = bone.parent
+                && parent >= index
+            {
+                return Err(Error::field(
+                    "scene",
+                    field,
+                    "its parent must be listed before it",
+                ));
+            }
+            if !(bone.head.is_finite() && bone.tail.is_finite()) {
+                return Err(Error::field("scene", field, "head and tail must be finite"));
+            }
+            if (bone.tail - bone.head).length() <= 1e-9 {
+                return Err(Error::field(
+                    "scene",
+                    field,
+                    "head and tail are the same point",
+                ));
+            }
+        }
+        let keys = vec![Vec::new(); bones.len()];
+        Ok(Self { bones, keys })
+    }
+
+    /// The bone called `name`.
+    pub fn find(&self, name: &str) -> Option<usize> {
+        self.bones.iter().position(|b| b.name == name)
+    }
+
+    /// Adds a key to `bone`, keeping its keys in time order.
+    pub fn add_key(&mut self, bone: usize, key: BoneKey) -> Result<()> {
+        let name = &self.bones[bone].name;
+        if !key.time.is_finite() || key.time < 0.0 {
+            return Err(Error::field(
+                "scene",
+                format!("skeleton.key.{name}.time"),
+                format!("{} must be finite and not negative", key.time),
+            ));
+        }
+        if !key.rotation.is_finite() || key.rotation.length() < 1e-9 {
+            return Err(Error::field(
+                "scene",
+                format!("skeleton.key.{name}.rotate"),
+                "must be a finite rotation",
+            ));
+        }
+        let keys = &mut self.keys[bone];
+        if keys.iter().any(|k| k.time == key.time) {
+            return Err(Error::field(
+                "scene",
+                format!("skeleton.key.{name}.time"),
+                format!("two keys at {} s", key.time),
+            ));
+        }
+        let at = keys.partition_point(|k| k.time < key.time);
+        keys.insert(
+            at,
+            BoneKey {
+                time: key.time,
+                rotation: key.rotation.normalize(),
+            },
+        );
+        Ok(())
+    }
+
+    /// Each bone's rotation relative to its parent at time `t`: held before the first key and
+    /// after the last, spherically interpolated between keys.
+    pub fn local_rotations(&self, t: f64) -> Vec<DQuat> {
+        self.keys.iter().map(|keys| sample(keys, t)).collect()
+    }
+
+    /// Each bone's world matrix (its head joint's frame) for `rotations`.
+    pub fn world_matrices(&self, rotations: &[DQuat]) -> Vec<DMat4> {
+        let mut world: Vec<DMat4> = Vec::with_capacity(self.bones.len());
+        for (bone, rotation) in self.bones.iter().zip(rotations) {
+            let local = match bone.parent {
+                Some(p) => {
+                    DMat4::from_translation(bone.head - self.bones[p].head)
+                        * DMat4::from_quat(*rotation)
+                }
+                None => DMat4::from_translation(bone.head) * DMat4::from_quat(*rotation),
+            };
+            let matrix = match bone.parent {
+                Some(p) => world[p] * local,
+                None => local,
+            };
+            world.push(matrix);
+        }
+        world
+    }
+
+    /// Each bone's skinning matrix at time `t`: rest model space to posed model space.
+    pub fn skinning_matrices(&self, t: f64) -> Vec<DMat4> {
+        self.world_matrices(&self.local_rotations(t))
+            .iter()
+            .zip(&self.bones)
+            .map(|(world, bone)| *world * DMat4::from_translation(-bone.head))
+            .collect()
+    }
+
+    /// The posed head and tail of every bone at time `t` (for drawing the skeleton).
+    pub fn posed_segments(&self, t: f64) -> Vec<(DVec3, DVec3)> {
+        self.skinning_matrices(t)
+            .iter()
+            .zip(&self.bones)
+            .map(|(s, b)| (s.transform_point3(b.head), s.transform_point3(b.tail)))
+            .collect()
+    }
+
+    /// The angle in radians of `bone`'s rotation relative to its parent at time `t`.
+    pub fn bend(&self, bone: usize, t: f64) -> f64 {
+        let q = sample(&self.keys[bone], t);
+        2.0 * q.w.abs().clamp(0.0, 1.0).acos()
+    }
+
+    /// The time of the last key of any bone (0 without keys).
+    pub fn duration(&self) -> f64 {
+        self.keys
+            .iter()
+            .filter_map(|k| k.last().map(|k| k.time))
+            .fold(0.0, f64::max)
+    }
+}
+
+/// The most bones a skeleton may have (its matrices share the palette with 64 or more CVs).
+pub const MAX_BONES: usize = 64;
+
+fn sample(keys: &[BoneKey], t: f64) -> DQuat {
+    match keys {
+        [] => DQuat::IDENTITY,
+        [only] => only.rotation,
+        _ => {
+            let after = keys.partition_point(|k| k.time <= t);
+            if after == 0 {
+                return keys[0].rotation;
+            }
+            if after == keys.len() {
+                return keys[keys.len() - 1].rotation;
+            }
+            let (a, b) = (keys[after - 1], keys[after]);
+            let s = (t - a.time) / (b.time - a.time);
+            // Ease in and out, as an animator's default tangents do.
+            let s = s * s * (3.0 - 2.0 * s);
+            a.rotation.slerp(b.rotation, s)
+        }
+    }
+}
+
+/// The bones (at most [`MAX_INFLUENCES`]) and weights of one vertex; unused slots have weight
+/// zero.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Influences {
+    pub bones: [u16; MAX_INFLUENCES],
+    pub weights: [f64; MAX_INFLUENCES],
+}
+
+impl Influences {
+    /// The weight of `bone` (zero when it is not among the influences).
+    pub fn weight_of(&self, bone: usize) -> f64 {
+        self.bones
+            .iter()
+            .zip(&self.weights)
+            .filter(|(b, _)| **b as usize == bone)
+            .map(|(_, w)| *w)
+            .sum()
+    }
+}
+
+/// Linear-blend skin weights: one set of influences per vertex.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SkinWeights {
+    pub vertices: Vec<Influences>,
+}
+
+impl SkinWeights {
+    /// Weights from each vertex's distance dᵦ to every bone segment: a bone whose segment is
+    /// within `blend` (model units) of the nearest one shares the vertex, with weight
+    /// smoothstep(1 − (dᵦ − d_min) / blend), renormalised over the [`MAX_INFLUENCES`] largest.
+    /// A vertex far from any joint follows its nearest bone alone; across a joint the two
+    /// bones trade it smoothly over about `blend`. Deterministic.
+    pub fn from_segments(skeleton: &Skeleton, points: &[DVec3], blend: f64) -> Result<Self> {
+        if !(blend.is_finite() && blend > 0.0) {
+            return Err(Error::field(
+                "scene",
+                "skeleton.blend",
+                format!("{blend} must be a positive distance"),
+            ));
+        }
+        let vertices = points
+            .iter()
+            .map(|&p| {
+                let distances: Vec<f64> = skeleton
+                    .bones
+                    .iter()
+                    .map(|b| segment_distance(p, b.head, b.tail))
+                    .collect();
+                let nearest = distances.iter().copied().fold(f64::INFINITY, f64::min);
+                let mut candidates: Vec<(usize, f64)> = distances
+                    .iter()
+                    .enumerate()
+                    .map(|(i, d)| {
+                        let s = (1.0 - (d - nearest) / blend).clamp(0.0, 1.0);
+                        (i, s * s * (3.0 - 2.0 * s))
+                    })
+                    .filter(|c| c.1 > 0.0)
+                    .collect();
+                candidates.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+                candidates.truncate(MAX_INFLUENCES);
+                let total: f64 = candidates.iter().map(|c| c.1).sum();
+                let mut influences = Influences::default();
+                for (slot, (bone, w)) in candidates.iter().enumerate() {
+                    influences.bones[slot] = *bone as u16;
+                    influences.weights[slot] = w / total;
+                }
+                influences
+            })
+            .collect();
+        Ok(Self { vertices })
+    }
+
+    /// Checks every vertex's weights: finite, not negative, bones that exist, sum one.
+    pub fn validate(&self, bone_count: usize) -> Result<()> {
+        for (v, influences) in self.vertices.iter().enumerate() {
+            let sum: f64 = influences.weights.iter().sum();
+            let good = influences
+                .weights
+                .iter()
+                .all(|w| w.is_finite() && *w >= 0.0)
+                && influences
+                    .bones
+                    .iter()
+                    .zip(&influences.weights)
+                    .all(|(b, w)| *w == 0.0 || (*b as usize) < bone_count)
+                && (sum - 1.0).abs() < 1e-9;
+            if !good {
+                return Err(Error::Invalid(format!(
+                    "skin weights of vertex {v} are not a partition of one over existing bones: {influences:?}"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The distance from `p` to the segment `a`–`b`.
+pub fn segment_distance(p: DVec3, a: DVec3, b: DVec3) -> f64 {
+    let ab = b - a;
+    let t = ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
+    (p - (a + ab * t)).length()
+}
+
+/// A rotation from Euler angles in degrees, applied X, then Y, then Z.
+pub fn euler_degrees(angles: [f64; 3]) -> DQuat {
+    let [x, y, z] = angles.map(f64::to_radians);
+    DQuat::from_euler(glam::EulerRot::ZYX, z, y, x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Shoulder at the origin, upper arm along +x to the elbow at 3, forearm to 6.
+    fn arm() -> Skeleton {
+        Skeleton::new(vec![
+            Bone {
+                name: "upper".into(),
+                parent: None,
+                head: DVec3::ZERO,
+                tail: DVec3::new(3.0, 0.0, 0.0),
+            },
+            Bone {
+                name: "fore".into(),
+                parent: Some(0),
+                head: DVec3::new(3.0, 0.0, 0.0),
+                tail: DVec3::new(6.0, 0.0, 0.0),
+            },
+        ])
+        .unwrap()
+    }
+
+    #[test]
+    fn children_inherit_their_parents_transforms() {
+        let mut skeleton = arm();
+        // Shoulder turns 90° about z; the elbow a further 90°.
+        skeleton
+            .add_key(
+                0,
+                BoneKey {
+                    time: 0.0,
+                    rotation: DQuat::from_rotation_z(std::f64::consts::FRAC_PI_2),
+                },
+            )
+            .unwrap();
+        skeleton
+            .add_key(
+                1,
+                BoneKey {
+                    time: 0.0,
+                    rotation: DQuat::from_rotation_z(std::f64::consts::FRAC_PI_2),
+                },
+            )
+            .unwrap();
+        let s = skeleton.skinning_matrices(0.0);
+        // The elbow goes to (0, 3, 0); the wrist, bent back, to (−3, 3, 0).
+        let elbow = s[0].transform_point3(DVec3::new(3.0, 0.0, 0.0));
+        let wrist = s[1].transform_point3(DVec3::new(6.0, 0.0, 0.0));
+        assert!(
+            (elbow - DVec3::new(0.0, 3.0, 0.0)).length() < 1e-12,
+            "{elbow}"
+        );
+        assert!(
+            (wrist - DVec3::new(-3.0, 3.0, 0.0)).length() < 1e-12,
+            "{wrist}"
+        );
+        // The joint is shared: the forearm's matrix takes the elbow to the same place.
+        let elbow_by_child = s[1].transform_point3(DVec3::new(3.0, 0.0, 0.0));
+        assert!((elbow_by_child - elbow).length() < 1e-12);
+        // At rest every skinning matrix is the identity.
+        let rest = arm().skinning_matrices(1.0);
+        assert!(rest.iter().all(|m| m.abs_diff_eq(DMat4::IDENTITY, 1e-15)));
+    }
+
+    #[test]
+    fn keys_hold_outside_and_ease_between() {
+        let mut skeleton = arm();
+        let bent = DQuat::from_rotation_z(1.2);
+        skeleton
+            .add_key(
+                1,
+                BoneKey {
+                    time: 2.0,
+                    rotation: bent,
+                },
+            )
+            .unwrap();
+        skeleton
+            .add_key(
+                1,
+                BoneKey {
+                    time: 1.0,
+                    rotation: DQuat::IDENTITY,
+                },
+            )
+            .unwrap();
+        assert_eq!(skeleton.keys[1][0].time, 1.0, "keys are kept in time order");
+        assert!((skeleton.bend(1, 0.0)).abs() < 1e-12);
+        assert!(
+            (skeleton.bend(1, 1.5) - 0.6).abs() < 1e-9,
+            "halfway eases to half"
+        );
+        assert!((skeleton.bend(1, 3.0) - 1.2).abs() < 1e-9);
+        assert!(
+            skeleton
+                .add_key(
+                    1,
+                    BoneKey {
+                        time: 1.0,
+                        rotation: bent
+                    }
+                )
+                .is_err()
+        );
+        assert!(
+            skeleton
+                .add_key(
+                    1,
+                    BoneKey {
+                        time: f64::NAN,
+                        rotation: bent
+                    }
+                )
+                .is_err()
+        );
+        assert_eq!(skeleton.duration(), 2.0);
+    }
+
+    #[test]
+    fn bad_hierarchies_are_errors() {
+        let bone = |name: &str, parent| Bone {
+            name: name.into(),
+            parent,
+            head: DVec3::ZERO,
+            tail: DVec3::X,
+        };
+        assert!(Skeleton::new(vec![]).is_err());
+        assert!(Skeleton::new(vec![bone("a", Some(0))]).is_err());
+        assert!(Skeleton::new(vec![bone("a", None), bone("a", Some(0))]).is_err());
+        let mut point = bone("p", None);
+        point.tail = point.head;
+        assert!(Skeleton::new(vec![point]).is_err());
+    }
+
+    #[test]
+    fn skin_weights_sum_to_one_and_follow_the_nearest_bone() {
+        let skeleton = arm();
+        let points: Vec<DVec3> = (0..=60)
+            .map(|i| DVec3::new(i as f64 * 0.1, 0.4, 0.2))
+            .collect();
+        let skin = SkinWeights::from_segments(&skeleton, &points, 0.5).unwrap();
+        skin.validate(2).unwrap();
+        let near_shoulder = skin.vertices[5];
+        let near_wrist = skin.vertices[55];
+        let at_elbow = skin.vertices[30];
+        assert_eq!(near_shoulder.weight_of(0), 1.0);
+        assert_eq!(near_wrist.weight_of(1), 1.0);
+        assert!((at_elbow.weight_of(0) - 0.5).abs() < 1e-9, "{at_elbow:?}");
+        // Across the joint the upper arm's share falls steadily.
+        let shares: Vec<f64> = skin.vertices[20..=40]
+            .iter()
+            .map(|v| v.weight_of(0))
+            .collect();
+        assert!(
+            shares.windows(2).all(|w| w[1] <= w[0] + 1e-12),
+            "{shares:?}"
+        );
+        assert!(SkinWeights::from_segments(&skeleton, &points, f64::NAN).is_err());
+        assert!(SkinWeights::from_segments(&skeleton, &points, 0.0).is_err());
+    }
+}
