@@ -18,11 +18,16 @@ layout(push_constant) uniform Push {
     uint vertex_count;
 } push;
 
-#define FULL_WEIGHT(i) uintBitsToFloat(blend_data.words[gl_GlobalInvocationID.x * uint(CV_COUNT) + uint(i)])
+// Dispatches are 2-D past maxComputeWorkGroupCount[0] groups: rows of gl_NumWorkGroups.x groups.
+uint invocation_vertex() {
+    return gl_GlobalInvocationID.x + gl_GlobalInvocationID.y * (gl_NumWorkGroups.x * 64u);
+}
+
+#define FULL_WEIGHT(i) uintBitsToFloat(blend_data.words[invocation_vertex() * uint(CV_COUNT) + uint(i)])
 #include "deform.glsl"
 
 void main() {
-    uint vertex = gl_GlobalInvocationID.x;
+    uint vertex = invocation_vertex();
     if (vertex >= push.vertex_count) {
         return;
     }

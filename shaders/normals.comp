@@ -22,7 +22,8 @@ vec3 position(uint vertex) {
 }
 
 void main() {
-    uint vertex = gl_GlobalInvocationID.x;
+    // Dispatches are 2-D past maxComputeWorkGroupCount[0] groups: rows of gl_NumWorkGroups.x.
+    uint vertex = gl_GlobalInvocationID.x + gl_GlobalInvocationID.y * (gl_NumWorkGroups.x * 64u);
     if (vertex >= push.vertex_count) {
         return;
     }

@@ -35,6 +35,19 @@ pub fn arm() -> Result<LoadedMesh> {
     })
 }
 
+/// The OBJ text of a built-in model, for commands that rewrite the file itself (`deform`);
+/// `None` when `spec` is not a built-in name.
+pub fn builtin_obj_text(spec: &Path) -> Option<String> {
+    if spec == Path::new(TAXI_NAME) {
+        Some(TAXI_OBJ.to_string())
+    } else if spec == Path::new(ARM_NAME) {
+        let mesh = mesh::generate::arm(ARM_LENGTHS[0], ARM_LENGTHS[1]);
+        Some(mesh::obj_text::write_obj(&mesh, "arm.mtl").0)
+    } else {
+        None
+    }
+}
+
 /// Loads `spec`: a built-in name such as `builtin:taxi`, or an OBJ path.
 pub fn load_model(spec: &Path) -> Result<LoadedMesh> {
     if spec == Path::new(TAXI_NAME) {

@@ -59,7 +59,7 @@ pub enum Error {
     NoValidationLayer,
 
     /// A Vulkan call returned an error code.
-    #[error("Vulkan call {call} failed: {result}")]
+    #[error("{}", vulkan_message(call, *result))]
     Vulkan {
         call: &'static str,
         result: vk::Result,
@@ -83,6 +83,19 @@ fn line_suffix(line: usize) -> String {
         String::new()
     } else {
         format!(":{line}")
+    }
+}
+
+fn vulkan_message(call: &str, result: vk::Result) -> String {
+    match result {
+        vk::Result::ERROR_DEVICE_LOST => format!(
+            "the Vulkan device was lost ({call} returned {result:?}): the GPU or its driver failed; \
+             the work in flight is gone"
+        ),
+        vk::Result::ERROR_OUT_OF_DEVICE_MEMORY | vk::Result::ERROR_OUT_OF_HOST_MEMORY => format!(
+            "Vulkan call {call} ran out of memory ({result:?}); try a smaller --size or mesh"
+        ),
+        _ => format!("Vulkan call {call} failed: {result:?}"),
     }
 }
 

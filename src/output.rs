@@ -26,7 +26,8 @@ pub fn write_atomically(
     })();
     result.map_err(|source| {
         let _ = fs::remove_file(&temporary);
-        Error::io(path, source)
+        let reason = std::io::Error::new(source.kind(), format!("cannot write it: {source}"));
+        Error::io(path, reason)
     })
 }
 
@@ -58,7 +59,17 @@ pub fn write_png(path: &Path, image: &image::RgbaImage) -> Result<()> {
 
 /// Creates `dir` and its parents, naming it in the error.
 pub fn create_dir(dir: &Path) -> Result<()> {
-    fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
+    fs::create_dir_all(dir).map_err(|e| {
+        // create_dir_all says only "File exists" when a file is in the way; name it.
+        match dir.ancestors().find(|a| a.is_file()) {
+            Some(file) => Error::Invalid(format!(
+                "cannot create the output directory `{}`: `{}` is a file",
+                dir.display(),
+                file.display()
+            )),
+            None => Error::io(dir, e),
+        }
+    })
 }
 
 /// Checks that the directory that will hold `path` exists, creating it if needed.

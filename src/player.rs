@@ -168,6 +168,7 @@ impl Player {
             self.simulation = self.scene.new_simulation()?;
             self.frame = None;
         }
+        self.scene.check_frame("frame", k)?;
         let first = self.frame.map_or(1, |f| f + 1);
         let fps = self.scene.fps;
         if let Some(sim) = self.simulation.as_mut() {

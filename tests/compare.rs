@@ -116,7 +116,7 @@ fn scene_compare_writes_every_output() {
 #[test]
 fn image_compare_of_identical_images_is_zero_and_sizes_must_match() {
     let session = Session::new(crusher::cli::GpuArgs {
-        validate: false,
+        validate: true,
         device: None,
     });
     let dir = temp_dir("images");

@@ -21,11 +21,19 @@ fn run(args: &[&str]) -> crusher::Result<()> {
     let mut argv = vec!["crusher"];
     argv.extend_from_slice(args);
     let cli = Cli::try_parse_from(argv).expect("valid arguments");
+    // Validated like every GPU test: a command that opens the device must leave validation and
+    // the allocator silent, teardown included.
     let session = Session::new(GpuArgs {
-        validate: false,
+        validate: true,
         device: None,
     });
-    crusher::cli::run_in(&session, cli.command)
+    let result = crusher::cli::run_in(&session, cli.command);
+    let report = session.opened_context().map(|ctx| ctx.validation_report());
+    drop(session);
+    if let Some(report) = report {
+        assert_eq!(report.problems(), 0, "validation reported {report:?}");
+    }
+    result
 }
 
 /// A lattice file with translations, rotations and scales on many CVs (deterministic).

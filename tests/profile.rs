@@ -244,3 +244,40 @@ fn bad_options_fail_before_writing() {
     }
     common::finish_clean(ctx);
 }
+
+/// A short soak in its own process (other tests' threads would move this one's memory): after
+/// the warm-up, resident memory stays flat, and validation and the allocator stay silent.
+#[test]
+fn resident_memory_stays_flat_through_a_long_profile() {
+    if common::gpu().is_none() {
+        return;
+    }
+    let dir = temp_dir("soak");
+    let output = common::crusher_command()
+        .args([
+            "-q",
+            "profile",
+            "--scene",
+            "lander",
+            "--modes",
+            "top4,exact",
+            "--frames",
+            "1500",
+            "--warmup",
+            "50",
+            "--size",
+            "96x72",
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    common::assert_clean_run(&output);
+    let profile = json(&dir.join("profile.json"));
+    let memory = &profile["memory"];
+    let after_warmup = memory["after_warmup_kib"].as_f64().unwrap();
+    let end = memory["end_kib"].as_f64().unwrap();
+    let growth = (end / after_warmup - 1.0) * 100.0;
+    assert!(growth < 5.0, "resident memory grew {growth:.2}%: {memory}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

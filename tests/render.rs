@@ -148,7 +148,7 @@ fn outlines_and_shade_tables_change_the_image() {
 fn bad_render_input_is_a_clear_error() {
     // None of these need a device: they fail before one is opened.
     let session = Session::new(crusher::cli::GpuArgs {
-        validate: false,
+        validate: true,
         device: None,
     });
     let cases: &[(&[&str], &str)] = &[

@@ -5,7 +5,6 @@
 mod common;
 
 use std::path::PathBuf;
-use std::process::Command;
 
 use clap::Parser as _;
 use crusher::cli::{Cli, Session};
@@ -100,7 +99,7 @@ fn output_does_not_depend_on_thread_counts() {
     let dir = temp_dir("threads");
     let run = |threads: Option<&str>, name: &str| {
         let out = dir.join(name);
-        let mut command = Command::new(env!("CARGO_BIN_EXE_crusher"));
+        let mut command = common::crusher_command();
         command.args([
             "-q",
             "animate",
@@ -120,8 +119,7 @@ fn output_does_not_depend_on_thread_counts() {
                 .env("LP_NUM_THREADS", threads)
                 .env("RAYON_NUM_THREADS", threads);
         }
-        let status = command.status().unwrap();
-        assert!(status.success());
+        common::assert_clean_run(&command.output().unwrap());
         out
     };
     let a = run(Some("1"), "one");

@@ -59,6 +59,7 @@ pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
         }
         scene.fps = fps;
     }
+    scene.check_frame_count("--frames", scene.frames)?;
     let overrides = PlayerOverrides {
         size: args.size.map(|s| [s.width, s.height]),
         settings: if args.blend.given() {

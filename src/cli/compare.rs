@@ -96,6 +96,10 @@ pub fn run(session: &Session, args: &CompareArgs) -> Result<()> {
         modes.insert(0, reference);
     }
     let scene = Scene::load(spec)?;
+    match args.frames {
+        Some(range) => scene.check_frame("--frames", range.last)?,
+        None => scene.check_frame("--frame", args.frame)?,
+    }
     let normals = args.normals.unwrap_or(scene.settings.normals);
     let explicit_normals = args.normals.is_some();
     let settings_of = move |blend: BlendMode| {

@@ -33,7 +33,7 @@ pub enum Backend {
 /// `crusher deform`.
 #[derive(Debug, Clone, Args)]
 pub struct DeformArgs {
-    /// OBJ model to deform.
+    /// OBJ model to deform (or `builtin:taxi`, `builtin:arm`).
     #[arg(long)]
     pub model: PathBuf,
     /// Lattice JSON file (see the docs of the format), or `lander` for the demo's lattice at rest.
@@ -84,8 +84,17 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
     // Start rayon's workers now, while the file is read, not inside the timed deformation.
     rayon::spawn(|| {});
     check_obj_path(&args.out)?;
-    let text = mesh::read_text(&args.model)?;
-    let loaded = mesh::load_obj_from_text(&args.model, &text)?;
+    if args.repeat == 0 {
+        return Err(Error::Invalid("--repeat 0: deform at least once".into()));
+    }
+    let (text, loaded) = match crate::assets::builtin_obj_text(&args.model) {
+        Some(text) => (text, crate::assets::load_model(&args.model)?),
+        None => {
+            let text = mesh::read_text(&args.model)?;
+            let loaded = mesh::load_obj_from_text(&args.model, &text)?;
+            (text, loaded)
+        }
+    };
     let scan = &loaded.scan;
     let source = args.lattice.display().to_string();
     let (lattice, palette) =

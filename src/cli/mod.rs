@@ -99,6 +99,11 @@ impl Session {
         session
     }
 
+    /// The Vulkan context if a command has opened it.
+    pub fn opened_context(&self) -> Option<&Arc<Context>> {
+        self.context.get()
+    }
+
     /// The Vulkan context, opened now if it is not yet.
     pub fn context(&self) -> Result<&Arc<Context>> {
         if let Some(ctx) = self.context.get() {
@@ -107,7 +112,7 @@ impl Session {
         let ctx = Context::new(&ContextDesc::from_env(
             self.gpu.validate,
             self.gpu.device.clone(),
-        ))?;
+        )?)?;
         Ok(self.context.get_or_init(|| ctx))
     }
 }

@@ -12,7 +12,9 @@ use crate::ffd::BlendMode;
 use crate::mesh::generate;
 use crate::player::{Player, PlayerOverrides};
 use crate::render::{DeformSettings, FrameOutput, FullPath};
-use crate::report::profile::{self, Environment, Profile, Sample, SkippedMode, SweepPoint};
+use crate::report::profile::{
+    self, Environment, MemoryUse, Profile, Sample, SkippedMode, SweepPoint,
+};
 use crate::scene::Scene;
 use crate::{Error, Result, output};
 
@@ -202,6 +204,7 @@ fn load_scene(args: &ProfileArgs) -> Result<Scene> {
         }
         scene.fps = fps;
     }
+    scene.check_frame_count("--frames", args.frames + args.warmup)?;
     Ok(scene)
 }
 
@@ -319,7 +322,11 @@ fn measure(
         )));
     }
     let modes = &runnable;
-    let mut samples = Vec::with_capacity(frames * modes.len());
+    // The sample table is written in full before the first frame, so its pages are resident
+    // from the start: the memory growth the profile reports is the renderer's, not its own.
+    let mut samples = vec![Sample::default(); frames * modes.len()];
+    let mut recorded = 0;
+    let mut memory: Option<MemoryUse> = None;
     for k in 0..frames + warmup {
         let played = player.advance(k)?;
         for (m, (_, mode)) in modes.iter().enumerate() {
@@ -341,7 +348,7 @@ fn measure(
             let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
             let simulate = ms(played.simulate);
             let palette = ms(played.palette);
-            samples.push(Sample {
+            samples[recorded] = Sample {
                 frame: k,
                 mode: m,
                 ms: [
@@ -361,11 +368,31 @@ fn measure(
                 surface_vertices: t.surface_vertices,
                 overlay_vertices: t.overlay_vertices,
                 gpu_ms: t.gpu_ms,
-            });
+            };
+            recorded += 1;
         }
         progress.inc(1);
+        // Resident memory after the warm-up, then every 64 frames and after the last: a soak
+        // run shows growth here (reading /proc costs microseconds, outside the timed phases).
+        let last = k + 1 == frames + warmup;
+        if k + 1 == warmup.max(1) {
+            memory = resident_kib().map(|kib| MemoryUse {
+                after_warmup_kib: kib,
+                peak_kib: kib,
+                end_kib: kib,
+            });
+        } else if let Some(m) = memory.as_mut()
+            && (k % 64 == 0 || last)
+            && let Some(kib) = resident_kib()
+        {
+            m.peak_kib = m.peak_kib.max(kib);
+            if last {
+                m.end_kib = kib;
+            }
+        }
     }
     progress.finish_and_clear();
+    samples.truncate(recorded);
     let names: Vec<String> = modes.iter().map(|(n, _)| n.clone()).collect();
     let info = &ctx.info;
     let timestamps = if profiling.timestamps {
@@ -394,6 +421,14 @@ fn measure(
         cache_after,
         modes: Profile::summarise(&names, &samples),
         skipped,
+        memory,
         samples,
     })
+}
+
+/// The process's resident set size in KiB (`VmRSS` in /proc/self/status), where Linux has it.
+fn resident_kib() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
 }

@@ -180,6 +180,7 @@ pub fn run(session: &Session, args: &RenderArgs) -> Result<()> {
 /// options are given.
 fn render_scene(session: &Session, args: &RenderArgs, spec: &str, started: Instant) -> Result<()> {
     let scene = Scene::load(spec)?;
+    scene.check_frame("--frame", args.frame)?;
     if args.frame >= scene.frames {
         log::warn!(
             "frame {} is past the scene's {} frames; the simulation runs on",

@@ -7,7 +7,8 @@
 //!  "cvs": [{"translate": [0, -1, 0], "rotate": [0, 0, 0, 1], "scale": [1, 1, 1]}]}
 //! ```
 //!
-//! Every field is optional. `dims` defaults to 4x4x4. `box` defaults to the mesh bounds, grown
+//! Every field is optional. `dims` defaults to 4x4x4. `box` (which must have depth on every
+//! axis) defaults to the mesh bounds, grown
 //! by `padding` (a fraction of the diagonal) and aligned with the mesh's principal axes when
 //! `"align": "principal"`; `box.rotate` (a quaternion x, y, z, w) rotates an explicit box's frame.
 //! `outside` is `clamp` (default), `extrapolate` or `lander`. `"preset": "lander"` starts from
@@ -20,7 +21,7 @@ use std::path::Path;
 use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
-use super::lattice::{BoxFit, Lattice, LatticeBox, OutsidePolicy};
+use super::lattice::{BoxFit, Lattice, LatticeBox, OutsidePolicy, min_extent};
 use super::palette::{CvTransform, Palette};
 use crate::{Error, Result};
 
@@ -133,6 +134,23 @@ impl LatticeFile {
         if let Some(b) = &self.bounds {
             check_finite(source, "box.min", &b.min)?;
             check_finite(source, "box.max", &b.max)?;
+            // A fitted box widens a flat mesh's axis (see `Lattice::new`), but an explicit box
+            // without depth is a mistake: it would flatten the whole mesh onto one plane.
+            let (min, max) = (DVec3::from(b.min), DVec3::from(b.max));
+            let extent = max - min;
+            for (axis, name) in ["x", "y", "z"].iter().enumerate() {
+                if extent[axis] >= 0.0 && extent[axis] < 0.5 * min_extent(extent.max_element()) {
+                    return Err(Error::field(
+                        source,
+                        "box",
+                        format!(
+                            "no depth along {name} (min.{name} = {}, max.{name} = {}); \
+                             give the box a size on every axis",
+                            min[axis], max[axis]
+                        ),
+                    ));
+                }
+            }
             let rotation = match b.rotate {
                 Some(q) => quaternion(source, "box.rotate", q)?,
                 None => DQuat::IDENTITY,
@@ -296,6 +314,7 @@ mod tests {
             (r#"{"cvs": [{"rotate": [0, 0, 0, 0]}]}"#, "cvs[0].rotate"),
             (r#"{"box": {"min": [0, 0, 0], "max": [1, 1]}}"#, "box.max"),
             (r#"{"box": {"min": [2, 0, 0], "max": [1, 1, 1]}}"#, "box"),
+            (r#"{"box": {"min": [0, 0, 0], "max": [1, 0, 1]}}"#, "box"),
             (r#"{"outside": "wrap"}"#, "outside"),
             (r#"{"cvs": [{"scale": [1, 1, 1e999]}]}"#, "cvs[0].scale"),
             ("[1, 2", "line 1"),

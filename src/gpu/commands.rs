@@ -85,6 +85,11 @@ impl CommandRing {
             device
                 .reset_fences(&[self.fence])
                 .map_err(Error::vk("vkResetFences"))?;
+            // An injected device loss replaces the submission, so nothing is left queued.
+            self.ctx
+                .faults
+                .submit()
+                .map_err(Error::vk("vkQueueSubmit2"))?;
             let queue = self.ctx.queue();
             device
                 .queue_submit2(*queue, &submit, self.fence)
@@ -107,7 +112,8 @@ impl CommandRing {
         }
         .map_err(Error::vk("vkWaitForFences"))?;
         self.in_flight = false;
-        Ok(())
+        // An injected device loss comes after the real wait: the GPU really is idle.
+        self.ctx.faults.wait().map_err(Error::vk("vkWaitForFences"))
     }
 
     /// Submits and waits.

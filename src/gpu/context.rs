@@ -19,6 +19,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use ash::vk;
 use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
 
+use super::fault::{FaultInjector, FaultPlan};
 use crate::{Error, Result};
 
 const VALIDATION_LAYER: &CStr = c"VK_LAYER_KHRONOS_validation";
@@ -30,16 +31,20 @@ pub struct ContextDesc {
     pub validation: bool,
     /// Pick the first device whose name contains this (case-insensitive).
     pub device_filter: Option<String>,
+    /// A fault to inject, for testing error paths (see [`super::fault`]).
+    pub fault: Option<FaultPlan>,
 }
 
 impl ContextDesc {
-    /// Validation on when `validation` is set or `CRUSHER_VALIDATE=1` is in the environment.
-    pub fn from_env(validation: bool, device_filter: Option<String>) -> Self {
+    /// Validation on when `validation` is set or `CRUSHER_VALIDATE=1` is in the environment;
+    /// a fault injected when `CRUSHER_INJECT_FAULT` asks for one.
+    pub fn from_env(validation: bool, device_filter: Option<String>) -> Result<Self> {
         let env = std::env::var("CRUSHER_VALIDATE").is_ok_and(|v| v == "1");
-        Self {
+        Ok(Self {
             validation: validation || env,
             device_filter,
-        }
+            fault: FaultPlan::from_env()?,
+        })
     }
 }
 
@@ -71,6 +76,7 @@ pub struct Limits {
     pub max_vertex_input_bindings: u32,
     pub max_push_constants_size: u32,
     pub max_compute_work_group_count_x: u32,
+    pub max_compute_work_group_count_y: u32,
     pub max_compute_work_group_invocations: u32,
     pub optimal_buffer_copy_row_pitch_alignment: u64,
     pub min_uniform_buffer_offset_alignment: u64,
@@ -138,6 +144,7 @@ pub struct Context {
     debug: Option<DebugMessenger>,
     /// The messenger's user data points into this Arc, which outlives the messenger.
     report: Arc<ValidationReport>,
+    pub(crate) faults: FaultInjector,
     pub(crate) instance: ash::Instance,
     _entry: ash::Entry,
 }
@@ -236,7 +243,7 @@ impl Context {
             entry,
         };
         let chosen = partial.choose_device(desc.device_filter.as_deref())?;
-        partial.open(chosen, report)
+        partial.open(chosen, report, FaultInjector::new(desc.fault))
     }
 
     /// The device-level function table.
@@ -249,6 +256,17 @@ impl Context {
         self.allocator
             .lock()
             .unwrap_or_else(|poisoned| poisoned.into_inner())
+    }
+
+    /// Allocates memory, or says why not (an injected fault counts as the allocator's answer).
+    pub(crate) fn allocate(
+        &self,
+        desc: &gpu_allocator::vulkan::AllocationCreateDesc<'_>,
+    ) -> std::result::Result<gpu_allocator::vulkan::Allocation, String> {
+        if let Some(reason) = self.faults.allocation() {
+            return Err(reason);
+        }
+        self.allocator().allocate(desc).map_err(|e| e.to_string())
     }
 
     /// Locks the queue for a submission.
@@ -418,6 +436,7 @@ impl PartialInstance {
             max_vertex_input_bindings: l.max_vertex_input_bindings,
             max_push_constants_size: l.max_push_constants_size,
             max_compute_work_group_count_x: l.max_compute_work_group_count[0],
+            max_compute_work_group_count_y: l.max_compute_work_group_count[1],
             max_compute_work_group_invocations: l.max_compute_work_group_invocations,
             optimal_buffer_copy_row_pitch_alignment: l.optimal_buffer_copy_row_pitch_alignment,
             min_uniform_buffer_offset_alignment: l.min_uniform_buffer_offset_alignment,
@@ -457,7 +476,12 @@ impl PartialInstance {
         })
     }
 
-    fn open(mut self, chosen: ChosenDevice, report: Arc<ValidationReport>) -> Result<Arc<Context>> {
+    fn open(
+        mut self,
+        chosen: ChosenDevice,
+        report: Arc<ValidationReport>,
+        faults: FaultInjector,
+    ) -> Result<Arc<Context>> {
         let priorities = [1.0f32];
         let queue_infos = [vk::DeviceQueueCreateInfo::default()
             .queue_family_index(chosen.queue_family)
@@ -526,6 +550,7 @@ impl PartialInstance {
             info: chosen.info,
             debug,
             report,
+            faults,
             instance,
             _entry: entry,
         }))

@@ -75,7 +75,6 @@ impl Buffer {
         // SAFETY: `raw` was just created on this device.
         let requirements = unsafe { ctx.device.get_buffer_memory_requirements(raw) };
         let allocation = ctx
-            .allocator()
             .allocate(&AllocationCreateDesc {
                 name,
                 requirements,
@@ -88,7 +87,7 @@ impl Buffer {
                 unsafe { ctx.device.destroy_buffer(raw, None) };
                 Error::Allocation {
                     what: format!("buffer `{name}` ({} bytes)", desc.size),
-                    reason: e.to_string(),
+                    reason: e,
                 }
             })?;
         let buffer = Self {
@@ -273,7 +272,6 @@ impl Image {
         // SAFETY: `raw` was just created on this device.
         let requirements = unsafe { ctx.device.get_image_memory_requirements(raw) };
         let allocation = ctx
-            .allocator()
             .allocate(&AllocationCreateDesc {
                 name,
                 requirements,
@@ -289,7 +287,7 @@ impl Image {
                         "image `{name}` ({}x{})",
                         desc.extent.width, desc.extent.height
                     ),
-                    reason: e.to_string(),
+                    reason: e,
                 }
             })?;
         let mut image = Self {

@@ -14,6 +14,7 @@
 
 pub mod commands;
 pub mod context;
+pub mod fault;
 pub mod memory;
 pub mod pipeline;
 pub mod query;
@@ -21,6 +22,7 @@ pub mod sync;
 
 pub use commands::CommandRing;
 pub use context::{Context, ContextDesc, DeviceInfo, Limits, ValidationReport};
+pub use fault::{FaultPlan, FaultPoint};
 pub use memory::{Buffer, BufferDesc, Image, ImageDesc};
 pub use pipeline::{
     DescriptorPool, DescriptorSetLayout, GraphicsPipelineDesc, Pipeline, PipelineLayout, Sampler,

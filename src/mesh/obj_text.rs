@@ -107,6 +107,10 @@ pub fn scan(path: &Path, text: &str) -> Result<ObjScan> {
     Ok(scan)
 }
 
+/// The largest coordinate magnitude accepted: squares and sums of squares of f32 values up to
+/// this stay finite, so lengths, bounds and lattice fits never overflow.
+pub const MAX_COORDINATE: f64 = 1e18;
+
 fn parse_triple<'a>(
     path: &Path,
     line: usize,
@@ -130,6 +134,15 @@ fn parse_triple<'a>(
                 path,
                 line,
                 format!("`{keyword}`: `{word}` is not a finite number"),
+            ));
+        }
+        if number.abs() > MAX_COORDINATE {
+            return Err(Error::parse(
+                path,
+                line,
+                format!(
+                    "`{keyword}`: `{word}` is beyond ±{MAX_COORDINATE:e} (crusher deforms and draws in f32)"
+                ),
             ));
         }
         *slot = number;
@@ -309,6 +322,16 @@ mod tests {
         assert_eq!(scan.short_faces, vec![6]);
         assert_eq!(scan.normal_first_position, vec![Some(0)]);
         assert!(scan.normal_shared[0]);
+    }
+
+    #[test]
+    fn coordinates_beyond_f32_range_are_errors() {
+        let err = scan(Path::new("t.obj"), "v 0 0 0\nv 1e39 0 0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("t.obj:2") && err.contains("1e39"), "{err}");
+        assert!(scan(Path::new("t.obj"), "vn 0 -2e18 0\n").is_err());
+        assert!(scan(Path::new("t.obj"), "v 1e18 -1e18 0\n").is_ok());
     }
 
     #[test]

@@ -726,7 +726,14 @@ impl Renderer {
         }
         let vertex_count = mesh.vertex_count;
         let push = ComputePush { vertex_count };
-        let groups = vertex_count.div_ceil(64);
+        let limits = &self.ctx.info.limits;
+        let groups = dispatch_grid(
+            vertex_count,
+            [
+                limits.max_compute_work_group_count_x,
+                limits.max_compute_work_group_count_y,
+            ],
+        )?;
         let device = self.ctx.device().clone();
         let uses_buffer = settings.draws_deformed_buffer();
         if uses_buffer && settings.blend != BlendMode::Cpu {
@@ -757,7 +764,7 @@ impl Renderer {
                     0,
                     bytemuck::bytes_of(&push),
                 );
-                device.cmd_dispatch(cmd, groups, 1, 1);
+                device.cmd_dispatch(cmd, groups[0], groups[1], 1);
             }
         }
         if settings.normals == NormalMode::Recompute {
@@ -792,7 +799,7 @@ impl Renderer {
                     0,
                     bytemuck::bytes_of(&push),
                 );
-                device.cmd_dispatch(cmd, groups, 1, 1);
+                device.cmd_dispatch(cmd, groups[0], groups[1], 1);
             }
         }
         if uses_buffer {
@@ -1147,6 +1154,23 @@ struct PreparedDeform {
 
 /// The article's path: deform on the CPU straight into the mapped vertex buffer (a skinned
 /// mesh through its exact layered deformation).
+/// The compute grid for one invocation per vertex in groups of 64: a row of up to
+/// `maxComputeWorkGroupCount[0]` groups, and as many rows as needed (the shaders index
+/// `x + y · row`), so meshes past 4 million vertices stay within the limit.
+fn dispatch_grid(vertex_count: u32, max_groups: [u32; 2]) -> Result<[u32; 2]> {
+    let groups = vertex_count.div_ceil(64).max(1);
+    let row = max_groups[0].max(1);
+    let rows = groups.div_ceil(row);
+    if rows > max_groups[1] {
+        return Err(Error::Limit(format!(
+            "{vertex_count} vertices need {rows} rows of {row} compute groups, more than the \
+             device's maxComputeWorkGroupCount[1] of {}",
+            max_groups[1]
+        )));
+    }
+    Ok([groups.min(row), rows])
+}
+
 fn cpu_deform(draw: &mut DeformDraw) -> Result<()> {
     let mesh = &mut *draw.mesh;
     let lattice = mesh.lattice;
@@ -1376,5 +1400,30 @@ pub fn point_mesh(vertices: &[SurfaceVertex]) -> Mesh {
             name: "default".into(),
             color: crate::mesh::DEFAULT_COLOR,
         }],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::dispatch_grid;
+
+    #[test]
+    fn dispatch_grid_covers_every_vertex_within_the_limits() {
+        assert_eq!(dispatch_grid(1, [65535, 65535]).unwrap(), [1, 1]);
+        assert_eq!(
+            dispatch_grid(64 * 65535, [65535, 65535]).unwrap(),
+            [65535, 1]
+        );
+        // One more vertex than one row holds needs a second row.
+        assert_eq!(
+            dispatch_grid(64 * 65535 + 1, [65535, 65535]).unwrap(),
+            [65535, 2]
+        );
+        for vertices in [5_000_000u32, 16_000_000, u32::MAX] {
+            let [x, y] = dispatch_grid(vertices, [65535, 65535]).unwrap();
+            assert!(x <= 65535 && y <= 65535);
+            assert!(u64::from(x) * u64::from(y) * 64 >= u64::from(vertices));
+        }
+        assert!(dispatch_grid(u32::MAX, [1024, 1024]).is_err());
     }
 }

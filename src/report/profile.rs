@@ -26,7 +26,7 @@ pub const PHASES: [&str; 10] = [
 ];
 
 /// One mode's measurements of one frame, in milliseconds (by [`PHASES`] index).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Default, Serialize)]
 pub struct Sample {
     pub frame: usize,
     pub mode: usize,
@@ -151,8 +151,28 @@ pub struct Profile {
     pub modes: Vec<ModeSummary>,
     /// Modes that cannot run at this size on this device, with the reason (a device limit).
     pub skipped: Vec<SkippedMode>,
+    /// The process's resident memory through the run, where the OS reports it.
+    pub memory: Option<MemoryUse>,
     #[serde(skip)]
     pub samples: Vec<Sample>,
+}
+
+/// Resident memory (the process's RSS) through a profile, in KiB.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct MemoryUse {
+    /// After the warm-up frames (after the first frame when there are none).
+    pub after_warmup_kib: u64,
+    /// The largest of the samples taken through the measured frames.
+    pub peak_kib: u64,
+    /// After the last frame.
+    pub end_kib: u64,
+}
+
+impl MemoryUse {
+    /// Growth from the end of the warm-up to the last frame, in per cent.
+    pub fn growth_percent(&self) -> f64 {
+        (self.end_kib as f64 / self.after_warmup_kib.max(1) as f64 - 1.0) * 100.0
+    }
 }
 
 /// A requested mode left out of a profile.
@@ -274,6 +294,17 @@ impl Profile {
         }
         for s in &self.skipped {
             let _ = writeln!(out, "{:<16} skipped: {}", s.mode, s.reason);
+        }
+        if let Some(m) = self.memory {
+            let mib = |kib: u64| kib as f64 / 1024.0;
+            let _ = writeln!(
+                out,
+                "resident memory: {:.1} MiB after warm-up, {:.1} MiB peak, {:.1} MiB at the end ({:+.2}%)",
+                mib(m.after_warmup_kib),
+                mib(m.peak_kib),
+                mib(m.end_kib),
+                m.growth_percent()
+            );
         }
         let _ = writeln!(out, "\nmedian per phase, ms");
         let _ = write!(out, "{:<16}", "mode");

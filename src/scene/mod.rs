@@ -52,6 +52,10 @@ pub const BUILTIN: [(&str, &str, &str); 4] = [
 /// The scene `crusher animate` plays when none is named.
 pub const DEFAULT_SCENE: &str = "meteor-storm";
 
+/// The longest a scene may run, in simulated seconds: scenes last seconds, and a frame number
+/// past this (a typo, or `--frame 100000000`) would otherwise simulate for hours.
+pub const MAX_SCENE_SECONDS: f64 = 3600.0;
+
 /// How the scene's camera is placed.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum CameraSpec {
@@ -129,6 +133,17 @@ pub fn builtin_list() -> Vec<(&'static str, &'static str)> {
 }
 
 impl Scene {
+    /// Refuses a frame more than [`MAX_SCENE_SECONDS`] into the scene; `option` names the
+    /// option or field that asked for it.
+    pub fn check_frame(&self, option: &str, frame: usize) -> Result<()> {
+        check_frame_time(option, frame, frame, self.fps)
+    }
+
+    /// Refuses `count` frames that would run past [`MAX_SCENE_SECONDS`].
+    pub fn check_frame_count(&self, option: &str, count: usize) -> Result<()> {
+        check_frame_time(option, count, count.saturating_sub(1), self.fps)
+    }
+
     /// A built-in scene by name, or a scene file.
     pub fn load(spec: &str) -> Result<Self> {
         if let Some((name, _, text)) = BUILTIN.iter().find(|(n, _, _)| *n == spec) {
@@ -302,6 +317,8 @@ impl Scene {
                 "must be a positive number",
             ));
         }
+        check_frame_time("frames", a.frames, a.frames - 1, a.fps)
+            .map_err(|e| Error::field(source, "animation.frames", e.to_string()))?;
         Ok(Self {
             name: file.name.clone().unwrap_or_else(|| source.to_string()),
             description: file.description.clone().unwrap_or_default(),
@@ -819,6 +836,18 @@ fn proxies(lattice: &Lattice, mesh: &Mesh, count: usize) -> Proxies {
         lattice.weights(*p, w);
     }
     Proxies { rest, weights }
+}
+
+/// See [`Scene::check_frame`].
+fn check_frame_time(option: &str, shown: usize, frame: usize, fps: f64) -> Result<()> {
+    let seconds = frame as f64 / fps;
+    if seconds > MAX_SCENE_SECONDS {
+        return Err(Error::Invalid(format!(
+            "{option} {shown}: at {fps} fps that runs {seconds:.0} s into the scene; crusher \
+             simulates at most {MAX_SCENE_SECONDS} s"
+        )));
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -18,7 +18,7 @@ pub fn gpu() -> Option<Arc<Context>> {
     let _ = env_logger::builder().is_test(true).try_init();
     match Context::new(&ContextDesc {
         validation: true,
-        device_filter: None,
+        ..ContextDesc::default()
     }) {
         Ok(ctx) => Some(ctx),
         Err(e @ (crusher::Error::NoDevice { .. } | crusher::Error::NoLoader { .. }))
@@ -134,4 +134,32 @@ pub fn assert_golden(name: &str, actual: &image::RgbImage, tolerance: Tolerance)
             diff_path.display()
         );
     }
+}
+
+/// The `crusher` binary with validation on (`CRUSHER_VALIDATE=1`), for tests that run it.
+pub fn crusher_command() -> std::process::Command {
+    let mut command = std::process::Command::new(env!("CARGO_BIN_EXE_crusher"));
+    command.env("CRUSHER_VALIDATE", "1");
+    command
+}
+
+/// The lines of `stderr` that report a problem: errors, and warnings (validation messages and
+/// teardown leaks are logged as one or the other).
+pub fn problem_lines(stderr: &[u8]) -> Vec<String> {
+    String::from_utf8_lossy(stderr)
+        .lines()
+        .filter(|l| l.starts_with("error:") || l.starts_with("warn:"))
+        .map(str::to_string)
+        .collect()
+}
+
+/// Asserts that a `crusher` run succeeded and printed no error or warning.
+pub fn assert_clean_run(output: &std::process::Output) {
+    let problems = problem_lines(&output.stderr);
+    assert!(
+        output.status.success() && problems.is_empty(),
+        "crusher exited with {} and printed:\n{}",
+        output.status,
+        String::from_utf8_lossy(&output.stderr)
+    );
 }
