@@ -33,6 +33,10 @@ fuzz_target!(|data: &[u8]| {
         return;
     };
     assert_eq!(reference.len(), points.len());
+    assert!(
+        reference.iter().all(|p| p.is_finite()),
+        "an accepted lattice deformed a point to a non-finite position"
+    );
     let Ok(fast) = FastDeformer::new(&lattice, &palette) else {
         return;
     };
@@ -47,6 +51,7 @@ fuzz_target!(|data: &[u8]| {
     if fast.deform_into(&rest, NormalMode::Blended, &mut out).is_ok() {
         for v in &out {
             assert!(v.normal.iter().all(|c| c.is_finite()), "non-finite normal");
+            assert!(v.position.iter().all(|c| c.is_finite()), "non-finite position");
         }
     }
     let k = 4.min(lattice.cv_count());

@@ -256,6 +256,18 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
         }
     };
 
+    // The inputs are bounded so this cannot happen; if it ever does, say so rather than write
+    // `inf` or `NaN` into a file other tools will read.
+    if let Some(k) = positions
+        .iter()
+        .zip(&normals)
+        .position(|(p, n)| !(p.is_finite() && n.is_finite()))
+    {
+        return Err(Error::Invalid(format!(
+            "the lattice moves vertex {k} of {} to a non-finite position or normal; nothing was written",
+            args.model.display()
+        )));
+    }
     let v_count = scan.positions.len();
     let new_positions: Vec<[f64; 3]> = positions[..v_count].iter().map(|p| p.to_array()).collect();
     let new_normals: Option<Vec<[f64; 3]>> = rewrite_normals.then(|| {

@@ -132,8 +132,8 @@ impl LatticeFile {
         });
         let dims = self.dims.unwrap_or(lattice.dims);
         if let Some(b) = &self.bounds {
-            check_finite(source, "box.min", &b.min)?;
-            check_finite(source, "box.max", &b.max)?;
+            check_bounded(source, "box.min", &b.min, MAX_TRANSLATE)?;
+            check_bounded(source, "box.max", &b.max, MAX_TRANSLATE)?;
             // A fitted box widens a flat mesh's axis (see `Lattice::new`), but an explicit box
             // without depth is a mistake: it would flatten the whole mesh onto one plane.
             let (min, max) = (DVec3::from(b.min), DVec3::from(b.max));
@@ -200,14 +200,14 @@ impl LatticeFile {
         let mut palette = Palette::identity(lattice);
         for (i, (spec, slot)) in self.cvs.iter().zip(&mut palette.transforms).enumerate() {
             if let Some(t) = spec.translate {
-                check_finite(source, &format!("cvs[{i}].translate"), &t)?;
+                check_bounded(source, &format!("cvs[{i}].translate"), &t, MAX_TRANSLATE)?;
                 slot.translate = DVec3::from(t);
             }
             if let Some(q) = spec.rotate {
                 slot.rotate = quaternion(source, &format!("cvs[{i}].rotate"), q)?;
             }
             if let Some(s) = spec.scale {
-                check_finite(source, &format!("cvs[{i}].scale"), &s)?;
+                check_bounded(source, &format!("cvs[{i}].scale"), &s, MAX_SCALE)?;
                 slot.scale = DVec3::from(s);
             }
         }
@@ -244,6 +244,24 @@ impl LatticeFile {
     /// Pretty JSON text.
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+    }
+}
+
+/// The largest CV translation and scale a file may give: with model coordinates up to
+/// [`crate::mesh::obj_text::MAX_COORDINATE`] (1e18), deformed positions stay far inside f32's
+/// range (3.4e38), so no deformer writes an infinity.
+pub const MAX_TRANSLATE: f64 = 1e18;
+pub const MAX_SCALE: f64 = 1e6;
+
+fn check_bounded(source: &str, field: &str, values: &[f64], bound: f64) -> Result<()> {
+    check_finite(source, field, values)?;
+    match values.iter().find(|v| v.abs() > bound) {
+        Some(v) => Err(Error::field(
+            source,
+            field,
+            format!("{v:e} is beyond ±{bound:e} (crusher deforms and draws in f32)"),
+        )),
+        None => Ok(()),
     }
 }
 
@@ -317,6 +335,11 @@ mod tests {
             (r#"{"box": {"min": [0, 0, 0], "max": [1, 0, 1]}}"#, "box"),
             (r#"{"outside": "wrap"}"#, "outside"),
             (r#"{"cvs": [{"scale": [1, 1, 1e999]}]}"#, "cvs[0].scale"),
+            (
+                r#"{"cvs": [{"translate": [1e39, 0, 0]}]}"#,
+                "cvs[0].translate",
+            ),
+            (r#"{"cvs": [{}, {"scale": [1e30, 1, 1]}]}"#, "cvs[1].scale"),
             ("[1, 2", "line 1"),
         ];
         for (text, field) in cases {
