@@ -405,13 +405,6 @@ impl Player {
                 crate::ffd::NormalMode::Jacobian,
             )?,
         };
-        Ok(positions
-            .iter()
-            .zip(&normals)
-            .map(|(p, n)| SurfaceVertex {
-                position: p.as_vec3().to_array(),
-                normal: n.as_vec3().to_array(),
-            })
-            .collect())
+        Ok(SurfaceVertex::from_f64(&positions, &normals))
     }
 }

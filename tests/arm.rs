@@ -5,26 +5,10 @@
 mod common;
 
 use crusher::ffd::{BlendMode, NormalMode, PruneMode};
-use crusher::mesh::SurfaceVertex;
 use crusher::player::{Player, PlayerOverrides};
 use crusher::render::{DeformSettings, FullPath};
 use crusher::scene::Scene;
-use glam::{DVec3, Vec3};
-
-/// Largest position error (fraction of `diagonal`) and normal angle (radians).
-fn compare(a: &[SurfaceVertex], b: &[SurfaceVertex], diagonal: f64) -> (f64, f64) {
-    let mut position = 0.0f64;
-    let mut angle = 0.0f64;
-    for (a, b) in a.iter().zip(b) {
-        let d = (Vec3::from(a.position) - Vec3::from(b.position)).length() as f64;
-        position = position.max(d / diagonal);
-        let cos = Vec3::from(a.normal)
-            .dot(Vec3::from(b.normal))
-            .clamp(-1.0, 1.0) as f64;
-        angle = angle.max(cos.acos());
-    }
-    (position, angle)
-}
+use glam::DVec3;
 
 fn small() -> PlayerOverrides {
     PlayerOverrides {
@@ -123,9 +107,9 @@ fn gpu_matches_the_layered_cpu_reference_in_every_mode() {
                         .captured
                         .unwrap();
                     let cpu = player.cpu_surface(&settings).unwrap();
-                    let (moved, _) = compare(&gpu, &rest, diagonal);
+                    let (moved, _) = common::max_vertex_error(&gpu, &rest, diagonal);
                     assert!(moved > 0.1, "{context}: the arm did not move ({moved})");
-                    let (position, angle) = compare(&gpu, &cpu, diagonal);
+                    let (position, angle) = common::max_vertex_error(&gpu, &cpu, diagonal);
                     assert!(
                         position < 1e-5,
                         "{context}: position error {position:e} of the diagonal"
@@ -227,7 +211,7 @@ fn joints_mode_draws_a_smooth_approximation_and_its_golden() {
         // Close to the per-vertex FFD, but not equal: the lattice only moves eight joints.
         let joints = player.cpu_surface(&player.settings.clone()).unwrap();
         let exact = player.exact_surface().unwrap();
-        let (error, _) = compare(&joints, &exact, diagonal);
+        let (error, _) = common::max_vertex_error(&joints, &exact, diagonal);
         assert!(
             error > 1e-3 && error < 0.05,
             "joints against exact: {error}"

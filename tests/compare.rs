@@ -4,10 +4,11 @@
 
 mod common;
 
+use common::run_cli as run;
+
 use std::path::{Path, PathBuf};
 
-use clap::Parser as _;
-use crusher::cli::{Cli, Session};
+use crusher::cli::Session;
 use crusher::player::{Player, PlayerOverrides};
 use crusher::scene::Scene;
 
@@ -16,15 +17,6 @@ fn temp_dir(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
-}
-
-fn run(session: &Session, args: &[&str]) -> crusher::Result<()> {
-    let mut argv = vec!["crusher"];
-    argv.extend_from_slice(args);
-    crusher::cli::run_in(
-        session,
-        Cli::try_parse_from(argv).expect("valid arguments").command,
-    )
 }
 
 fn json(path: &Path) -> serde_json::Value {

@@ -4,11 +4,12 @@
 
 mod common;
 
+use common::run_cli as run;
+
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use clap::Parser as _;
-use crusher::cli::{Cli, Session};
+use crusher::cli::Session;
 use crusher::gpu::{Context, ContextDesc, FaultPlan};
 
 fn temp_dir(name: &str) -> PathBuf {
@@ -28,15 +29,6 @@ fn faulty_gpu(plan: &str) -> Option<Arc<Context>> {
             ..ContextDesc::default()
         })
         .expect("a validated context"),
-    )
-}
-
-fn run(session: &Session, args: &[&str]) -> crusher::Result<()> {
-    let mut argv = vec!["crusher"];
-    argv.extend_from_slice(args);
-    crusher::cli::run_in(
-        session,
-        Cli::try_parse_from(argv).expect("valid arguments").command,
     )
 }
 

@@ -8,7 +8,7 @@ mod common;
 use crusher::ffd::{
     BlendMode, BoxFit, CvTransform, Lattice, NormalMode, OutsidePolicy, Palette, PruneMode,
 };
-use crusher::mesh::{Mesh, SurfaceVertex};
+use crusher::mesh::Mesh;
 use crusher::render::{
     DeformSettings, DeformableMesh, FullPath, Renderer, TargetDesc, capture_with, cpu_reference,
 };
@@ -67,21 +67,6 @@ fn normal_modes(blend: BlendMode) -> Vec<NormalMode> {
     modes
 }
 
-/// Largest position error over the diagonal, and largest normal angle in radians.
-fn compare(gpu: &[SurfaceVertex], cpu: &[SurfaceVertex], diagonal: f64) -> (f64, f64) {
-    let mut position = 0.0f64;
-    let mut angle = 0.0f64;
-    for (g, c) in gpu.iter().zip(cpu) {
-        let dp = (Vec3::from(g.position) - Vec3::from(c.position)).length() as f64;
-        position = position.max(dp / diagonal);
-        let dot = Vec3::from(g.normal)
-            .dot(Vec3::from(c.normal))
-            .clamp(-1.0, 1.0) as f64;
-        angle = angle.max(dot.acos());
-    }
-    (position, angle)
-}
-
 fn check_mesh(name: &str, mesh: &Mesh, seeds: &[(u64, bool)], full: bool) {
     let Some(ctx) = common::gpu() else { return };
     {
@@ -132,9 +117,11 @@ fn check_mesh(name: &str, mesh: &Mesh, seeds: &[(u64, bool)], full: bool) {
                             capture_with(&mut renderer, &mut deformable, &palette, &[], settings)
                                 .unwrap();
                         let cpu = cpu_reference(&deformable, &palette, &[], &settings).unwrap();
-                        let (position, angle) = compare(&gpu, &cpu, lattice.diagonal());
+                        let (position, angle) =
+                            common::max_vertex_error(&gpu, &cpu, lattice.diagonal());
                         // The comparison means something only if the surface really moved.
-                        let (moved, turned) = compare(&gpu, &deformable.rest, lattice.diagonal());
+                        let (moved, turned) =
+                            common::max_vertex_error(&gpu, &deformable.rest, lattice.diagonal());
                         assert!(
                             moved > 1e-3,
                             "{name} {blend}: the GPU output did not move ({moved:e})"

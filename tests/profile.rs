@@ -4,24 +4,16 @@
 
 mod common;
 
+use common::run_cli as run;
+
 use std::path::{Path, PathBuf};
 
-use clap::Parser as _;
-use crusher::cli::{Cli, Session};
+use crusher::cli::Session;
 
 fn temp_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("crusher-profile-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     dir
-}
-
-fn run(session: &Session, args: &[&str]) -> crusher::Result<()> {
-    let mut argv = vec!["crusher"];
-    argv.extend_from_slice(args);
-    crusher::cli::run_in(
-        session,
-        Cli::try_parse_from(argv).expect("valid arguments").command,
-    )
 }
 
 fn json(path: &Path) -> serde_json::Value {

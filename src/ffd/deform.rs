@@ -510,14 +510,7 @@ mod tests {
     }
 
     fn to_surface(points: &[DVec3], normals: &[DVec3]) -> Vec<SurfaceVertex> {
-        points
-            .iter()
-            .zip(normals)
-            .map(|(p, n)| SurfaceVertex {
-                position: p.as_vec3().to_array(),
-                normal: n.as_vec3().to_array(),
-            })
-            .collect()
+        SurfaceVertex::from_f64(points, normals)
     }
 
     #[test]

@@ -10,6 +10,9 @@
 //! the CPU waits on the ring's fence before reusing anything the GPU touched. Barriers inside a
 //! command buffer are built from the access table in [`sync`].
 //!
+//! Failure: every Vulkan error becomes an [`crate::Error`] naming the call; [`fault`] can inject
+//! an allocation failure or a device loss to test those paths without leaving work in flight.
+//!
 //! The render layer records commands with these objects; the domain modules never see Vulkan.
 
 pub mod commands;

@@ -61,6 +61,20 @@ pub struct SurfaceVertex {
     pub normal: [f32; 3],
 }
 
+impl SurfaceVertex {
+    /// Vertices from f64 positions and normals (a reference deformer's output), paired in order.
+    pub fn from_f64(positions: &[glam::DVec3], normals: &[glam::DVec3]) -> Vec<Self> {
+        positions
+            .iter()
+            .zip(normals)
+            .map(|(p, n)| Self {
+                position: p.as_vec3().to_array(),
+                normal: n.as_vec3().to_array(),
+            })
+            .collect()
+    }
+}
+
 /// A drawable, validated triangle mesh.
 #[derive(Debug, Clone)]
 pub struct Mesh {

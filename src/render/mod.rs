@@ -1213,14 +1213,7 @@ fn layered_surface(
         .collect();
     let (positions, normals) =
         rig.deform_reference(&mesh.lattice, &composed, &points, &rest_normals, normals)?;
-    Ok(positions
-        .iter()
-        .zip(&normals)
-        .map(|(p, n)| SurfaceVertex {
-            position: p.as_vec3().to_array(),
-            normal: n.as_vec3().to_array(),
-        })
-        .collect())
+    Ok(SurfaceVertex::from_f64(&positions, &normals))
 }
 
 /// Deforms `rest` on the CPU with the semantics of the GPU `mode` (pruned weights packed the

@@ -478,26 +478,12 @@ pub fn bone_box(
 mod tests {
     use super::*;
     use crate::ffd::{CvTransform, LatticeBox};
-    use crate::skeleton::{Bone, BoneKey};
+    use crate::skeleton::BoneKey;
     use glam::DQuat;
 
     /// Upper arm x 0..3 (the lattice bone), forearm 3..6, and points along and around both.
     fn rig() -> (LayeredRig, Lattice, Vec<DVec3>) {
-        let mut skeleton = Skeleton::new(vec![
-            Bone {
-                name: "upper".into(),
-                parent: None,
-                head: DVec3::ZERO,
-                tail: DVec3::new(3.0, 0.0, 0.0),
-            },
-            Bone {
-                name: "fore".into(),
-                parent: Some(0),
-                head: DVec3::new(3.0, 0.0, 0.0),
-                tail: DVec3::new(6.0, 0.0, 0.0),
-            },
-        ])
-        .unwrap();
+        let mut skeleton = crate::skeleton::tests::arm();
         skeleton
             .add_key(
                 0,

@@ -326,11 +326,11 @@ pub fn euler_degrees(angles: [f64; 3]) -> DQuat {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// Shoulder at the origin, upper arm along +x to the elbow at 3, forearm to 6.
-    fn arm() -> Skeleton {
+    pub(crate) fn arm() -> Skeleton {
         Skeleton::new(vec![
             Bone {
                 name: "upper".into(),

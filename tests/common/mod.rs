@@ -163,3 +163,33 @@ pub fn assert_clean_run(output: &std::process::Output) {
         String::from_utf8_lossy(&output.stderr)
     );
 }
+
+/// The largest position distance between paired vertices as a fraction of `diagonal`, and the
+/// largest angle between their normals in radians.
+pub fn max_vertex_error(
+    a: &[crusher::mesh::SurfaceVertex],
+    b: &[crusher::mesh::SurfaceVertex],
+    diagonal: f64,
+) -> (f64, f64) {
+    use glam::Vec3;
+    let mut position = 0.0f64;
+    let mut angle = 0.0f64;
+    for (a, b) in a.iter().zip(b) {
+        let distance = (Vec3::from(a.position) - Vec3::from(b.position)).length() as f64;
+        position = position.max(distance / diagonal);
+        let cos = Vec3::from(a.normal)
+            .dot(Vec3::from(b.normal))
+            .clamp(-1.0, 1.0) as f64;
+        angle = angle.max(cos.acos());
+    }
+    (position, angle)
+}
+
+/// Runs `crusher ARGS...` in this process on `session`.
+pub fn run_cli(session: &crusher::cli::Session, args: &[&str]) -> crusher::Result<()> {
+    use clap::Parser as _;
+    let mut argv = vec!["crusher"];
+    argv.extend_from_slice(args);
+    let cli = crusher::cli::Cli::try_parse_from(argv).expect("valid arguments");
+    crusher::cli::run_in(session, cli.command)
+}
