@@ -10,25 +10,80 @@ use std::path::{Path, PathBuf};
 
 use crate::{Error, Result};
 
+/// A file written in place of `path`: bytes go to the temporary sibling, [`AtomicFile::commit`]
+/// flushes, syncs and renames it over `path`, and dropping it uncommitted removes it. For outputs
+/// written piece by piece (the GIF, one frame at a time).
+pub struct AtomicFile {
+    path: PathBuf,
+    temporary: PathBuf,
+    writer: Option<BufWriter<fs::File>>,
+}
+
+impl AtomicFile {
+    /// Starts writing `path`.
+    pub fn create(path: &Path) -> Result<Self> {
+        let temporary = temporary_sibling(path)?;
+        let file = fs::File::create(&temporary).map_err(|e| write_error(path, e))?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            temporary,
+            writer: Some(BufWriter::new(file)),
+        })
+    }
+
+    /// Finishes the file and puts it in place.
+    pub fn commit(mut self) -> Result<()> {
+        let result = (|| -> std::io::Result<()> {
+            let writer = self
+                .writer
+                .take()
+                .ok_or_else(|| std::io::Error::other("closed"))?;
+            let file = writer.into_inner().map_err(|e| e.into_error())?;
+            file.sync_all()?;
+            fs::rename(&self.temporary, &self.path)
+        })();
+        result.map_err(|e| write_error(&self.path, e))
+    }
+}
+
+impl Write for AtomicFile {
+    fn write(&mut self, bytes: &[u8]) -> std::io::Result<usize> {
+        match self.writer.as_mut() {
+            Some(writer) => writer.write(bytes),
+            None => Err(std::io::Error::other("the file is closed")),
+        }
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        match self.writer.as_mut() {
+            Some(writer) => writer.flush(),
+            None => Ok(()),
+        }
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        // Uncommitted (an error, or a commit that failed): nothing may look complete. After a
+        // commit the temporary name is gone and this does nothing.
+        drop(self.writer.take());
+        let _ = fs::remove_file(&self.temporary);
+    }
+}
+
+fn write_error(path: &Path, source: std::io::Error) -> Error {
+    let reason = std::io::Error::new(source.kind(), format!("cannot write it: {source}"));
+    Error::io(path, reason)
+}
+
 /// Writes `path` atomically: `fill` writes the whole contents into a buffered temporary file.
 pub fn write_atomically(
     path: &Path,
     fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
 ) -> Result<()> {
-    let temporary = temporary_sibling(path)?;
-    let result = (|| -> std::io::Result<()> {
-        let file = fs::File::create(&temporary)?;
-        let mut writer = BufWriter::new(file);
-        fill(&mut writer)?;
-        let file = writer.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        fs::rename(&temporary, path)
-    })();
-    result.map_err(|source| {
-        let _ = fs::remove_file(&temporary);
-        let reason = std::io::Error::new(source.kind(), format!("cannot write it: {source}"));
-        Error::io(path, reason)
-    })
+    let mut file = AtomicFile::create(path)?;
+    fill(&mut file).map_err(|e| write_error(path, e))?;
+    file.commit()
 }
 
 /// Writes `bytes` to `path` atomically.
@@ -115,6 +170,26 @@ mod tests {
         );
         write_bytes(&target, b"whole").unwrap();
         assert_eq!(fs::read(&target).unwrap(), b"whole");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_streamed_file_appears_only_when_committed() {
+        let dir = std::env::temp_dir().join(format!("crusher-atomic-{}", std::process::id()));
+        fs::create_dir_all(&dir).unwrap();
+        let target = dir.join("stream.gif");
+        {
+            let mut file = AtomicFile::create(&target).unwrap();
+            file.write_all(b"first half").unwrap();
+            // Dropped without a commit: an error part-way through.
+        }
+        assert_eq!(fs::read_dir(&dir).unwrap().count(), 0, "something was left");
+        let mut file = AtomicFile::create(&target).unwrap();
+        file.write_all(b"whole").unwrap();
+        assert!(!target.exists(), "visible before the commit");
+        file.commit().unwrap();
+        assert_eq!(fs::read(&target).unwrap(), b"whole");
+        assert_eq!(fs::read_dir(&dir).unwrap().count(), 1);
         fs::remove_dir_all(&dir).unwrap();
     }
 

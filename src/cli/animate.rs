@@ -88,7 +88,17 @@ pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
         .progress_chars("=> "),
     );
     progress.set_message(name.clone());
-    let mut gif_frames = Vec::new();
+    // The GIF is encoded frame by frame into its temporary file (holding every frame would
+    // take gigabytes for a long animation) and put in place after the last frame.
+    let mut gif = if args.no_gif {
+        None
+    } else {
+        Some(output::AtomicFile::create(&args.out.join("animation.gif"))?)
+    };
+    let mut gif_encoder = match gif.as_mut() {
+        Some(file) => Some(gif_encoder(file)?),
+        None => None,
+    };
     for k in 0..frames {
         player.advance(k)?;
         let image = player.render(false)?.image;
@@ -99,16 +109,16 @@ pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
                 player.lattice_json().as_bytes(),
             )?;
         }
-        if !args.no_gif {
-            gif_frames.push(image);
+        if let Some(encoder) = gif_encoder.as_mut() {
+            add_gif_frame(encoder, image, fps)?;
         }
         progress.inc(1);
     }
     progress.finish_and_clear();
-    if !args.no_gif {
-        let gif_path = args.out.join("animation.gif");
-        let bytes = encode_gif(&gif_frames, fps)?;
-        output::write_bytes(&gif_path, &bytes)?;
+    // Dropping the encoder writes the GIF trailer; the commit then reports any write error.
+    drop(gif_encoder);
+    if let Some(file) = gif {
+        file.commit()?;
     }
     let stats = player.simulation().map(|s| s.stats).unwrap_or_default();
     log::info!(
@@ -120,23 +130,26 @@ pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
     Ok(())
 }
 
-/// An animated GIF of `frames`, looping forever.
-pub fn encode_gif(frames: &[image::RgbaImage], fps: f64) -> Result<Vec<u8>> {
-    let mut bytes = Vec::new();
-    {
-        // Speed 10 (of 1..30) is NeuQuant's quality/speed balance; frames are toon-flat.
-        let mut encoder = image::codecs::gif::GifEncoder::new_with_speed(&mut bytes, 10);
-        encoder
-            .set_repeat(image::codecs::gif::Repeat::Infinite)
-            .map_err(|e| Error::Invalid(format!("GIF: {e}")))?;
-        let delay = image::Delay::from_numer_denom_ms(1000, fps.round().max(1.0) as u32);
-        for frame in frames {
-            encoder
-                .encode_frame(image::Frame::from_parts(frame.clone(), 0, 0, delay))
-                .map_err(|e| Error::Invalid(format!("GIF: {e}")))?;
-        }
-    }
-    Ok(bytes)
+/// A GIF encoder writing to `out` that loops forever.
+fn gif_encoder<W: std::io::Write>(out: W) -> Result<image::codecs::gif::GifEncoder<W>> {
+    // Speed 10 (of 1..30) is NeuQuant's quality/speed balance; frames are toon-flat.
+    let mut encoder = image::codecs::gif::GifEncoder::new_with_speed(out, 10);
+    encoder
+        .set_repeat(image::codecs::gif::Repeat::Infinite)
+        .map_err(|e| Error::Invalid(format!("GIF: {e}")))?;
+    Ok(encoder)
+}
+
+/// Appends one frame, shown for 1/fps seconds.
+fn add_gif_frame<W: std::io::Write>(
+    encoder: &mut image::codecs::gif::GifEncoder<W>,
+    frame: image::RgbaImage,
+    fps: f64,
+) -> Result<()> {
+    let delay = image::Delay::from_numer_denom_ms(1000, fps.round().max(1.0) as u32);
+    encoder
+        .encode_frame(image::Frame::from_parts(frame, 0, 0, delay))
+        .map_err(|e| Error::Invalid(format!("GIF: {e}")))
 }
 
 /// Prints the built-in scenes.
