@@ -264,6 +264,9 @@ impl CameraArgs {
                         "--eye and --target are the same point".into(),
                     ));
                 }
+                if self.up.0.length() < 1e-9 {
+                    return Err(Error::Invalid("--up must not be the zero vector".into()));
+                }
                 if (target - eye.0).cross(self.up.0).length() < 1e-9 {
                     return Err(Error::Invalid(
                         "--up is parallel to the view direction".into(),
