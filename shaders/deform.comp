@@ -4,6 +4,11 @@
 // code as the vertex shader; inputs come from storage buffers instead of vertex attributes.
 //
 // @variants PALETTE_UBO PALETTE_SSBO
+// @variants RIGID SKINNED
+//
+// SKINNED (a mesh whose lattice rides a bone, full and exact kinds) adds the skin step after
+// the lattice blend, from the same bone indices and weights the vertex shader reads as
+// attributes.
 
 layout(local_size_x = 64) in;
 
@@ -26,6 +31,20 @@ uint invocation_vertex() {
 #define FULL_WEIGHT(i) uintBitsToFloat(blend_data.words[invocation_vertex() * uint(CV_COUNT) + uint(i)])
 #include "deform.glsl"
 
+#ifdef SKINNED
+// Per vertex: four u8 palette indices packed in one word, and four float weights.
+layout(set = 1, binding = 6, std430) readonly buffer SkinBones { uint packed[]; } skin_bones;
+layout(set = 1, binding = 7, std430) readonly buffer SkinWeights { vec4 w[]; } skin_weights;
+
+Deformed skin(uint vertex, vec3 x, vec3 n, Deformed lattice_part) {
+    uint word = skin_bones.packed[vertex];
+    uvec4 bones = uvec4(word & 0xffu, (word >> 8) & 0xffu, (word >> 16) & 0xffu, word >> 24);
+    return skin_step(x, n, lattice_part, bones, skin_weights.w[vertex]);
+}
+#else
+#define skin(vertex, x, n, lattice_part) (lattice_part)
+#endif
+
 void main() {
     uint vertex = invocation_vertex();
     if (vertex >= push.vertex_count) {
@@ -46,9 +65,9 @@ void main() {
         }
         result = blend_pruned(x, n, indices, weights, TOP_K);
     } else if (BLEND_KIND == 2) {
-        result = blend_full(x, n);
+        result = skin(vertex, x, n, blend_full(x, n));
     } else if (BLEND_KIND == 3) {
-        result = blend_exact(x, n);
+        result = skin(vertex, x, n, blend_exact(x, n));
     }
     deformed.v[base + 0u] = result.position.x;
     deformed.v[base + 1u] = result.position.y;

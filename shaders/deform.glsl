@@ -187,3 +187,23 @@ Deformed blend_full(vec3 x, vec3 n) {
     return Deformed(p, normal, mat3(1.0) + b);
 }
 #endif
+
+// The skin step of a skinned mesh (its lattice rides a bone): the lattice part, already carried
+// by its bone through the composed CV matrices, scaled by the lattice bone's share 1 − Σ, plus
+// the other bones' linear-blend skinning (palette entries CV_COUNT + bone, see
+// src/skeleton/layer.rs). Pruned modes need none: their weights already include the bones.
+Deformed skin_step(vec3 x, vec3 n, Deformed lattice_part, uvec4 bones, vec4 bone_weights) {
+    float share = 1.0 - (bone_weights.x + bone_weights.y + bone_weights.z + bone_weights.w);
+    vec3 p = x + share * (lattice_part.position - x);
+    mat3 m = share * lattice_part.linear;
+    for (int s = 0; s < 4; ++s) {
+        float w = bone_weights[s];
+        if (w > 0.0) {
+            mat4 bone = palette.cv[bones[s]];
+            p += w * ((bone * vec4(x, 1.0)).xyz - x);
+            m += w * mat3(bone);
+        }
+    }
+    vec3 normal = NORMALS == NORMALS_REST ? n : unit_or(cofactor_times(m, n), n);
+    return Deformed(p, normal, m);
+}

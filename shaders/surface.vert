@@ -62,23 +62,7 @@ const int SKIN_LOCATION = 3;
 layout(location = SKIN_LOCATION) in uvec4 in_bone_indices;
 layout(location = SKIN_LOCATION + 1) in vec4 in_bone_weights;
 
-// The skin step: the lattice part (already carried by its bone through the composed CV
-// matrices) scaled by the lattice bone's share, plus the other bones' linear-blend skinning.
-Deformed skin(vec3 x, vec3 n, Deformed lattice_part) {
-    float share = 1.0 - (in_bone_weights.x + in_bone_weights.y + in_bone_weights.z + in_bone_weights.w);
-    vec3 p = x + share * (lattice_part.position - x);
-    mat3 m = share * lattice_part.linear;
-    for (int s = 0; s < 4; ++s) {
-        float w = in_bone_weights[s];
-        if (w > 0.0) {
-            mat4 bone = palette.cv[in_bone_indices[s]];
-            p += w * ((bone * vec4(x, 1.0)).xyz - x);
-            m += w * mat3(bone);
-        }
-    }
-    vec3 normal = NORMALS == NORMALS_REST ? n : unit_or(cofactor_times(m, n), n);
-    return Deformed(p, normal, m);
-}
+#define skin(x, n, lattice_part) skin_step(x, n, lattice_part, in_bone_indices, in_bone_weights)
 #else
 #define skin(x, n, lattice_part) (lattice_part)
 #endif

@@ -32,6 +32,8 @@ fn gpu_matches_the_layered_cpu_reference_in_every_mode() {
         let continuous = PruneMode::Continuous;
         let pruned_normals = [NormalMode::Rest, NormalMode::Blended];
         let all_normals = [NormalMode::Rest, NormalMode::Blended, NormalMode::Jacobian];
+        // Recomputed normals deform in the compute pre-pass first, skin step included.
+        let recompute = [NormalMode::Recompute];
         let cases: Vec<(BlendMode, FullPath, &[NormalMode], &[bool])> = vec![
             (
                 top(4, renormalized),
@@ -66,16 +68,23 @@ fn gpu_matches_the_layered_cpu_reference_in_every_mode() {
             (
                 BlendMode::Full64,
                 FullPath::Attributes,
-                &all_normals[..2],
-                &[false],
+                &pruned_normals,
+                &[false, true],
             ),
             (
                 BlendMode::Full64,
                 FullPath::Storage,
-                &all_normals[..2],
+                &pruned_normals,
                 &[false],
             ),
-            (BlendMode::Exact, FullPath::Auto, &all_normals, &[false]),
+            (BlendMode::Full64, FullPath::Auto, &recompute, &[false]),
+            (
+                BlendMode::Exact,
+                FullPath::Auto,
+                &all_normals,
+                &[false, true],
+            ),
+            (BlendMode::Exact, FullPath::Auto, &recompute, &[false]),
             (
                 BlendMode::Cpu,
                 FullPath::Auto,
@@ -117,21 +126,6 @@ fn gpu_matches_the_layered_cpu_reference_in_every_mode() {
                     assert!(angle < 2e-3, "{context}: normal error {angle:e} rad");
                 }
             }
-        }
-        // The pre-pass does not apply the skeleton for full64 and exact: a clear error.
-        for blend in [BlendMode::Full64, BlendMode::Exact] {
-            let settings = DeformSettings {
-                blend,
-                prepass: true,
-                capture: true,
-                ..DeformSettings::default()
-            };
-            let style = player.style;
-            let error = player
-                .render_with(settings, &style, true)
-                .err()
-                .expect("refused");
-            assert!(error.to_string().contains("skeleton"), "{error}");
         }
     }
     common::finish_clean(ctx);

@@ -214,7 +214,8 @@ impl DeformableMesh {
                     (i.map(|i| i as u8), w)
                 })
                 .unzip();
-            let vertex = vk::BufferUsageFlags::VERTEX_BUFFER;
+            // Vertex attributes for the vertex shader, storage for the compute pre-pass.
+            let vertex = vk::BufferUsageFlags::VERTEX_BUFFER | vk::BufferUsageFlags::STORAGE_BUFFER;
             skin_attributes.push(Buffer::with_data(ctx, "skin bones", vertex, &indices)?);
             skin_attributes.push(Buffer::with_data(ctx, "skin weights", vertex, &weights)?);
         }
@@ -229,7 +230,7 @@ impl DeformableMesh {
                 },
                 vk::DescriptorPoolSize {
                     ty: vk::DescriptorType::STORAGE_BUFFER,
-                    descriptor_count: 5 * MAX_BLEND_SETS + 5,
+                    descriptor_count: 7 * MAX_BLEND_SETS + 5,
                 },
             ],
         )?;
@@ -583,7 +584,7 @@ impl DeformableMesh {
         } else {
             vk::DescriptorType::UNIFORM_BUFFER
         };
-        let infos = [
+        let mut infos = vec![
             (0, palette_type, whole(&self.palette)),
             (1, palette_type, whole(&self.displacement)),
             (
@@ -595,6 +596,10 @@ impl DeformableMesh {
             (4, vk::DescriptorType::STORAGE_BUFFER, whole(words)),
             (5, vk::DescriptorType::STORAGE_BUFFER, whole(&self.surface)),
         ];
+        // Bindings 6 and 7 exist only for a skinned mesh; only its SKINNED pre-pass reads them.
+        for (binding, buffer) in (6..).zip(&self.skin_attributes) {
+            infos.push((binding, vk::DescriptorType::STORAGE_BUFFER, whole(buffer)));
+        }
         let writes: Vec<vk::WriteDescriptorSet> = infos
             .iter()
             .map(|(binding, ty, info)| {

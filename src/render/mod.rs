@@ -323,6 +323,17 @@ impl Renderer {
                     binding(3, vk::DescriptorType::STORAGE_BUFFER, deforming),
                     binding(4, vk::DescriptorType::STORAGE_BUFFER, deforming),
                     binding(5, vk::DescriptorType::STORAGE_BUFFER, deforming),
+                    // A skinned mesh's bone indices and weights, for its compute pre-pass.
+                    binding(
+                        6,
+                        vk::DescriptorType::STORAGE_BUFFER,
+                        vk::ShaderStageFlags::COMPUTE,
+                    ),
+                    binding(
+                        7,
+                        vk::DescriptorType::STORAGE_BUFFER,
+                        vk::ShaderStageFlags::COMPUTE,
+                    ),
                 ],
             )
         };
@@ -680,15 +691,6 @@ impl Renderer {
         // Bones rotate: a skinned mesh always blends matrices.
         let skinned_mesh = mesh.rig.is_some();
         let matrix_palette = skinned_mesh || !draw.palette.is_translation_only();
-        if skinned_mesh
-            && settings.draws_deformed_buffer()
-            && matches!(settings.blend, BlendMode::Full64 | BlendMode::Exact)
-        {
-            return Err(Error::Invalid(format!(
-                "the compute pre-pass (or recomputed normals) of {} does not apply a skeleton: draw a skinned mesh's {} in the vertex shader, or use a pruned mode or cpu",
-                settings.blend, settings.blend
-            )));
-        }
         let bone_count = mesh.rig.as_ref().map_or(0, |r| r.bone_count());
         let palette_storage = mesh.palette_storage;
         let layout = if palette_storage {
@@ -741,6 +743,7 @@ impl Renderer {
                 ComputeKey {
                     kind: blend_kind,
                     palette_storage,
+                    skinned,
                     spec,
                 },
                 layout,

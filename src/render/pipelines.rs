@@ -151,6 +151,8 @@ pub struct ComputeKey {
     /// 0 copy, 1 top-K, 2 full, 3 exact (`BLEND_KIND` in `shaders/deform.comp`).
     pub kind: i32,
     pub palette_storage: bool,
+    /// Adds the skin step after the lattice blend (full and exact kinds of a skinned mesh).
+    pub skinned: bool,
     pub spec: DeformSpec,
 }
 
@@ -242,10 +244,11 @@ impl PipelineCache {
         if let Some(p) = self.compute.get(&key) {
             return Ok(p.raw);
         }
-        let spirv = if key.palette_storage {
-            shaders::DEFORM_COMP__PALETTE_SSBO
-        } else {
-            shaders::DEFORM_COMP__PALETTE_UBO
+        let spirv = match (key.palette_storage, key.skinned) {
+            (false, false) => shaders::DEFORM_COMP__PALETTE_UBO__RIGID,
+            (false, true) => shaders::DEFORM_COMP__PALETTE_UBO__SKINNED,
+            (true, false) => shaders::DEFORM_COMP__PALETTE_SSBO__RIGID,
+            (true, true) => shaders::DEFORM_COMP__PALETTE_SSBO__SKINNED,
         };
         let module = ShaderModule::new(&self.ctx, "deform.comp", spirv)?;
         let (entries, data) = key.spec.values(&[(9, key.kind)]);
