@@ -370,32 +370,12 @@ impl Profile {
         let top = totals.iter().flatten().copied().fold(1e-6, f64::max) * 1.1;
         chart::write_chart(path, 1280, 560, |root| {
             let (left, right) = root.split_horizontally(640);
-            let mut c = ChartBuilder::on(&left)
-                .caption(
-                    "frame time per mode (box: p5-p95, line: median)",
-                    (chart::FONT, 18),
-                )
-                .margin(12)
-                .x_label_area_size(60)
-                .y_label_area_size(60)
-                .build_cartesian_2d(-0.5f64..count as f64 - 0.5, 0.0..top)
-                .map_err(chart::err)?;
-            let label_names = names.clone();
-            c.configure_mesh()
-                .disable_x_mesh()
-                .x_labels(count)
-                .x_label_formatter(&move |x| {
-                    let i = x.round();
-                    if (x - i).abs() < 1e-6 && i >= 0.0 {
-                        label_names.get(i as usize).cloned().unwrap_or_default()
-                    } else {
-                        String::new()
-                    }
-                })
-                .y_desc("ms")
-                .label_style((chart::FONT, 13))
-                .draw()
-                .map_err(chart::err)?;
+            let mut c = mode_axes(
+                &left,
+                "frame time per mode (box: p5-p95, line: median)",
+                &names,
+                top,
+            )?;
             for (m, values) in totals.iter().enumerate() {
                 if values.is_empty() {
                     continue;
@@ -434,29 +414,7 @@ impl Profile {
                 .fold(1e-6, f64::max)
                 // Headroom above the bars for the legend.
                 * 1.9;
-            let mut b = ChartBuilder::on(&right)
-                .caption("median time per phase", (chart::FONT, 18))
-                .margin(12)
-                .x_label_area_size(60)
-                .y_label_area_size(60)
-                .build_cartesian_2d(-0.5f64..count as f64 - 0.5, 0.0..tallest)
-                .map_err(chart::err)?;
-            let label_names = names.clone();
-            b.configure_mesh()
-                .disable_x_mesh()
-                .x_labels(count)
-                .x_label_formatter(&move |x| {
-                    let i = x.round();
-                    if (x - i).abs() < 1e-6 && i >= 0.0 {
-                        label_names.get(i as usize).cloned().unwrap_or_default()
-                    } else {
-                        String::new()
-                    }
-                })
-                .y_desc("ms")
-                .label_style((chart::FONT, 13))
-                .draw()
-                .map_err(chart::err)?;
+            let mut b = mode_axes(&right, "median time per phase", &names, tallest)?;
             for (p, phase) in phases.iter().enumerate() {
                 let color = chart::series_color(p);
                 b.draw_series(stacks.iter().enumerate().map(|(m, stack)| {
@@ -483,6 +441,49 @@ impl Profile {
             Ok(())
         })
     }
+}
+
+/// A chart panel with one column per mode (labelled with its name, at x = 0, 1, ...) and
+/// milliseconds from 0 to `top` up the side.
+fn mode_axes<'a, 'b>(
+    area: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    caption: &str,
+    names: &[String],
+    top: f64,
+) -> std::result::Result<
+    ChartContext<
+        'a,
+        BitMapBackend<'b>,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    String,
+> {
+    let count = names.len().max(1);
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (chart::FONT, 18))
+        .margin(12)
+        .x_label_area_size(60)
+        .y_label_area_size(60)
+        .build_cartesian_2d(-0.5f64..count as f64 - 0.5, 0.0..top)
+        .map_err(chart::err)?;
+    let label_names = names.to_vec();
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(count)
+        .x_label_formatter(&move |x| {
+            let i = x.round();
+            if (x - i).abs() < 1e-6 && i >= 0.0 {
+                label_names.get(i as usize).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
+        })
+        .y_desc("ms")
+        .label_style((chart::FONT, 13))
+        .draw()
+        .map_err(chart::err)?;
+    Ok(chart)
 }
 
 /// One point of a sweep: median frame ms per requested mode at a vertex count (`None`
