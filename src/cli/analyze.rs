@@ -4,8 +4,8 @@ use std::path::PathBuf;
 
 use clap::Args;
 
+use crate::ffd::Palette;
 use crate::ffd::file::LatticeFile;
-use crate::ffd::{BoxFit, Lattice, OutsidePolicy, Palette};
 use crate::report::pruning;
 use crate::{Result, assets, output};
 
@@ -29,15 +29,7 @@ pub fn run(args: &AnalyzeArgs) -> Result<()> {
     output::create_dir(&args.out)?;
     let loaded = assets::load_model(&args.model)?;
     let points = loaded.lattice_points();
-    let (lattice, palette) = match &args.lattice {
-        Some(path) => LatticeFile::load(path)?.resolve(&path.display().to_string(), &points)?,
-        None => {
-            let lattice =
-                Lattice::around(&points, [4, 4, 4], BoxFit::default(), OutsidePolicy::Clamp)?;
-            let palette = Palette::identity(&lattice);
-            (lattice, palette)
-        }
-    };
+    let (lattice, palette) = LatticeFile::load_or_fitted(args.lattice.as_deref(), &points)?;
     let extra = (palette != Palette::identity(&lattice)).then_some(("lattice-file", &palette));
     let model = args.model.display().to_string();
     let report = pruning::analyze(&model, &lattice, &points, extra)?;

@@ -8,8 +8,8 @@ use clap::{Args, ValueEnum};
 use glam::{DVec3, Vec3};
 
 use super::{BlendArgs, CameraArgs, Session, Size, StyleArgs, check_png_path};
+use crate::ffd::Lattice;
 use crate::ffd::file::LatticeFile;
-use crate::ffd::{BoxFit, Lattice, OutsidePolicy, Palette};
 use crate::player::{Player, PlayerOverrides};
 use crate::render::overlay::Overlay;
 use crate::render::{DeformDraw, DeformableMesh, Frame, GpuMesh, Renderer, TargetDesc, ViewMode};
@@ -87,14 +87,7 @@ pub fn run(session: &Session, args: &RenderArgs) -> Result<()> {
         || matches!(args.view, DebugView::Influence | DebugView::Lattice)
         || args.blend.given();
     let points = loaded.lattice_points();
-    let (lattice, palette) = match &args.lattice {
-        Some(path) => LatticeFile::load(path)?.resolve(&path.display().to_string(), &points)?,
-        None => {
-            let lattice =
-                Lattice::around(&points, [4, 4, 4], BoxFit::default(), OutsidePolicy::Clamp)?;
-            (lattice, Palette::identity(&lattice))
-        }
-    };
+    let (lattice, palette) = LatticeFile::load_or_fitted(args.lattice.as_deref(), &points)?;
     if let Some(cv) = args.cv
         && cv >= lattice.cv_count()
     {

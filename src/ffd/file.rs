@@ -108,6 +108,15 @@ impl LatticeFile {
         })
     }
 
+    /// The lattice `path` names (a file or `lander`), or without one the default: 4×4×4, fitted
+    /// to `points`, at rest (what an empty file gives).
+    pub fn load_or_fitted(path: Option<&Path>, points: &[DVec3]) -> Result<(Lattice, Palette)> {
+        match path {
+            Some(path) => Self::load(path)?.resolve(&path.display().to_string(), points),
+            None => Self::default().resolve("the default lattice", points),
+        }
+    }
+
     /// The lattice and palette this file describes, with `points` (the mesh) giving the box when
     /// the file does not. `source` names the file in errors.
     pub fn resolve(&self, source: &str, points: &[DVec3]) -> Result<(Lattice, Palette)> {

@@ -184,14 +184,7 @@ impl DeformableMesh {
                 limits.max_storage_buffer_range
             )));
         }
-        if mesh.vertex_count() as u64 > limits.max_draw_indexed_index_value as u64 {
-            return Err(Error::Limit(format!(
-                "{}: {} vertices exceed maxDrawIndexedIndexValue {}",
-                mesh.name,
-                mesh.vertex_count(),
-                limits.max_draw_indexed_index_value
-            )));
-        }
+        super::check_index_range(mesh, limits)?;
         let rest = mesh.surface();
         let storage_vertex =
             vk::BufferUsageFlags::VERTEX_BUFFER | vk::BufferUsageFlags::STORAGE_BUFFER;

@@ -90,15 +90,7 @@ pub struct GpuMesh {
 impl GpuMesh {
     /// Uploads the rest surface, colours and indices of `mesh`.
     pub fn upload(ctx: &Arc<Context>, mesh: &Mesh) -> Result<Self> {
-        let limits = &ctx.info.limits;
-        if mesh.vertex_count() as u64 > limits.max_draw_indexed_index_value as u64 {
-            return Err(Error::Limit(format!(
-                "{}: {} vertices exceed the device's maxDrawIndexedIndexValue of {}",
-                mesh.name,
-                mesh.vertex_count(),
-                limits.max_draw_indexed_index_value
-            )));
-        }
+        check_index_range(mesh, &ctx.info.limits)?;
         let surface = mesh.surface();
         let colors: Vec<[u8; 4]> = mesh
             .vertex_colors()
@@ -1172,6 +1164,19 @@ fn dispatch_grid(vertex_count: u32, max_groups: [u32; 2]) -> Result<[u32; 2]> {
         )));
     }
     Ok([groups.min(row), rows])
+}
+
+/// Refuses a mesh whose vertex indices the device cannot draw (maxDrawIndexedIndexValue).
+pub(crate) fn check_index_range(mesh: &Mesh, limits: &gpu::Limits) -> Result<()> {
+    if mesh.vertex_count() as u64 > limits.max_draw_indexed_index_value as u64 {
+        return Err(Error::Limit(format!(
+            "{}: {} vertices exceed the device's maxDrawIndexedIndexValue of {}",
+            mesh.name,
+            mesh.vertex_count(),
+            limits.max_draw_indexed_index_value
+        )));
+    }
+    Ok(())
 }
 
 fn cpu_deform(draw: &mut DeformDraw) -> Result<()> {
