@@ -87,8 +87,8 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
     if args.repeat == 0 {
         return Err(Error::Invalid("--repeat 0: deform at least once".into()));
     }
-    let (text, loaded) = match crate::assets::builtin_obj_text(&args.model) {
-        Some(text) => (text, crate::assets::load_model(&args.model)?),
+    let (text, loaded) = match crate::assets::load_builtin(&args.model) {
+        Some(loaded) => loaded?,
         None => {
             let text = mesh::read_text(&args.model)?;
             let loaded = mesh::load_obj_from_text(&args.model, &text)?;
