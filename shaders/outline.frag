@@ -5,6 +5,7 @@
 
 layout(location = 0) in vec3 in_color;
 layout(location = 1) in float in_shade;
+layout(location = 2) in float in_shade_back;
 
 layout(location = 0) out vec4 out_color;
 

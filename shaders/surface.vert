@@ -74,6 +74,8 @@ layout(set = 1, binding = 3, std430) writeonly buffer Captured { float v[]; } ca
 
 layout(location = 0) out vec3 out_color;
 layout(location = 1) out float out_shade;
+// The shade of the back side (the flipped normal), for open meshes drawn two-sided.
+layout(location = 2) out float out_shade_back;
 
 Deformed deform(vec3 x, vec3 n) {
 #if defined(BLEND_TOP4) || defined(BLEND_TOP8)
@@ -133,12 +135,16 @@ void main() {
     if (VIEW_MODE == VIEW_NORMALS) {
         out_color = normal_eye * 0.5 + 0.5;
         out_shade = -1.0;
+        out_shade_back = -1.0;
     } else if (VIEW_MODE == VIEW_COLOR) {
         out_color = in_color.rgb;
         out_shade = -1.0;
+        out_shade_back = -1.0;
     } else {
         out_color = in_color.rgb;
-        out_shade = max(0.0, dot(normal_eye, frame.light_eye.xyz));
+        float facing = dot(normal_eye, frame.light_eye.xyz);
+        out_shade = max(0.0, facing);
+        out_shade_back = max(0.0, -facing);
     }
     gl_Position = clip;
 }

@@ -2,15 +2,18 @@
 // Toon pass: material colour modulated by the nearest shade-table texel. The coordinate is
 // interpolated per fragment and looked up with nearest filtering, as the demo's 1-D texture is;
 // the demo's GL_REPEAT would wrap n.l == 1 to texel 0, clamping does not. A negative shade
-// coordinate marks the unshaded debug views.
+// coordinate marks the unshaded debug views. A back face (seen only on an open mesh, drawn
+// two-sided) is shaded by its flipped normal.
 #include "common.glsl"
 
 layout(location = 0) in vec3 in_color;
 layout(location = 1) in float in_shade;
+layout(location = 2) in float in_shade_back;
 
 layout(location = 0) out vec4 out_color;
 
 void main() {
-    float shade = in_shade < 0.0 ? 1.0 : texture(shade_table, in_shade).r;
+    float coordinate = gl_FrontFacing ? in_shade : in_shade_back;
+    float shade = coordinate < 0.0 ? 1.0 : texture(shade_table, coordinate).r;
     out_color = vec4(in_color * shade, 1.0);
 }

@@ -1,47 +1,184 @@
-//! Built-in assets, embedded in the binary so that crusher runs from anywhere.
+//! Built-in assets, embedded in the binary so that crusher runs from anywhere, and the one model
+//! lookup every command and scene uses.
+//!
+//! Invariants: a model spec is resolved in one place ([`find_model`]) by one rule, so `render
+//! --model`, `deform`, `analyze`, `generate --like`, a scene's `model` and `--model` on the scene
+//! commands all find the same file for the same spec; nothing here reads from outside the
+//! binary except the paths the user gave (and `CRUSHER_MODEL_PATH`).
 
 use std::path::{Path, PathBuf};
 
-use crate::Result;
+use glam::DVec3;
+
 use crate::mesh::{self, LoadedMesh};
+use crate::{Error, Result};
 
 /// The project's cartoon taxicab (see `tests/taxi_asset.rs`, which generates it).
 pub const TAXI_OBJ: &str = include_str!("../assets/taxi/taxi.obj");
 pub const TAXI_MTL: &str = include_str!("../assets/taxi/taxi.mtl");
 
+/// The article's car, converted from the ToonTown demo (see `assets/models/README.md`).
+pub const LANDER_CAR_OBJ: &str = include_str!("../assets/models/lander-car.obj");
+pub const LANDER_CAR_MTL: &str = include_str!("../assets/models/lander-car.mtl");
+
 /// The name built-in models are addressed by (`--model builtin:taxi`).
 pub const TAXI_NAME: &str = "builtin:taxi";
+
+/// Lander's car from the article's demo (`--model builtin:lander-car`).
+pub const LANDER_CAR_NAME: &str = "builtin:lander-car";
 
 /// The generated cartoon arm of the `arm` scene (`--model builtin:arm`).
 pub const ARM_NAME: &str = "builtin:arm";
 
+/// Every built-in model name.
+pub const BUILTIN_MODELS: [&str; 3] = [TAXI_NAME, LANDER_CAR_NAME, ARM_NAME];
+
+/// The environment variable of extra model folders (`:`-separated, like `PATH`).
+pub const MODEL_PATH_VARIABLE: &str = "CRUSHER_MODEL_PATH";
+
 /// The arm's upper-arm and forearm lengths (shoulder at the origin, along +x).
 pub const ARM_LENGTHS: [f32; 2] = [3.0, 2.8];
 
-/// A built-in model's OBJ text, its MTL's name and the MTL text; `None` for other names. The
-/// arm is generated, then goes through OBJ text like every other model, so it has the same
-/// vertex order and file-order view as a loaded one.
-fn builtin_source(spec: &Path) -> Option<(String, &'static str, String)> {
-    if spec == Path::new(TAXI_NAME) {
-        Some((TAXI_OBJ.to_string(), "taxi.mtl", TAXI_MTL.to_string()))
-    } else if spec == Path::new(ARM_NAME) {
-        let mesh = mesh::generate::arm(ARM_LENGTHS[0], ARM_LENGTHS[1]);
-        let (obj, mtl) = mesh::obj_text::write_obj(&mesh, "arm.mtl");
-        Some((obj, "arm.mtl", mtl))
+/// Where a model spec leads.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ModelSource {
+    /// One of [`BUILTIN_MODELS`].
+    Builtin(&'static str),
+    /// An OBJ file that exists.
+    File(PathBuf),
+}
+
+/// Resolves a model spec: a built-in name (`builtin:taxi`), or a path. A relative path is taken
+/// from `base` (a scene file's folder; `None` means the working directory), then from each
+/// folder of `CRUSHER_MODEL_PATH` in order; a plain file name that none of them holds may
+/// name a built-in by its file name (`lander-car.obj` is `builtin:lander-car`). The error lists
+/// every place it tried. Files must be Wavefront OBJ (`.obj`).
+pub fn find_model(spec: &Path, base: Option<&Path>) -> Result<ModelSource> {
+    if let Some(name) = spec.to_str().filter(|s| s.starts_with("builtin:")) {
+        return BUILTIN_MODELS
+            .iter()
+            .find(|b| **b == name)
+            .map(|b| ModelSource::Builtin(b))
+            .ok_or_else(|| {
+                Error::Invalid(format!(
+                    "unknown built-in model `{name}`: use {}",
+                    BUILTIN_MODELS.join(", ")
+                ))
+            });
+    }
+    let mut tried: Vec<PathBuf> = Vec::new();
+    if spec.is_absolute() {
+        tried.push(spec.to_path_buf());
     } else {
-        None
+        tried.push(base.map_or_else(|| spec.to_path_buf(), |dir| dir.join(spec)));
+        if let Some(paths) = std::env::var_os(MODEL_PATH_VARIABLE) {
+            tried.extend(
+                std::env::split_paths(&paths)
+                    .filter(|dir| !dir.as_os_str().is_empty())
+                    .map(|dir| dir.join(spec)),
+            );
+        }
+    }
+    if let Some(directory) = tried.first().filter(|p| p.is_dir()) {
+        return Err(Error::Invalid(format!(
+            "model `{}` is a directory, not an OBJ file",
+            directory.display()
+        )));
+    }
+    if let Some(found) = tried.iter().find(|p| p.is_file()) {
+        check_obj_extension(found)?;
+        return Ok(ModelSource::File(found.clone()));
+    }
+    let plain_name = spec.components().count() == 1;
+    if let Some(builtin) = plain_name.then(|| builtin_named_by_file(spec)).flatten() {
+        return Ok(ModelSource::Builtin(builtin));
+    }
+    let places: Vec<String> = tried.iter().map(|p| p.display().to_string()).collect();
+    Err(Error::Invalid(format!(
+        "model `{}` not found: tried {} and the built-in models ({}); set {MODEL_PATH_VARIABLE} \
+         to the folder that holds it",
+        spec.display(),
+        places.join(", "),
+        BUILTIN_MODELS.join(", ")
+    )))
+}
+
+/// The built-in a plain file name stands for (`taxi.obj`, `lander-car.obj`, `arm.obj`).
+fn builtin_named_by_file(spec: &Path) -> Option<&'static str> {
+    let is_obj = spec
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("obj"));
+    let stem = spec.file_stem()?.to_str()?;
+    BUILTIN_MODELS
+        .iter()
+        .find(|b| is_obj && b.strip_prefix("builtin:") == Some(stem))
+        .copied()
+}
+
+/// Refuses a model file that is not OBJ, by its name, before it is parsed as one.
+fn check_obj_extension(path: &Path) -> Result<()> {
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("obj"))
+    {
+        Ok(())
+    } else {
+        Err(Error::Invalid(format!(
+            "model `{}` is not a Wavefront OBJ file: crusher reads .obj models (with their .mtl)",
+            path.display()
+        )))
     }
 }
 
-/// Loads a built-in model and returns its OBJ text with it (`deform` rewrites that text);
-/// `None` when `spec` is not a built-in name.
-pub fn load_builtin(spec: &Path) -> Option<Result<(String, LoadedMesh)>> {
-    let (obj, mtl_name, mtl) = builtin_source(spec)?;
-    let mtl_path = PathBuf::from(format!("builtin:{mtl_name}"));
-    let loaded = mesh::load_obj_text(spec, &obj, |name| {
-        Ok((name == mtl_name).then(|| (mtl_path.clone(), mtl.clone())))
-    });
-    Some(loaded.map(|loaded| (obj, loaded)))
+/// A built-in model's OBJ text, its MTL's name and the MTL text. The arm is generated, then
+/// goes through OBJ text like every other model, so it has the same vertex order and file-order
+/// view as a loaded one.
+fn builtin_source(name: &str) -> (String, &'static str, String) {
+    match name {
+        LANDER_CAR_NAME => (
+            LANDER_CAR_OBJ.to_string(),
+            "lander-car.mtl",
+            LANDER_CAR_MTL.to_string(),
+        ),
+        ARM_NAME => {
+            let mesh = mesh::generate::arm(ARM_LENGTHS[0], ARM_LENGTHS[1]);
+            let (obj, mtl) = mesh::obj_text::write_obj(&mesh, "arm.mtl");
+            (obj, "arm.mtl", mtl)
+        }
+        _ => (TAXI_OBJ.to_string(), "taxi.mtl", TAXI_MTL.to_string()),
+    }
+}
+
+/// Loads the model `spec` names (see [`find_model`]) with its OBJ text (`deform` rewrites that
+/// text).
+pub fn load_model_text(spec: &Path, base: Option<&Path>) -> Result<(String, LoadedMesh)> {
+    let loaded = match find_model(spec, base)? {
+        ModelSource::Builtin(name) => {
+            let (obj, mtl_name, mtl) = builtin_source(name);
+            let mtl_path = PathBuf::from(format!("builtin:{mtl_name}"));
+            let loaded = mesh::load_obj_text(Path::new(name), &obj, |file| {
+                Ok((file == mtl_name).then(|| (mtl_path.clone(), mtl.clone())))
+            })?;
+            (obj, loaded)
+        }
+        ModelSource::File(path) => {
+            let text = mesh::read_text(&path)?;
+            let loaded = mesh::load_obj_from_text(&path, &text)?;
+            (text, loaded)
+        }
+    };
+    check_extent(&loaded.1)?;
+    Ok(loaded)
+}
+
+/// Loads the model `spec` names (see [`find_model`]).
+pub fn load_model_from(spec: &Path, base: Option<&Path>) -> Result<LoadedMesh> {
+    load_model_text(spec, base).map(|(_, loaded)| loaded)
+}
+
+/// Loads `spec` from the working directory, `CRUSHER_MODEL_PATH` or the built-ins.
+pub fn load_model(spec: &Path) -> Result<LoadedMesh> {
+    load_model_from(spec, None)
 }
 
 /// Loads the built-in taxicab.
@@ -54,16 +191,130 @@ pub fn arm() -> Result<LoadedMesh> {
     load_model(Path::new(ARM_NAME))
 }
 
-/// Loads `spec`: a built-in name such as `builtin:taxi`, or an OBJ path.
-pub fn load_model(spec: &Path) -> Result<LoadedMesh> {
-    if let Some(loaded) = load_builtin(spec) {
-        loaded.map(|(_, loaded)| loaded)
-    } else if spec.to_str().is_some_and(|s| s.starts_with("builtin:")) {
-        Err(crate::Error::Invalid(format!(
-            "unknown built-in model `{}`: use {TAXI_NAME} or {ARM_NAME}",
-            spec.display()
-        )))
+/// Refuses a model whose vertices all sit at one point: nothing can frame, fit or deform it.
+fn check_extent(loaded: &LoadedMesh) -> Result<()> {
+    let extent =
+        point_bounds(&loaded.lattice_points()).map_or(0.0, |(lo, hi)| (hi - lo).max_element());
+    if extent > 0.0 {
+        Ok(())
     } else {
-        mesh::load_obj(spec)
+        Err(Error::Invalid(format!(
+            "model `{}` has no extent: all its vertices are at one point",
+            loaded.mesh.name
+        )))
+    }
+}
+
+/// The smallest and largest coordinates of `points`, or `None` when there are none.
+pub fn point_bounds(points: &[DVec3]) -> Option<(DVec3, DVec3)> {
+    let first = *points.first()?;
+    Some(
+        points
+            .iter()
+            .fold((first, first), |(lo, hi), &p| (lo.min(p), hi.max(p))),
+    )
+}
+
+/// How a model was moved into another's place by [`fit_into_place`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Placement {
+    /// The uniform scale applied.
+    pub scale: f64,
+    /// The translation applied after scaling.
+    pub offset: DVec3,
+}
+
+/// Scales `model` uniformly and moves it so that it sits where a model with file positions
+/// `place` sat: the same centre across x and z, the same bottom (lowest y), and the same largest
+/// extent. Normals are unchanged by a uniform positive scale. Both models must have extent (see
+/// [`load_model_from`]).
+pub fn fit_into_place(model: &mut LoadedMesh, place: &[DVec3]) -> Result<Placement> {
+    let points = model.lattice_points();
+    let ((lo, hi), (place_lo, place_hi)) = point_bounds(&points)
+        .zip(point_bounds(place))
+        .ok_or_else(|| Error::Invalid("a model to fit has no vertices".into()))?;
+    let (size, place_size) = ((hi - lo).max_element(), (place_hi - place_lo).max_element());
+    if !(size > 0.0 && place_size > 0.0) {
+        return Err(Error::Invalid(format!(
+            "model `{}` has no extent to fit",
+            model.mesh.name
+        )));
+    }
+    let scale = place_size / size;
+    let anchor = |lo: DVec3, hi: DVec3| DVec3::new((lo.x + hi.x) * 0.5, lo.y, (lo.z + hi.z) * 0.5);
+    let offset = anchor(place_lo, place_hi) - anchor(lo, hi) * scale;
+    let place_point = |p: DVec3| p * scale + offset;
+    for p in &mut model.scan.positions {
+        *p = place_point(DVec3::from(*p)).to_array();
+    }
+    for p in &mut model.mesh.positions {
+        *p = place_point(p.as_dvec3()).as_vec3();
+    }
+    Ok(Placement { scale, offset })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builtins_resolve_by_name_and_by_file_name() {
+        for name in BUILTIN_MODELS {
+            assert_eq!(
+                find_model(Path::new(name), None).unwrap(),
+                ModelSource::Builtin(name)
+            );
+        }
+        let dir = std::env::temp_dir().join(format!("crusher-assets-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        // Nothing called lander-car.obj in `dir`: the built-in stands in.
+        assert_eq!(
+            find_model(Path::new("lander-car.obj"), Some(&dir)).unwrap(),
+            ModelSource::Builtin(LANDER_CAR_NAME)
+        );
+        // A file of that name beside the scene wins over the built-in.
+        std::fs::write(dir.join("lander-car.obj"), "v 0 0 0\n").unwrap();
+        assert_eq!(
+            find_model(Path::new("lander-car.obj"), Some(&dir)).unwrap(),
+            ModelSource::File(dir.join("lander-car.obj"))
+        );
+        let error = find_model(Path::new("builtin:nope"), None)
+            .unwrap_err()
+            .to_string();
+        assert!(error.contains("builtin:lander-car"), "{error}");
+        let error = find_model(Path::new("nosuch.obj"), Some(&dir))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            error.contains(&dir.join("nosuch.obj").display().to_string())
+                && error.contains(MODEL_PATH_VARIABLE),
+            "{error}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_car_is_built_in() {
+        let car = load_model(Path::new(LANDER_CAR_NAME)).unwrap();
+        assert_eq!(car.scan.positions.len(), 508);
+        assert_eq!(car.mesh.triangle_count(), 1003);
+        assert!(car.warnings.is_empty(), "{:?}", car.warnings);
+    }
+
+    #[test]
+    fn a_fitted_model_takes_the_place_of_another() {
+        let car = load_model(Path::new(LANDER_CAR_NAME)).unwrap();
+        let mut taxi = taxi().unwrap();
+        let place = car.lattice_points();
+        let placement = fit_into_place(&mut taxi, &place).unwrap();
+        let (lo, hi) = point_bounds(&taxi.lattice_points()).unwrap();
+        let (place_lo, place_hi) = point_bounds(&place).unwrap();
+        assert!(placement.scale > 0.0);
+        assert!(((hi - lo).max_element() - (place_hi - place_lo).max_element()).abs() < 1e-9);
+        assert!((lo.y - place_lo.y).abs() < 1e-9);
+        assert!(((lo.x + hi.x) - (place_lo.x + place_hi.x)).abs() < 1e-9);
+        assert!(((lo.z + hi.z) - (place_lo.z + place_hi.z)).abs() < 1e-9);
+        let mesh_bounds = taxi.mesh.bounds();
+        assert!((mesh_bounds.min.y as f64 - place_lo.y).abs() < 1e-4);
     }
 }

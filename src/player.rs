@@ -18,8 +18,9 @@ use crate::mesh::{Mesh, SurfaceVertex};
 use crate::render::overlay::Overlay;
 use crate::render::{
     DeformDraw, DeformSettings, DeformableMesh, Frame, FrameOutput, GpuMesh, Renderer, Style,
-    TargetDesc, View,
+    TargetDesc, View, ViewMode,
 };
+use crate::report::influence;
 use crate::scene::Scene;
 use crate::sim::Simulation;
 use crate::skeleton::layer::LayeredRig;
@@ -377,6 +378,24 @@ impl Player {
                 self.deformable.set_colors(&original)
             }
         }
+    }
+
+    /// Colours the model by each vertex's weight for `cv` (the influence debug view; the most
+    /// influential CV when `None`) and returns the CV shown.
+    pub fn show_influence(&mut self, cv: Option<usize>) -> Result<usize> {
+        let lattice = &self.scene.lattice;
+        if let Some(cv) = cv.filter(|&cv| cv >= lattice.cv_count()) {
+            return Err(crate::Error::Invalid(format!(
+                "--cv {cv}: the lattice has CVs 0 to {}",
+                lattice.cv_count() - 1
+            )));
+        }
+        let points = self.deformable.rest_points();
+        let cv = cv.unwrap_or_else(|| influence::most_influential_cv(lattice, &points));
+        let colors = influence::influence_colors(lattice, &points, cv);
+        self.deformable.set_colors(&colors)?;
+        self.style.view_mode = ViewMode::Color;
+        Ok(cv)
     }
 
     /// The current frame deformed exactly (all weights, f64, Jacobian normals) on the CPU.

@@ -186,9 +186,6 @@ fn image_compare_of_identical_images_is_zero_and_sizes_must_match() {
 #[test]
 fn pruned_vertex_error_on_the_lander_car_matches_analyze() {
     let Some(ctx) = common::gpu() else { return };
-    if common::shared_model("lander-car.obj").is_none() {
-        return;
-    }
     {
         let scene = Scene::load("lander").unwrap();
         let mut player = Player::new(

@@ -1,4 +1,4 @@
-//! `crusher deform` and `crusher analyze` end to end, on the shared test models, against the
+//! `crusher deform` and `crusher analyze` end to end, on the test models, against the
 //! exact f64 reference.
 
 mod common;
@@ -91,9 +91,7 @@ fn vn_lines(text: &str) -> Vec<DVec3> {
 
 #[test]
 fn deform_reproduces_the_exact_bezier_deformation_in_file_order() {
-    let Some(car) = common::shared_model("lander-car.obj") else {
-        return;
-    };
+    let car = common::test_model("lander-car.obj");
     let dir = temp_dir("exact");
     let lattice_path = random_lattice_file(&dir);
     let input = std::fs::read_to_string(&car).unwrap();
@@ -156,9 +154,7 @@ fn deform_reproduces_the_exact_bezier_deformation_in_file_order() {
 
 #[test]
 fn deform_writes_jacobian_normals_and_pruned_modes_differ_from_exact() {
-    let Some(car) = common::shared_model("lander-car.obj") else {
-        return;
-    };
+    let car = common::test_model("lander-car.obj");
     let dir = temp_dir("modes");
     let lattice_path = random_lattice_file(&dir);
     let input = std::fs::read_to_string(&car).unwrap();
@@ -218,13 +214,11 @@ fn deform_writes_jacobian_normals_and_pruned_modes_differ_from_exact() {
 }
 
 #[test]
-fn deform_handles_every_shared_model() {
+fn deform_handles_every_test_model() {
     let dir = temp_dir("models");
     let lattice_path = random_lattice_file(&dir);
     for name in ["beetle.obj", "spot.obj", "teapot.obj"] {
-        let Some(model) = common::shared_model(name) else {
-            return;
-        };
+        let model = common::test_model(name);
         let out = dir.join(name);
         run(&[
             "deform",
@@ -252,9 +246,7 @@ fn deform_handles_every_shared_model() {
 
 #[test]
 fn deform_rejects_bad_input_clearly() {
-    let Some(car) = common::shared_model("lander-car.obj") else {
-        return;
-    };
+    let car = common::test_model("lander-car.obj");
     let dir = temp_dir("bad");
     let nan = dir.join("nan.json");
     std::fs::write(
@@ -379,9 +371,7 @@ fn deform_rejects_bad_input_clearly() {
 
 #[test]
 fn analyze_prints_the_pruning_table_for_the_lander_car() {
-    let Some(car) = common::shared_model("lander-car.obj") else {
-        return;
-    };
+    let car = common::test_model("lander-car.obj");
     let dir = temp_dir("analyze");
     run(&[
         "analyze",
@@ -433,9 +423,7 @@ fn generate_writes_meshes_that_load_back_at_the_requested_size() {
     );
     assert!(dir.join("ellipsoid.mtl").exists());
 
-    let Some(car) = common::shared_model("lander-car.obj") else {
-        return;
-    };
+    let car = common::test_model("lander-car.obj");
     let original = crusher::assets::load_model(&car).unwrap().mesh;
     let dense = dir.join("dense-car.obj");
     run(&[

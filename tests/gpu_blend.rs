@@ -154,18 +154,14 @@ fn check_mesh(name: &str, mesh: &Mesh, seeds: &[(u64, bool)], full: bool) {
 
 #[test]
 fn lander_car_matches_the_cpu_in_every_mode() {
-    let Some(path) = common::shared_model("lander-car.obj") else {
-        return;
-    };
+    let path = common::test_model("lander-car.obj");
     let mesh = crusher::mesh::load_obj(&path).unwrap().mesh;
     check_mesh("lander-car", &mesh, &[(1, false), (2, true)], true);
 }
 
 #[test]
 fn spot_matches_the_cpu_in_every_mode() {
-    let Some(path) = common::shared_model("spot.obj") else {
-        return;
-    };
+    let path = common::test_model("spot.obj");
     let mesh = crusher::mesh::load_obj(&path).unwrap().mesh;
     check_mesh("spot", &mesh, &[(3, false)], true);
 }

@@ -1,4 +1,4 @@
-//! Mesh loading on the real test models in `../shared/models` and on broken files.
+//! Mesh loading on the real test models (`tests/data/models`, the built-in car) and on broken files.
 
 mod common;
 
@@ -14,9 +14,7 @@ fn temp_dir(name: &str) -> PathBuf {
 
 #[test]
 fn lander_car_loads_as_the_scene_notes_describe() {
-    let Some(path) = common::shared_model("lander-car.obj") else {
-        return;
-    };
+    let path = common::test_model("lander-car.obj");
     let loaded = load_obj(&path).unwrap();
     let mesh = &loaded.mesh;
     assert_eq!(loaded.scan.positions.len(), 508);
@@ -35,9 +33,7 @@ fn lander_car_loads_as_the_scene_notes_describe() {
 
 #[test]
 fn beetle_with_missing_mtl_warns_and_loads() {
-    let Some(path) = common::shared_model("beetle.obj") else {
-        return;
-    };
+    let path = common::test_model("beetle.obj");
     let loaded = load_obj(&path).unwrap();
     assert!(
         loaded.warnings.iter().any(|w| w.contains("not found")),
@@ -53,10 +49,8 @@ fn beetle_with_missing_mtl_warns_and_loads() {
 
 #[test]
 fn models_without_normals_get_unit_smooth_normals() {
-    for name in ["spot.obj", "teapot.obj", "stanford-bunny.obj"] {
-        let Some(path) = common::shared_model(name) else {
-            return;
-        };
+    for name in ["spot.obj", "teapot.obj"] {
+        let path = common::test_model(name);
         let mesh = load_obj(&path).unwrap().mesh;
         assert!(mesh.triangle_count() > 5000, "{name}");
         for n in &mesh.normals {

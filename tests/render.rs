@@ -33,9 +33,7 @@ fn render_png(session: &Session, name: &str, args: &[&str]) -> image::RgbImage {
 #[test]
 fn golden_taxi_and_lander_car_with_clean_validation() {
     let Some(ctx) = common::gpu() else { return };
-    let Some(car) = common::shared_model("lander-car.obj") else {
-        return;
-    };
+    let car = common::test_model("lander-car.obj");
     {
         let session = Session::with_context(ctx.clone());
         let taxi = render_png(&session, "taxi", &["--size", "256x192"]);
@@ -226,9 +224,7 @@ fn flat_roof() -> PathBuf {
 #[test]
 fn golden_flattened_roof_in_every_blend_mode() {
     let Some(ctx) = common::gpu() else { return };
-    let Some(car) = common::shared_model("lander-car.obj") else {
-        return;
-    };
+    let car = common::test_model("lander-car.obj");
     {
         let session = Session::with_context(ctx.clone());
         let lattice = flat_roof();
@@ -254,6 +250,11 @@ fn golden_flattened_roof_in_every_blend_mode() {
                     mode,
                     "--size",
                     "256x192",
+                    // The demo's side view: from the default three-quarter view the lower
+                    // body's flat side sits on a shade-band edge, where the f32 normals of
+                    // exact and cpu pick different bands pixel by pixel.
+                    "--camera",
+                    "fit",
                 ],
             );
             common::assert_golden(
@@ -270,7 +271,8 @@ fn golden_flattened_roof_in_every_blend_mode() {
         };
         assert!(
             differing(find("exact"), find("cpu")) < 60,
-            "exact and cpu agree"
+            "exact and cpu agree: {} pixels differ",
+            differing(find("exact"), find("cpu"))
         );
         assert!(
             differing(find("top4"), find("exact")) > 100,
@@ -283,9 +285,7 @@ fn golden_flattened_roof_in_every_blend_mode() {
 #[test]
 fn debug_views_render_cleanly() {
     let Some(ctx) = common::gpu() else { return };
-    let Some(car) = common::shared_model("lander-car.obj") else {
-        return;
-    };
+    let car = common::test_model("lander-car.obj");
     {
         let session = Session::with_context(ctx.clone());
         let lattice = flat_roof();

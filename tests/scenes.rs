@@ -18,10 +18,6 @@ fn temp_dir(name: &str) -> PathBuf {
     dir
 }
 
-fn lander_available() -> bool {
-    common::shared_model("lander-car.obj").is_some()
-}
-
 fn small() -> PlayerOverrides {
     PlayerOverrides {
         size: Some([160, 120]),
@@ -40,9 +36,6 @@ fn golden_frames_of_every_builtin_scene() {
             ("arm", &[0, 55, 130]),
         ];
         for (name, picks) in frames {
-            if *name == "lander" && !lander_available() {
-                continue;
-            }
             let scene = Scene::load(name).unwrap();
             let mut player = Player::new(&ctx, scene, small()).unwrap();
             for &k in *picks {
@@ -193,9 +186,6 @@ fn animate_writes_frames_gif_and_lattices_that_deform_reads() {
 
 #[test]
 fn lander_drops_bounces_and_settles_like_the_original() {
-    if !lander_available() {
-        return;
-    }
     let scene = Scene::load("lander").unwrap();
     let mut sim = scene.new_simulation().unwrap().unwrap();
     let bottom = |sim: &crusher::sim::Simulation| {

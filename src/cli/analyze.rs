@@ -12,7 +12,7 @@ use crate::{Result, assets, output};
 /// `crusher analyze`.
 #[derive(Debug, Clone, Args)]
 pub struct AnalyzeArgs {
-    /// OBJ model (or `builtin:taxi`).
+    /// OBJ model, or a built-in (`builtin:taxi`, `builtin:lander-car`, `builtin:arm`).
     #[arg(long)]
     pub model: PathBuf,
     /// Lattice JSON file or `lander` (default: 4x4x4 fitted around the model). If it moves CVs,

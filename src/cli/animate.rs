@@ -6,6 +6,7 @@ use std::time::Instant;
 
 use clap::Args;
 
+use super::render::{DebugView, show_debug_view};
 use super::{BlendArgs, Session, Size};
 use crate::player::{Player, PlayerOverrides};
 use crate::scene::{self, Scene};
@@ -26,8 +27,17 @@ pub struct AnimateArgs {
     /// Image size (default: the scene's).
     #[arg(long)]
     pub size: Option<Size>,
+    /// Replace the scene's model with this OBJ (or built-in), scaled and moved into its place.
+    #[arg(long, value_name = "PATH")]
+    pub model: Option<PathBuf>,
     #[command(flatten)]
     pub blend: BlendArgs,
+    /// What the frames show.
+    #[arg(long, value_enum, default_value_t = DebugView::Toon)]
+    pub view: DebugView,
+    /// The CV whose influence `--view influence` shows (default: the most influential).
+    #[arg(long)]
+    pub cv: Option<usize>,
     /// Also write each frame's lattice as JSON, in the format `deform --lattice` reads.
     #[arg(long)]
     pub dump_lattice: bool,
@@ -42,7 +52,7 @@ pub struct AnimateArgs {
 /// Runs `crusher animate`.
 pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
     let started = Instant::now();
-    let mut scene = Scene::load(&args.scene)?;
+    let mut scene = Scene::load_with_model(&args.scene, args.model.as_deref())?;
     if let Some(frames) = args.frames {
         if frames == 0 {
             return Err(Error::Invalid(
@@ -75,6 +85,7 @@ pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
     let fps = scene.fps;
     let name = scene.name.clone();
     let mut player = Player::new(ctx, scene, overrides)?;
+    show_debug_view(&mut player, args.view, args.cv)?;
     let progress = if quiet {
         indicatif::ProgressBar::hidden()
     } else {

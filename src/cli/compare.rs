@@ -49,6 +49,9 @@ pub struct CompareArgs {
     /// A built-in scene or scene file whose frame is compared.
     #[arg(long, conflicts_with = "images")]
     pub scene: Option<String>,
+    /// Replace the scene's model with this OBJ (or built-in), scaled and moved into its place.
+    #[arg(long, value_name = "PATH", conflicts_with = "images")]
+    pub model: Option<PathBuf>,
     /// The frame to compare.
     #[arg(long, default_value_t = 0, conflicts_with = "frames")]
     pub frame: usize,
@@ -95,7 +98,7 @@ pub fn run(session: &Session, args: &CompareArgs) -> Result<()> {
     if !modes.contains(&reference) {
         modes.insert(0, reference);
     }
-    let scene = Scene::load(spec)?;
+    let scene = Scene::load_with_model(spec, args.model.as_deref())?;
     match args.frames {
         Some(range) => scene.check_frame("--frames", range.last)?,
         None => scene.check_frame("--frame", args.frame)?,

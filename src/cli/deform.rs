@@ -13,7 +13,7 @@ use crate::ffd::{
     BlendMode, FastDeformer, FastPalette, NormalMode, PrunedWeights, deform_pruned,
     deform_reference,
 };
-use crate::mesh::{self, SurfaceVertex, obj_text};
+use crate::mesh::{SurfaceVertex, obj_text};
 use crate::{Error, Result, output};
 
 /// Untimed deformations before a `--repeat` measurement: at least this many, for at least
@@ -33,7 +33,7 @@ pub enum Backend {
 /// `crusher deform`.
 #[derive(Debug, Clone, Args)]
 pub struct DeformArgs {
-    /// OBJ model to deform (or `builtin:taxi`, `builtin:arm`).
+    /// OBJ model to deform, or a built-in (`builtin:taxi`, `builtin:lander-car`, `builtin:arm`).
     #[arg(long)]
     pub model: PathBuf,
     /// Lattice JSON file (see the docs of the format), or `lander` for the demo's lattice at rest.
@@ -87,14 +87,7 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
     if args.repeat == 0 {
         return Err(Error::Invalid("--repeat 0: deform at least once".into()));
     }
-    let (text, loaded) = match crate::assets::load_builtin(&args.model) {
-        Some(loaded) => loaded?,
-        None => {
-            let text = mesh::read_text(&args.model)?;
-            let loaded = mesh::load_obj_from_text(&args.model, &text)?;
-            (text, loaded)
-        }
-    };
+    let (text, loaded) = crate::assets::load_model_text(&args.model, None)?;
     let scan = &loaded.scan;
     let source = args.lattice.display().to_string();
     let (lattice, palette) =

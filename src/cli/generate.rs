@@ -13,7 +13,7 @@ use crate::{Error, Result, assets, output};
 pub enum Shape {
     /// A closed UV ellipsoid with at least N vertices, filling the model's bounds.
     Ellipsoid,
-    /// The model itself, subdivided to about N vertices.
+    /// The model itself, subdivided by the fewest levels that give at least N vertices.
     Subdivide,
 }
 

@@ -204,12 +204,14 @@ impl FromStr for Triple {
 /// Which camera frames the model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum CameraChoice {
-    /// The demo's camera if it frames the model well, else `fit`.
+    /// The demo's camera if it frames the model well, else `three-quarter`.
     Auto,
     /// Lander's demo camera exactly (right for the demo car and the taxicab).
     Demo,
     /// The demo's view direction, moved to fit the model's bounds.
     Fit,
+    /// A three-quarter view from above, as close as frames the model.
+    ThreeQuarter,
 }
 
 /// Camera and light options.
@@ -246,8 +248,13 @@ pub struct CameraArgs {
 }
 
 impl CameraArgs {
-    /// The view for a model with `bounds` in an image of `aspect`.
-    pub fn view(&self, bounds: &crate::mesh::Bounds, aspect: f32) -> Result<View> {
+    /// The view for a model with vertices `points` in an image of `aspect`.
+    pub fn view(&self, points: &[Vec3], aspect: f32) -> Result<View> {
+        let bounds =
+            &crate::mesh::Bounds::of(points.iter().copied()).unwrap_or(crate::mesh::Bounds {
+                min: Vec3::ZERO,
+                max: Vec3::ZERO,
+            });
         let light = Light::new(self.light.0)
             .ok_or_else(|| Error::Invalid("--light must not be the zero vector".into()))?;
         if !(1.0..=179.0).contains(&self.fov) {
@@ -280,8 +287,9 @@ impl CameraArgs {
             (None, None) => match self.camera {
                 CameraChoice::Demo => Camera::demo(),
                 CameraChoice::Fit => Camera::fit(bounds, aspect),
+                CameraChoice::ThreeQuarter => Camera::three_quarter(points, aspect),
                 CameraChoice::Auto => {
-                    let (camera, is_demo) = Camera::auto(bounds, aspect);
+                    let (camera, is_demo) = Camera::auto(points, aspect);
                     log::debug!(
                         "camera: {}",
                         if is_demo {

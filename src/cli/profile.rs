@@ -24,6 +24,9 @@ pub struct ProfileArgs {
     /// A built-in scene or scene file.
     #[arg(long, default_value = "lander")]
     pub scene: String,
+    /// Replace the scene's model with this OBJ (or built-in), scaled and moved into its place.
+    #[arg(long, value_name = "PATH")]
+    pub model: Option<PathBuf>,
     /// Comma-separated modes: blend modes (top4, top8, top4-cont, top8-cont, full64, exact,
     /// cpu), each optionally with `+prepass` (compute pre-pass) or `+storage` (full64 from a
     /// storage buffer), and `rest` (the undeformed mesh, a pass-through baseline).
@@ -42,11 +45,11 @@ pub struct ProfileArgs {
     /// Image size (default: the scene's).
     #[arg(long)]
     pub size: Option<Size>,
-    /// Make the scene's model about this many vertices (see --shape).
+    /// Make the scene's model at least this many vertices (see --shape).
     #[arg(long)]
     pub vertices: Option<usize>,
-    /// How --vertices is reached: subdivide the model (nearest level) or replace it by an
-    /// ellipsoid of at least that many vertices filling its bounds.
+    /// How --vertices is reached: subdivide the model (the fewest levels that reach the count)
+    /// or replace it by an ellipsoid of at least that many vertices filling its bounds.
     #[arg(long, value_enum, default_value_t = super::generate::Shape::Subdivide)]
     pub shape: super::generate::Shape,
     /// Also measure at about 10k, 100k and 1M vertices (or --sweep-vertices) and chart cost
@@ -126,10 +129,10 @@ pub fn run(session: &Session, args: &ProfileArgs, quiet: bool) -> Result<()> {
             "--sweep-vertices {bad}: give counts from 1 to {MAX_VERTICES}"
         )));
     }
-    let scene = load_scene(args)?;
+    let loaded = load_scene(args)?;
     let scene = match args.vertices {
-        Some(n) => with_vertices(scene, n, args.shape)?,
-        None => scene,
+        Some(n) => with_vertices(loaded.clone(), n, args.shape)?,
+        None => loaded.clone(),
     };
     let ctx = session.context()?;
     output::create_dir(&args.out)?;
@@ -149,7 +152,7 @@ pub fn run(session: &Session, args: &ProfileArgs, quiet: bool) -> Result<()> {
     if !sweep.is_empty() {
         let mut points = Vec::new();
         for &target in &sweep {
-            let dense = with_vertices(load_scene(args)?, target, args.shape)?;
+            let dense = with_vertices(loaded.clone(), target, args.shape)?;
             let frames = (args.frames / 4).clamp(5, 40);
             let p = measure(
                 session,
@@ -195,7 +198,7 @@ const DEFAULT_SWEEP: [usize; 3] = [10_000, 100_000, 1_000_000];
 
 /// The scene, with `--fps` applied.
 fn load_scene(args: &ProfileArgs) -> Result<Scene> {
-    let mut scene = Scene::load(&args.scene)?;
+    let mut scene = Scene::load_with_model(&args.scene, args.model.as_deref())?;
     if let Some(fps) = args.fps {
         if !(fps.is_finite() && fps > 0.0 && fps <= 100_000.0) {
             return Err(Error::Invalid(format!(
@@ -222,12 +225,19 @@ fn with_vertices(
             "--vertices {vertices}: crusher profiles at most {MAX_VERTICES} vertices"
         )));
     }
+    let before = scene.mesh.vertex_count();
     scene.mesh = match shape {
         super::generate::Shape::Subdivide => generate::subdivide_to(&scene.mesh, vertices),
         super::generate::Shape::Ellipsoid => {
             generate::ellipsoid(&scene.mesh.bounds(), vertices, [1.0, 0.8, 0.0])
         }
     };
+    log::info!(
+        "--vertices {vertices}: {} ({before} vertices) made {}, {} vertices",
+        scene.name,
+        scene.mesh.name,
+        scene.mesh.vertex_count()
+    );
     Ok(scene)
 }
 

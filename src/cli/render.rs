@@ -5,15 +5,14 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use clap::{Args, ValueEnum};
-use glam::{DVec3, Vec3};
+use glam::Vec3;
 
 use super::{BlendArgs, CameraArgs, Session, Size, StyleArgs, check_png_path};
-use crate::ffd::Lattice;
 use crate::ffd::file::LatticeFile;
 use crate::player::{Player, PlayerOverrides};
 use crate::render::overlay::Overlay;
 use crate::render::{DeformDraw, DeformableMesh, Frame, GpuMesh, Renderer, TargetDesc, ViewMode};
-use crate::report::colormap;
+use crate::report::influence;
 use crate::scene::Scene;
 use crate::{Error, Result, assets, output};
 
@@ -34,11 +33,13 @@ pub enum DebugView {
 /// `crusher render`.
 #[derive(Debug, Clone, Args)]
 pub struct RenderArgs {
-    /// OBJ model to render (its MTL is read from beside it); `builtin:taxi` is the taxicab.
-    #[arg(long, default_value = assets::TAXI_NAME)]
-    pub model: PathBuf,
+    /// OBJ model to render (its MTL is read from beside it), or a built-in (`builtin:taxi`, the
+    /// default, `builtin:lander-car`, `builtin:arm`). With --scene it replaces the scene's model,
+    /// scaled and moved into its place.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
     /// Render a frame of this scene instead (built-in name or file; see `crusher scenes`).
-    #[arg(long, conflicts_with_all = ["lattice", "view", "cv"])]
+    #[arg(long, conflicts_with_all = ["lattice", "camera", "eye", "target"])]
     pub scene: Option<String>,
     /// The scene frame to render.
     #[arg(long, default_value_t = 0, requires = "scene")]
@@ -78,10 +79,14 @@ pub fn run(session: &Session, args: &RenderArgs) -> Result<()> {
         height: 768,
     });
     let mut style = args.style.style()?;
-    let loaded = assets::load_model(&args.model)?;
+    let model = args
+        .model
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(assets::TAXI_NAME));
+    let loaded = assets::load_model(&model)?;
     let mesh = &loaded.mesh;
     let aspect = size.width as f32 / size.height as f32;
-    let view = args.camera.view(&mesh.bounds(), aspect)?;
+    let view = args.camera.view(&mesh.positions, aspect)?;
     let settings = args.blend.settings()?;
     let deforming = args.lattice.is_some()
         || matches!(args.view, DebugView::Influence | DebugView::Lattice)
@@ -114,10 +119,11 @@ pub fn run(session: &Session, args: &RenderArgs) -> Result<()> {
     let image = if deforming {
         let mut deformable = DeformableMesh::new(ctx, mesh, &lattice)?;
         if args.view == DebugView::Influence {
+            let points = deformable.rest_points();
             let cv = args
                 .cv
-                .unwrap_or_else(|| most_influential_cv(&lattice, &deformable.rest_points()));
-            let colors = influence_colors(&lattice, &deformable.rest_points(), cv);
+                .unwrap_or_else(|| influence::most_influential_cv(&lattice, &points));
+            let colors = influence::influence_colors(&lattice, &points, cv);
             deformable.set_colors(&colors)?;
             log::info!("influence of CV {cv} {:?}", lattice.ijk(cv));
         }
@@ -172,7 +178,7 @@ pub fn run(session: &Session, args: &RenderArgs) -> Result<()> {
 /// `crusher render --scene`: one frame of a scene, with the scene's own look unless blend
 /// options are given.
 fn render_scene(session: &Session, args: &RenderArgs, spec: &str, started: Instant) -> Result<()> {
-    let scene = Scene::load(spec)?;
+    let scene = Scene::load_with_model(spec, args.model.as_deref())?;
     scene.check_frame("--frame", args.frame)?;
     if args.frame >= scene.frames {
         log::warn!(
@@ -193,6 +199,7 @@ fn render_scene(session: &Session, args: &RenderArgs, spec: &str, started: Insta
     let name = scene.name.clone();
     let ctx = session.context()?;
     let mut player = Player::new(ctx, scene, overrides)?;
+    show_debug_view(&mut player, args.view, args.cv)?;
     player.advance(args.frame)?;
     let image = player.render(false)?.image;
     output::write_png(&args.out, &image)?;
@@ -206,39 +213,24 @@ fn render_scene(session: &Session, args: &RenderArgs, spec: &str, started: Insta
     Ok(())
 }
 
-/// The CV with the largest summed weight over `points`.
-fn most_influential_cv(lattice: &Lattice, points: &[DVec3]) -> usize {
-    let mut totals = vec![0.0; lattice.cv_count()];
-    let mut weights = vec![0.0; lattice.cv_count()];
-    for &p in points {
-        lattice.weights(p, &mut weights);
-        for (t, w) in totals.iter_mut().zip(&weights) {
-            *t += w;
-        }
+/// Sets up `view` on a scene's player (`render --scene` and `animate`); `cv` picks the CV of
+/// the influence view.
+pub(super) fn show_debug_view(
+    player: &mut Player,
+    view: DebugView,
+    cv: Option<usize>,
+) -> Result<()> {
+    if cv.is_some() && view != DebugView::Influence {
+        return Err(Error::Invalid("--cv needs --view influence".into()));
     }
-    totals
-        .iter()
-        .enumerate()
-        .max_by(|a, b| a.1.total_cmp(b.1).then(b.0.cmp(&a.0)))
-        .map_or(0, |(i, _)| i)
-}
-
-/// Each vertex's weight for `cv`, as a turbo heatmap scaled to the CV's largest weight.
-fn influence_colors(lattice: &Lattice, points: &[DVec3], cv: usize) -> Vec<[u8; 4]> {
-    let mut weights = vec![0.0; lattice.cv_count()];
-    let values: Vec<f64> = points
-        .iter()
-        .map(|&p| {
-            lattice.weights(p, &mut weights);
-            weights[cv]
-        })
-        .collect();
-    let largest = values.iter().copied().fold(1e-12, f64::max);
-    values
-        .iter()
-        .map(|&w| {
-            let [r, g, b] = colormap::rgb8(colormap::turbo((w / largest) as f32));
-            [r, g, b, 255]
-        })
-        .collect()
+    match view {
+        DebugView::Toon => {}
+        DebugView::Normals => player.style.view_mode = ViewMode::Normals,
+        DebugView::Influence => {
+            let cv = player.show_influence(cv)?;
+            log::info!("influence of CV {cv} {:?}", player.scene.lattice.ijk(cv));
+        }
+        DebugView::Lattice => player.scene.draw_lattice = true,
+    }
+    Ok(())
 }

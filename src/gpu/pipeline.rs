@@ -160,6 +160,9 @@ pub struct GraphicsPipelineDesc<'a> {
     pub topology: vk::PrimitiveTopology,
     pub polygon_mode: vk::PolygonMode,
     pub cull_mode: vk::CullModeFlags,
+    /// Cull mode, depth-bias enable and depth bias are dynamic (Vulkan 1.3 core), set per draw;
+    /// `cull_mode` and `depth_bias` are then ignored.
+    pub dynamic_sidedness: bool,
     pub front_face: vk::FrontFace,
     pub depth_test: bool,
     pub depth_write: bool,
@@ -249,7 +252,14 @@ impl Pipeline {
         }];
         let color_blend =
             vk::PipelineColorBlendStateCreateInfo::default().attachments(&blend_attachment);
-        let dynamic_states = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
+        let mut dynamic_states = vec![vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
+        if desc.dynamic_sidedness {
+            dynamic_states.extend([
+                vk::DynamicState::CULL_MODE,
+                vk::DynamicState::DEPTH_BIAS_ENABLE,
+                vk::DynamicState::DEPTH_BIAS,
+            ]);
+        }
         let dynamic = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic_states);
         let color_formats = [desc.color_format];
         let mut rendering = vk::PipelineRenderingCreateInfo::default()

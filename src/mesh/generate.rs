@@ -56,10 +56,31 @@ pub fn ellipsoid(bounds: &Bounds, target_vertices: usize, color: [f32; 3]) -> Me
 /// Splits every triangle into four at its edge midpoints, `levels` times. Colours and
 /// materials carry over; normals are recomputed smooth. The shape does not change.
 pub fn subdivide(mesh: &Mesh, levels: usize) -> Mesh {
+    subdivide_while(mesh, |level, _| level < levels)
+}
+
+/// The most levels [`subdivide_to`] applies (each quadruples the triangles).
+pub const MAX_SUBDIVISION_LEVELS: usize = 8;
+
+/// Subdivides `mesh` by the fewest levels that give it at least `target_vertices` vertices
+/// (at most [`MAX_SUBDIVISION_LEVELS`]); the model itself, normals and all, when it already
+/// has enough.
+pub fn subdivide_to(mesh: &Mesh, target_vertices: usize) -> Mesh {
+    if mesh.vertex_count() >= target_vertices {
+        return mesh.clone();
+    }
+    subdivide_while(mesh, |level, vertices| {
+        level < MAX_SUBDIVISION_LEVELS && vertices < target_vertices
+    })
+}
+
+/// Subdivides level by level while `go_on(levels done, vertex count)` holds.
+fn subdivide_while(mesh: &Mesh, go_on: impl Fn(usize, usize) -> bool) -> Mesh {
     let mut positions = mesh.positions.clone();
     let mut materials = mesh.vertex_materials.clone();
     let mut indices = mesh.indices.clone();
-    for _ in 0..levels {
+    let mut levels = 0;
+    while go_on(levels, positions.len()) {
         let mut midpoint: HashMap<(u32, u32), u32> = HashMap::new();
         let mut next = Vec::with_capacity(indices.len() * 4);
         for t in indices.chunks_exact(3) {
@@ -76,6 +97,7 @@ pub fn subdivide(mesh: &Mesh, levels: usize) -> Mesh {
             next.extend_from_slice(&[a, ab, ca, ab, b, bc, ca, bc, c, ab, bc, ca]);
         }
         indices = next;
+        levels += 1;
     }
     let normals = smooth_normals(&positions, &indices);
     Mesh {
@@ -86,25 +108,6 @@ pub fn subdivide(mesh: &Mesh, levels: usize) -> Mesh {
         indices,
         materials: mesh.materials.clone(),
     }
-}
-
-/// Subdivides `mesh` by the number of levels whose vertex count is closest to
-/// `target_vertices` (on a log scale; each level roughly quadruples the count).
-pub fn subdivide_to(mesh: &Mesh, target_vertices: usize) -> Mesh {
-    let target = target_vertices.max(1) as f64;
-    let distance = |count: usize| (count.max(1) as f64 / target).ln().abs();
-    let mut levels = 0;
-    let mut estimate = mesh.vertex_count();
-    for level in 1..=8 {
-        // Each level adds one vertex per edge (about 1.5 per triangle).
-        let next = estimate + mesh.triangle_count() * 4usize.pow(level - 1) * 3 / 2;
-        if distance(next) >= distance(estimate) {
-            break;
-        }
-        estimate = next;
-        levels = level as usize;
-    }
-    subdivide(mesh, levels)
 }
 
 /// A cartoon anvil filling the box `center ± half`: a base, a waist, a face block and a horn,
@@ -435,7 +438,16 @@ mod tests {
         let finer = subdivide(&mesh, 2);
         assert_eq!(finer.triangle_count(), mesh.triangle_count() * 16);
         assert_eq!(finer.bounds(), mesh.bounds());
-        let near = subdivide_to(&mesh, 2000).vertex_count();
-        assert!((1000..4000).contains(&near), "{near}");
+        // subdivide_to takes the fewest levels that reach the target.
+        let counts: Vec<usize> = (0..4).map(|l| subdivide(&mesh, l).vertex_count()).collect();
+        for target in [1, counts[1], counts[1] + 1, counts[3]] {
+            let reached = subdivide_to(&mesh, target).vertex_count();
+            let levels = counts.iter().position(|&c| c == reached).unwrap();
+            assert!(reached >= target, "{target}: {reached}");
+            assert!(
+                levels == 0 || counts[levels - 1] < target,
+                "{target}: {reached}"
+            );
+        }
     }
 }

@@ -21,6 +21,10 @@ use crate::{Error, Result};
 /// Colour used for faces whose material is missing or undefined.
 pub const DEFAULT_COLOR: [f32; 3] = [0.8, 0.8, 0.8];
 
+/// Positions closer than this share of the bounds' diagonal count as one when
+/// [`Mesh::is_closed`] welds a surface (a UV sphere's seam is 1e-7 apart, not equal).
+pub const WELD_TOLERANCE: f32 = 1e-6;
+
 /// A material: its name and diffuse (`Kd`) colour.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Material {
@@ -50,6 +54,17 @@ impl Bounds {
 
     pub fn diagonal(&self) -> f32 {
         (self.max - self.min).length()
+    }
+
+    /// The eight corners, corner `k` taking the maximum along axis `a` where bit `a` of `k` is set.
+    pub fn corners(&self) -> [Vec3; 8] {
+        std::array::from_fn(|k| {
+            Vec3::select(
+                glam::BVec3::new(k & 1 != 0, k & 2 != 0, k & 4 != 0),
+                self.max,
+                self.min,
+            )
+        })
     }
 }
 
@@ -145,6 +160,47 @@ impl Mesh {
         self.normals = permute(&self.normals, &remap);
         self.vertex_materials = permute(&self.vertex_materials, &remap);
         self.indices = indices.iter().map(|&i| remap[i as usize]).collect();
+    }
+
+    /// Whether the surface is closed and consistently wound: with vertices within
+    /// [`WELD_TOLERANCE`] of the diagonal of each other welded, every edge is shared by exactly
+    /// two triangles that run along it in opposite directions. Only a closed surface hides its
+    /// back faces, so only a closed mesh may be drawn with back faces culled; an open one (a
+    /// sheet, a shell with holes) is drawn two-sided.
+    #[must_use]
+    pub fn is_closed(&self) -> bool {
+        let bounds = self.bounds();
+        let cell = (bounds.diagonal() * WELD_TOLERANCE).max(f32::MIN_POSITIVE);
+        let mut welded: HashMap<[i64; 3], u32> = HashMap::with_capacity(self.positions.len());
+        let ids: Vec<u64> = self
+            .positions
+            .iter()
+            .map(|p| {
+                let key = ((*p - bounds.min) / cell)
+                    .round()
+                    .to_array()
+                    .map(|c| c as i64);
+                let next = welded.len() as u32;
+                u64::from(*welded.entry(key).or_insert(next))
+            })
+            .collect();
+        let mut edges: Vec<u64> = Vec::with_capacity(self.indices.len());
+        for t in self.indices.chunks_exact(3) {
+            let [a, b, c] = [0, 1, 2].map(|k| ids[t[k] as usize]);
+            if a == b || b == c || c == a {
+                continue;
+            }
+            edges.extend([(a << 32) | b, (b << 32) | c, (c << 32) | a]);
+        }
+        if edges.is_empty() {
+            return false;
+        }
+        edges.sort_unstable();
+        let unique = edges.windows(2).all(|w| w[0] != w[1]);
+        unique
+            && edges
+                .iter()
+                .all(|&e| edges.binary_search(&e.rotate_right(32)).is_ok())
     }
 
     /// The colour of each vertex, from its material.
@@ -592,6 +648,31 @@ mod tests {
             assert!((*n - Vec3::Z).length() < 1e-6, "{n}");
         }
         assert!(loaded.warnings.is_empty());
+    }
+
+    #[test]
+    fn closed_surfaces_are_told_from_open_ones() {
+        // A sheet is open; the taxicab, the anvil, the arm and a UV sphere (whose seam
+        // vertices differ by rounding) are closed; the article's car has holes.
+        assert!(!load(QUAD, None).unwrap().mesh.is_closed());
+        let unit = Bounds {
+            min: Vec3::ZERO,
+            max: Vec3::ONE,
+        };
+        assert!(generate::ellipsoid(&unit, 260, [1.0; 3]).is_closed());
+        assert!(generate::anvil(Vec3::ZERO, Vec3::ONE).is_closed());
+        for (name, closed) in [
+            (crate::assets::TAXI_NAME, true),
+            (crate::assets::ARM_NAME, true),
+            (crate::assets::LANDER_CAR_NAME, false),
+        ] {
+            let mesh = crate::assets::load_model(Path::new(name)).unwrap().mesh;
+            assert_eq!(mesh.is_closed(), closed, "{name}");
+        }
+        // A closed box with one triangle turned inside out is not consistently wound.
+        let mut anvil = generate::anvil(Vec3::ZERO, Vec3::ONE);
+        anvil.indices.swap(0, 1);
+        assert!(!anvil.is_closed());
     }
 
     #[test]

@@ -98,6 +98,8 @@ pub struct DeformableMesh {
     /// Vertices grouped by rest position, for recomputed normals.
     pub groups: PositionGroups,
     pub palette_storage: bool,
+    /// Drawn with both sides visible: the mesh is not closed (see [`Mesh::is_closed`]).
+    pub two_sided: bool,
     /// The skeleton, skin and lattice bone of a skinned mesh.
     pub rig: Option<LayeredRig>,
     /// Skin attributes: the other bones' palette indices (u8 × 4) and weights (f32 × 4).
@@ -235,6 +237,7 @@ impl DeformableMesh {
             rest,
             indices: mesh.indices.clone(),
             palette_storage,
+            two_sided: !mesh.is_closed(),
             rig: rig.cloned(),
             skin_attributes,
             blends: HashMap::new(),

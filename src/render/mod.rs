@@ -85,6 +85,8 @@ pub struct GpuMesh {
     pub indices: Buffer,
     pub index_count: u32,
     pub vertex_count: u32,
+    /// Drawn with both sides visible: the mesh is not closed (see [`Mesh::is_closed`]).
+    pub two_sided: bool,
 }
 
 impl GpuMesh {
@@ -118,6 +120,7 @@ impl GpuMesh {
             )?,
             index_count: mesh.indices.len() as u32,
             vertex_count: mesh.vertex_count() as u32,
+            two_sided: !mesh.is_closed(),
         })
     }
 
@@ -830,6 +833,7 @@ impl Renderer {
                 mesh.surface.raw
             },
             colors: mesh.colors.raw,
+            two_sided: mesh.two_sided,
             attributes: if uses_buffer {
                 Vec::new()
             } else {
@@ -1081,13 +1085,14 @@ impl Renderer {
                 &[self.frame_set],
                 &[],
             );
-            for (pass_index, _) in passes.iter().enumerate() {
+            for (pass_index, &pass) in passes.iter().enumerate() {
                 device.cmd_bind_pipeline(
                     cmd,
                     vk::PipelineBindPoint::GRAPHICS,
                     static_pipelines[pass_index],
                 );
                 for mesh in frame.statics {
+                    set_sidedness(&device, cmd, pass, mesh.two_sided, style.outline_width_px);
                     device.cmd_bind_vertex_buffers(
                         cmd,
                         0,
@@ -1100,6 +1105,7 @@ impl Renderer {
                 if let Some(d) = deform {
                     let (pipeline, layout) = deform_pipelines[pass_index];
                     device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, pipeline);
+                    set_sidedness(&device, cmd, pass, d.two_sided, style.outline_width_px);
                     // Set 0 stays bound: both layouts share it (compatible up to set 0).
                     device.cmd_bind_descriptor_sets(
                         cmd,
@@ -1142,9 +1148,42 @@ struct PreparedDeform {
     capture: bool,
     surface: vk::Buffer,
     colors: vk::Buffer,
+    /// The mesh is open: see [`set_sidedness`].
+    two_sided: bool,
     attributes: Vec<vk::Buffer>,
     indices: vk::Buffer,
     index_count: u32,
+}
+
+/// Sets the culling (and outline depth bias) of one mesh's draw in `pass`. A closed mesh culls
+/// its back faces in the toon pass and its front faces in the outline pass (the inverted
+/// hull). An open mesh shows both sides in the toon pass (the fragment shader shades a back
+/// face by its flipped normal); its outline hull is pushed behind the surface by more than the
+/// outline's screen-space offset can bring it forward, so it never covers a back face that is
+/// visible through a hole or from behind.
+///
+/// # Safety
+/// `cmd` must be recording inside a rendering scope with a surface pipeline bound.
+unsafe fn set_sidedness(
+    device: &ash::Device,
+    cmd: vk::CommandBuffer,
+    pass: Pass,
+    two_sided: bool,
+    outline_width_px: f32,
+) {
+    let (cull, bias) = match (pass, two_sided) {
+        (Pass::Toon, false) => (vk::CullModeFlags::BACK, false),
+        (Pass::Toon, true) => (vk::CullModeFlags::NONE, false),
+        (Pass::Outline, two_sided) => (vk::CullModeFlags::FRONT, two_sided),
+    };
+    // SAFETY: dynamic states of the bound pipeline, set while recording (caller's contract).
+    unsafe {
+        device.cmd_set_cull_mode(cmd, cull);
+        device.cmd_set_depth_bias_enable(cmd, bias);
+        if bias {
+            device.cmd_set_depth_bias(cmd, 4.0, 0.0, outline_width_px + 2.0);
+        }
+    }
 }
 
 /// The article's path: deform on the CPU straight into the mapped vertex buffer (a skinned

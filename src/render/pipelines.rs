@@ -216,11 +216,10 @@ impl PipelineCache {
             vertex_attributes: &attributes,
             topology: vk::PrimitiveTopology::TRIANGLE_LIST,
             polygon_mode: vk::PolygonMode::FILL,
-            // The outline is the inverted hull: only back faces, pushed out, show.
-            cull_mode: match key.pass {
-                Pass::Toon => vk::CullModeFlags::BACK,
-                Pass::Outline => vk::CullModeFlags::FRONT,
-            },
+            // Set per mesh at draw time (`set_sidedness`): closed meshes cull back faces, and the
+            // outline is the inverted hull, where only back faces, pushed out, show.
+            cull_mode: vk::CullModeFlags::BACK,
+            dynamic_sidedness: true,
             front_face: vk::FrontFace::COUNTER_CLOCKWISE,
             depth_test: true,
             depth_write: true,
@@ -317,6 +316,7 @@ impl PipelineCache {
             topology,
             polygon_mode: vk::PolygonMode::FILL,
             cull_mode: vk::CullModeFlags::NONE,
+            dynamic_sidedness: false,
             front_face: vk::FrontFace::COUNTER_CLOCKWISE,
             depth_test: true,
             depth_write: true,

@@ -15,6 +15,12 @@ pub const DEMO_FAR: f32 = 2000.0;
 /// The demo's view angles: 20 degrees about x (pitch) after 90 degrees about y (yaw).
 pub const DEMO_PITCH_DEGREES: f32 = 20.0;
 pub const DEMO_YAW_DEGREES: f32 = 90.0;
+/// How far above the horizon the default three-quarter view looks down from.
+pub const THREE_QUARTER_ELEVATION_DEGREES: f32 = 30.0;
+/// The share of the frame a three-quarter view fills, across or high.
+pub const THREE_QUARTER_FILL: f32 = 0.9;
+/// The share of the frame (across or high) a model must fill for `auto` to keep the demo camera.
+pub const DEMO_FILL: f32 = 0.5;
 /// The demo's eye-space light direction before normalisation.
 pub const DEMO_LIGHT: Vec3 = Vec3::new(0.0, 0.8, 0.3);
 
@@ -76,32 +82,107 @@ impl Camera {
         }
     }
 
-    /// The demo camera when it frames `bounds` well (all in view and at least a sixth of its
-    /// height), else [`Camera::fit`]. Returns the camera and whether it is the demo's.
-    pub fn auto(bounds: &Bounds, aspect: f32) -> (Self, bool) {
+    /// A three-quarter view from above (from the +x, +y, +z side, 45 degrees round and
+    /// [`THREE_QUARTER_ELEVATION_DEGREES`] up), placed so that `points` fill
+    /// [`THREE_QUARTER_FILL`] of the frame at `aspect` in the direction they fill most, centred.
+    /// No flat model is edge-on from there, whichever axis it is flat along.
+    pub fn three_quarter(points: &[Vec3], aspect: f32) -> Self {
+        let (azimuth, elevation) = (
+            45f32.to_radians(),
+            THREE_QUARTER_ELEVATION_DEGREES.to_radians(),
+        );
+        let towards_eye = Vec3::new(
+            azimuth.sin() * elevation.cos(),
+            elevation.sin(),
+            azimuth.cos() * elevation.cos(),
+        );
+        let bounds = Bounds::of(points.iter().copied()).unwrap_or(Bounds {
+            min: Vec3::ZERO,
+            max: Vec3::ZERO,
+        });
+        let center = bounds.center();
+        // The rotation alone (look_at's translation would move the eye a unit further out).
+        let rotation = Mat4::from_mat3(glam::Mat3::from_mat4(
+            glam::camera::rh::view::look_at_mat4(towards_eye, Vec3::ZERO, Vec3::Y),
+        ));
+        let rotated: Vec<Vec3> = points
+            .iter()
+            .map(|&p| rotation.transform_vector3(p - center))
+            .collect();
+        let tan = glam::Vec2::new(aspect, 1.0)
+            * ((DEMO_FOV_Y_DEGREES.to_radians() * 0.5).tan() * THREE_QUARTER_FILL);
+        let radius = (bounds.diagonal() * 0.5).max(1e-6);
+        // In the rotated frame the eye sits at (o, d) looking down -z, and a point (q, z) is in
+        // view along an axis with half-angle tangent t when |q - o| <= t (d - z). For all points
+        // at once that needs max(q + t z) - min(q - t z) <= 2 t d: the least d that frames them
+        // on each axis, then on each axis the o that centres the outermost points.
+        let axis = |k: usize, t: f32| {
+            let (plus, minus) = rotated.iter().fold(
+                (f32::NEG_INFINITY, f32::NEG_INFINITY),
+                |(plus, minus), q| (plus.max(q[k] + t * q.z), minus.max(t * q.z - q[k])),
+            );
+            (plus + minus) / (2.0 * t)
+        };
+        let front = rotated
+            .iter()
+            .map(|q| q.z)
+            .fold(f32::NEG_INFINITY, f32::max);
+        let distance = axis(0, tan.x)
+            .max(axis(1, tan.y))
+            .max(front + radius * 1e-3);
+        // The outermost points' frame coordinates sum to zero at the centred o; the sum falls
+        // as o grows, so bisect for it within the o that keep every point in view.
+        let centre = |k: usize, t: f32| {
+            let (mut low, mut high) =
+                rotated
+                    .iter()
+                    .fold((f32::NEG_INFINITY, f32::INFINITY), |(low, high), q| {
+                        let reach = t * (distance - q.z);
+                        (low.max(q[k] - reach), high.min(q[k] + reach))
+                    });
+            for _ in 0..24 {
+                let o = (low + high) * 0.5;
+                let (lo, hi) =
+                    rotated
+                        .iter()
+                        .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), q| {
+                            let ndc = (q[k] - o) / (t * (distance - q.z));
+                            (lo.min(ndc), hi.max(ndc))
+                        });
+                if lo + hi > 0.0 {
+                    low = o;
+                } else {
+                    high = o;
+                }
+            }
+            (low + high) * 0.5
+        };
+        let offset = glam::Vec2::new(centre(0, tan.x), centre(1, tan.y));
+        let nearest = rotated
+            .iter()
+            .map(|q| distance - q.z)
+            .fold(f32::INFINITY, f32::min);
+        let view = Mat4::from_translation(-offset.extend(distance))
+            * rotation
+            * Mat4::from_translation(-center);
+        Self {
+            view,
+            fov_y_degrees: DEMO_FOV_Y_DEGREES,
+            near: (nearest * 0.5).max(distance * 1e-3),
+            far: distance + radius * 2.0,
+        }
+    }
+
+    /// The demo camera when it frames `points` well (all in view, filling at least
+    /// [`DEMO_FILL`] of the frame one way and a sixth the other, so a flat model is not seen
+    /// edge-on), else [`Camera::three_quarter`]. Returns the camera and whether it is the demo's.
+    pub fn auto(points: &[Vec3], aspect: f32) -> (Self, bool) {
         let demo = Self::demo();
         let clip = demo.projection(aspect) * demo.view;
         let mut lo = glam::Vec2::splat(f32::INFINITY);
         let mut hi = glam::Vec2::splat(f32::NEG_INFINITY);
         let mut in_front = true;
-        for corner in 0..8 {
-            let p = Vec3::new(
-                if corner & 1 == 0 {
-                    bounds.min.x
-                } else {
-                    bounds.max.x
-                },
-                if corner & 2 == 0 {
-                    bounds.min.y
-                } else {
-                    bounds.max.y
-                },
-                if corner & 4 == 0 {
-                    bounds.min.z
-                } else {
-                    bounds.max.z
-                },
-            );
+        for p in points {
             let c = clip * p.extend(1.0);
             if c.w <= demo.near {
                 in_front = false;
@@ -113,10 +194,11 @@ impl Camera {
         }
         let inside =
             in_front && lo.cmpge(glam::Vec2::splat(-1.0)).all() && hi.cmple(glam::Vec2::ONE).all();
-        if inside && (hi.y - lo.y) >= 2.0 / 6.0 {
+        let size = hi - lo;
+        if inside && size.max_element() >= 2.0 * DEMO_FILL && size.min_element() >= 2.0 / 6.0 {
             (demo, true)
         } else {
-            (Self::fit(bounds, aspect), false)
+            (Self::three_quarter(points, aspect), false)
         }
     }
 
@@ -176,20 +258,75 @@ mod tests {
             max: Vec3::new(2.6185, 4.2871, 5.4434),
         };
         // At rest the demo shows the car's roof above the top edge (it drops into view)...
-        assert!(!Camera::auto(&car, 4.0 / 3.0).1);
+        assert!(!Camera::auto(&car.corners(), 4.0 / 3.0).1);
         // ...and frames it once it has fallen to the floor at y = -7.5.
         let settled = Bounds {
             min: car.min - Vec3::Y * 7.5,
             max: car.max - Vec3::Y * 7.5,
         };
-        assert!(Camera::auto(&settled, 4.0 / 3.0).1);
+        assert!(Camera::auto(&settled.corners(), 4.0 / 3.0).1);
         let cow = Bounds {
             min: Vec3::splat(-0.5),
             max: Vec3::splat(0.5),
         };
-        let (camera, is_demo) = Camera::auto(&cow, 4.0 / 3.0);
+        let (camera, is_demo) = Camera::auto(&cow.corners(), 4.0 / 3.0);
         assert!(!is_demo);
-        let c = camera.projection(4.0 / 3.0) * camera.view * Vec3::ZERO.extend(1.0);
-        assert!((c.truncate() / c.w).truncate().length() < 1e-4);
+        let (lo, hi) = projected_extent(&camera, &cow, 4.0 / 3.0);
+        assert!((lo + hi).abs().max_element() < 0.02, "centred: {lo} {hi}");
+    }
+
+    /// The NDC extent of `bounds`' corners through `camera`, all of them in front of it.
+    fn projected_extent(camera: &Camera, bounds: &Bounds, aspect: f32) -> (glam::Vec2, glam::Vec2) {
+        let clip = camera.projection(aspect) * camera.view;
+        let mut lo = glam::Vec2::splat(f32::INFINITY);
+        let mut hi = glam::Vec2::splat(f32::NEG_INFINITY);
+        for p in bounds.corners() {
+            let c = clip * p.extend(1.0);
+            assert!(c.w > camera.near, "corner {p} behind the near plane");
+            let ndc = c.truncate() / c.w;
+            assert!(
+                (0.0..=1.0).contains(&ndc.z),
+                "corner {p} outside the depth range"
+            );
+            lo = lo.min(ndc.truncate());
+            hi = hi.max(ndc.truncate());
+        }
+        (lo, hi)
+    }
+
+    #[test]
+    fn the_three_quarter_view_frames_flat_and_long_models_on_every_axis() {
+        for aspect in [4.0 / 3.0, 0.5, 2.5] {
+            for axis in 0..3 {
+                let mut flat = Bounds {
+                    min: Vec3::new(-3.0, 10.0, -1.0),
+                    max: Vec3::new(5.0, 14.0, 3.0),
+                };
+                flat.max[axis] = flat.min[axis];
+                let mut long = Bounds {
+                    min: Vec3::splat(-0.1),
+                    max: Vec3::splat(0.1),
+                };
+                long.max[axis] = 40.0;
+                for (bounds, is_flat) in [(flat, true), (long, false)] {
+                    let (camera, is_demo) = Camera::auto(&bounds.corners(), aspect);
+                    assert!(!is_demo);
+                    let (lo, hi) = projected_extent(&camera, &bounds, aspect);
+                    assert!(
+                        lo.cmpge(glam::Vec2::splat(-1.0)).all() && hi.cmple(glam::Vec2::ONE).all(),
+                        "{bounds:?} at {aspect}: {lo} {hi}"
+                    );
+                    // Most of the frame: one direction filled to at least 80%, and a flat
+                    // model not edge-on (at least a tenth of the frame the other way).
+                    let size = hi - lo;
+                    assert!(size.max_element() >= 1.7, "{bounds:?} at {aspect}: {size}");
+                    assert!((lo + hi).abs().max_element() < 0.02, "centred: {lo} {hi}");
+                    assert!(
+                        !is_flat || size.min_element() >= 0.2,
+                        "{bounds:?} at {aspect}: {size}"
+                    );
+                }
+            }
+        }
     }
 }

@@ -16,8 +16,8 @@ use crate::{Error, Result};
 pub struct SceneFile {
     pub name: Option<String>,
     pub description: Option<String>,
-    /// OBJ path (relative to the scene file), `builtin:taxi`, or a name looked up on the model
-    /// path (`lander-car.obj`).
+    /// OBJ path (relative to the scene file, then on `CRUSHER_MODEL_PATH`) or a built-in model
+    /// (`builtin:lander-car`); see [`crate::assets::find_model`].
     pub model: String,
     #[serde(default)]
     pub lattice: LatticeSection,

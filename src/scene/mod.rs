@@ -61,6 +61,7 @@ pub const MAX_SCENE_SECONDS: f64 = 3600.0;
 pub enum CameraSpec {
     Demo,
     Fit,
+    ThreeQuarter,
     Auto,
     LookAt {
         eye: Vec3,
@@ -146,8 +147,15 @@ impl Scene {
 
     /// A built-in scene by name, or a scene file.
     pub fn load(spec: &str) -> Result<Self> {
+        Self::load_with_model(spec, None)
+    }
+
+    /// [`Scene::load`], with the scene's model replaced by `model` (a `--model` spec, looked up
+    /// like any model from the working directory) fitted into its place: see
+    /// [`assets::fit_into_place`].
+    pub fn load_with_model(spec: &str, model: Option<&Path>) -> Result<Self> {
         if let Some((name, _, text)) = BUILTIN.iter().find(|(n, _, _)| *n == spec) {
-            return Self::from_text(&format!("builtin:{name}"), None, text);
+            return Self::from_text_with_model(&format!("builtin:{name}"), None, text, model);
         }
         let path = Path::new(spec);
         if !path.exists() && !spec.contains(['/', '.']) {
@@ -158,17 +166,31 @@ impl Scene {
             )));
         }
         let text = crate::mesh::read_text(path)?;
-        Self::from_text(&path.display().to_string(), path.parent(), &text)
+        Self::from_text_with_model(&path.display().to_string(), path.parent(), &text, model)
     }
 
     /// Resolves scene `text` named `source`; relative paths are taken from `directory`.
     pub fn from_text(source: &str, directory: Option<&Path>, text: &str) -> Result<Self> {
+        Self::from_text_with_model(source, directory, text, None)
+    }
+
+    /// [`Scene::from_text`] with the model replaced (see [`Scene::load_with_model`]).
+    pub fn from_text_with_model(
+        source: &str,
+        directory: Option<&Path>,
+        text: &str,
+        model: Option<&Path>,
+    ) -> Result<Self> {
         let file = SceneFile::parse(source, text)?;
         let named = |e: Error| match e {
             Error::Field { field, reason, .. } => Error::field(source, field, reason),
             other => other,
         };
-        let loaded = load_model(&file.model, directory)?;
+        let mut loaded = assets::load_model_from(Path::new(&file.model), directory)
+            .map_err(|e| Error::field(source, "model", e.to_string()))?;
+        if let Some(replacement) = model {
+            loaded = replace_model(&loaded, replacement)?;
+        }
         let points = loaded.lattice_points();
         let skeleton = match &file.skeleton {
             Some(section) => Some(skeleton_of(section).map_err(named)?),
@@ -546,7 +568,8 @@ impl Scene {
         match self.camera {
             CameraSpec::Demo => Camera::demo(),
             CameraSpec::Fit => Camera::fit(&bounds, aspect),
-            CameraSpec::Auto => Camera::auto(&bounds, aspect).0,
+            CameraSpec::ThreeQuarter => Camera::three_quarter(&self.mesh.positions, aspect),
+            CameraSpec::Auto => Camera::auto(&self.mesh.positions, aspect).0,
             CameraSpec::LookAt {
                 eye,
                 target,
@@ -619,53 +642,33 @@ fn camera_of(source: &str, c: &file::CameraSection) -> Result<CameraSpec> {
         None | Some("auto") => Ok(CameraSpec::Auto),
         Some("demo") => Ok(CameraSpec::Demo),
         Some("fit") => Ok(CameraSpec::Fit),
+        Some("three-quarter") => Ok(CameraSpec::ThreeQuarter),
         Some(other) => Err(Error::field(
             source,
             "camera.preset",
-            format!("unknown preset `{other}`: use demo, fit or auto"),
+            format!("unknown preset `{other}`: use demo, fit, three-quarter or auto"),
         )),
     }
 }
 
-/// Where model names without a directory are looked for, in order.
-pub fn model_search_path(directory: Option<&Path>) -> Vec<PathBuf> {
-    let mut places = Vec::new();
-    if let Some(paths) = std::env::var_os("CRUSHER_MODEL_PATH") {
-        places.extend(std::env::split_paths(&paths));
-    }
-    if let Some(dir) = directory {
-        places.push(dir.to_path_buf());
-    }
-    places.push(PathBuf::from("shared/models"));
-    places.push(PathBuf::from("../shared/models"));
-    places.push(Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/models"));
-    places
-}
-
-fn load_model(spec: &str, directory: Option<&Path>) -> Result<crate::mesh::LoadedMesh> {
-    if spec.starts_with("builtin:") {
-        return assets::load_model(Path::new(spec));
-    }
-    let path = Path::new(spec);
-    let relative = directory.map(|d| d.join(path));
-    if path.is_absolute() || path.components().count() > 1 {
-        let candidate = relative
-            .filter(|p| p.exists())
-            .unwrap_or_else(|| path.to_path_buf());
-        return crate::mesh::load_obj(&candidate);
-    }
-    let places = model_search_path(directory);
-    for place in &places {
-        let candidate = place.join(path);
-        if candidate.exists() {
-            return crate::mesh::load_obj(&candidate);
-        }
-    }
-    let searched: Vec<String> = places.iter().map(|p| p.display().to_string()).collect();
-    Err(Error::Invalid(format!(
-        "model `{spec}` not found in {} (set CRUSHER_MODEL_PATH to the folder that holds it)",
-        searched.join(", ")
-    )))
+/// `replacement` loaded and fitted into the place of the scene's own model `original`.
+fn replace_model(
+    original: &crate::mesh::LoadedMesh,
+    replacement: &Path,
+) -> Result<crate::mesh::LoadedMesh> {
+    let mut model = assets::load_model(replacement)?;
+    let placement = assets::fit_into_place(&mut model, &original.lattice_points())?;
+    let o = placement.offset;
+    log::info!(
+        "model {} fitted into the place of {}: scale {:.6}, then moved by ({:.4}, {:.4}, {:.4})",
+        model.mesh.name,
+        original.mesh.name,
+        placement.scale,
+        o.x,
+        o.y,
+        o.z
+    );
+    Ok(model)
 }
 
 /// The scene's length in seconds.
@@ -857,14 +860,6 @@ mod tests {
     #[test]
     fn every_builtin_scene_resolves() {
         for (name, _, _) in BUILTIN {
-            if name == "lander"
-                && model_search_path(None)
-                    .iter()
-                    .all(|p| !p.join("lander-car.obj").exists())
-            {
-                eprintln!("skipping lander: lander-car.obj is not on the model path");
-                continue;
-            }
             let scene = Scene::load(name).unwrap_or_else(|e| panic!("{name}: {e}"));
             assert!(scene.frames > 0 && scene.simulation.is_some(), "{name}");
             assert!(scene.new_simulation().unwrap().is_some());

@@ -1,5 +1,5 @@
-//! Shared helpers for the integration tests: a validated Vulkan context, the shared test
-//! models, and golden-image comparison.
+//! Shared helpers for the integration tests: a validated Vulkan context, the test models, and
+//! golden-image comparison.
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use crusher::gpu::{Context, ContextDesc, ValidationReport};
 
-/// Whether the tests run in CI, where GPU tests and shared models must not be skipped.
+/// Whether the tests run in CI, where GPU tests must not be skipped.
 pub fn in_ci() -> bool {
     std::env::var_os("CI").is_some()
 }
@@ -48,19 +48,18 @@ pub fn finish_clean(ctx: Arc<Context>) {
     );
 }
 
-/// A model from `../shared/models`, or `None` (after printing why) outside CI when missing.
-pub fn shared_model(name: &str) -> Option<PathBuf> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/models")
-        .join(name);
-    if path.exists() {
-        Some(path)
-    } else if in_ci() {
-        panic!("shared test model {} is missing in CI", path.display());
+/// A model the tests use: the article's car from `assets/models/` (the built-in
+/// `builtin:lander-car`), any other from `tests/data/models/` (sources and licences in its
+/// README). Both folders are part of the repository, so the model is always there.
+pub fn test_model(name: &str) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let path = if name == "lander-car.obj" {
+        root.join("assets/models").join(name)
     } else {
-        eprintln!("skipping: {} is missing", path.display());
-        None
-    }
+        root.join("tests/data/models").join(name)
+    };
+    assert!(path.exists(), "test model {} is missing", path.display());
+    path
 }
 
 /// How far a rendered image may drift from its reference. Renders are bit-identical run to run
