@@ -56,11 +56,14 @@ fn main() {
                 options.add_macro_definition(define, Some("1"));
             }
             let include_dir = shader_dir.clone();
+            // Sources are named relative to the repository (`shaders/common.glsl`), as cargo runs
+            // build scripts there: the names go into the SPIR-V's debug info, and the binary must
+            // not carry the folder it was built in.
             options.set_include_callback(move |name, _kind, _from, _depth| {
                 let included = include_dir.join(name);
                 fs::read_to_string(&included)
                     .map(|content| shaderc::ResolvedInclude {
-                        resolved_name: included.display().to_string(),
+                        resolved_name: format!("shaders/{name}"),
                         content,
                     })
                     .map_err(|e| format!("cannot include {}: {e}", included.display()))
@@ -77,7 +80,7 @@ fn main() {
             let result = compiler.compile_into_spirv(
                 &source,
                 kind,
-                &path.display().to_string(),
+                &format!("shaders/{file_name}"),
                 "main",
                 Some(&options),
             );
