@@ -2,8 +2,11 @@
 //! evaluated by hardware vertex blending on Vulkan, after Jeff Lander's "In This Corner... The
 //! Crusher!" (Game Developer, 2000).
 //!
-//! The domain modules ([`mesh`], [`shade`], [`scene`]) know nothing of Vulkan and are tested on
-//! the CPU. The [`gpu`] layer owns every Vulkan object; [`render`] records the passes with them.
+//! The domain modules ([`ffd`], [`sim`], [`skeleton`], [`mesh`], [`shade`], [`scene`], [`view`],
+//! [`overlay`], [`report`], [`assets`]) know nothing of Vulkan and are tested on the CPU; none
+//! of them imports [`render`] or [`gpu`]. The [`gpu`] layer owns every Vulkan object; [`render`]
+//! records the passes with them from a frame described in domain terms; [`player`] plays a
+//! scene through a renderer and [`cli`] is the command line.
 //! Every fallible function returns [`Result`] with the crate's one [`Error`] type.
 
 #![deny(unsafe_op_in_unsafe_fn)]
@@ -15,6 +18,7 @@ pub mod ffd;
 pub mod gpu;
 pub mod mesh;
 pub mod output;
+pub mod overlay;
 pub mod player;
 pub mod render;
 pub mod report;
@@ -22,5 +26,6 @@ pub mod scene;
 pub mod shade;
 pub mod sim;
 pub mod skeleton;
+pub mod view;
 
 pub use error::{Error, Result};

@@ -11,19 +11,20 @@ use std::time::{Duration, Instant};
 
 use glam::{DMat4, Vec3};
 
+use crate::ffd::DeformSettings;
 use crate::ffd::Palette;
 use crate::ffd::file::LatticeFile;
 use crate::gpu::Context;
 use crate::mesh::{Mesh, SurfaceVertex};
-use crate::render::overlay::Overlay;
+use crate::overlay::Overlay;
 use crate::render::{
-    DeformDraw, DeformSettings, DeformableMesh, Frame, FrameOutput, GpuMesh, Renderer, Style,
-    TargetDesc, View, ViewMode,
+    DeformDraw, DeformableMesh, Frame, FrameOutput, GpuMesh, Renderer, TargetDesc,
 };
 use crate::report::influence;
 use crate::scene::Scene;
 use crate::sim::Simulation;
 use crate::skeleton::layer::LayeredRig;
+use crate::view::{Style, View, ViewMode};
 use crate::{Result, mesh};
 
 /// The colour the skeleton's bones are drawn in.
@@ -85,8 +86,8 @@ impl Player {
             scene.mesh.optimize_vertex_order();
         }
         let [width, height] = overrides.size.unwrap_or(scene.size);
+        // Both were checked where they entered: the scene file, the command line.
         let settings = overrides.settings.unwrap_or(scene.settings);
-        settings.check()?;
         let renderer = Renderer::new(
             ctx,
             TargetDesc {
@@ -373,7 +374,7 @@ impl Player {
                     .mesh
                     .vertex_colors()
                     .into_iter()
-                    .map(crate::render::uniforms::color_to_unorm8)
+                    .map(crate::view::rgba8)
                     .collect();
                 self.deformable.set_colors(&original)
             }

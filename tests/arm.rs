@@ -5,8 +5,8 @@
 mod common;
 
 use crusher::ffd::{BlendMode, NormalMode, PruneMode};
+use crusher::ffd::{DeformSettings, FullPath};
 use crusher::player::{Player, PlayerOverrides};
-use crusher::render::{DeformSettings, FullPath};
 use crusher::scene::Scene;
 use glam::DVec3;
 

@@ -199,9 +199,9 @@ fn pruned_vertex_error_on_the_lander_car_matches_analyze() {
         .unwrap();
         player.advance(40).unwrap();
         let exact = player.exact_surface().unwrap();
-        let settings = crusher::render::DeformSettings {
+        let settings = crusher::ffd::DeformSettings {
             capture: true,
-            ..crusher::render::DeformSettings::default()
+            ..crusher::ffd::DeformSettings::default()
         };
         let style = player.style;
         let captured = player

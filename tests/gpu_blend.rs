@@ -8,10 +8,9 @@ mod common;
 use crusher::ffd::{
     BlendMode, BoxFit, CvTransform, Lattice, NormalMode, OutsidePolicy, Palette, PruneMode,
 };
+use crusher::ffd::{DeformSettings, FullPath};
 use crusher::mesh::Mesh;
-use crusher::render::{
-    DeformSettings, DeformableMesh, FullPath, Renderer, TargetDesc, capture_with, cpu_reference,
-};
+use crusher::render::{DeformableMesh, Renderer, TargetDesc, capture_with, cpu_reference};
 use glam::{DQuat, DVec3, Vec3};
 
 fn random_palette(lattice: &Lattice, seed: u64, rigid_only: bool) -> Palette {

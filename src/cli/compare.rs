@@ -9,11 +9,12 @@ use clap::Args;
 
 use super::{Session, Size};
 use crate::ffd::{BlendMode, NormalMode};
+use crate::ffd::{DeformSettings, FullPath};
 use crate::player::{Player, PlayerOverrides};
-use crate::render::{DeformSettings, FullPath, ViewMode};
 use crate::report::compare::{self, CompareReport, ModeResult};
 use crate::report::{colormap, metrics};
 use crate::scene::Scene;
+use crate::view::ViewMode;
 use crate::{Error, Result, output};
 
 /// A frame range `A..B` (inclusive of both ends).
@@ -335,7 +336,7 @@ fn write_frame_outputs(
         let colors: Vec<[u8; 4]> = measured.vertex_errors[index]
             .iter()
             .map(|&e| {
-                let [r, g, b] = colormap::rgb8(colormap::turbo((e / error_scale) as f32));
+                let [r, g, b] = crate::view::rgb8(colormap::turbo((e / error_scale) as f32));
                 [r, g, b, 255]
             })
             .collect();

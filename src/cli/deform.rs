@@ -61,8 +61,8 @@ pub struct DeformArgs {
     #[arg(long)]
     pub prepass: bool,
     /// GPU backend: where full64 keeps its weights.
-    #[arg(long, value_enum, default_value_t = super::FullPathArg::Auto)]
-    pub full64_path: super::FullPathArg,
+    #[arg(long, value_name = "PATH", default_value_t = crate::ffd::FullPath::Auto)]
+    pub full64_path: crate::ffd::FullPath,
     /// OBJ file to write.
     #[arg(long)]
     pub out: PathBuf,
@@ -139,7 +139,7 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
                     "--blend cpu deforms on the CPU: use --backend cpu".into(),
                 ));
             }
-            let settings = crate::render::DeformSettings {
+            let settings = crate::ffd::DeformSettings {
                 blend: args.blend,
                 normals: args.normals,
                 prepass: args.prepass,

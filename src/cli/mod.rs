@@ -28,9 +28,9 @@ pub use generate::GenerateArgs;
 pub use profile::ProfileArgs;
 pub use render::RenderArgs;
 
-use crate::render::{Style, View};
-use crate::scene::{Camera, Light};
 use crate::shade::ShadeTable;
+use crate::view::{Camera, Light};
+use crate::view::{Style, View};
 use crate::{Error, Result, output};
 
 /// Squash and stretch cartoon models with a Bezier free-form deformation lattice evaluated by
@@ -347,7 +347,7 @@ impl StyleArgs {
             background: unit("--background", self.background)?,
             outline_width_px: self.outline_width,
             outline_color: unit("--outline-color", self.outline_color)?,
-            view_mode: crate::render::ViewMode::Toon,
+            view_mode: crate::view::ViewMode::Toon,
         })
     }
 }
@@ -391,17 +391,10 @@ pub struct BlendArgs {
     /// Deform once in a compute pre-pass shared by the toon and outline passes.
     #[arg(long)]
     pub prepass: bool,
-    /// Where full64 keeps its 64 weights: vertex attributes, a storage buffer, or auto.
-    #[arg(long, value_enum, default_value_t = FullPathArg::Auto)]
-    pub full64_path: FullPathArg,
-}
-
-/// `--full64-path`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum FullPathArg {
-    Auto,
-    Attributes,
-    Storage,
+    /// Where full64 keeps its 64 weights: auto, attributes (16 vertex attributes) or storage
+    /// (a storage buffer).
+    #[arg(long, value_name = "PATH", default_value_t = crate::ffd::FullPath::Auto)]
+    pub full64_path: crate::ffd::FullPath,
 }
 
 pub(crate) fn parse_normal_mode(name: &str) -> std::result::Result<crate::ffd::NormalMode, String> {
@@ -414,20 +407,16 @@ impl BlendArgs {
         self.blend.is_some()
             || self.normals.is_some()
             || self.prepass
-            || self.full64_path != FullPathArg::Auto
+            || self.full64_path != crate::ffd::FullPath::Auto
     }
 
     /// The settings, checked.
-    pub fn settings(&self) -> Result<crate::render::DeformSettings> {
-        let settings = crate::render::DeformSettings {
+    pub fn settings(&self) -> Result<crate::ffd::DeformSettings> {
+        let settings = crate::ffd::DeformSettings {
             blend: self.blend.unwrap_or(crate::ffd::BlendMode::TOP4),
             normals: self.normals.unwrap_or_default(),
             prepass: self.prepass,
-            full_path: match self.full64_path {
-                FullPathArg::Auto => crate::render::FullPath::Auto,
-                FullPathArg::Attributes => crate::render::FullPath::Attributes,
-                FullPathArg::Storage => crate::render::FullPath::Storage,
-            },
+            full_path: self.full64_path,
             capture: false,
         };
         settings.check()?;

@@ -9,9 +9,10 @@ use clap::Args;
 
 use super::{Session, Size};
 use crate::ffd::BlendMode;
+use crate::ffd::{DeformSettings, FullPath};
 use crate::mesh::generate;
 use crate::player::{Player, PlayerOverrides};
-use crate::render::{DeformSettings, FrameOutput, FullPath};
+use crate::render::FrameOutput;
 use crate::report::profile::{
     self, Environment, MemoryUse, Profile, Sample, SkippedMode, SweepPoint,
 };

@@ -9,11 +9,12 @@ use glam::Vec3;
 
 use super::{BlendArgs, CameraArgs, Session, Size, StyleArgs, check_png_path};
 use crate::ffd::file::LatticeFile;
+use crate::overlay::Overlay;
 use crate::player::{Player, PlayerOverrides};
-use crate::render::overlay::Overlay;
-use crate::render::{DeformDraw, DeformableMesh, Frame, GpuMesh, Renderer, TargetDesc, ViewMode};
+use crate::render::{DeformDraw, DeformableMesh, Frame, GpuMesh, Renderer, TargetDesc};
 use crate::report::influence;
 use crate::scene::Scene;
+use crate::view::ViewMode;
 use crate::{Error, Result, assets, output};
 
 /// What the image shows.

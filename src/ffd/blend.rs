@@ -13,6 +13,7 @@
 
 use std::fmt;
 
+use super::deform::NormalMode;
 use super::prune::PruneMode;
 use crate::{Error, Result};
 
@@ -105,6 +106,104 @@ impl std::str::FromStr for BlendMode {
 
     fn from_str(s: &str) -> Result<Self> {
         Self::parse(s)
+    }
+}
+
+/// How the deformable mesh of a frame is deformed and drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DeformSettings {
+    pub blend: BlendMode,
+    pub normals: NormalMode,
+    /// Deform once in a compute pre-pass and draw the result in both passes.
+    pub prepass: bool,
+    pub full_path: FullPath,
+    /// Read back the deformed surface the GPU actually drew.
+    pub capture: bool,
+}
+
+impl Default for DeformSettings {
+    fn default() -> Self {
+        Self {
+            blend: BlendMode::TOP4,
+            normals: NormalMode::Rest,
+            prepass: false,
+            full_path: FullPath::Auto,
+            capture: false,
+        }
+    }
+}
+
+impl DeformSettings {
+    /// Refuses combinations that mean nothing (before any GPU work). Run once where settings
+    /// enter (a scene file, the command line); everything after trusts them.
+    pub fn check(&self) -> Result<()> {
+        if self.normals == NormalMode::Jacobian
+            && !matches!(self.blend, BlendMode::Exact | BlendMode::Cpu)
+        {
+            return Err(Error::Invalid(format!(
+                "jacobian normals need the weight gradients: use --blend exact or cpu, not {}",
+                self.blend
+            )));
+        }
+        if let BlendMode::Top { k, .. } = self.blend
+            && k != 4
+            && k != 8
+        {
+            return Err(Error::Invalid(format!(
+                "the GPU blends top4 or top8 (two attribute sets), not top{k}; `crusher deform --backend cpu` takes any K"
+            )));
+        }
+        Ok(())
+    }
+
+    /// Whether the vertex shader draws an already-deformed buffer.
+    pub fn draws_deformed_buffer(&self) -> bool {
+        self.blend == BlendMode::Cpu || self.prepass || self.normals == NormalMode::Recompute
+    }
+}
+
+/// Where all-weights modes keep their 64 weights on the GPU.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum FullPath {
+    /// 16 vec4 vertex attributes when the device has enough, else a storage buffer.
+    #[default]
+    Auto,
+    Attributes,
+    Storage,
+}
+
+impl FullPath {
+    /// Every path, in the order `--help` lists them.
+    pub const ALL: [FullPath; 3] = [FullPath::Auto, FullPath::Attributes, FullPath::Storage];
+
+    /// The name the CLI uses.
+    pub fn name(self) -> &'static str {
+        match self {
+            FullPath::Auto => "auto",
+            FullPath::Attributes => "attributes",
+            FullPath::Storage => "storage",
+        }
+    }
+}
+
+impl fmt::Display for FullPath {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for FullPath {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<Self> {
+        Self::ALL
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| {
+                Error::Invalid(format!(
+                    "unknown full64 path `{s}`: use auto, attributes or storage"
+                ))
+            })
     }
 }
 

@@ -18,7 +18,7 @@ pub mod palette;
 pub mod prune;
 pub mod weights;
 
-pub use blend::BlendMode;
+pub use blend::{BlendMode, DeformSettings, FullPath};
 pub use deform::{FastDeformer, FastPalette, NormalMode, deform_pruned, deform_reference};
 pub use lattice::{BoxFit, Lattice, LatticeBox, OutsidePolicy};
 pub use palette::{CvTransform, Palette};

@@ -18,9 +18,9 @@ use ash::vk;
 use glam::DVec3;
 
 use super::pipelines::{TopFormats, VertexBlend};
-use super::uniforms::{LatticeUniforms, color_to_unorm8};
+use super::uniforms::LatticeUniforms;
 use crate::ffd::prune::{IndexFormat, WeightFormat};
-use crate::ffd::{BlendMode, Lattice, Palette, PruneMode, PrunedWeights};
+use crate::ffd::{BlendMode, FullPath, Lattice, Palette, PruneMode, PrunedWeights};
 use crate::gpu::{Buffer, BufferDesc, Context, DescriptorPool, DescriptorSetLayout};
 use crate::mesh::{Mesh, PositionGroups, SurfaceVertex};
 use crate::skeleton::layer::{LatticeTarget, LayeredRig};
@@ -68,16 +68,6 @@ impl BlendData {
         };
         self.words.desc.size >= needed
     }
-}
-
-/// Where all-weights modes keep their 64 weights.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
-pub enum FullPath {
-    /// 16 vec4 vertex attributes when the device has enough, else a storage buffer.
-    #[default]
-    Auto,
-    Attributes,
-    Storage,
 }
 
 /// The key of one mode's blend data.
@@ -198,7 +188,7 @@ impl DeformableMesh {
         let colors: Vec<[u8; 4]> = mesh
             .vertex_colors()
             .into_iter()
-            .map(color_to_unorm8)
+            .map(crate::view::rgba8)
             .collect();
         let surface = Buffer::with_data(ctx, "rest surface", storage_vertex, &rest)?;
         let mut skin_attributes = Vec::new();

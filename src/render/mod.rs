@@ -13,7 +13,6 @@
 //! passes come from the access table in [`crate::gpu::sync`].
 
 pub mod deformable;
-pub mod overlay;
 pub mod pipelines;
 pub mod target;
 pub mod uniforms;
@@ -29,54 +28,22 @@ use std::time::{Duration, Instant};
 use ash::vk;
 use glam::Vec4;
 
-use crate::ffd::{BlendMode, FastDeformer, FastPalette, NormalMode, Palette, deform_pruned};
+use crate::ffd::{
+    BlendMode, DeformSettings, FastDeformer, FastPalette, NormalMode, Palette, deform_pruned,
+};
 use crate::gpu::{
     self, Access, Buffer, BufferDesc, CommandRing, Context, DescriptorPool, DescriptorSetLayout,
     Image, ImageDesc, PipelineLayout, Sampler,
 };
 use crate::mesh::{Mesh, SurfaceVertex};
-use crate::scene::{Camera, Light};
+use crate::overlay::Overlay;
 use crate::shade::{SHADE_TEXELS, ShadeTable};
+use crate::view::{Camera, Light, Style, View, rgba8};
 use crate::{Error, Result};
-pub use deformable::{BlendKey, DeformableMesh, FullPath, MeshLayouts};
-pub use overlay::Overlay;
+pub use deformable::{BlendKey, DeformableMesh, MeshLayouts};
 use pipelines::{ComputeKey, DeformSpec, Pass, PipelineCache, SurfaceKey, VertexBlend};
 pub use target::{OffscreenTarget, TargetDesc};
-pub use uniforms::ViewMode;
-use uniforms::{ComputePush, FrameUniforms, color_to_unorm8};
-
-/// How the frame looks: shade table, background and outline.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Style {
-    pub shade: ShadeTable,
-    pub background: [f32; 3],
-    /// Outline width in pixels; 0 turns outlines off.
-    pub outline_width_px: f32,
-    pub outline_color: [f32; 3],
-    pub view_mode: ViewMode,
-}
-
-impl Default for Style {
-    fn default() -> Self {
-        Self {
-            shade: ShadeTable::twoshad(),
-            background: DEFAULT_BACKGROUND,
-            outline_width_px: 2.0,
-            outline_color: [0.0, 0.0, 0.0],
-            view_mode: ViewMode::Toon,
-        }
-    }
-}
-
-/// A soft sky blue: black outlines and yellow bodies both read against it.
-pub const DEFAULT_BACKGROUND: [f32; 3] = [0.62, 0.76, 0.88];
-
-/// Where the frame is seen from.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct View {
-    pub camera: Camera,
-    pub light: Light,
-}
+use uniforms::{ComputePush, FrameUniforms};
 
 /// A static mesh's vertex and index buffers on the GPU.
 pub struct GpuMesh {
@@ -94,11 +61,7 @@ impl GpuMesh {
     pub fn upload(ctx: &Arc<Context>, mesh: &Mesh) -> Result<Self> {
         check_index_range(mesh, &ctx.info.limits)?;
         let surface = mesh.surface();
-        let colors: Vec<[u8; 4]> = mesh
-            .vertex_colors()
-            .into_iter()
-            .map(color_to_unorm8)
-            .collect();
+        let colors: Vec<[u8; 4]> = mesh.vertex_colors().into_iter().map(rgba8).collect();
         Ok(Self {
             surface: Buffer::with_data(
                 ctx,
@@ -134,58 +97,6 @@ impl GpuMesh {
             )));
         }
         self.surface.write(0, bytemuck::cast_slice(surface))
-    }
-}
-
-/// How the deformable mesh of a frame is deformed and drawn.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct DeformSettings {
-    pub blend: BlendMode,
-    pub normals: NormalMode,
-    /// Deform once in a compute pre-pass and draw the result in both passes.
-    pub prepass: bool,
-    pub full_path: FullPath,
-    /// Read back the deformed surface the GPU actually drew.
-    pub capture: bool,
-}
-
-impl Default for DeformSettings {
-    fn default() -> Self {
-        Self {
-            blend: BlendMode::TOP4,
-            normals: NormalMode::Rest,
-            prepass: false,
-            full_path: FullPath::Auto,
-            capture: false,
-        }
-    }
-}
-
-impl DeformSettings {
-    /// Refuses combinations that mean nothing (before any GPU work).
-    pub fn check(&self) -> Result<()> {
-        if self.normals == NormalMode::Jacobian
-            && !matches!(self.blend, BlendMode::Exact | BlendMode::Cpu)
-        {
-            return Err(Error::Invalid(format!(
-                "jacobian normals need the weight gradients: use --blend exact or cpu, not {}",
-                self.blend
-            )));
-        }
-        if let BlendMode::Top { k, .. } = self.blend
-            && k != 4
-            && k != 8
-        {
-            return Err(Error::Invalid(format!(
-                "the GPU blends top4 or top8 (two attribute sets), not top{k}; `crusher deform --backend cpu` takes any K"
-            )));
-        }
-        Ok(())
-    }
-
-    /// Whether the vertex shader draws an already-deformed buffer.
-    fn draws_deformed_buffer(&self) -> bool {
-        self.blend == BlendMode::Cpu || self.prepass || self.normals == NormalMode::Recompute
     }
 }
 
@@ -491,10 +402,8 @@ impl Renderer {
         view: &View,
         style: &Style,
     ) -> Result<FrameOutput> {
+        // `frame.deform`'s settings were checked where they entered (DeformSettings::check).
         let mut timings = FrameTimings::default();
-        if let Some(draw) = &frame.deform {
-            draw.settings.check()?;
-        }
         let TargetDesc { width, height, .. } = self.target.desc;
         let aspect = width as f32 / height as f32;
         let upload_started = Instant::now();

@@ -13,12 +13,12 @@ use ash::vk;
 
 use super::shaders;
 use super::target;
-use super::uniforms::ViewMode;
 use crate::Result;
 use crate::ffd::prune::{IndexFormat, WeightFormat};
 use crate::ffd::{Lattice, NormalMode, OutsidePolicy};
 use crate::gpu::{Context, GraphicsPipelineDesc, Pipeline, PipelineLayout, ShaderModule};
 use crate::mesh::SurfaceVertex;
+use crate::view::ViewMode;
 
 /// How the vertex shader gets its deformed vertex.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -293,7 +293,7 @@ impl PipelineCache {
         let fragment = ShaderModule::new(&self.ctx, "overlay.frag", shaders::OVERLAY_FRAG)?;
         let bindings = [vk::VertexInputBindingDescription {
             binding: 0,
-            stride: std::mem::size_of::<super::overlay::ColoredVertex>() as u32,
+            stride: std::mem::size_of::<crate::overlay::ColoredVertex>() as u32,
             input_rate: vk::VertexInputRate::VERTEX,
         }];
         let attributes = [

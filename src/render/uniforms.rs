@@ -13,41 +13,20 @@ pub struct FrameUniforms {
     /// xyz: unit direction towards the light in eye space.
     pub light_eye: Vec4,
     /// xy: target size in pixels; z: outline width in pixels; w: unused (the view mode is a
-    /// specialisation constant: see [`ViewMode`]).
+    /// specialisation constant: see [`crate::view::ViewMode`]).
     pub viewport: Vec4,
     /// rgb: outline colour.
     pub outline_color: Vec4,
 }
 const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 2 * 64 + 3 * 16);
 
-/// What the surface shows (`VIEW_*` in `shaders/common.glsl`): specialisation constant 12 of
-/// the surface pipelines, never a uniform, because lavapipe recompiles shaders whose control
-/// flow reads a uniform on every descriptor bind.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
-pub enum ViewMode {
-    /// Material colour times the shade table.
-    #[default]
-    Toon = 0,
-    /// The eye-space normal as a colour, unshaded: shows normal errors that toon bands hide.
-    Normals = 1,
-    /// The colour stream as it is, unshaded (influence heatmaps).
-    Color = 2,
-}
-
 /// Binding 0 of the mesh: where each vertex is and which way it faces. The CPU deformers
 /// write this layout straight into a mapped vertex buffer.
 pub use crate::mesh::SurfaceVertex;
 const _: () = assert!(std::mem::size_of::<SurfaceVertex>() == 24);
 
-/// Binding 1 of the mesh: material colour as `R8G8B8A8_UNORM`. Quantising a colour to 8 bits
-/// moves it by at most 0.5/255 per channel, below what the 8-bit target can show.
+/// Binding 1 of the mesh: material colour as `R8G8B8A8_UNORM` ([`crate::view::rgba8`]).
 pub type ColorVertex = [u8; 4];
-
-/// A colour in 0..=1 as `R8G8B8A8_UNORM` texel bytes (alpha 255).
-pub fn color_to_unorm8(color: [f32; 3]) -> ColorVertex {
-    let q = |c: f32| (c.clamp(0.0, 1.0) * 255.0).round() as u8;
-    [q(color[0]), q(color[1]), q(color[2]), 255]
-}
 
 /// `LatticeBlock` in `shaders/deform.glsl` (std140).
 #[repr(C)]

@@ -26,11 +26,6 @@ pub fn diverging(t: f32) -> [f32; 3] {
     }
 }
 
-/// A colour in 0..=1 as RGB8.
-pub fn rgb8(color: [f32; 3]) -> [u8; 3] {
-    color.map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

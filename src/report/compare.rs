@@ -288,7 +288,7 @@ pub fn with_legend(
     let (x0, x1) = (20u32, w.saturating_sub(20).max(21));
     for x in x0..x1 {
         let t = (x - x0) as f32 / (x1 - x0 - 1).max(1) as f32;
-        let color = image::Rgb(super::colormap::rgb8(colormap(t)));
+        let color = image::Rgb(crate::view::rgb8(colormap(t)));
         for y in h + 8..h + 24 {
             out.put_pixel(x, y, color);
         }

@@ -38,7 +38,7 @@ pub fn influence_colors(lattice: &Lattice, points: &[DVec3], cv: usize) -> Vec<[
     values
         .iter()
         .map(|&w| {
-            let [r, g, b] = colormap::rgb8(colormap::turbo((w / largest) as f32));
+            let [r, g, b] = crate::view::rgb8(colormap::turbo((w / largest) as f32));
             [r, g, b, 255]
         })
         .collect()

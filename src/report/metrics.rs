@@ -101,7 +101,7 @@ pub fn abs_diff_heatmap(
     let mut out = image::RgbImage::new(reference.width(), reference.height());
     for ((r, t), o) in reference.pixels().zip(test.pixels()).zip(out.pixels_mut()) {
         let d = (0..3).map(|c| r[c].abs_diff(t[c])).max().unwrap_or(0) as f32;
-        *o = image::Rgb(super::colormap::rgb8(if d == 0.0 {
+        *o = image::Rgb(crate::view::rgb8(if d == 0.0 {
             [0.0; 3]
         } else {
             super::colormap::turbo(d / scale)
@@ -122,7 +122,7 @@ pub fn signed_diff_heatmap(
     let scale = scale.max(1) as f32;
     let mut out = image::RgbImage::new(reference.width(), reference.height());
     for ((r, t), o) in reference.pixels().zip(test.pixels()).zip(out.pixels_mut()) {
-        *o = image::Rgb(super::colormap::rgb8(super::colormap::diverging(
+        *o = image::Rgb(crate::view::rgb8(super::colormap::diverging(
             (luma(t) - luma(r)) / scale,
         )));
     }

@@ -476,7 +476,7 @@ impl Default for RenderSection {
             shade: "twoshad".into(),
             outline: 2.0,
             outline_color: [0.0, 0.0, 0.0],
-            background: crate::render::DEFAULT_BACKGROUND,
+            background: crate::view::DEFAULT_BACKGROUND,
             blend: "top4".into(),
             normals: "rest".into(),
             prepass: false,

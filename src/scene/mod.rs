@@ -3,7 +3,6 @@
 //! [`Scene::load`] resolves it into the domain objects the player runs. The built-in scenes are
 //! files in `assets/scenes/`, embedded in the binary.
 
-pub mod camera;
 pub mod file;
 
 use std::path::{Path, PathBuf};
@@ -11,18 +10,17 @@ use std::path::{Path, PathBuf};
 use glam::{DVec3, Vec3};
 
 use crate::ffd::file::LatticeFile;
-use crate::ffd::{BlendMode, Lattice, NormalMode};
+use crate::ffd::{BlendMode, DeformSettings, FullPath, Lattice, NormalMode};
 use crate::mesh::Mesh;
-use crate::render::overlay::Overlay;
-use crate::render::{DeformSettings, FullPath, Style, ViewMode};
+use crate::overlay::Overlay;
 use crate::shade::ShadeTable;
 use crate::sim::{
     self, Anvil, Drag, Impulse, Meteor, Muscle, MuscleDrive, Pin, Plane, Proxies, SimConfig, World,
 };
 use crate::skeleton::layer::{self, LayeredRig};
 use crate::skeleton::{Bone, BoneKey, Skeleton, SkinWeights, euler_degrees};
+use crate::view::{Camera, Light, Style, ViewMode};
 use crate::{Error, Result, assets};
-pub use camera::{Camera, Light};
 use file::{Event, SceneFile};
 
 /// The built-in scenes: (name, description, TOML).

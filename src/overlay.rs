@@ -5,6 +5,8 @@
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 
+use crate::view::rgba8;
+
 /// One overlay vertex: position and RGBA8 colour.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
@@ -22,11 +24,6 @@ pub struct Overlay {
     /// Line list (pairs).
     pub lines: Vec<ColoredVertex>,
     pub points: Vec<ColoredVertex>,
-}
-
-/// A colour in 0..=1 as RGBA8.
-pub fn rgba8(color: [f32; 3]) -> [u8; 4] {
-    super::uniforms::color_to_unorm8(color)
 }
 
 impl Overlay {
