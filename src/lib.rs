@@ -13,6 +13,7 @@
 
 pub mod assets;
 pub mod cli;
+pub mod deformable;
 pub mod error;
 pub mod ffd;
 pub mod gpu;

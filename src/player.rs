@@ -356,7 +356,9 @@ impl Player {
     /// The current frame's deformed surface computed on the CPU with the semantics of
     /// `settings` (for checks against the GPU).
     pub fn cpu_surface(&self, settings: &DeformSettings) -> Result<Vec<SurfaceVertex>> {
-        crate::render::cpu_reference(&self.deformable, &self.palette, &self.skinning, settings)
+        self.deformable
+            .source
+            .surface(&self.palette, &self.skinning, settings)
     }
 
     /// The scene's mesh.
@@ -391,7 +393,7 @@ impl Player {
                 lattice.cv_count() - 1
             )));
         }
-        let points = self.deformable.rest_points();
+        let points = self.deformable.source.rest_points();
         let cv = cv.unwrap_or_else(|| influence::most_influential_cv(lattice, &points));
         let colors = influence::influence_colors(lattice, &points, cv);
         self.deformable.set_colors(&colors)?;
@@ -399,32 +401,13 @@ impl Player {
         Ok(cv)
     }
 
-    /// The current frame deformed exactly (all weights, f64, Jacobian normals) on the CPU.
+    /// The current frame deformed exactly (all weights, f64, Jacobian normals) on the CPU: the
+    /// lattice's deformation, on its bone and then skinned for a skinned mesh.
     pub fn exact_surface(&self) -> Result<Vec<SurfaceVertex>> {
-        let mesh = &self.scene.mesh;
-        let points: Vec<glam::DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
-        let normals: Vec<glam::DVec3> = mesh.normals.iter().map(|n| n.as_dvec3()).collect();
-        let (positions, normals) = match &self.deformable.rig {
-            // A skinned mesh: the exact layered deformation (lattice on its bone, then skin).
-            Some(rig) => {
-                let palette =
-                    rig.vertex_palette(&self.scene.lattice, &self.palette, &self.skinning)?;
-                rig.deform_reference(
-                    &self.scene.lattice,
-                    &palette,
-                    &points,
-                    &normals,
-                    crate::ffd::NormalMode::Jacobian,
-                )?
-            }
-            None => crate::ffd::deform_reference(
-                &self.scene.lattice,
-                &self.palette,
-                &points,
-                &normals,
-                crate::ffd::NormalMode::Jacobian,
-            )?,
-        };
-        Ok(SurfaceVertex::from_f64(&positions, &normals))
+        self.deformable.source.reference_surface(
+            &self.palette,
+            &self.skinning,
+            crate::ffd::NormalMode::Jacobian,
+        )
     }
 }

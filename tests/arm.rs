@@ -26,7 +26,7 @@ fn gpu_matches_the_layered_cpu_reference_in_every_mode() {
         let mut player = Player::new(&ctx, scene, small()).unwrap();
         // Elbow curled, biceps bulged, shoulder turned.
         player.advance(55).unwrap();
-        let rest = player.deformable().rest.clone();
+        let rest = player.deformable().source.rest.clone();
         let top = |k, mode| BlendMode::Top { k, mode };
         let renormalized = PruneMode::Renormalized;
         let continuous = PruneMode::Continuous;

@@ -10,7 +10,7 @@ use crusher::ffd::{
 };
 use crusher::ffd::{DeformSettings, FullPath};
 use crusher::mesh::Mesh;
-use crusher::render::{DeformableMesh, Renderer, TargetDesc, capture_with, cpu_reference};
+use crusher::render::{DeformableMesh, Renderer, TargetDesc, capture_with};
 use glam::{DQuat, DVec3, Vec3};
 
 fn random_palette(lattice: &Lattice, seed: u64, rigid_only: bool) -> Palette {
@@ -115,12 +115,15 @@ fn check_mesh(name: &str, mesh: &Mesh, seeds: &[(u64, bool)], full: bool) {
                         let gpu =
                             capture_with(&mut renderer, &mut deformable, &palette, &[], settings)
                                 .unwrap();
-                        let cpu = cpu_reference(&deformable, &palette, &[], &settings).unwrap();
+                        let cpu = deformable.source.surface(&palette, &[], &settings).unwrap();
                         let (position, angle) =
                             common::max_vertex_error(&gpu, &cpu, lattice.diagonal());
                         // The comparison means something only if the surface really moved.
-                        let (moved, turned) =
-                            common::max_vertex_error(&gpu, &deformable.rest, lattice.diagonal());
+                        let (moved, turned) = common::max_vertex_error(
+                            &gpu,
+                            &deformable.source.rest,
+                            lattice.diagonal(),
+                        );
                         assert!(
                             moved > 1e-3,
                             "{name} {blend}: the GPU output did not move ({moved:e})"

@@ -8,11 +8,9 @@ use clap::{Args, ValueEnum};
 use glam::DVec3;
 
 use super::Session;
+use crate::deformable::Deformable;
 use crate::ffd::file::LatticeFile;
-use crate::ffd::{
-    BlendMode, FastDeformer, FastPalette, NormalMode, PrunedWeights, deform_pruned,
-    deform_reference,
-};
+use crate::ffd::{BlendMode, DeformSettings, NormalMode, deform_reference};
 use crate::mesh::{SurfaceVertex, obj_text};
 use crate::{Error, Result, output};
 
@@ -139,7 +137,7 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
                     "--blend cpu deforms on the CPU: use --backend cpu".into(),
                 ));
             }
-            let settings = crate::ffd::DeformSettings {
+            let settings = DeformSettings {
                 blend: args.blend,
                 normals: args.normals,
                 prepass: args.prepass,
@@ -193,33 +191,28 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
         Backend::Cpu => {
             // A copy, so the output's pages are touched here rather than inside the timing.
             let mut out = vertices.clone();
+            let source = Deformable::points(vertices.clone(), &lattice);
             match args.blend {
                 BlendMode::Joints => {
                     return Err(Error::Invalid(
                         "--blend joints deforms a skeleton's joints: use it on a scene with a [skeleton] (crusher animate --scene arm --blend joints)".into(),
                     ));
                 }
-                BlendMode::Top { k, mode } => {
-                    let points: Vec<DVec3> = vertices
-                        .iter()
-                        .map(|v| glam::Vec3::from(v.position).as_dvec3())
-                        .collect();
+                BlendMode::Top { .. } => {
                     let started = Instant::now();
-                    let mut pruned = PrunedWeights::new(&lattice, &points, k, mode)?;
-                    // The GPU's packing, so CPU and GPU top-K agree.
-                    pruned.pack(lattice.cv_count());
-                    let fast = FastPalette::new(&lattice, &palette)?;
-                    deform_pruned(&fast, &pruned, &vertices, args.normals, &mut out)?;
+                    // Pruned and packed the GPU's way, so CPU and GPU top-K agree.
+                    let settings = DeformSettings {
+                        blend: args.blend,
+                        normals: args.normals,
+                        ..DeformSettings::default()
+                    };
+                    out = source.surface(&palette, &[], &settings)?;
                     deform_seconds = started.elapsed().as_secs_f64();
                 }
                 BlendMode::Exact | BlendMode::Full64 | BlendMode::Cpu => {
                     let mut times = Vec::with_capacity(args.repeat.max(1));
                     let deform = |out: &mut [SurfaceVertex]| {
-                        FastDeformer::new(&lattice, &palette)?.deform_into(
-                            &vertices,
-                            args.normals,
-                            out,
-                        )
+                        source.deform_into(&palette, &[], args.normals, out)
                     };
                     if args.repeat > 1 {
                         let warm_started = Instant::now();

@@ -120,7 +120,7 @@ pub fn run(session: &Session, args: &RenderArgs) -> Result<()> {
     let image = if deforming {
         let mut deformable = DeformableMesh::new(ctx, mesh, &lattice)?;
         if args.view == DebugView::Influence {
-            let points = deformable.rest_points();
+            let points = deformable.source.rest_points();
             let cv = args
                 .cv
                 .unwrap_or_else(|| influence::most_influential_cv(&lattice, &points));

@@ -19,7 +19,7 @@ use rayon::prelude::*;
 
 use super::kernel::{Batch, GENERAL_TERMS, KernelLattice, KernelNormals, LANES, deform_batch};
 use super::lattice::Lattice;
-use super::palette::Palette;
+use super::palette::{Affine, Palette};
 use super::prune::PrunedWeights;
 use crate::mesh::SurfaceVertex;
 use crate::{Error, Result};
@@ -97,6 +97,42 @@ fn unit_or_f32(n: Vec3, fallback: Vec3) -> Vec3 {
     }
 }
 
+/// The FFD of one point with explicit CV maps: F(x), Σ wᵢ(Aᵢ − I) and Σ dᵢ ⊗ ∇wᵢ (the last
+/// only `with_gradients`). The one per-point core of the f64 reference deformers: the lattice's
+/// own ([`deform_reference`]) and the layered one ([`crate::skeleton::layer`]). A CV with no
+/// weight and no gradient at `x` adds nothing and is skipped.
+pub struct PointFfd {
+    pub position: DVec3,
+    pub linear_minus_identity: DMat3,
+    pub gradient_term: DMat3,
+}
+
+pub fn ffd_at(
+    affines: &[Affine],
+    x: DVec3,
+    weights: &[f64],
+    gradients: &[DVec3],
+    with_gradients: bool,
+) -> PointFfd {
+    let mut out = PointFfd {
+        position: x,
+        linear_minus_identity: DMat3::ZERO,
+        gradient_term: DMat3::ZERO,
+    };
+    for ((affine, &w), &g) in affines.iter().zip(weights).zip(gradients) {
+        if w == 0.0 && g == DVec3::ZERO {
+            continue;
+        }
+        let d = affine.apply(x) - x;
+        out.position += d * w;
+        out.linear_minus_identity += (affine.linear - DMat3::IDENTITY) * w;
+        if with_gradients {
+            out.gradient_term += DMat3::from_cols(d * g.x, d * g.y, d * g.z);
+        }
+    }
+    out
+}
+
 /// Exact f64 deformation with every weight: positions and normals of `points`.
 pub fn deform_reference(
     lattice: &Lattice,
@@ -121,22 +157,10 @@ pub fn deform_reference(
                 .zip(normals)
                 .map(|(&x, &normal)| {
                     lattice.weights_and_gradients(x, &mut weights, &mut gradients);
-                    let mut position = x;
-                    let mut blended = DMat3::IDENTITY;
-                    let mut jacobian_extra = DMat3::ZERO;
-                    for i in 0..n {
-                        let w = weights[i];
-                        let displacement = affines[i].apply(x) - x;
-                        position += displacement * w;
-                        blended += (affines[i].linear - DMat3::IDENTITY) * w;
-                        let g = gradients[i];
-                        // displacement ⊗ ∇w: column c is displacement · ∂w/∂x_c.
-                        jacobian_extra += DMat3::from_cols(
-                            displacement * g.x,
-                            displacement * g.y,
-                            displacement * g.z,
-                        );
-                    }
+                    let local = ffd_at(&affines, x, &weights, &gradients, true);
+                    let position = local.position;
+                    let blended = DMat3::IDENTITY + local.linear_minus_identity;
+                    let jacobian_extra = local.gradient_term;
                     let deformed_normal = match mode {
                         NormalMode::Rest | NormalMode::Recompute => normal,
                         NormalMode::Blended => unit_or(cofactor_times(blended, normal), normal),

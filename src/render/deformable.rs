@@ -15,15 +15,14 @@ use std::collections::HashMap;
 use std::sync::Arc;
 
 use ash::vk;
-use glam::DVec3;
 
 use super::pipelines::{TopFormats, VertexBlend};
 use super::uniforms::LatticeUniforms;
-use crate::ffd::prune::{IndexFormat, WeightFormat};
-use crate::ffd::{BlendMode, FullPath, Lattice, Palette, PruneMode, PrunedWeights};
+use crate::deformable::Deformable;
+use crate::ffd::{BlendMode, FullPath, Lattice, Palette};
 use crate::gpu::{Buffer, BufferDesc, Context, DescriptorPool, DescriptorSetLayout};
-use crate::mesh::{Mesh, PositionGroups, SurfaceVertex};
-use crate::skeleton::layer::{LatticeTarget, LayeredRig};
+use crate::mesh::{Mesh, SurfaceVertex};
+use crate::skeleton::layer::LayeredRig;
 use crate::{Error, Result};
 
 /// How many blend modes one mesh can hold descriptor sets for.
@@ -41,8 +40,6 @@ pub struct BlendData {
     /// The vertex-shader variant and the attribute formats.
     pub blend: VertexBlend,
     pub top: Option<TopFormats>,
-    /// The pruned weights exactly as the GPU blends them (for top-K modes).
-    pub pruned: Option<PrunedWeights>,
     /// Vertex bindings 2 and 3 (top-K indices and weights, or all 64 weights in binding 2).
     pub attribute_buffers: Vec<Buffer>,
     /// Storage words for the compute pre-pass and the storage full path.
@@ -77,21 +74,16 @@ pub struct BlendKey {
     pub full_path: FullPath,
 }
 
-/// A mesh, its lattice, and everything needed to draw it deformed.
+/// A mesh to deform (see [`Deformable`]) and everything needed to draw it deformed.
 pub struct DeformableMesh {
-    pub lattice: Lattice,
+    /// The rest surface, lattice and rig the GPU buffers were made from; the CPU path and
+    /// the CPU references deform it.
+    pub source: Deformable,
     pub vertex_count: u32,
     pub index_count: u32,
-    /// The rest surface on the CPU (the CPU deformers' input).
-    pub rest: Vec<SurfaceVertex>,
-    pub indices: Vec<u32>,
-    /// Vertices grouped by rest position, for recomputed normals.
-    pub groups: PositionGroups,
     pub palette_storage: bool,
     /// Drawn with both sides visible: the mesh is not closed (see [`Mesh::is_closed`]).
     pub two_sided: bool,
-    /// The skeleton, skin and lattice bone of a skinned mesh.
-    pub rig: Option<LayeredRig>,
     /// Skin attributes: the other bones' palette indices (u8 × 4) and weights (f32 × 4).
     pub skin_attributes: Vec<Buffer>,
     blends: HashMap<BlendKey, BlendData>,
@@ -134,22 +126,15 @@ impl DeformableMesh {
     ) -> Result<Self> {
         let limits = &ctx.info.limits;
         let cv_count = lattice.cv_count();
-        if let Some(rig) = rig {
-            if rig.skin.vertices.len() != mesh.vertex_count() {
-                return Err(Error::Invalid(format!(
-                    "{}: skin weights for {} vertices, but the mesh has {}",
-                    mesh.name,
-                    rig.skin.vertices.len(),
-                    mesh.vertex_count()
-                )));
-            }
-            if cv_count + rig.bone_count() > 255 || rig.joints.len() > cv_count {
-                return Err(Error::Limit(format!(
-                    "a skinned palette holds at most 255 entries with room for the joints: {cv_count} CVs, {} bones, {} joints",
-                    rig.bone_count(),
-                    rig.joints.len()
-                )));
-            }
+        let source = Deformable::new(mesh, lattice, rig)?;
+        if let Some(rig) = rig
+            && (cv_count + rig.bone_count() > 255 || rig.joints.len() > cv_count)
+        {
+            return Err(Error::Limit(format!(
+                "a skinned palette holds at most 255 entries with room for the joints: {cv_count} CVs, {} bones, {} joints",
+                rig.bone_count(),
+                rig.joints.len()
+            )));
         }
         let entries = cv_count + rig.map_or(0, LayeredRig::bone_count);
         let palette_bytes = (entries * 64) as u64;
@@ -177,7 +162,7 @@ impl DeformableMesh {
             )));
         }
         super::check_index_range(mesh, limits)?;
-        let rest = mesh.surface();
+        let rest = &source.rest;
         let storage_vertex =
             vk::BufferUsageFlags::VERTEX_BUFFER | vk::BufferUsageFlags::STORAGE_BUFFER;
         let palette_usage = if palette_storage {
@@ -190,7 +175,7 @@ impl DeformableMesh {
             .into_iter()
             .map(crate::view::rgba8)
             .collect();
-        let surface = Buffer::with_data(ctx, "rest surface", storage_vertex, &rest)?;
+        let surface = Buffer::with_data(ctx, "rest surface", storage_vertex, rest)?;
         let mut skin_attributes = Vec::new();
         if let Some(rig) = rig {
             let (indices, weights): (Vec<[u8; 4]>, Vec<[f32; 4]>) = (0..mesh.vertex_count())
@@ -204,7 +189,7 @@ impl DeformableMesh {
             skin_attributes.push(Buffer::with_data(ctx, "skin bones", vertex, &indices)?);
             skin_attributes.push(Buffer::with_data(ctx, "skin weights", vertex, &weights)?);
         }
-        let deformed = Buffer::with_data(ctx, "deformed surface", storage_vertex, &rest)?;
+        let deformed = Buffer::with_data(ctx, "deformed surface", storage_vertex, rest)?;
         let pool = DescriptorPool::new(
             ctx,
             MAX_BLEND_SETS + 1,
@@ -220,15 +205,11 @@ impl DeformableMesh {
             ],
         )?;
         let mut this = Self {
-            lattice: *lattice,
+            source,
             vertex_count: mesh.vertex_count() as u32,
             index_count: mesh.indices.len() as u32,
-            groups: PositionGroups::new(&mesh.positions, &mesh.indices),
-            rest,
-            indices: mesh.indices.clone(),
             palette_storage,
             two_sided: !mesh.is_closed(),
-            rig: rig.cloned(),
             skin_attributes,
             blends: HashMap::new(),
             normals_set: None,
@@ -279,21 +260,17 @@ impl DeformableMesh {
         skinning: &[glam::DMat4],
         mode: BlendMode,
     ) -> Result<()> {
-        if palette.transforms.len() != self.lattice.cv_count() {
+        let lattice = &self.source.lattice;
+        if palette.transforms.len() != lattice.cv_count() {
             return Err(Error::Invalid(format!(
                 "a palette of {} CVs for a lattice of {}",
                 palette.transforms.len(),
-                self.lattice.cv_count()
+                lattice.cv_count()
             )));
         }
         palette.validate()?;
-        if let Some(rig) = &self.rig {
-            let cv_count = self.lattice.cv_count();
-            let composed = if mode == BlendMode::Joints {
-                rig.joint_palette(&self.lattice, palette, skinning, cv_count)?
-            } else {
-                rig.vertex_palette(&self.lattice, palette, skinning)?
-            };
+        if self.source.rig.is_some() {
+            let composed = self.source.rig_palette(palette, skinning, mode)?;
             let matrices: Vec<glam::Mat4> = composed.iter().map(|m| m.as_mat4()).collect();
             return self.palette.write(0, bytemuck::cast_slice(&matrices));
         }
@@ -303,12 +280,10 @@ impl DeformableMesh {
             ));
         }
         if mode == BlendMode::Joints {
-            return Err(joints_need_a_skeleton());
+            return Err(crate::deformable::joints_need_a_skeleton());
         }
-        self.palette.write(
-            0,
-            bytemuck::cast_slice(&palette.matrices_f32(&self.lattice)),
-        )?;
+        self.palette
+            .write(0, bytemuck::cast_slice(&palette.matrices_f32(lattice)))?;
         self.displacement
             .write(0, bytemuck::cast_slice(&palette.displacements_f32()))?;
         Ok(())
@@ -326,14 +301,6 @@ impl DeformableMesh {
         self.colors.write(0, bytemuck::cast_slice(colors))
     }
 
-    /// The rest positions in f64 (what weights are computed from).
-    pub fn rest_points(&self) -> Vec<DVec3> {
-        self.rest
-            .iter()
-            .map(|v| glam::Vec3::from(v.position).as_dvec3())
-            .collect()
-    }
-
     /// The blend data for `key`, built on first use; `layouts` give set 1's layout.
     pub fn blend(&mut self, key: BlendKey, layouts: &MeshLayouts) -> Result<&BlendData> {
         if !self.blends.contains_key(&key) {
@@ -343,48 +310,18 @@ impl DeformableMesh {
         Ok(&self.blends[&key])
     }
 
-    /// The pruned weights of `mode` (top-K, or joints for a skinned mesh), exactly as the GPU
-    /// blends them once packed: a plain mesh's K largest FFD weights, a skinned one's K largest
-    /// combined CV and bone weights.
-    pub fn prune(&self, mode: BlendMode) -> Result<PrunedWeights> {
-        let points = self.rest_points();
-        let cv_count = self.lattice.cv_count();
-        let (k, prune) = match mode {
-            BlendMode::Top { k, mode } => (k, mode),
-            BlendMode::Joints => (4, PruneMode::Renormalized),
-            other => {
-                return Err(Error::Invalid(format!(
-                    "{other} does not prune its weights"
-                )));
-            }
+    fn build_blend(&mut self, key: BlendKey, layouts: &MeshLayouts) -> Result<BlendData> {
+        // The pruned weights live in the source (the CPU references read them too).
+        let pruned_mode = matches!(key.mode, BlendMode::Top { .. } | BlendMode::Joints);
+        let pruned = if pruned_mode {
+            Some(self.source.packed(key.mode)?.clone())
+        } else {
+            None
         };
-        match (&self.rig, mode) {
-            (None, BlendMode::Joints) => Err(joints_need_a_skeleton()),
-            (None, _) => PrunedWeights::new(&self.lattice, &points, k, prune),
-            (Some(rig), _) => {
-                let target = if mode == BlendMode::Joints {
-                    LatticeTarget::Joints {
-                        count: rig.joints.len(),
-                    }
-                } else {
-                    LatticeTarget::Vertices
-                };
-                let rows = rig.pruned_rows(&self.lattice, &points, target, cv_count, k, prune)?;
-                PrunedWeights::from_selections(rows, k, prune)
-            }
-        }
-    }
-
-    /// Palette entries: the CVs, then the bones of a skinned mesh.
-    pub fn palette_entries(&self) -> usize {
-        self.lattice.cv_count() + self.rig.as_ref().map_or(0, LayeredRig::bone_count)
-    }
-
-    fn build_blend(&self, key: BlendKey, layouts: &MeshLayouts) -> Result<BlendData> {
         let ctx = &self.ctx;
         let limits = &ctx.info.limits;
-        let n = self.lattice.cv_count();
-        let points = self.rest_points();
+        let n = self.source.lattice.cv_count();
+        let points = self.source.rest_points();
         let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
         let vertex = vk::BufferUsageFlags::VERTEX_BUFFER;
         let check_storage = |bytes: u64, what: &str| -> Result<()> {
@@ -397,141 +334,142 @@ impl DeformableMesh {
                 Ok(())
             }
         };
-        let skinned = self.rig.is_some();
-        let (blend, top, pruned, attribute_buffers, words, compute_kind, top_k, implicit_last) =
-            match key.mode {
-                BlendMode::Top { .. } | BlendMode::Joints => {
-                    let k = match key.mode {
-                        BlendMode::Top { k, .. } => k,
-                        _ => 4,
-                    };
-                    if k != 4 && k != 8 {
-                        return Err(Error::Invalid(format!(
-                            "the GPU blends top4 or top8 (two attribute sets), not top{k}; the CPU deformer takes any K"
+        let skinned = self.source.rig.is_some();
+        let (blend, top, attribute_buffers, words, compute_kind, top_k, implicit_last) = match key
+            .mode
+        {
+            BlendMode::Top { .. } | BlendMode::Joints => {
+                let k = match key.mode {
+                    BlendMode::Top { k, .. } => k,
+                    _ => 4,
+                };
+                if k != 4 && k != 8 {
+                    return Err(Error::Invalid(format!(
+                        "the GPU blends top4 or top8 (two attribute sets), not top{k}; the CPU deformer takes any K"
+                    )));
+                }
+                let Some((pruned, packed)) = pruned else {
+                    return Err(Error::Invalid(format!(
+                        "{} has no pruned weights",
+                        key.mode
+                    )));
+                };
+                let formats = TopFormats {
+                    indices: packed.index_format,
+                    weights: packed.weight_format,
+                };
+                // Storage words: K indices then K weights per vertex, as the pre-pass reads them.
+                let mut words: Vec<u32> = Vec::with_capacity(pruned.vertex_count() * 2 * k);
+                for v in 0..pruned.vertex_count() {
+                    let (indices, weights) = pruned.vertex(v);
+                    words.extend(indices.iter().map(|&i| i as u32));
+                    words.extend(weights.iter().map(|w| w.to_bits()));
+                }
+                check_storage(words.len() as u64 * 4, "top-K weights")?;
+                (
+                    if k == 4 {
+                        VertexBlend::Top4
+                    } else {
+                        VertexBlend::Top8
+                    },
+                    Some(formats),
+                    vec![
+                        Buffer::with_data(ctx, "top-K indices", vertex, &packed.index_bytes)?,
+                        Buffer::with_data(ctx, "top-K weights", vertex, &packed.weight_bytes)?,
+                    ],
+                    Buffer::with_data(ctx, "top-K words", storage, &words)?,
+                    1,
+                    k as i32,
+                    packed.implicit_last,
+                )
+            }
+            BlendMode::Full64 => {
+                let fits_attributes = n <= 64
+                    && limits.max_vertex_input_attributes
+                        >= super::pipelines::attribute_count(VertexBlend::FullAttributes);
+                let use_attributes = match key.full_path {
+                    FullPath::Auto => fits_attributes,
+                    FullPath::Attributes if fits_attributes => true,
+                    FullPath::Attributes => {
+                        return Err(Error::Limit(format!(
+                            "full64 as vertex attributes needs at most 64 CVs (this lattice has {n}) and 19 vertex attributes (the device has {})",
+                            limits.max_vertex_input_attributes
                         )));
                     }
-                    let mut pruned = self.prune(key.mode)?;
-                    let packed = pruned.pack(self.palette_entries());
-                    let formats = TopFormats {
-                        indices: packed.index_format,
-                        weights: packed.weight_format,
-                    };
-                    // Storage words: K indices then K weights per vertex, as the pre-pass reads them.
-                    let mut words: Vec<u32> = Vec::with_capacity(pruned.vertex_count() * 2 * k);
-                    for v in 0..pruned.vertex_count() {
-                        let (indices, weights) = pruned.vertex(v);
-                        words.extend(indices.iter().map(|&i| i as u32));
-                        words.extend(weights.iter().map(|w| w.to_bits()));
+                    FullPath::Storage => false,
+                };
+                let mut weights = vec![0.0f64; n];
+                let stride = if use_attributes { 64 } else { n };
+                let mut all = vec![0.0f32; points.len() * stride];
+                for (p, row) in points.iter().zip(all.chunks_exact_mut(stride)) {
+                    self.source.lattice.weights(*p, &mut weights);
+                    for (slot, w) in row.iter_mut().zip(&weights) {
+                        *slot = *w as f32;
                     }
-                    check_storage(words.len() as u64 * 4, "top-K weights")?;
+                }
+                if use_attributes {
+                    // The pre-pass reads n weights per vertex; the attributes carry 64. When
+                    // the compact copy exceeds the storage range only the vertex-shader path
+                    // exists (the pre-pass refuses; see `BlendData::prepass_ready`).
+                    let compact_bytes = (points.len() * n * 4) as u64;
+                    let words = if compact_bytes <= limits.max_storage_buffer_range as u64 {
+                        let compact: Vec<f32> = all
+                            .chunks_exact(64)
+                            .flat_map(|row| row[..n].iter().copied())
+                            .collect();
+                        Buffer::with_data(ctx, "all weights", storage, &compact)?
+                    } else {
+                        Buffer::new(
+                            ctx,
+                            "no blend words",
+                            BufferDesc::new_cpu_to_gpu(16, storage),
+                        )?
+                    };
                     (
-                        if k == 4 {
-                            VertexBlend::Top4
-                        } else {
-                            VertexBlend::Top8
-                        },
-                        Some(formats),
-                        Some(pruned),
-                        vec![
-                            Buffer::with_data(ctx, "top-K indices", vertex, &packed.index_bytes)?,
-                            Buffer::with_data(ctx, "top-K weights", vertex, &packed.weight_bytes)?,
-                        ],
-                        Buffer::with_data(ctx, "top-K words", storage, &words)?,
-                        1,
-                        k as i32,
-                        packed.implicit_last,
+                        VertexBlend::FullAttributes,
+                        None,
+                        vec![Buffer::with_data(
+                            ctx,
+                            "all weights (attributes)",
+                            vertex,
+                            &all,
+                        )?],
+                        words,
+                        2,
+                        4,
+                        true,
+                    )
+                } else {
+                    check_storage(all.len() as u64 * 4, "all weights")?;
+                    (
+                        VertexBlend::FullStorage,
+                        None,
+                        Vec::new(),
+                        Buffer::with_data(ctx, "all weights", storage, &all)?,
+                        2,
+                        4,
+                        true,
                     )
                 }
-                BlendMode::Full64 => {
-                    let fits_attributes = n <= 64
-                        && limits.max_vertex_input_attributes
-                            >= super::pipelines::attribute_count(VertexBlend::FullAttributes);
-                    let use_attributes = match key.full_path {
-                        FullPath::Auto => fits_attributes,
-                        FullPath::Attributes if fits_attributes => true,
-                        FullPath::Attributes => {
-                            return Err(Error::Limit(format!(
-                                "full64 as vertex attributes needs at most 64 CVs (this lattice has {n}) and 19 vertex attributes (the device has {})",
-                                limits.max_vertex_input_attributes
-                            )));
-                        }
-                        FullPath::Storage => false,
-                    };
-                    let mut weights = vec![0.0f64; n];
-                    let stride = if use_attributes { 64 } else { n };
-                    let mut all = vec![0.0f32; points.len() * stride];
-                    for (p, row) in points.iter().zip(all.chunks_exact_mut(stride)) {
-                        self.lattice.weights(*p, &mut weights);
-                        for (slot, w) in row.iter_mut().zip(&weights) {
-                            *slot = *w as f32;
-                        }
-                    }
-                    if use_attributes {
-                        // The pre-pass reads n weights per vertex; the attributes carry 64. When
-                        // the compact copy exceeds the storage range only the vertex-shader path
-                        // exists (the pre-pass refuses; see `BlendData::prepass_ready`).
-                        let compact_bytes = (points.len() * n * 4) as u64;
-                        let words = if compact_bytes <= limits.max_storage_buffer_range as u64 {
-                            let compact: Vec<f32> = all
-                                .chunks_exact(64)
-                                .flat_map(|row| row[..n].iter().copied())
-                                .collect();
-                            Buffer::with_data(ctx, "all weights", storage, &compact)?
-                        } else {
-                            Buffer::new(
-                                ctx,
-                                "no blend words",
-                                BufferDesc::new_cpu_to_gpu(16, storage),
-                            )?
-                        };
-                        (
-                            VertexBlend::FullAttributes,
-                            None,
-                            None,
-                            vec![Buffer::with_data(
-                                ctx,
-                                "all weights (attributes)",
-                                vertex,
-                                &all,
-                            )?],
-                            words,
-                            2,
-                            4,
-                            true,
-                        )
-                    } else {
-                        check_storage(all.len() as u64 * 4, "all weights")?;
-                        (
-                            VertexBlend::FullStorage,
-                            None,
-                            None,
-                            Vec::new(),
-                            Buffer::with_data(ctx, "all weights", storage, &all)?,
-                            2,
-                            4,
-                            true,
-                        )
-                    }
-                }
-                BlendMode::Exact | BlendMode::Cpu => (
-                    if key.mode == BlendMode::Exact {
-                        VertexBlend::Exact
-                    } else {
-                        VertexBlend::None
-                    },
-                    None,
-                    None,
-                    Vec::new(),
-                    Buffer::new(
-                        ctx,
-                        "no blend words",
-                        BufferDesc::new_cpu_to_gpu(16, storage),
-                    )?,
-                    if key.mode == BlendMode::Exact { 3 } else { 0 },
-                    4,
-                    true,
-                ),
-            };
+            }
+            BlendMode::Exact | BlendMode::Cpu => (
+                if key.mode == BlendMode::Exact {
+                    VertexBlend::Exact
+                } else {
+                    VertexBlend::None
+                },
+                None,
+                Vec::new(),
+                Buffer::new(
+                    ctx,
+                    "no blend words",
+                    BufferDesc::new_cpu_to_gpu(16, storage),
+                )?,
+                if key.mode == BlendMode::Exact { 3 } else { 0 },
+                4,
+                true,
+            ),
+        };
         let layout = if self.palette_storage {
             layouts.palette_storage
         } else {
@@ -542,7 +480,6 @@ impl DeformableMesh {
         Ok(BlendData {
             blend,
             top,
-            pruned,
             attribute_buffers,
             words,
             set,
@@ -605,7 +542,7 @@ impl DeformableMesh {
         if let Some((set, _)) = &self.normals_set {
             return Ok(*set);
         }
-        let groups = &self.groups;
+        let groups = &self.source.groups;
         let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
         let buffers = vec![
             Buffer::with_data(&self.ctx, "vertex groups", storage, &groups.group_of_vertex)?,
@@ -654,31 +591,4 @@ impl DeformableMesh {
         let bytes = self.deformed.mapped()?;
         Ok(bytemuck::pod_collect_to_vec(bytes))
     }
-
-    /// The deformed surface buffer for the CPU deformers to write into.
-    pub fn deformed_mut(&mut self) -> Result<&mut [SurfaceVertex]> {
-        let bytes = self.deformed.mapped_mut()?;
-        bytemuck::try_cast_slice_mut(bytes)
-            .map_err(|e| Error::Invalid(format!("deformed buffer is misaligned: {e}")))
-    }
-
-    /// The CPU copy of the pruned weights a top-K mode blends with, once it has been drawn.
-    pub fn pruned(&self, key: BlendKey) -> Option<&PrunedWeights> {
-        self.blends.get(&key).and_then(|b| b.pruned.as_ref())
-    }
-
-    /// The index and weight formats (`None` before the mode is drawn or for other modes).
-    pub fn top_formats(&self, key: BlendKey) -> Option<(IndexFormat, WeightFormat)> {
-        self.blends
-            .get(&key)
-            .and_then(|b| b.top)
-            .map(|t| (t.indices, t.weights))
-    }
-}
-
-fn joints_need_a_skeleton() -> Error {
-    Error::Invalid(
-        "the joints mode needs a skeleton: its lattice deforms the joints of the bone it rides (a scene with [skeleton])"
-            .into(),
-    )
 }

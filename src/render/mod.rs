@@ -28,9 +28,7 @@ use std::time::{Duration, Instant};
 use ash::vk;
 use glam::Vec4;
 
-use crate::ffd::{
-    BlendMode, DeformSettings, FastDeformer, FastPalette, NormalMode, Palette, deform_pruned,
-};
+use crate::ffd::{BlendMode, DeformSettings, NormalMode, Palette};
 use crate::gpu::{
     self, Access, Buffer, BufferDesc, CommandRing, Context, DescriptorPool, DescriptorSetLayout,
     Image, ImageDesc, PipelineLayout, Sampler,
@@ -593,16 +591,16 @@ impl Renderer {
         };
         let mesh = &mut *draw.mesh;
         // Bones rotate: a skinned mesh always blends matrices.
-        let skinned_mesh = mesh.rig.is_some();
+        let skinned_mesh = mesh.source.rig.is_some();
         let matrix_palette = skinned_mesh || !draw.palette.is_translation_only();
-        let bone_count = mesh.rig.as_ref().map_or(0, |r| r.bone_count());
+        let bone_count = mesh.source.rig.as_ref().map_or(0, |r| r.bone_count());
         let palette_storage = mesh.palette_storage;
         let layout = if palette_storage {
             &self.layout_storage_palette
         } else {
             &self.layout_uniform_palette
         };
-        let lattice = mesh.lattice;
+        let lattice = mesh.source.lattice;
         let mesh_vertices = mesh.vertex_count;
         let blend = mesh.blend(key, &layouts)?;
         if settings.draws_deformed_buffer()
@@ -1095,8 +1093,6 @@ unsafe fn set_sidedness(
     }
 }
 
-/// The article's path: deform on the CPU straight into the mapped vertex buffer (a skinned
-/// mesh through its exact layered deformation).
 /// The compute grid for one invocation per vertex in groups of 64: a row of up to
 /// `maxComputeWorkGroupCount[0]` groups, and as many rows as needed (the shaders index
 /// `x + y · row`), so meshes past 4 million vertices stay within the limit.
@@ -1127,111 +1123,14 @@ pub(crate) fn check_index_range(mesh: &Mesh, limits: &gpu::Limits) -> Result<()>
     Ok(())
 }
 
+/// The article's path: deform on the CPU straight into the mapped vertex buffer.
 fn cpu_deform(draw: &mut DeformDraw) -> Result<()> {
     let mesh = &mut *draw.mesh;
-    let lattice = mesh.lattice;
-    let normals = match draw.settings.normals {
-        // Recomputed on the GPU afterwards from the CPU-deformed positions.
-        NormalMode::Recompute => NormalMode::Rest,
-        other => other,
-    };
-    if mesh.rig.is_some() {
-        let surface = layered_surface(mesh, draw.palette, draw.skinning, normals)?;
-        mesh.deformed_mut()?.copy_from_slice(&surface);
-        return Ok(());
-    }
-    let rest = std::mem::take(&mut mesh.rest);
-    let result = (|| {
-        let out = mesh.deformed_mut()?;
-        FastDeformer::new(&lattice, draw.palette)?.deform_into(&rest, normals, out)
-    })();
-    mesh.rest = rest;
-    result
-}
-
-/// A skinned mesh's exact layered deformation (f64), as the surface to draw.
-fn layered_surface(
-    mesh: &DeformableMesh,
-    palette: &Palette,
-    skinning: &[glam::DMat4],
-    normals: NormalMode,
-) -> Result<Vec<SurfaceVertex>> {
-    let rig = mesh
-        .rig
-        .as_ref()
-        .ok_or_else(|| Error::Invalid("the mesh has no skeleton".into()))?;
-    let composed = rig.vertex_palette(&mesh.lattice, palette, skinning)?;
-    let points = mesh.rest_points();
-    let rest_normals: Vec<glam::DVec3> = mesh
-        .rest
-        .iter()
-        .map(|v| glam::Vec3::from(v.normal).as_dvec3())
-        .collect();
-    let (positions, normals) =
-        rig.deform_reference(&mesh.lattice, &composed, &points, &rest_normals, normals)?;
-    Ok(SurfaceVertex::from_f64(&positions, &normals))
-}
-
-/// Deforms `rest` on the CPU with the semantics of the GPU `mode` (pruned weights packed the
-/// GPU's way for top-K and joints), for comparisons against captured GPU output; `skinning` as
-/// in [`DeformDraw`].
-pub fn cpu_reference(
-    mesh: &DeformableMesh,
-    palette: &Palette,
-    skinning: &[glam::DMat4],
-    settings: &DeformSettings,
-) -> Result<Vec<SurfaceVertex>> {
-    let mut out = vec![SurfaceVertex::default(); mesh.rest.len()];
-    let normals = if settings.normals == NormalMode::Recompute {
-        NormalMode::Rest
-    } else {
-        settings.normals
-    };
-    match settings.blend {
-        BlendMode::Top { .. } | BlendMode::Joints => {
-            let key = BlendKey {
-                mode: settings.blend,
-                full_path: settings.full_path,
-            };
-            let pruned = match mesh.pruned(key) {
-                Some(p) => p.clone(),
-                None => {
-                    let mut p = mesh.prune(settings.blend)?;
-                    p.pack(mesh.palette_entries());
-                    p
-                }
-            };
-            let fast = match &mesh.rig {
-                Some(rig) => {
-                    let composed = if settings.blend == BlendMode::Joints {
-                        rig.joint_palette(
-                            &mesh.lattice,
-                            palette,
-                            skinning,
-                            mesh.lattice.cv_count(),
-                        )?
-                    } else {
-                        rig.vertex_palette(&mesh.lattice, palette, skinning)?
-                    };
-                    FastPalette::from_matrices(&composed)?
-                }
-                None => FastPalette::new(&mesh.lattice, palette)?,
-            };
-            deform_pruned(&fast, &pruned, &mesh.rest, normals, &mut out)?;
-        }
-        BlendMode::Full64 | BlendMode::Exact | BlendMode::Cpu => {
-            if mesh.rig.is_some() {
-                out = layered_surface(mesh, palette, skinning, normals)?;
-            } else {
-                FastDeformer::new(&mesh.lattice, palette)?
-                    .deform_into(&mesh.rest, normals, &mut out)?;
-            }
-        }
-    }
-    if settings.normals == NormalMode::Recompute {
-        crate::ffd::deform::recompute_normals(&mut out, &mesh.indices, &mesh.groups);
-    }
-    Ok(out)
+    let out = mesh.deformed.mapped_mut()?;
+    let out: &mut [SurfaceVertex] = bytemuck::try_cast_slice_mut(out)
+        .map_err(|e| Error::Invalid(format!("deformed buffer is misaligned: {e}")))?;
+    mesh.source
+        .deform_into(draw.palette, draw.skinning, draw.settings.normals, out)
 }
 
 fn write_frame_descriptors(

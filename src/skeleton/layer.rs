@@ -35,7 +35,7 @@ use glam::{DMat3, DMat4, DVec3};
 use rayon::prelude::*;
 
 use super::{Skeleton, SkinWeights};
-use crate::ffd::deform::{cofactor_times, unit_or};
+use crate::ffd::deform::{cofactor_times, ffd_at, unit_or};
 use crate::ffd::palette::Affine;
 use crate::ffd::prune::{PruneMode, select};
 use crate::ffd::{Lattice, NormalMode, Palette};
@@ -402,39 +402,6 @@ impl LayeredRig {
         }
         Ok((positions, normals))
     }
-}
-
-/// The FFD of one point with explicit CV maps: F(x), Σ wᵢ(Aᵢ − I) and Σ dᵢ ⊗ ∇wᵢ.
-struct PointFfd {
-    position: DVec3,
-    linear_minus_identity: DMat3,
-    gradient_term: DMat3,
-}
-
-fn ffd_at(
-    affines: &[Affine],
-    x: DVec3,
-    weights: &[f64],
-    gradients: &[DVec3],
-    with_gradients: bool,
-) -> PointFfd {
-    let mut out = PointFfd {
-        position: x,
-        linear_minus_identity: DMat3::ZERO,
-        gradient_term: DMat3::ZERO,
-    };
-    for ((affine, &w), &g) in affines.iter().zip(weights).zip(gradients) {
-        if w == 0.0 && g == DVec3::ZERO {
-            continue;
-        }
-        let d = affine.apply(x) - x;
-        out.position += d * w;
-        out.linear_minus_identity += (affine.linear - DMat3::IDENTITY) * w;
-        if with_gradients {
-            out.gradient_term += DMat3::from_cols(d * g.x, d * g.y, d * g.z);
-        }
-    }
-    out
 }
 
 fn affine_of(m: &DMat4) -> Affine {

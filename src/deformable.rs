@@ -1,0 +1,262 @@
+//! What every deformer starts from, on the CPU or the GPU: a mesh's rest surface, its triangles,
+//! the vertices that share a position (for recomputed normals), its lattice and, for a skinned
+//! mesh, its rig. The CPU deformations of every blend mode live here, with the semantics the GPU
+//! paths implement, so the article's `cpu` path, the GPU-against-CPU checks, `compare` and
+//! `deform` all compute the same thing. No Vulkan here.
+//!
+//! Invariants: `rest`, the rig's skin and every pruned weight set have one entry per vertex, in
+//! the mesh's vertex order; pruned weights are packed exactly as the GPU stores them (so CPU and
+//! GPU top-K agree to the bit in their weights).
+
+use std::collections::HashMap;
+
+use glam::{DMat4, DVec3};
+
+use crate::ffd::deform::recompute_normals;
+use crate::ffd::prune::PackedWeights;
+use crate::ffd::{
+    BlendMode, DeformSettings, FastDeformer, FastPalette, Lattice, NormalMode, Palette, PruneMode,
+    PrunedWeights, deform_pruned, deform_reference,
+};
+use crate::mesh::{Mesh, PositionGroups, SurfaceVertex};
+use crate::skeleton::layer::{LatticeTarget, LayeredRig};
+use crate::{Error, Result};
+
+/// A mesh ready to deform by its lattice (and rig).
+#[derive(Debug, Clone)]
+pub struct Deformable {
+    pub lattice: Lattice,
+    /// The rest surface (the CPU deformers' input).
+    pub rest: Vec<SurfaceVertex>,
+    /// Triangle list, three indices per triangle (empty for a point cloud).
+    pub indices: Vec<u32>,
+    /// Vertices grouped by rest position, for recomputed normals.
+    pub groups: PositionGroups,
+    /// The skeleton, skin and lattice bone of a skinned mesh.
+    pub rig: Option<LayeredRig>,
+    /// Pruned weights by mode, packed as the GPU stores them (and the packed bytes), built on
+    /// first use.
+    pruned: HashMap<BlendMode, (PrunedWeights, PackedWeights)>,
+}
+
+impl Deformable {
+    /// `mesh` in `lattice`, skinned by `rig` when it has one.
+    pub fn new(mesh: &Mesh, lattice: &Lattice, rig: Option<&LayeredRig>) -> Result<Self> {
+        if let Some(rig) = rig
+            && rig.skin.vertices.len() != mesh.vertex_count()
+        {
+            return Err(Error::Invalid(format!(
+                "{}: skin weights for {} vertices, but the mesh has {}",
+                mesh.name,
+                rig.skin.vertices.len(),
+                mesh.vertex_count()
+            )));
+        }
+        Ok(Self {
+            lattice: *lattice,
+            rest: mesh.surface(),
+            indices: mesh.indices.clone(),
+            groups: PositionGroups::new(&mesh.positions, &mesh.indices),
+            rig: rig.cloned(),
+            pruned: HashMap::new(),
+        })
+    }
+
+    /// A point cloud (no triangles) in `lattice`: what `crusher deform` deforms.
+    pub fn points(rest: Vec<SurfaceVertex>, lattice: &Lattice) -> Self {
+        let positions: Vec<glam::Vec3> = rest.iter().map(|v| v.position.into()).collect();
+        Self {
+            lattice: *lattice,
+            groups: PositionGroups::new(&positions, &[]),
+            rest,
+            indices: Vec::new(),
+            rig: None,
+            pruned: HashMap::new(),
+        }
+    }
+
+    pub fn vertex_count(&self) -> usize {
+        self.rest.len()
+    }
+
+    /// The rest positions in f64 (what weights are computed from).
+    pub fn rest_points(&self) -> Vec<DVec3> {
+        self.rest
+            .iter()
+            .map(|v| glam::Vec3::from(v.position).as_dvec3())
+            .collect()
+    }
+
+    fn rest_normals(&self) -> Vec<DVec3> {
+        self.rest
+            .iter()
+            .map(|v| glam::Vec3::from(v.normal).as_dvec3())
+            .collect()
+    }
+
+    /// Palette entries: the CVs, then the bones of a skinned mesh.
+    pub fn palette_entries(&self) -> usize {
+        self.lattice.cv_count() + self.rig.as_ref().map_or(0, LayeredRig::bone_count)
+    }
+
+    /// The pruned weights of `mode` (top-K, or joints for a skinned mesh), unpacked: a plain
+    /// mesh's K largest FFD weights, a skinned one's K largest combined CV and bone weights.
+    pub fn prune(&self, mode: BlendMode) -> Result<PrunedWeights> {
+        let points = self.rest_points();
+        let cv_count = self.lattice.cv_count();
+        let (k, prune) = match mode {
+            BlendMode::Top { k, mode } => (k, mode),
+            BlendMode::Joints => (4, PruneMode::Renormalized),
+            other => {
+                return Err(Error::Invalid(format!(
+                    "{other} does not prune its weights"
+                )));
+            }
+        };
+        match (&self.rig, mode) {
+            (None, BlendMode::Joints) => Err(joints_need_a_skeleton()),
+            (None, _) => PrunedWeights::new(&self.lattice, &points, k, prune),
+            (Some(rig), _) => {
+                let target = if mode == BlendMode::Joints {
+                    LatticeTarget::Joints {
+                        count: rig.joints.len(),
+                    }
+                } else {
+                    LatticeTarget::Vertices
+                };
+                let rows = rig.pruned_rows(&self.lattice, &points, target, cv_count, k, prune)?;
+                PrunedWeights::from_selections(rows, k, prune)
+            }
+        }
+    }
+
+    /// The pruned weights of `mode` packed as the GPU stores them, and the packed bytes;
+    /// built on first use.
+    pub fn packed(&mut self, mode: BlendMode) -> Result<&(PrunedWeights, PackedWeights)> {
+        if !self.pruned.contains_key(&mode) {
+            let mut pruned = self.prune(mode)?;
+            let packed = pruned.pack(self.palette_entries());
+            self.pruned.insert(mode, (pruned, packed));
+        }
+        Ok(&self.pruned[&mode])
+    }
+
+    /// The matrices a skinned mesh's palette holds in `mode`: the CVs carried by the lattice
+    /// bone and the other bones (vertex modes), or the joints the lattice deforms and the bones
+    /// (`joints`). Refuses a plain mesh.
+    pub fn rig_palette(
+        &self,
+        palette: &Palette,
+        skinning: &[DMat4],
+        mode: BlendMode,
+    ) -> Result<Vec<DMat4>> {
+        let rig = self
+            .rig
+            .as_ref()
+            .ok_or_else(|| Error::Invalid("the mesh has no skeleton".into()))?;
+        if mode == BlendMode::Joints {
+            rig.joint_palette(&self.lattice, palette, skinning, self.lattice.cv_count())
+        } else {
+            rig.vertex_palette(&self.lattice, palette, skinning)
+        }
+    }
+
+    /// The exact deformation in f64, with all weights: the lattice's (on its bone, then the
+    /// skin, for a skinned mesh) with `normals` (rest normals for `recompute`, which is done on
+    /// the deformed surface afterwards).
+    pub fn reference_surface(
+        &self,
+        palette: &Palette,
+        skinning: &[DMat4],
+        normals: NormalMode,
+    ) -> Result<Vec<SurfaceVertex>> {
+        let points = self.rest_points();
+        let rest_normals = self.rest_normals();
+        let (positions, normals) = match &self.rig {
+            Some(rig) => {
+                let composed = self.rig_palette(palette, skinning, BlendMode::Exact)?;
+                rig.deform_reference(&self.lattice, &composed, &points, &rest_normals, normals)?
+            }
+            None => deform_reference(&self.lattice, palette, &points, &rest_normals, normals)?,
+        };
+        Ok(SurfaceVertex::from_f64(&positions, &normals))
+    }
+
+    /// The article's path, every frame: all weights, into `out` (the mapped vertex buffer).
+    /// A plain mesh goes through the fast f32 deformer; a skinned one through its exact
+    /// layered deformation. `recompute` normals are left to the caller (rest normals here).
+    pub fn deform_into(
+        &self,
+        palette: &Palette,
+        skinning: &[DMat4],
+        normals: NormalMode,
+        out: &mut [SurfaceVertex],
+    ) -> Result<()> {
+        let normals = without_recompute(normals);
+        if self.rig.is_some() {
+            let surface = self.reference_surface(palette, skinning, normals)?;
+            out.copy_from_slice(&surface);
+            return Ok(());
+        }
+        FastDeformer::new(&self.lattice, palette)?.deform_into(&self.rest, normals, out)
+    }
+
+    /// The deformed surface with the semantics of the GPU's `settings.blend` (pruned weights
+    /// packed the GPU's way for top-K and joints, all weights otherwise) and normals
+    /// (recomputed face normals included): what the GPU draws, computed on the CPU.
+    pub fn surface(
+        &self,
+        palette: &Palette,
+        skinning: &[DMat4],
+        settings: &DeformSettings,
+    ) -> Result<Vec<SurfaceVertex>> {
+        let mut out = vec![SurfaceVertex::default(); self.rest.len()];
+        let normals = without_recompute(settings.normals);
+        match settings.blend {
+            BlendMode::Top { .. } | BlendMode::Joints => {
+                let built;
+                let pruned = match self.pruned.get(&settings.blend) {
+                    Some((p, _)) => p,
+                    None => {
+                        let mut p = self.prune(settings.blend)?;
+                        p.pack(self.palette_entries());
+                        built = p;
+                        &built
+                    }
+                };
+                let fast = match &self.rig {
+                    Some(_) => FastPalette::from_matrices(&self.rig_palette(
+                        palette,
+                        skinning,
+                        settings.blend,
+                    )?)?,
+                    None => FastPalette::new(&self.lattice, palette)?,
+                };
+                deform_pruned(&fast, pruned, &self.rest, normals, &mut out)?;
+            }
+            BlendMode::Full64 | BlendMode::Exact | BlendMode::Cpu => {
+                self.deform_into(palette, skinning, normals, &mut out)?;
+            }
+        }
+        if settings.normals == NormalMode::Recompute {
+            recompute_normals(&mut out, &self.indices, &self.groups);
+        }
+        Ok(out)
+    }
+}
+
+/// Recomputed normals are made from the deformed positions afterwards: deform with rest ones.
+fn without_recompute(normals: NormalMode) -> NormalMode {
+    match normals {
+        NormalMode::Recompute => NormalMode::Rest,
+        other => other,
+    }
+}
+
+/// The error for `joints` on a mesh without a skeleton.
+pub fn joints_need_a_skeleton() -> Error {
+    Error::Invalid(
+        "the joints mode needs a skeleton: its lattice deforms the joints of the bone it rides (a scene with [skeleton])"
+            .into(),
+    )
+}
