@@ -25,7 +25,7 @@ use crate::mesh::SurfaceVertex;
 use crate::{Error, Result};
 
 /// How deformed normals are obtained.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum NormalMode {
     /// Undeformed normals, as in the article.
     #[default]

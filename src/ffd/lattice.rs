@@ -20,7 +20,7 @@ pub const MIN_DIM: usize = 2;
 pub const MAX_DIM: usize = 16;
 
 /// What weights vertices outside the box get.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum OutsidePolicy {
     /// Evaluate at the nearest point of the box: weights stay in 0..=1 and sum to one, and an

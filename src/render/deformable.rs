@@ -16,7 +16,7 @@ use std::sync::Arc;
 
 use ash::vk;
 
-use super::pipelines::{TopFormats, VertexBlend};
+use super::pipelines::{ComputeKind, TopFormats, VertexBlend};
 use super::uniforms::LatticeUniforms;
 use crate::deformable::Deformable;
 use crate::ffd::{BlendMode, FullPath, Lattice, Palette};
@@ -46,22 +46,33 @@ pub struct BlendData {
     pub words: Buffer,
     /// Set 1 with these buffers bound.
     pub set: vk::DescriptorSet,
-    /// 0 copy, 1 top-K, 2 full, 3 exact: `BLEND_KIND` of the compute pre-pass.
-    pub compute_kind: i32,
-    pub top_k: i32,
+    /// What the compute pre-pass runs for this mode.
+    pub compute_kind: ComputeKind,
+    pub top_k: usize,
     pub implicit_last: bool,
     /// Whether the vertex shader runs the skin step (full and exact blends of skinned meshes;
     /// pruned weights of skinned meshes already include the bones).
     pub skinned: bool,
 }
 
+/// The buffers and shader choices of one blend mode, before its descriptor set exists.
+struct BlendBuffers {
+    blend: VertexBlend,
+    top: Option<TopFormats>,
+    attribute_buffers: Vec<Buffer>,
+    words: Buffer,
+    compute_kind: ComputeKind,
+    top_k: usize,
+    implicit_last: bool,
+}
+
 impl BlendData {
     /// Whether the compute pre-pass has the storage words it reads.
     pub fn prepass_ready(&self, vertices: u32, cv_count: usize) -> bool {
         let needed = match self.compute_kind {
-            1 => vertices as u64 * 2 * self.top_k as u64 * 4,
-            2 => vertices as u64 * cv_count as u64 * 4,
-            _ => 0,
+            ComputeKind::TopK => vertices as u64 * 2 * self.top_k as u64 * 4,
+            ComputeKind::Full => vertices as u64 * cv_count as u64 * 4,
+            ComputeKind::Copy | ComputeKind::Exact => 0,
         };
         self.words.desc.size >= needed
     }
@@ -311,164 +322,26 @@ impl DeformableMesh {
     }
 
     fn build_blend(&mut self, key: BlendKey, layouts: &MeshLayouts) -> Result<BlendData> {
-        // The pruned weights live in the source (the CPU references read them too).
-        let pruned_mode = matches!(key.mode, BlendMode::Top { .. } | BlendMode::Joints);
-        let pruned = if pruned_mode {
-            Some(self.source.packed(key.mode)?.clone())
-        } else {
-            None
-        };
-        let ctx = &self.ctx;
-        let limits = &ctx.info.limits;
-        let n = self.source.lattice.cv_count();
-        let points = self.source.rest_points();
-        let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
-        let vertex = vk::BufferUsageFlags::VERTEX_BUFFER;
-        let check_storage = |bytes: u64, what: &str| -> Result<()> {
-            if bytes > limits.max_storage_buffer_range as u64 {
-                Err(Error::Limit(format!(
-                    "{what} for {} vertices needs {bytes} bytes, more than maxStorageBufferRange {}",
-                    self.vertex_count, limits.max_storage_buffer_range
-                )))
-            } else {
-                Ok(())
-            }
-        };
-        let skinned = self.source.rig.is_some();
-        let (blend, top, attribute_buffers, words, compute_kind, top_k, implicit_last) = match key
-            .mode
-        {
-            BlendMode::Top { .. } | BlendMode::Joints => {
-                let k = match key.mode {
-                    BlendMode::Top { k, .. } => k,
-                    _ => 4,
-                };
-                if k != 4 && k != 8 {
-                    return Err(Error::Invalid(format!(
-                        "the GPU blends top4 or top8 (two attribute sets), not top{k}; the CPU deformer takes any K"
-                    )));
-                }
-                let Some((pruned, packed)) = pruned else {
-                    return Err(Error::Invalid(format!(
-                        "{} has no pruned weights",
-                        key.mode
-                    )));
-                };
-                let formats = TopFormats {
-                    indices: packed.index_format,
-                    weights: packed.weight_format,
-                };
-                // Storage words: K indices then K weights per vertex, as the pre-pass reads them.
-                let mut words: Vec<u32> = Vec::with_capacity(pruned.vertex_count() * 2 * k);
-                for v in 0..pruned.vertex_count() {
-                    let (indices, weights) = pruned.vertex(v);
-                    words.extend(indices.iter().map(|&i| i as u32));
-                    words.extend(weights.iter().map(|w| w.to_bits()));
-                }
-                check_storage(words.len() as u64 * 4, "top-K weights")?;
-                (
-                    if k == 4 {
-                        VertexBlend::Top4
-                    } else {
-                        VertexBlend::Top8
-                    },
-                    Some(formats),
-                    vec![
-                        Buffer::with_data(ctx, "top-K indices", vertex, &packed.index_bytes)?,
-                        Buffer::with_data(ctx, "top-K weights", vertex, &packed.weight_bytes)?,
-                    ],
-                    Buffer::with_data(ctx, "top-K words", storage, &words)?,
-                    1,
-                    k as i32,
-                    packed.implicit_last,
-                )
-            }
-            BlendMode::Full64 => {
-                let fits_attributes = n <= 64
-                    && limits.max_vertex_input_attributes
-                        >= super::pipelines::attribute_count(VertexBlend::FullAttributes);
-                let use_attributes = match key.full_path {
-                    FullPath::Auto => fits_attributes,
-                    FullPath::Attributes if fits_attributes => true,
-                    FullPath::Attributes => {
-                        return Err(Error::Limit(format!(
-                            "full64 as vertex attributes needs at most 64 CVs (this lattice has {n}) and 19 vertex attributes (the device has {})",
-                            limits.max_vertex_input_attributes
-                        )));
-                    }
-                    FullPath::Storage => false,
-                };
-                let mut weights = vec![0.0f64; n];
-                let stride = if use_attributes { 64 } else { n };
-                let mut all = vec![0.0f32; points.len() * stride];
-                for (p, row) in points.iter().zip(all.chunks_exact_mut(stride)) {
-                    self.source.lattice.weights(*p, &mut weights);
-                    for (slot, w) in row.iter_mut().zip(&weights) {
-                        *slot = *w as f32;
-                    }
-                }
-                if use_attributes {
-                    // The pre-pass reads n weights per vertex; the attributes carry 64. When
-                    // the compact copy exceeds the storage range only the vertex-shader path
-                    // exists (the pre-pass refuses; see `BlendData::prepass_ready`).
-                    let compact_bytes = (points.len() * n * 4) as u64;
-                    let words = if compact_bytes <= limits.max_storage_buffer_range as u64 {
-                        let compact: Vec<f32> = all
-                            .chunks_exact(64)
-                            .flat_map(|row| row[..n].iter().copied())
-                            .collect();
-                        Buffer::with_data(ctx, "all weights", storage, &compact)?
-                    } else {
-                        Buffer::new(
-                            ctx,
-                            "no blend words",
-                            BufferDesc::new_cpu_to_gpu(16, storage),
-                        )?
-                    };
-                    (
-                        VertexBlend::FullAttributes,
-                        None,
-                        vec![Buffer::with_data(
-                            ctx,
-                            "all weights (attributes)",
-                            vertex,
-                            &all,
-                        )?],
-                        words,
-                        2,
-                        4,
-                        true,
-                    )
-                } else {
-                    check_storage(all.len() as u64 * 4, "all weights")?;
-                    (
-                        VertexBlend::FullStorage,
-                        None,
-                        Vec::new(),
-                        Buffer::with_data(ctx, "all weights", storage, &all)?,
-                        2,
-                        4,
-                        true,
-                    )
-                }
-            }
-            BlendMode::Exact | BlendMode::Cpu => (
-                if key.mode == BlendMode::Exact {
+        let buffers = match key.mode {
+            BlendMode::Top { .. } | BlendMode::Joints => self.top_buffers(key.mode)?,
+            BlendMode::Full64 => self.full_buffers(key.full_path)?,
+            BlendMode::Exact | BlendMode::Cpu => BlendBuffers {
+                blend: if key.mode == BlendMode::Exact {
                     VertexBlend::Exact
                 } else {
                     VertexBlend::None
                 },
-                None,
-                Vec::new(),
-                Buffer::new(
-                    ctx,
-                    "no blend words",
-                    BufferDesc::new_cpu_to_gpu(16, storage),
-                )?,
-                if key.mode == BlendMode::Exact { 3 } else { 0 },
-                4,
-                true,
-            ),
+                top: None,
+                attribute_buffers: Vec::new(),
+                words: self.no_words()?,
+                compute_kind: if key.mode == BlendMode::Exact {
+                    ComputeKind::Exact
+                } else {
+                    ComputeKind::Copy
+                },
+                top_k: 4,
+                implicit_last: true,
+            },
         };
         let layout = if self.palette_storage {
             layouts.palette_storage
@@ -476,22 +349,162 @@ impl DeformableMesh {
             layouts.palette_uniform
         };
         let set = self.pool.allocate(layout)?;
-        self.write_set(set, &words);
+        self.write_set(set, &buffers.words);
+        // Pruned weights of a skinned mesh already include its bones: only the full and exact
+        // vertex blends run the skin step.
+        let skinned = self.source.rig.is_some()
+            && matches!(
+                buffers.blend,
+                VertexBlend::FullAttributes | VertexBlend::FullStorage | VertexBlend::Exact
+            );
         Ok(BlendData {
+            blend: buffers.blend,
+            top: buffers.top,
+            attribute_buffers: buffers.attribute_buffers,
+            words: buffers.words,
+            set,
+            compute_kind: buffers.compute_kind,
+            top_k: buffers.top_k,
+            implicit_last: buffers.implicit_last,
+            skinned,
+        })
+    }
+
+    /// Refuses `bytes` of storage for `what` past maxStorageBufferRange.
+    fn check_storage(&self, bytes: u64, what: &str) -> Result<()> {
+        let range = self.ctx.info.limits.max_storage_buffer_range as u64;
+        if bytes > range {
+            Err(Error::Limit(format!(
+                "{what} for {} vertices needs {bytes} bytes, more than maxStorageBufferRange {range}",
+                self.vertex_count
+            )))
+        } else {
+            Ok(())
+        }
+    }
+
+    /// The placeholder storage buffer of modes whose pre-pass reads no weights.
+    fn no_words(&self) -> Result<Buffer> {
+        Buffer::new(
+            &self.ctx,
+            "no blend words",
+            BufferDesc::new_cpu_to_gpu(16, vk::BufferUsageFlags::STORAGE_BUFFER),
+        )
+    }
+
+    /// Top-K (or joints): the packed indices and weights as two vertex attributes, and as
+    /// storage words (K indices then K weights per vertex) for the pre-pass.
+    fn top_buffers(&mut self, mode: BlendMode) -> Result<BlendBuffers> {
+        let k = match mode {
+            BlendMode::Top { k, .. } => k,
+            _ => 4,
+        };
+        if k != 4 && k != 8 {
+            return Err(Error::Invalid(format!(
+                "the GPU blends top4 or top8 (two attribute sets), not top{k}; the CPU deformer takes any K"
+            )));
+        }
+        // The pruned weights live in the source (the CPU references read them too).
+        let (pruned, packed) = self.source.packed(mode)?.clone();
+        let mut words: Vec<u32> = Vec::with_capacity(pruned.vertex_count() * 2 * k);
+        for v in 0..pruned.vertex_count() {
+            let (indices, weights) = pruned.vertex(v);
+            words.extend(indices.iter().map(|&i| i as u32));
+            words.extend(weights.iter().map(|w| w.to_bits()));
+        }
+        self.check_storage(words.len() as u64 * 4, "top-K weights")?;
+        let (ctx, vertex) = (&self.ctx, vk::BufferUsageFlags::VERTEX_BUFFER);
+        Ok(BlendBuffers {
+            blend: if k == 4 {
+                VertexBlend::Top4
+            } else {
+                VertexBlend::Top8
+            },
+            top: Some(TopFormats {
+                indices: packed.index_format,
+                weights: packed.weight_format,
+            }),
+            attribute_buffers: vec![
+                Buffer::with_data(ctx, "top-K indices", vertex, &packed.index_bytes)?,
+                Buffer::with_data(ctx, "top-K weights", vertex, &packed.weight_bytes)?,
+            ],
+            words: Buffer::with_data(
+                ctx,
+                "top-K words",
+                vk::BufferUsageFlags::STORAGE_BUFFER,
+                &words,
+            )?,
+            compute_kind: ComputeKind::TopK,
+            top_k: k,
+            implicit_last: packed.implicit_last,
+        })
+    }
+
+    /// full64: every weight per vertex, as 16 vec4 attributes where they fit (and a compact
+    /// storage copy for the pre-pass) or in a storage buffer.
+    fn full_buffers(&self, path: FullPath) -> Result<BlendBuffers> {
+        let ctx = &self.ctx;
+        let limits = &ctx.info.limits;
+        let n = self.source.lattice.cv_count();
+        let points = self.source.rest_points();
+        let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
+        let fits_attributes = n <= 64
+            && limits.max_vertex_input_attributes
+                >= super::pipelines::attribute_count(VertexBlend::FullAttributes);
+        let use_attributes = match path {
+            FullPath::Auto => fits_attributes,
+            FullPath::Attributes if fits_attributes => true,
+            FullPath::Attributes => {
+                return Err(Error::Limit(format!(
+                    "full64 as vertex attributes needs at most 64 CVs (this lattice has {n}) and 19 vertex attributes (the device has {})",
+                    limits.max_vertex_input_attributes
+                )));
+            }
+            FullPath::Storage => false,
+        };
+        let mut weights = vec![0.0f64; n];
+        let stride = if use_attributes { 64 } else { n };
+        let mut all = vec![0.0f32; points.len() * stride];
+        for (p, row) in points.iter().zip(all.chunks_exact_mut(stride)) {
+            self.source.lattice.weights(*p, &mut weights);
+            for (slot, w) in row.iter_mut().zip(&weights) {
+                *slot = *w as f32;
+            }
+        }
+        let full = |blend, attribute_buffers, words| BlendBuffers {
             blend,
-            top,
+            top: None,
             attribute_buffers,
             words,
-            set,
-            compute_kind,
-            top_k,
-            implicit_last,
-            skinned: skinned
-                && matches!(
-                    blend,
-                    VertexBlend::FullAttributes | VertexBlend::FullStorage | VertexBlend::Exact
-                ),
-        })
+            compute_kind: ComputeKind::Full,
+            top_k: 4,
+            implicit_last: true,
+        };
+        if !use_attributes {
+            self.check_storage(all.len() as u64 * 4, "all weights")?;
+            let words = Buffer::with_data(ctx, "all weights", storage, &all)?;
+            return Ok(full(VertexBlend::FullStorage, Vec::new(), words));
+        }
+        // The pre-pass reads n weights per vertex; the attributes carry 64. When the compact
+        // copy exceeds the storage range only the vertex-shader path exists (the pre-pass
+        // refuses; see `BlendData::prepass_ready`).
+        let compact_bytes = (points.len() * n * 4) as u64;
+        let words = if compact_bytes <= limits.max_storage_buffer_range as u64 {
+            let compact: Vec<f32> = all
+                .chunks_exact(64)
+                .flat_map(|row| row[..n].iter().copied())
+                .collect();
+            Buffer::with_data(ctx, "all weights", storage, &compact)?
+        } else {
+            self.no_words()?
+        };
+        let attributes = Buffer::with_data(
+            ctx,
+            "all weights (attributes)",
+            vk::BufferUsageFlags::VERTEX_BUFFER,
+            &all,
+        )?;
+        Ok(full(VertexBlend::FullAttributes, vec![attributes], words))
     }
 
     fn write_set(&self, set: vk::DescriptorSet, words: &Buffer) {

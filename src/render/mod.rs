@@ -615,7 +615,7 @@ impl Renderer {
         let mut spec = DeformSpec::new(&lattice, settings.normals, matrix_palette);
         spec.top_k = blend.top_k;
         spec.implicit_last = blend.implicit_last;
-        spec.bone_count = bone_count as i32;
+        spec.bone_count = bone_count;
         let (blend_kind, set, vertex_blend, top, skinned) = (
             blend.compute_kind,
             blend.set,

@@ -42,38 +42,47 @@ pub enum Pass {
     Outline,
 }
 
-/// The specialisation constants of the deformation code.
+/// Which deformation the compute pre-pass runs: `BLEND_KIND` in `shaders/deform.comp`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ComputeKind {
+    /// The rest surface as it is.
+    Copy = 0,
+    /// The packed top-K weights from storage.
+    TopK = 1,
+    /// All weights from storage.
+    Full = 2,
+    /// The Bernstein basis evaluated per vertex.
+    Exact = 3,
+}
+
+/// The specialisation constants of the deformation code, typed; they become the shader's
+/// integers only in [`DeformSpec::values`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct DeformSpec {
-    pub normals: i32,
+    /// Rest, blended or Jacobian (recomputed normals are made afterwards from rest ones).
+    pub normals: NormalMode,
     pub matrix_palette: bool,
-    pub cv_count: i32,
-    pub dims: [i32; 3],
-    pub outside: i32,
+    pub cv_count: usize,
+    pub dims: [usize; 3],
+    pub outside: OutsidePolicy,
     pub implicit_last: bool,
-    pub top_k: i32,
+    pub top_k: usize,
     /// Skinning matrices after the CV block of the palette (0: not skinned).
-    pub bone_count: i32,
+    pub bone_count: usize,
 }
 
 impl DeformSpec {
     /// Constants for `lattice` with the given normal mode and palette kind.
     pub fn new(lattice: &Lattice, normals: NormalMode, matrix_palette: bool) -> Self {
-        let [nx, ny, nz] = lattice.dims;
         Self {
             normals: match normals {
-                NormalMode::Rest | NormalMode::Recompute => 0,
-                NormalMode::Blended => 1,
-                NormalMode::Jacobian => 2,
+                NormalMode::Recompute => NormalMode::Rest,
+                other => other,
             },
             matrix_palette,
-            cv_count: lattice.cv_count() as i32,
-            dims: [nx as i32, ny as i32, nz as i32],
-            outside: match lattice.outside {
-                OutsidePolicy::Clamp => 0,
-                OutsidePolicy::Extrapolate => 1,
-                OutsidePolicy::Lander => 2,
-            },
+            cv_count: lattice.cv_count(),
+            dims: lattice.dims,
+            outside: lattice.outside,
             implicit_last: true,
             top_k: 4,
             bone_count: 0,
@@ -83,30 +92,43 @@ impl DeformSpec {
     /// Constants for drawing a surface that needs no deformation.
     pub fn passthrough() -> Self {
         Self {
-            normals: 0,
+            normals: NormalMode::Rest,
             matrix_palette: false,
             cv_count: 1,
             dims: [2, 2, 2],
-            outside: 0,
+            outside: OutsidePolicy::Clamp,
             implicit_last: true,
             top_k: 4,
             bone_count: 0,
         }
     }
 
+    /// The constants as (id, value) pairs and the bytes Vulkan reads them from; `extra` adds
+    /// a pipeline's own (pass, view, compute kind).
     fn values(&self, extra: &[(u32, i32)]) -> (Vec<vk::SpecializationMapEntry>, Vec<u8>) {
+        let int = |v: usize| i32::try_from(v).unwrap_or(i32::MAX);
+        let normals = match self.normals {
+            NormalMode::Rest | NormalMode::Recompute => 0,
+            NormalMode::Blended => 1,
+            NormalMode::Jacobian => 2,
+        };
+        let outside = match self.outside {
+            OutsidePolicy::Clamp => 0,
+            OutsidePolicy::Extrapolate => 1,
+            OutsidePolicy::Lander => 2,
+        };
         let mut pairs: Vec<(u32, i32)> = vec![
-            (0, self.normals),
+            (0, normals),
             (1, self.matrix_palette as i32),
-            (2, self.cv_count),
-            (3, self.dims[0]),
-            (4, self.dims[1]),
-            (5, self.dims[2]),
-            (6, self.outside),
+            (2, int(self.cv_count)),
+            (3, int(self.dims[0])),
+            (4, int(self.dims[1])),
+            (5, int(self.dims[2])),
+            (6, outside),
             (7, self.implicit_last as i32),
-            (8, self.top_k),
-            (11, self.dims.iter().copied().max().unwrap_or(4)),
-            (13, self.bone_count),
+            (8, int(self.top_k)),
+            (11, int(self.dims.iter().copied().max().unwrap_or(4))),
+            (13, int(self.bone_count)),
         ];
         pairs.extend_from_slice(extra);
         let entries = pairs
@@ -148,8 +170,7 @@ pub struct SurfaceKey {
 /// Everything that selects one deformation compute pipeline.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct ComputeKey {
-    /// 0 copy, 1 top-K, 2 full, 3 exact (`BLEND_KIND` in `shaders/deform.comp`).
-    pub kind: i32,
+    pub kind: ComputeKind,
     pub palette_storage: bool,
     /// Adds the skin step after the lattice blend (full and exact kinds of a skinned mesh).
     pub skinned: bool,
@@ -250,7 +271,7 @@ impl PipelineCache {
             (true, true) => shaders::DEFORM_COMP__PALETTE_SSBO__SKINNED,
         };
         let module = ShaderModule::new(&self.ctx, "deform.comp", spirv)?;
-        let (entries, data) = key.spec.values(&[(9, key.kind)]);
+        let (entries, data) = key.spec.values(&[(9, key.kind as i32)]);
         let specialization = vk::SpecializationInfo::default()
             .map_entries(&entries)
             .data(&data);
