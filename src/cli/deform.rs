@@ -153,7 +153,7 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
             };
             settings.check()?;
             let ctx = session.context()?;
-            let mesh = crate::render::point_mesh(&vertices);
+            let mesh = crate::mesh::generate::point_cloud(&vertices);
             let started = Instant::now();
             let captured =
                 crate::render::capture_deformed(ctx, &mesh, &lattice, &palette, settings)?;

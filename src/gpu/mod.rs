@@ -29,7 +29,7 @@ pub use fault::{FaultPlan, FaultPoint};
 pub use memory::{Buffer, BufferDesc, Image, ImageDesc};
 pub use pipeline::{
     DescriptorPool, DescriptorSetLayout, GraphicsPipelineDesc, Pipeline, PipelineLayout, Sampler,
-    ShaderModule,
+    ShaderModule, write_buffer_descriptors,
 };
 pub use query::QueryPool;
 pub use sync::Access;

@@ -112,6 +112,39 @@ impl DescriptorPool {
     }
 }
 
+/// Points each `(binding, type, buffer)` of `set` at the whole buffer. The set must not be in
+/// use by a pending command buffer (sets are written once, right after allocation).
+pub fn write_buffer_descriptors(
+    ctx: &Context,
+    set: vk::DescriptorSet,
+    bindings: &[(u32, vk::DescriptorType, &super::Buffer)],
+) {
+    let infos: Vec<[vk::DescriptorBufferInfo; 1]> = bindings
+        .iter()
+        .map(|(_, _, buffer)| {
+            [vk::DescriptorBufferInfo {
+                buffer: buffer.raw,
+                offset: 0,
+                range: vk::WHOLE_SIZE,
+            }]
+        })
+        .collect();
+    let writes: Vec<vk::WriteDescriptorSet> = bindings
+        .iter()
+        .zip(&infos)
+        .map(|((binding, ty, _), info)| {
+            vk::WriteDescriptorSet::default()
+                .dst_set(set)
+                .dst_binding(*binding)
+                .descriptor_type(*ty)
+                .buffer_info(info)
+        })
+        .collect();
+    // SAFETY: the buffers and set are live and no pending command buffer uses the set (the
+    // caller's contract); `infos` outlives the call.
+    unsafe { ctx.device.update_descriptor_sets(&writes, &[]) };
+}
+
 impl Drop for DescriptorPool {
     fn drop(&mut self) {
         // SAFETY: owners drop the pool only after the GPU is done with its sets.

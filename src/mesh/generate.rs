@@ -5,7 +5,7 @@ use std::collections::HashMap;
 
 use glam::Vec3;
 
-use super::{Bounds, Material, Mesh, smooth_normals};
+use super::{Bounds, Material, Mesh, SurfaceVertex, smooth_normals};
 
 /// A closed UV ellipsoid filling `bounds`, with at least `target_vertices` vertices (one
 /// vertex per pole, the seam column duplicated), counter-clockwise outwards.
@@ -341,6 +341,28 @@ fn finish(name: &str, positions: Vec<Vec3>, indices: Vec<u32>, color: [f32; 3]) 
         materials: vec![Material {
             name: "generated".into(),
             color,
+        }],
+    }
+}
+
+/// A point cloud as a "mesh" of degenerate triangles, one per vertex, so that the vertex
+/// stage (and its capture) runs once for each point.
+pub fn point_cloud(vertices: &[SurfaceVertex]) -> Mesh {
+    Mesh {
+        name: "points".into(),
+        positions: vertices
+            .iter()
+            .map(|v| glam::Vec3::from(v.position))
+            .collect(),
+        normals: vertices
+            .iter()
+            .map(|v| glam::Vec3::from(v.normal))
+            .collect(),
+        vertex_materials: vec![0; vertices.len()],
+        indices: (0..vertices.len() as u32).flat_map(|i| [i, i, i]).collect(),
+        materials: vec![super::Material {
+            name: "default".into(),
+            color: super::DEFAULT_COLOR,
         }],
     }
 }

@@ -20,13 +20,154 @@ use super::pipelines::{ComputeKind, TopFormats, VertexBlend};
 use super::uniforms::LatticeUniforms;
 use crate::deformable::Deformable;
 use crate::ffd::{BlendMode, FullPath, Lattice, Palette};
-use crate::gpu::{Buffer, BufferDesc, Context, DescriptorPool, DescriptorSetLayout};
+use crate::gpu::{self, Buffer, BufferDesc, Context, DescriptorPool, DescriptorSetLayout};
 use crate::mesh::{Mesh, SurfaceVertex};
 use crate::skeleton::layer::LayeredRig;
 use crate::{Error, Result};
 
 /// How many blend modes one mesh can hold descriptor sets for.
 const MAX_BLEND_SETS: u32 = 24;
+
+/// What each binding of set 1 holds, in binding order (`shaders/deform.glsl`): the one
+/// description of the set that both its layout ([`mesh_set_bindings`]) and its writes follow.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum MeshBinding {
+    /// The CV (and bone) matrices: uniform or storage, as the palette's size needs.
+    Palette,
+    /// The CVs' displacements (translation-only palettes): like the palette.
+    Displacement,
+    /// `LatticeBlock`: the box and dims.
+    Lattice,
+    /// The deformed surface the pre-pass writes (and capture reads).
+    Deformed,
+    /// The blend mode's storage words (top-K indices and weights, or all weights).
+    Words,
+    /// The rest surface the pre-pass reads.
+    Rest,
+    /// A skinned mesh's other-bone indices and weights, for its compute pre-pass.
+    SkinBones,
+    SkinWeights,
+}
+
+const MESH_SET: [MeshBinding; 8] = [
+    MeshBinding::Palette,
+    MeshBinding::Displacement,
+    MeshBinding::Lattice,
+    MeshBinding::Deformed,
+    MeshBinding::Words,
+    MeshBinding::Rest,
+    MeshBinding::SkinBones,
+    MeshBinding::SkinWeights,
+];
+
+impl MeshBinding {
+    fn descriptor_type(self, palette: vk::DescriptorType) -> vk::DescriptorType {
+        match self {
+            MeshBinding::Palette | MeshBinding::Displacement => palette,
+            MeshBinding::Lattice => vk::DescriptorType::UNIFORM_BUFFER,
+            _ => vk::DescriptorType::STORAGE_BUFFER,
+        }
+    }
+
+    fn stages(self) -> vk::ShaderStageFlags {
+        match self {
+            MeshBinding::SkinBones | MeshBinding::SkinWeights => vk::ShaderStageFlags::COMPUTE,
+            _ => vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::COMPUTE,
+        }
+    }
+}
+
+/// The descriptor type of the palette bindings.
+fn palette_descriptor_type(storage: bool) -> vk::DescriptorType {
+    if storage {
+        vk::DescriptorType::STORAGE_BUFFER
+    } else {
+        vk::DescriptorType::UNIFORM_BUFFER
+    }
+}
+
+/// Set 1's layout bindings with the palette in `palette` buffers.
+pub fn mesh_set_bindings(
+    palette: vk::DescriptorType,
+) -> Vec<vk::DescriptorSetLayoutBinding<'static>> {
+    MESH_SET
+        .iter()
+        .zip(0u32..)
+        .map(|(role, binding)| {
+            vk::DescriptorSetLayoutBinding::default()
+                .binding(binding)
+                .descriptor_type(role.descriptor_type(palette))
+                .descriptor_count(1)
+                .stage_flags(role.stages())
+        })
+        .collect()
+}
+
+/// The palette's size in bytes and whether it needs a storage buffer (past
+/// `maxUniformBufferRange`), after checking it and the deformed surface against the limits.
+fn palette_size(
+    ctx: &Context,
+    mesh: &Mesh,
+    cv_count: usize,
+    rig: Option<&LayeredRig>,
+) -> Result<(u64, bool)> {
+    let limits = &ctx.info.limits;
+    if let Some(rig) = rig
+        && (cv_count + rig.bone_count() > 255 || rig.joints.len() > cv_count)
+    {
+        return Err(Error::Limit(format!(
+            "a skinned palette holds at most 255 entries with room for the joints: {cv_count} CVs, {} bones, {} joints",
+            rig.bone_count(),
+            rig.joints.len()
+        )));
+    }
+    let entries = cv_count + rig.map_or(0, LayeredRig::bone_count);
+    let palette_bytes = (entries * 64) as u64;
+    let palette_storage = palette_bytes > limits.max_uniform_buffer_range as u64;
+    if palette_storage && palette_bytes > limits.max_storage_buffer_range as u64 {
+        return Err(Error::Limit(format!(
+            "a {cv_count}-CV palette needs {palette_bytes} bytes, more than the device's uniform ({}) and storage ({}) buffer ranges",
+            limits.max_uniform_buffer_range, limits.max_storage_buffer_range
+        )));
+    }
+    if palette_storage {
+        log::info!(
+            "the {cv_count}-CV palette ({palette_bytes} bytes) exceeds maxUniformBufferRange {}: using storage buffers",
+            limits.max_uniform_buffer_range
+        );
+    }
+    let surface_bytes = mesh.vertex_count() as u64 * std::mem::size_of::<SurfaceVertex>() as u64;
+    if surface_bytes > limits.max_storage_buffer_range as u64 {
+        return Err(Error::Limit(format!(
+            "{}: {} vertices need {surface_bytes} bytes of deformed surface, more than maxStorageBufferRange {}",
+            mesh.name,
+            mesh.vertex_count(),
+            limits.max_storage_buffer_range
+        )));
+    }
+    Ok((palette_bytes, palette_storage))
+}
+
+/// A skinned mesh's other-bone indices (u8 × 4) and weights (f32 × 4) per vertex: vertex
+/// attributes for the vertex shader, storage for the compute pre-pass.
+fn skin_attribute_buffers(
+    ctx: &Arc<Context>,
+    rig: &LayeredRig,
+    vertex_count: usize,
+    cv_count: usize,
+) -> Result<Vec<Buffer>> {
+    let (indices, weights): (Vec<[u8; 4]>, Vec<[f32; 4]>) = (0..vertex_count)
+        .map(|v| {
+            let (i, w) = rig.other_bones(v, cv_count);
+            (i.map(|i| i as u8), w)
+        })
+        .unzip();
+    let usage = vk::BufferUsageFlags::VERTEX_BUFFER | vk::BufferUsageFlags::STORAGE_BUFFER;
+    Ok(vec![
+        Buffer::with_data(ctx, "skin bones", usage, &indices)?,
+        Buffer::with_data(ctx, "skin weights", usage, &weights)?,
+    ])
+}
 
 /// The descriptor set layouts a deformable mesh binds (owned by the renderer).
 pub struct MeshLayouts<'a> {
@@ -138,41 +279,8 @@ impl DeformableMesh {
         let limits = &ctx.info.limits;
         let cv_count = lattice.cv_count();
         let source = Deformable::new(mesh, lattice, rig)?;
-        if let Some(rig) = rig
-            && (cv_count + rig.bone_count() > 255 || rig.joints.len() > cv_count)
-        {
-            return Err(Error::Limit(format!(
-                "a skinned palette holds at most 255 entries with room for the joints: {cv_count} CVs, {} bones, {} joints",
-                rig.bone_count(),
-                rig.joints.len()
-            )));
-        }
-        let entries = cv_count + rig.map_or(0, LayeredRig::bone_count);
-        let palette_bytes = (entries * 64) as u64;
-        let palette_storage = palette_bytes > limits.max_uniform_buffer_range as u64;
-        if palette_storage && palette_bytes > limits.max_storage_buffer_range as u64 {
-            return Err(Error::Limit(format!(
-                "a {cv_count}-CV palette needs {palette_bytes} bytes, more than the device's uniform ({}) and storage ({}) buffer ranges",
-                limits.max_uniform_buffer_range, limits.max_storage_buffer_range
-            )));
-        }
-        if palette_storage {
-            log::info!(
-                "the {cv_count}-CV palette ({palette_bytes} bytes) exceeds maxUniformBufferRange {}: using storage buffers",
-                limits.max_uniform_buffer_range
-            );
-        }
-        let surface_bytes =
-            mesh.vertex_count() as u64 * std::mem::size_of::<SurfaceVertex>() as u64;
-        if surface_bytes > limits.max_storage_buffer_range as u64 {
-            return Err(Error::Limit(format!(
-                "{}: {} vertices need {surface_bytes} bytes of deformed surface, more than maxStorageBufferRange {}",
-                mesh.name,
-                mesh.vertex_count(),
-                limits.max_storage_buffer_range
-            )));
-        }
-        super::check_index_range(mesh, limits)?;
+        let (palette_bytes, palette_storage) = palette_size(ctx, mesh, cv_count, rig)?;
+        super::gpu_mesh::check_index_range(mesh, limits)?;
         let rest = &source.rest;
         let storage_vertex =
             vk::BufferUsageFlags::VERTEX_BUFFER | vk::BufferUsageFlags::STORAGE_BUFFER;
@@ -187,19 +295,10 @@ impl DeformableMesh {
             .map(crate::view::rgba8)
             .collect();
         let surface = Buffer::with_data(ctx, "rest surface", storage_vertex, rest)?;
-        let mut skin_attributes = Vec::new();
-        if let Some(rig) = rig {
-            let (indices, weights): (Vec<[u8; 4]>, Vec<[f32; 4]>) = (0..mesh.vertex_count())
-                .map(|v| {
-                    let (i, w) = rig.other_bones(v, cv_count);
-                    (i.map(|i| i as u8), w)
-                })
-                .unzip();
-            // Vertex attributes for the vertex shader, storage for the compute pre-pass.
-            let vertex = vk::BufferUsageFlags::VERTEX_BUFFER | vk::BufferUsageFlags::STORAGE_BUFFER;
-            skin_attributes.push(Buffer::with_data(ctx, "skin bones", vertex, &indices)?);
-            skin_attributes.push(Buffer::with_data(ctx, "skin weights", vertex, &weights)?);
-        }
+        let skin_attributes = match rig {
+            Some(rig) => skin_attribute_buffers(ctx, rig, mesh.vertex_count(), cv_count)?,
+            None => Vec::new(),
+        };
         let deformed = Buffer::with_data(ctx, "deformed surface", storage_vertex, rest)?;
         let pool = DescriptorPool::new(
             ctx,
@@ -508,46 +607,26 @@ impl DeformableMesh {
     }
 
     fn write_set(&self, set: vk::DescriptorSet, words: &Buffer) {
-        let whole = |buffer: &Buffer| {
-            [vk::DescriptorBufferInfo {
-                buffer: buffer.raw,
-                offset: 0,
-                range: vk::WHOLE_SIZE,
-            }]
-        };
-        let palette_type = if self.palette_storage {
-            vk::DescriptorType::STORAGE_BUFFER
-        } else {
-            vk::DescriptorType::UNIFORM_BUFFER
-        };
-        let mut infos = vec![
-            (0, palette_type, whole(&self.palette)),
-            (1, palette_type, whole(&self.displacement)),
-            (
-                2,
-                vk::DescriptorType::UNIFORM_BUFFER,
-                whole(&self.lattice_uniforms),
-            ),
-            (3, vk::DescriptorType::STORAGE_BUFFER, whole(&self.deformed)),
-            (4, vk::DescriptorType::STORAGE_BUFFER, whole(words)),
-            (5, vk::DescriptorType::STORAGE_BUFFER, whole(&self.surface)),
-        ];
-        // Bindings 6 and 7 exist only for a skinned mesh; only its SKINNED pre-pass reads them.
-        for (binding, buffer) in (6..).zip(&self.skin_attributes) {
-            infos.push((binding, vk::DescriptorType::STORAGE_BUFFER, whole(buffer)));
-        }
-        let writes: Vec<vk::WriteDescriptorSet> = infos
+        let palette_type = palette_descriptor_type(self.palette_storage);
+        let bindings: Vec<(u32, vk::DescriptorType, &Buffer)> = MESH_SET
             .iter()
-            .map(|(binding, ty, info)| {
-                vk::WriteDescriptorSet::default()
-                    .dst_set(set)
-                    .dst_binding(*binding)
-                    .descriptor_type(*ty)
-                    .buffer_info(info)
+            .zip(0u32..)
+            .filter_map(|(role, binding)| {
+                let buffer = match role {
+                    MeshBinding::Palette => &self.palette,
+                    MeshBinding::Displacement => &self.displacement,
+                    MeshBinding::Lattice => &self.lattice_uniforms,
+                    MeshBinding::Deformed => &self.deformed,
+                    MeshBinding::Words => words,
+                    MeshBinding::Rest => &self.surface,
+                    // Only a skinned mesh has them; only its SKINNED pre-pass reads them.
+                    MeshBinding::SkinBones => self.skin_attributes.first()?,
+                    MeshBinding::SkinWeights => self.skin_attributes.get(1)?,
+                };
+                Some((binding, role.descriptor_type(palette_type), buffer))
             })
             .collect();
-        // SAFETY: the set was just allocated and no command buffer uses it yet.
-        unsafe { self.ctx.device().update_descriptor_sets(&writes, &[]) };
+        gpu::write_buffer_descriptors(&self.ctx, set, &bindings);
     }
 
     /// The descriptor set of the normal-recomputation pass, built on first use.
@@ -568,33 +647,18 @@ impl DeformableMesh {
             )?,
         ];
         let set = self.pool.allocate(layouts.normals)?;
-        let info = |buffer: &Buffer| {
-            [vk::DescriptorBufferInfo {
-                buffer: buffer.raw,
-                offset: 0,
-                range: vk::WHOLE_SIZE,
-            }]
-        };
-        let infos = [
-            info(&self.deformed),
-            info(&self.index_buffer),
-            info(&buffers[0]),
-            info(&buffers[1]),
-            info(&buffers[2]),
-        ];
-        let writes: Vec<vk::WriteDescriptorSet> = infos
-            .iter()
-            .enumerate()
-            .map(|(binding, info)| {
-                vk::WriteDescriptorSet::default()
-                    .dst_set(set)
-                    .dst_binding(binding as u32)
-                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
-                    .buffer_info(info)
-            })
-            .collect();
-        // SAFETY: the set was just allocated and no command buffer uses it yet.
-        unsafe { self.ctx.device().update_descriptor_sets(&writes, &[]) };
+        let storage = vk::DescriptorType::STORAGE_BUFFER;
+        gpu::write_buffer_descriptors(
+            &self.ctx,
+            set,
+            &[
+                (0, storage, &self.deformed),
+                (1, storage, &self.index_buffer),
+                (2, storage, &buffers[0]),
+                (3, storage, &buffers[1]),
+                (4, storage, &buffers[2]),
+            ],
+        );
         self.normals_set = Some((set, buffers));
         Ok(set)
     }

@@ -56,7 +56,7 @@ pub enum ComputeKind {
 }
 
 /// The specialisation constants of the deformation code, typed; they become the shader's
-/// integers only in [`DeformSpec::values`].
+/// integers only where the specialisation data is written (`DeformSpec::values`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct DeformSpec {
     /// Rest, blended or Jacobian (recomputed normals are made afterwards from rest ones).

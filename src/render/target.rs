@@ -1,5 +1,7 @@
-//! The offscreen target: a colour image (multisampled, with a single-sample resolve when
-//! `samples > 1`), a depth image and a host-visible readback buffer.
+//! Where a frame draws. [`RenderTarget`] is what the frame loop needs of any target: this
+//! frame's attachments and what to record after the passes. [`OffscreenTarget`] is one: a
+//! colour image (multisampled, with a single-sample resolve when `samples > 1`), a depth image
+//! and a host-visible readback buffer; a window's swapchain image is the next.
 //!
 //! Colour is `R8G8B8A8_UNORM`, not sRGB: the demo wrote its material and shade values straight
 //! to an 8-bit framebuffer (0.9 x yellow = 230), and an sRGB target would re-encode 0.5 as 188
@@ -12,7 +14,7 @@ use std::sync::Arc;
 
 use ash::vk;
 
-use crate::gpu::{Buffer, BufferDesc, Context, Image, ImageDesc};
+use crate::gpu::{self, Access, Buffer, BufferDesc, Context, Image, ImageDesc};
 use crate::{Error, Result};
 
 pub const COLOR_FORMAT: vk::Format = vk::Format::R8G8B8A8_UNORM;
@@ -26,6 +28,22 @@ pub struct TargetDesc {
     pub width: u32,
     pub height: u32,
     pub samples: u32,
+}
+
+/// What the frame loop needs of wherever it draws. The attachments start each frame in an
+/// undefined layout (their contents are cleared); after the passes, colour images are in
+/// `COLOR_ATTACHMENT_OPTIMAL` until [`RenderTarget::record_after_passes`] moves them on.
+pub trait RenderTarget {
+    /// Size in pixels.
+    fn extent(&self) -> vk::Extent2D;
+    /// The colour image the passes draw into (multisampled when `samples > 1`).
+    fn draw_attachment(&self) -> &Image;
+    /// The single-sample image a multisampled draw resolves into.
+    fn resolve_attachment(&self) -> Option<&Image>;
+    fn depth_attachment(&self) -> &Image;
+    /// Records what follows the passes on `cmd` (the offscreen target copies its colour into
+    /// the readback buffer when `readback`; a swapchain image would move to presentation).
+    fn record_after_passes(&self, device: &ash::Device, cmd: vk::CommandBuffer, readback: bool);
 }
 
 /// Colour, depth and readback storage for rendering at one size.
@@ -166,6 +184,56 @@ impl OffscreenTarget {
             pixels.extend_from_slice(&row[..row_bytes]);
         }
         Ok(pixels)
+    }
+}
+
+impl RenderTarget for OffscreenTarget {
+    fn extent(&self) -> vk::Extent2D {
+        vk::Extent2D {
+            width: self.desc.width,
+            height: self.desc.height,
+        }
+    }
+
+    fn draw_attachment(&self) -> &Image {
+        self.draw_image()
+    }
+
+    fn resolve_attachment(&self) -> Option<&Image> {
+        self.color_msaa.as_ref().map(|_| &self.color)
+    }
+
+    fn depth_attachment(&self) -> &Image {
+        &self.depth
+    }
+
+    fn record_after_passes(&self, device: &ash::Device, cmd: vk::CommandBuffer, readback: bool) {
+        if !readback {
+            return;
+        }
+        let color = &self.color;
+        gpu::sync::record(
+            device,
+            cmd,
+            &[],
+            &[gpu::sync::image_barrier(
+                color.raw,
+                color.desc.full_range(),
+                Access::ColorAttachmentWrite,
+                Access::TransferRead,
+            )],
+        );
+        let region = [self.readback_region()];
+        // SAFETY: recording; the image is in TRANSFER_SRC layout and the buffer is large enough.
+        unsafe {
+            device.cmd_copy_image_to_buffer(
+                cmd,
+                color.raw,
+                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                self.readback.raw,
+                &region,
+            )
+        };
     }
 }
 

@@ -1,0 +1,510 @@
+//! The renderer and its frame loop: per frame, write the inputs from the host (uniforms, shade
+//! table, overlay, palette, the CPU path's surface), record one command buffer (deformation
+//! passes, surface passes, what the target needs after them), submit, wait, and collect the
+//! image, the captured surface and the timings.
+//!
+//! Ownership: the [`Renderer`]'s fields drop in declaration order: the command ring first
+//! (waiting for the last submission), then the pipelines, the frame's resources and layouts
+//! they used, the target, and the `Arc<Context>` last.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use ash::vk;
+use glam::Vec4;
+
+use super::pipelines::PipelineCache;
+use super::target::{OffscreenTarget, RenderTarget, TargetDesc};
+use super::uniforms::{ComputePush, FrameUniforms};
+use super::{Frame, FrameOutput, FrameTimings, GpuMesh, MeshLayouts, Profiling, deform_pass};
+use crate::ffd::BlendMode;
+use crate::gpu::{
+    self, Access, Buffer, BufferDesc, CommandRing, Context, DescriptorPool, DescriptorSetLayout,
+    Image, ImageDesc, PipelineLayout, Sampler,
+};
+use crate::shade::{SHADE_TEXELS, ShadeTable};
+use crate::view::{Style, View};
+use crate::{Error, Result};
+
+/// The descriptor set layouts and pipeline layouts every frame binds.
+pub(super) struct Layouts {
+    /// Set 0 and set 1 with the palette in a uniform buffer (the usual case)...
+    pub uniform_palette: PipelineLayout,
+    /// ...or in a storage buffer (palettes past `maxUniformBufferRange`).
+    pub storage_palette: PipelineLayout,
+    pub normals: PipelineLayout,
+    pub frame_set: DescriptorSetLayout,
+    pub mesh_set_uniform: DescriptorSetLayout,
+    pub mesh_set_storage: DescriptorSetLayout,
+    pub normals_set: DescriptorSetLayout,
+}
+
+impl Layouts {
+    fn new(ctx: &Arc<Context>) -> Result<Self> {
+        let all = vk::ShaderStageFlags::VERTEX
+            | vk::ShaderStageFlags::FRAGMENT
+            | vk::ShaderStageFlags::COMPUTE;
+        let frame_set = DescriptorSetLayout::new(
+            ctx,
+            &[
+                binding(0, vk::DescriptorType::UNIFORM_BUFFER, all),
+                binding(
+                    1,
+                    vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+                    vk::ShaderStageFlags::FRAGMENT,
+                ),
+            ],
+        )?;
+        let mesh_set_uniform = DescriptorSetLayout::new(
+            ctx,
+            &super::deformable::mesh_set_bindings(vk::DescriptorType::UNIFORM_BUFFER),
+        )?;
+        let mesh_set_storage = DescriptorSetLayout::new(
+            ctx,
+            &super::deformable::mesh_set_bindings(vk::DescriptorType::STORAGE_BUFFER),
+        )?;
+        let normals_bindings: Vec<_> = (0..5)
+            .map(|i| {
+                binding(
+                    i,
+                    vk::DescriptorType::STORAGE_BUFFER,
+                    vk::ShaderStageFlags::COMPUTE,
+                )
+            })
+            .collect();
+        let normals_set = DescriptorSetLayout::new(ctx, &normals_bindings)?;
+        let push = [vk::PushConstantRange {
+            stage_flags: vk::ShaderStageFlags::COMPUTE,
+            offset: 0,
+            size: std::mem::size_of::<ComputePush>() as u32,
+        }];
+        Ok(Self {
+            uniform_palette: PipelineLayout::new(ctx, &[&frame_set, &mesh_set_uniform], &push)?,
+            storage_palette: PipelineLayout::new(ctx, &[&frame_set, &mesh_set_storage], &push)?,
+            normals: PipelineLayout::new(ctx, &[&normals_set], &push)?,
+            frame_set,
+            mesh_set_uniform,
+            mesh_set_storage,
+            normals_set,
+        })
+    }
+
+    /// The pipeline layout of a mesh whose palette is in storage (or not).
+    pub fn for_palette(&self, storage: bool) -> &PipelineLayout {
+        if storage {
+            &self.storage_palette
+        } else {
+            &self.uniform_palette
+        }
+    }
+
+    /// The layouts a [`DeformableMesh`] binds.
+    pub fn mesh(&self) -> MeshLayouts<'_> {
+        MeshLayouts {
+            palette_uniform: &self.mesh_set_uniform,
+            palette_storage: &self.mesh_set_storage,
+            normals: &self.normals_set,
+        }
+    }
+}
+
+/// Set 0: the frame uniforms and the shade table, with the table's upload staging.
+pub(super) struct FrameResources {
+    pub set: vk::DescriptorSet,
+    _pool: DescriptorPool,
+    pub uniforms: Buffer,
+    pub shade_staging: Buffer,
+    pub shade_image: Image,
+    _sampler: Sampler,
+    /// The table in `shade_image`, once uploaded.
+    pub uploaded_shade: Option<ShadeTable>,
+}
+
+impl FrameResources {
+    fn new(ctx: &Arc<Context>, layout: &DescriptorSetLayout) -> Result<Self> {
+        let pool = DescriptorPool::new(
+            ctx,
+            1,
+            &[
+                vk::DescriptorPoolSize {
+                    ty: vk::DescriptorType::UNIFORM_BUFFER,
+                    descriptor_count: 1,
+                },
+                vk::DescriptorPoolSize {
+                    ty: vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+                    descriptor_count: 1,
+                },
+            ],
+        )?;
+        let set = pool.allocate(layout)?;
+        let uniforms = Buffer::new(
+            ctx,
+            "frame uniforms",
+            BufferDesc::new_cpu_to_gpu(
+                std::mem::size_of::<FrameUniforms>() as u64,
+                vk::BufferUsageFlags::UNIFORM_BUFFER,
+            ),
+        )?;
+        let shade_image = Image::new(
+            ctx,
+            "shade table",
+            ImageDesc::new_1d(
+                SHADE_TEXELS as u32,
+                vk::Format::R32_SFLOAT,
+                vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
+            ),
+        )?;
+        let shade_staging = Buffer::new(
+            ctx,
+            "shade table staging",
+            BufferDesc::new_cpu_to_gpu(
+                (SHADE_TEXELS * std::mem::size_of::<f32>()) as u64,
+                vk::BufferUsageFlags::TRANSFER_SRC,
+            ),
+        )?;
+        let sampler = Sampler::nearest_clamped(ctx)?;
+        write_frame_descriptors(ctx, set, &uniforms, &shade_image, &sampler);
+        Ok(Self {
+            set,
+            _pool: pool,
+            uniforms,
+            shade_staging,
+            shade_image,
+            _sampler: sampler,
+            uploaded_shade: None,
+        })
+    }
+}
+
+/// Draws meshes with the toon and outline passes and reads the image back.
+pub struct Renderer {
+    // Drop order matters: the ring waits for the GPU before anything below is destroyed.
+    pub(super) commands: CommandRing,
+    pub(super) pipelines: PipelineCache,
+    pub(super) frame: FrameResources,
+    pub(super) layouts: Layouts,
+    pub(super) overlay_buffer: Option<Buffer>,
+    pub(super) statistics: Option<gpu::QueryPool>,
+    pub(super) timestamps: Option<gpu::QueryPool>,
+    pub(super) target: OffscreenTarget,
+    pub(super) ctx: Arc<Context>,
+}
+
+/// What the host wrote for a frame that the recording needs to know.
+struct FrameInputs {
+    /// The shade table changed and its staging buffer holds the new one.
+    upload_shade: bool,
+    /// The overlay's (first vertex, count) for triangles, lines and points, when it has any.
+    overlay_ranges: Option<[(u32, u32); 3]>,
+}
+
+fn binding(
+    index: u32,
+    ty: vk::DescriptorType,
+    stages: vk::ShaderStageFlags,
+) -> vk::DescriptorSetLayoutBinding<'static> {
+    vk::DescriptorSetLayoutBinding::default()
+        .binding(index)
+        .descriptor_type(ty)
+        .descriptor_count(1)
+        .stage_flags(stages)
+}
+
+impl Renderer {
+    pub fn new(ctx: &Arc<Context>, target: TargetDesc) -> Result<Self> {
+        let target = OffscreenTarget::new(ctx, target)?;
+        let layouts = Layouts::new(ctx)?;
+        let frame = FrameResources::new(ctx, &layouts.frame_set)?;
+        let pipelines =
+            PipelineCache::new(ctx, target.depth_format, target.draw_image().desc.samples);
+        Ok(Self {
+            commands: CommandRing::new(ctx)?,
+            pipelines,
+            frame,
+            layouts,
+            overlay_buffer: None,
+            statistics: None,
+            timestamps: None,
+            target,
+            ctx: ctx.clone(),
+        })
+    }
+
+    /// Turns on per-frame vertex-shader invocation counts and, where timestamps bracket GPU
+    /// work, pass timings. lavapipe writes timestamps from its rasteriser threads, so they do
+    /// not bracket a draw there: CPU devices get no timestamps.
+    pub fn enable_profiling(&mut self) -> Result<Profiling> {
+        if self.ctx.info.features.pipeline_statistics_query && self.statistics.is_none() {
+            self.statistics = Some(gpu::QueryPool::vertex_invocations(&self.ctx, 1)?);
+        }
+        let info = &self.ctx.info;
+        let timestamps_meaningful = info.device_type != vk::PhysicalDeviceType::CPU
+            && info.limits.timestamp_compute_and_graphics
+            && info.limits.timestamp_period_ns > 0.0;
+        if timestamps_meaningful && self.timestamps.is_none() {
+            self.timestamps = Some(gpu::QueryPool::timestamps(&self.ctx, 3)?);
+        }
+        Ok(Profiling {
+            vertex_invocations: self.statistics.is_some(),
+            timestamps: self.timestamps.is_some(),
+        })
+    }
+
+    pub fn target(&self) -> TargetDesc {
+        self.target.desc
+    }
+
+    /// The context this renderer draws with.
+    pub fn context(&self) -> &Arc<Context> {
+        &self.ctx
+    }
+
+    /// The layouts a [`super::DeformableMesh`] binds.
+    pub fn mesh_layouts(&self) -> MeshLayouts<'_> {
+        self.layouts.mesh()
+    }
+
+    /// Renders `meshes` (undeformed) as seen by `view` in `style`.
+    pub fn render(
+        &mut self,
+        meshes: &[&GpuMesh],
+        view: &View,
+        style: &Style,
+    ) -> Result<image::RgbaImage> {
+        Ok(self
+            .render_frame(
+                Frame {
+                    deform: None,
+                    statics: meshes,
+                    overlay: None,
+                    skip_readback: false,
+                },
+                view,
+                style,
+            )?
+            .image)
+    }
+
+    /// Renders one frame: the deformable mesh (if any), deformed as its settings say, and the
+    /// static meshes.
+    pub fn render_frame(
+        &mut self,
+        mut frame: Frame,
+        view: &View,
+        style: &Style,
+    ) -> Result<FrameOutput> {
+        // `frame.deform`'s settings were checked where they entered (DeformSettings::check).
+        let mut timings = FrameTimings::default();
+        let inputs = self.write_inputs(&mut frame, view, style, &mut timings)?;
+        let record_started = Instant::now();
+        let cmd = self.commands.begin()?;
+        self.record_frame(cmd, &mut frame, style, &inputs)?;
+        timings.record = record_started.elapsed();
+        let submit_started = Instant::now();
+        self.commands.submit()?;
+        timings.submit = submit_started.elapsed();
+        let wait_started = Instant::now();
+        self.commands.wait()?;
+        timings.wait = wait_started.elapsed();
+        self.collect_output(&frame, style, &inputs, timings)
+    }
+
+    /// Waits for the previous frame, then writes what this one reads from the host: uniforms,
+    /// shade table, overlay, palette and, for the `cpu` mode, the deformed surface.
+    fn write_inputs(
+        &mut self,
+        frame: &mut Frame,
+        view: &View,
+        style: &Style,
+        timings: &mut FrameTimings,
+    ) -> Result<FrameInputs> {
+        let TargetDesc { width, height, .. } = self.target.desc;
+        let aspect = width as f32 / height as f32;
+        let upload_started = Instant::now();
+        // The previous frame is complete before anything it read is overwritten.
+        self.commands.wait()?;
+        let uniforms = FrameUniforms {
+            view: view.camera.view,
+            proj: view.camera.projection(aspect),
+            light_eye: view.light.direction_eye.extend(0.0),
+            viewport: Vec4::new(width as f32, height as f32, style.outline_width_px, 0.0),
+            outline_color: glam::Vec3::from(style.outline_color).extend(1.0),
+        };
+        self.frame
+            .uniforms
+            .write(0, bytemuck::bytes_of(&uniforms))?;
+        let upload_shade = self.frame.uploaded_shade != Some(style.shade);
+        if upload_shade {
+            self.frame
+                .shade_staging
+                .write(0, bytemuck::cast_slice(&style.shade.texels))?;
+        }
+        let overlay_ranges = match frame.overlay {
+            Some(overlay) if !overlay.is_empty() => Some(self.upload_overlay(overlay)?),
+            _ => None,
+        };
+        if let Some(draw) = frame.deform.as_mut() {
+            draw.mesh
+                .write_palette(draw.palette, draw.skinning, draw.settings.blend)?;
+            if draw.settings.blend == BlendMode::Cpu {
+                let started = Instant::now();
+                deform_pass::cpu_deform(draw)?;
+                timings.cpu_deform = started.elapsed();
+            }
+        }
+        timings.upload = upload_started.elapsed() - timings.cpu_deform;
+        Ok(FrameInputs {
+            upload_shade,
+            overlay_ranges,
+        })
+    }
+
+    /// Records the frame into `cmd`: query resets and timestamps, the shade-table upload, the
+    /// deformation passes, the surface passes, what the target needs after them, and the
+    /// barriers that make the results visible to the host.
+    fn record_frame(
+        &mut self,
+        cmd: vk::CommandBuffer,
+        frame: &mut Frame,
+        style: &Style,
+        inputs: &FrameInputs,
+    ) -> Result<()> {
+        if let Some(pool) = &self.statistics {
+            pool.reset(cmd);
+        }
+        if let Some(pool) = &self.timestamps {
+            pool.reset(cmd);
+        }
+        self.write_timestamp(cmd, vk::PipelineStageFlags2::TOP_OF_PIPE, 0);
+        if inputs.upload_shade {
+            let from = if self.frame.uploaded_shade.is_some() {
+                Access::FragmentShaderRead
+            } else {
+                Access::Nothing
+            };
+            self.record_shade_upload(cmd, from);
+            self.frame.uploaded_shade = Some(style.shade);
+        }
+        let prepared = match frame.deform.as_mut() {
+            Some(draw) => Some(self.record_deformation(cmd, draw)?),
+            None => None,
+        };
+        // Query 1 marks the end of the compute passes, query 2 that of the surface passes.
+        self.write_timestamp(cmd, vk::PipelineStageFlags2::ALL_COMMANDS, 1);
+        self.record_passes(cmd, frame, prepared.as_ref(), inputs.overlay_ranges, style)?;
+        self.write_timestamp(cmd, vk::PipelineStageFlags2::ALL_COMMANDS, 2);
+        let device = self.ctx.device();
+        self.target
+            .record_after_passes(device, cmd, !frame.skip_readback);
+        let captured_by_gpu = frame.deform.as_ref().is_some_and(|d| d.settings.capture);
+        gpu::sync::record(
+            device,
+            cmd,
+            &[
+                gpu::sync::memory_barrier(Access::TransferWrite, Access::HostRead),
+                gpu::sync::memory_barrier(Access::VertexShaderWrite, Access::HostRead),
+                gpu::sync::memory_barrier(Access::ComputeShaderWrite, Access::HostRead),
+            ][..if captured_by_gpu { 3 } else { 1 }],
+            &[],
+        );
+        Ok(())
+    }
+
+    /// Writes timestamp `query` at `stage` when this renderer measures GPU time.
+    fn write_timestamp(&self, cmd: vk::CommandBuffer, stage: vk::PipelineStageFlags2, query: u32) {
+        if let Some(pool) = &self.timestamps {
+            // SAFETY: recording; the pool was reset at the start of this command buffer.
+            unsafe {
+                self.ctx
+                    .device()
+                    .cmd_write_timestamp2(cmd, stage, pool.raw, query)
+            };
+        }
+    }
+
+    /// After the wait: the image, the captured surface, and the counts and GPU times.
+    fn collect_output(
+        &self,
+        frame: &Frame,
+        style: &Style,
+        inputs: &FrameInputs,
+        mut timings: FrameTimings,
+    ) -> Result<FrameOutput> {
+        let TargetDesc { width, height, .. } = self.target.desc;
+        let readback_started = Instant::now();
+        let image = if frame.skip_readback {
+            image::RgbaImage::new(0, 0)
+        } else {
+            let pixels = self.target.read_pixels()?;
+            image::RgbaImage::from_raw(width, height, pixels)
+                .ok_or_else(|| Error::Invalid("read-back image has the wrong size".into()))?
+        };
+        let captured = match &frame.deform {
+            Some(draw) if draw.settings.capture => Some(draw.mesh.read_deformed()?),
+            _ => None,
+        };
+        timings.readback = readback_started.elapsed();
+        timings.surface_passes = if style.outline_width_px > 0.0 { 2 } else { 1 };
+        timings.surface_vertices = frame
+            .statics
+            .iter()
+            .map(|m| m.vertex_count as u64)
+            .sum::<u64>()
+            + frame
+                .deform
+                .as_ref()
+                .map_or(0, |d| d.mesh.vertex_count as u64);
+        timings.overlay_vertices = inputs
+            .overlay_ranges
+            .map_or(0, |r| r.iter().map(|(_, count)| *count as u64).sum());
+        if let Some(pool) = &self.statistics {
+            timings.vertex_invocations = Some(pool.results()?[0]);
+        }
+        if let Some(pool) = &self.timestamps {
+            let stamps = pool.results()?;
+            let period = self.ctx.info.limits.timestamp_period_ns as f64 * 1e-6;
+            timings.gpu_ms = Some([
+                stamps[1].saturating_sub(stamps[0]) as f64 * period,
+                stamps[2].saturating_sub(stamps[1]) as f64 * period,
+            ]);
+        }
+        Ok(FrameOutput {
+            image,
+            captured,
+            timings,
+        })
+    }
+}
+
+fn write_frame_descriptors(
+    ctx: &Context,
+    set: vk::DescriptorSet,
+    uniforms: &Buffer,
+    shade: &Image,
+    sampler: &Sampler,
+) {
+    let buffer_info = [vk::DescriptorBufferInfo {
+        buffer: uniforms.raw,
+        offset: 0,
+        range: vk::WHOLE_SIZE,
+    }];
+    let image_info = [vk::DescriptorImageInfo {
+        sampler: sampler.raw,
+        image_view: shade.view,
+        image_layout: vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+    }];
+    let writes = [
+        vk::WriteDescriptorSet::default()
+            .dst_set(set)
+            .dst_binding(0)
+            .descriptor_type(vk::DescriptorType::UNIFORM_BUFFER)
+            .buffer_info(&buffer_info),
+        vk::WriteDescriptorSet::default()
+            .dst_set(set)
+            .dst_binding(1)
+            .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
+            .image_info(&image_info),
+    ];
+    // SAFETY: the set is not in use by any pending command buffer (none exist yet).
+    unsafe { ctx.device().update_descriptor_sets(&writes, &[]) };
+}
