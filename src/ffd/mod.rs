@@ -5,12 +5,14 @@
 //! - [`weights`]: per-vertex weights Bᵢ(u)Bⱼ(v)Bₖ(w) and their gradients;
 //! - [`palette`]: one affine transform per CV, M = T(p)·R·S·T(−p₀);
 //! - [`prune`]: top-K selection (renormalised and continuous) and compact packing;
-//! - [`deform`]: the f64 reference, the fast f32 and the pruned CPU deformers;
+//! - [`deform`]: the f64 reference and the pruned CPU deformers, normals;
+//! - [`fast`]: the fast f32 multi-threaded deformer;
 //! - [`mod@file`]: the lattice JSON format.
 
 pub mod basis;
 pub mod blend;
 pub mod deform;
+pub mod fast;
 pub mod file;
 pub mod kernel;
 pub mod lattice;

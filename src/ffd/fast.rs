@@ -1,0 +1,233 @@
+//! The fast CPU deformer: all weights, f32, on every thread, with an AVX2/FMA kernel that
+//! contracts the tensor product axis by axis where the CPU has one (see [`super::kernel`]).
+//! Deterministic and independent of thread count: each vertex is computed alone, with a fixed
+//! summation order. Same semantics as [`super::deform::deform_reference`], in f32.
+
+use glam::{DMat3, DMat4, Mat3, Vec3};
+use rayon::prelude::*;
+
+use super::deform::NormalMode;
+use super::kernel::{Batch, GENERAL_TERMS, KernelLattice, KernelNormals, LANES, deform_batch};
+use super::lattice::Lattice;
+use super::palette::Palette;
+use crate::mesh::SurfaceVertex;
+use crate::{Error, Result};
+
+/// The palette in f32, per CV: linear part minus identity (A − I) and translation b.
+#[derive(Debug, Clone)]
+pub struct FastPalette {
+    pub linear_minus_identity: Vec<Mat3>,
+    pub translation: Vec<Vec3>,
+    pub translation_only: bool,
+}
+
+impl FastPalette {
+    pub fn new(lattice: &Lattice, palette: &Palette) -> Result<Self> {
+        palette.validate()?;
+        let affines = palette.affines(lattice);
+        Ok(Self {
+            linear_minus_identity: affines
+                .iter()
+                .map(|a| (a.linear - DMat3::IDENTITY).as_mat3())
+                .collect(),
+            translation: affines.iter().map(|a| a.translation.as_vec3()).collect(),
+            translation_only: palette.is_translation_only(),
+        })
+    }
+
+    /// The palette of explicit matrices (a skinned mesh's composed CV and bone matrices).
+    pub fn from_matrices(matrices: &[DMat4]) -> Result<Self> {
+        if matrices.iter().any(|m| !m.is_finite()) {
+            return Err(Error::Invalid("a palette matrix is not finite".into()));
+        }
+        Ok(Self {
+            linear_minus_identity: matrices
+                .iter()
+                .map(|m| (DMat3::from_mat4(*m) - DMat3::IDENTITY).as_mat3())
+                .collect(),
+            translation: matrices
+                .iter()
+                .map(|m| m.w_axis.truncate().as_vec3())
+                .collect(),
+            translation_only: false,
+        })
+    }
+
+    /// Mᵢ·x − x for CV `i`.
+    pub(super) fn displacement(&self, i: usize, x: Vec3) -> Vec3 {
+        self.linear_minus_identity[i] * x + self.translation[i]
+    }
+}
+
+/// The fast f32 FFD: all weights, evaluated from (u, v, w) per vertex by the batched kernel
+/// (see [`super::kernel`]), rayon-parallel over chunks of vertices.
+#[derive(Debug, Clone)]
+pub struct FastDeformer {
+    kernel: KernelLattice,
+    /// Per CV: the translation (translation-only palettes).
+    translations: Vec<[f32; 3]>,
+    /// Per CV: A − I column-major, then b (affine palettes).
+    affines: Vec<[f32; 12]>,
+    translation_only: bool,
+    /// Whether the AVX2 + FMA build of the kernel runs on this CPU.
+    pub(super) wide: bool,
+}
+
+/// Vertices per rayon task.
+/// Vertices per parallel task.
+pub(super) const CHUNK: usize = 4096;
+
+impl FastDeformer {
+    pub fn new(lattice: &Lattice, palette: &Palette) -> Result<Self> {
+        let fast = FastPalette::new(lattice, palette)?;
+        let translations = fast.translation.iter().map(|t| t.to_array()).collect();
+        let affines = fast
+            .linear_minus_identity
+            .iter()
+            .zip(&fast.translation)
+            .map(|(a, t)| {
+                let mut c = [0.0f32; 12];
+                c[..9].copy_from_slice(&a.to_cols_array());
+                c[9..].copy_from_slice(&t.to_array());
+                c
+            })
+            .collect();
+        Ok(Self {
+            kernel: KernelLattice::new(lattice),
+            translations,
+            affines,
+            translation_only: fast.translation_only,
+            wide: wide_kernel_available(),
+        })
+    }
+
+    /// Deforms `rest` into `out` (same length), which may be a mapped vertex buffer.
+    pub fn deform_into(
+        &self,
+        rest: &[SurfaceVertex],
+        mode: NormalMode,
+        out: &mut [SurfaceVertex],
+    ) -> Result<()> {
+        if rest.len() != out.len() {
+            return Err(Error::Invalid(format!(
+                "deforming {} vertices into a buffer of {}",
+                rest.len(),
+                out.len()
+            )));
+        }
+        let normals = match mode {
+            NormalMode::Rest | NormalMode::Recompute => KernelNormals::Keep,
+            NormalMode::Blended => KernelNormals::Blended,
+            NormalMode::Jacobian => KernelNormals::Jacobian,
+        };
+        out.par_chunks_mut(CHUNK)
+            .zip(rest.par_chunks(CHUNK))
+            .for_each(|(out, rest)| self.chunk(rest, normals, out));
+        Ok(())
+    }
+
+    /// Deforms positions only.
+    pub fn deform_positions(&self, rest: &[Vec3]) -> Vec<Vec3> {
+        let surface: Vec<SurfaceVertex> = rest
+            .iter()
+            .map(|p| SurfaceVertex {
+                position: p.to_array(),
+                normal: [0.0, 0.0, 1.0],
+            })
+            .collect();
+        let mut out = vec![SurfaceVertex::default(); surface.len()];
+        out.par_chunks_mut(CHUNK)
+            .zip(surface.par_chunks(CHUNK))
+            .for_each(|(out, rest)| self.chunk(rest, KernelNormals::Keep, out));
+        out.iter().map(|v| Vec3::from(v.position)).collect()
+    }
+
+    fn chunk(&self, rest: &[SurfaceVertex], normals: KernelNormals, out: &mut [SurfaceVertex]) {
+        #[cfg(target_arch = "x86_64")]
+        if self.wide {
+            // SAFETY: `wide` is set only when the CPU reports AVX2 and FMA.
+            unsafe { self.chunk_avx2(rest, normals, out) };
+            return;
+        }
+        self.chunk_with(rest, normals, out, false);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn chunk_avx2(
+        &self,
+        rest: &[SurfaceVertex],
+        normals: KernelNormals,
+        out: &mut [SurfaceVertex],
+    ) {
+        self.chunk_with(rest, normals, out, true);
+    }
+
+    #[inline(always)]
+    fn chunk_with(
+        &self,
+        rest: &[SurfaceVertex],
+        normals: KernelNormals,
+        out: &mut [SurfaceVertex],
+        wide: bool,
+    ) {
+        for (rest, out) in rest.chunks(LANES).zip(out.chunks_mut(LANES)) {
+            let mut batch = Batch::default();
+            for l in 0..LANES {
+                // A short last batch repeats its final vertex; the extra lanes are dropped.
+                let v = &rest[l.min(rest.len() - 1)];
+                for axis in 0..3 {
+                    batch.position[axis][l] = v.position[axis];
+                    batch.normal[axis][l] = v.normal[axis];
+                }
+            }
+            let cubic = self.kernel.dims.iter().all(|&d| d <= 4);
+            let result = match (self.translation_only, cubic) {
+                (true, true) => {
+                    deform_batch::<3, 4>(&self.kernel, &self.translations, normals, &batch, wide)
+                }
+                (true, false) => deform_batch::<3, GENERAL_TERMS>(
+                    &self.kernel,
+                    &self.translations,
+                    normals,
+                    &batch,
+                    wide,
+                ),
+                (false, true) => {
+                    deform_batch::<12, 4>(&self.kernel, &self.affines, normals, &batch, wide)
+                }
+                (false, false) => deform_batch::<12, GENERAL_TERMS>(
+                    &self.kernel,
+                    &self.affines,
+                    normals,
+                    &batch,
+                    wide,
+                ),
+            };
+            for (l, o) in out.iter_mut().enumerate() {
+                o.position = [
+                    result.position[0][l],
+                    result.position[1][l],
+                    result.position[2][l],
+                ];
+                o.normal = [
+                    result.normal[0][l],
+                    result.normal[1][l],
+                    result.normal[2][l],
+                ];
+            }
+        }
+    }
+}
+
+/// Whether the AVX2 + FMA kernel can run here.
+fn wide_kernel_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}

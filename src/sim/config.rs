@@ -1,0 +1,172 @@
+//! The simulation's constants as the scene file gives them ([`SimConfig`]), and their checks.
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+use super::integrate::Integrator;
+use super::springs::Topology;
+use crate::{Error, Result};
+
+/// Friction models.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Friction {
+    None,
+    /// The demo's: applied to every CV on every step, touching the floor or not (kinetic
+    /// N·0.05 above |vₜ|² = 0.03, else static N·0.2·|vₜ|²/0.03, along −vₜ).
+    Lander,
+    /// Coulomb friction at contacts, with each surface's coefficient.
+    #[default]
+    Contact,
+}
+
+/// How contacts are resolved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum CollisionMode {
+    /// Move penetrating CVs back onto the surface and reflect their velocity.
+    #[default]
+    Project,
+    /// The demo's: halve the step while any CV is more than 0.001 inside a plane, then turn
+    /// contacts (within 0.001, moving in) into vₜ − Kr·vₙ, up to 500 passes.
+    Lander,
+}
+
+/// Rest lengths that yield: past `yield_strain`, a spring's rest length creeps towards its
+/// current length at `creep` per second, so dents stay.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Plasticity {
+    pub yield_strain: f64,
+    pub creep: f64,
+}
+
+/// Everything about the simulation that is not scripted.
+/// The shortest sub-step is 1 / this many seconds; a stiffer lattice is refused.
+pub const MAX_STEPS_PER_SECOND: f64 = 1e6;
+/// The most fixed sub-steps per frame a scene may ask for.
+pub const MAX_SUBSTEPS_PER_FRAME: usize = 100_000;
+/// The longest single `advance_to` span (a day of simulated time).
+pub const MAX_ADVANCE_SECONDS: f64 = 86_400.0;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimConfig {
+    pub integrator: Integrator,
+    pub topology: Topology,
+    pub ks: f64,
+    pub kd: f64,
+    /// Mass of every CV.
+    pub mass: f64,
+    pub gravity: DVec3,
+    /// Global damping: force −damping·v on every CV.
+    pub damping: f64,
+    pub friction: Friction,
+    pub collision: CollisionMode,
+    /// Shape-matching stiffness per cell (0 = off).
+    pub shape_matching: f64,
+    pub plasticity: Option<Plasticity>,
+    /// The longest sub-step.
+    pub max_step: f64,
+    /// A fixed sub-step count per frame instead of automatic sub-stepping.
+    pub substeps: Option<usize>,
+}
+
+impl SimConfig {
+    /// Checks every number, naming the scene field.
+    pub fn validate(&self) -> Result<()> {
+        check_positive("simulation.mass", self.mass)?;
+        check_positive("simulation.max_step", self.max_step)?;
+        for (name, value) in [
+            ("simulation.ks", self.ks),
+            ("simulation.kd", self.kd),
+            ("simulation.damping", self.damping),
+            ("simulation.shape_matching", self.shape_matching),
+        ] {
+            if !value.is_finite() || value < 0.0 {
+                return Err(Error::field(
+                    "scene",
+                    name,
+                    format!("{value} must be finite and not negative"),
+                ));
+            }
+        }
+        if !self.gravity.is_finite() {
+            return Err(Error::field(
+                "scene",
+                "simulation.gravity",
+                "must be finite",
+            ));
+        }
+        if let Some(p) = self.plasticity
+            && !(p.yield_strain.is_finite()
+                && p.yield_strain >= 0.0
+                && p.creep.is_finite()
+                && p.creep >= 0.0)
+        {
+            return Err(Error::field(
+                "scene",
+                "simulation.plasticity",
+                "yield_strain and creep must be finite and not negative",
+            ));
+        }
+        if self.substeps == Some(0) {
+            return Err(Error::field(
+                "scene",
+                "simulation.substeps",
+                "must be at least 1",
+            ));
+        }
+        if self.substeps.is_some_and(|n| n > MAX_SUBSTEPS_PER_FRAME) {
+            return Err(Error::field(
+                "scene",
+                "simulation.substeps",
+                format!("must be at most {MAX_SUBSTEPS_PER_FRAME}"),
+            ));
+        }
+        if 1.0 / self.max_step > MAX_STEPS_PER_SECOND {
+            return Err(Error::field(
+                "scene",
+                "simulation.max_step",
+                format!(
+                    "{} s is shorter than the shortest step crusher takes ({} s)",
+                    self.max_step,
+                    1.0 / MAX_STEPS_PER_SECOND
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl Default for SimConfig {
+    /// The demo's constants with a stable integrator.
+    fn default() -> Self {
+        Self {
+            integrator: Integrator::SymplecticEuler,
+            topology: Topology::Full,
+            ks: 80.0,
+            kd: 0.9,
+            mass: 0.34,
+            gravity: DVec3::new(0.0, -16.0, 0.0),
+            damping: 0.5,
+            friction: Friction::Contact,
+            collision: CollisionMode::Project,
+            shape_matching: 0.0,
+            plasticity: None,
+            max_step: 0.01,
+            substeps: None,
+        }
+    }
+}
+
+pub(super) fn check_positive(field: &str, value: f64) -> Result<()> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::field(
+            "scene",
+            field,
+            format!("{value} must be a positive number"),
+        ))
+    }
+}

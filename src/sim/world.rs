@@ -1,0 +1,131 @@
+//! The world a lattice lives in and what is done to it: planes (floor and walls), drags,
+//! impulses, pins, meteors, anvils, muscles and mesh proxy points.
+
+use glam::DVec3;
+
+use super::collide::{Anvil, Meteor, Plane};
+
+/// Some CVs pulled by zero-length springs towards targets that move along a path, as the demo's
+/// mouse drag does (offsets from each CV's position when the drag starts, linear between keys).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Drag {
+    pub cvs: Vec<usize>,
+    pub ks: f64,
+    /// (time, offset) keys, increasing in time.
+    pub keys: Vec<(f64, DVec3)>,
+    pub(super) anchors: Option<Vec<DVec3>>,
+}
+
+impl Drag {
+    pub fn new(cvs: Vec<usize>, ks: f64, keys: Vec<(f64, DVec3)>) -> Self {
+        Self {
+            cvs,
+            ks,
+            keys,
+            anchors: None,
+        }
+    }
+
+    pub(super) fn offset(&self, t: f64) -> Option<DVec3> {
+        let (first, last) = (self.keys.first()?, self.keys.last()?);
+        if t < first.0 || t > last.0 {
+            return None;
+        }
+        let at = self
+            .keys
+            .partition_point(|k| k.0 <= t)
+            .clamp(1, self.keys.len());
+        let (a, b) = (self.keys[at - 1], self.keys[at.min(self.keys.len() - 1)]);
+        let span = b.0 - a.0;
+        let s = if span > 0.0 {
+            ((t - a.0) / span).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        Some(a.1 + (b.1 - a.1) * s)
+    }
+}
+
+/// A velocity change applied to some CVs (all when `cvs` is empty) at `time`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Impulse {
+    pub time: f64,
+    pub cvs: Vec<usize>,
+    pub velocity: DVec3,
+}
+
+/// CVs held in place from `from` until `until` (forever when `None`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pin {
+    pub cvs: Vec<usize>,
+    pub from: f64,
+    pub until: Option<f64>,
+}
+
+/// Active springs: their rest length is rest·(1 + amplitude·drive(t)).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Muscle {
+    pub pairs: Vec<(usize, usize)>,
+    pub amplitude: f64,
+    pub drive: MuscleDrive,
+    pub ks: f64,
+    pub kd: f64,
+}
+
+/// What a muscle's activation follows over time.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MuscleDrive {
+    /// sin(2π·frequency·t + phase).
+    Sine { frequency: f64, phase: f64 },
+    /// Piecewise linear between (time, activation) keys in time order, held outside them
+    /// (a skeleton's bend sampled over the animation, say).
+    Keys(Vec<(f64, f64)>),
+}
+
+impl MuscleDrive {
+    /// The activation at time `t`.
+    pub fn at(&self, t: f64) -> f64 {
+        match self {
+            MuscleDrive::Sine { frequency, phase } => {
+                (std::f64::consts::TAU * frequency * t + phase).sin()
+            }
+            MuscleDrive::Keys(keys) => {
+                let after = keys.partition_point(|k| k.0 <= t);
+                match (after, keys.len()) {
+                    (_, 0) => 0.0,
+                    (0, _) => keys[0].1,
+                    (a, n) if a == n => keys[n - 1].1,
+                    (a, _) => {
+                        let (t0, v0) = keys[a - 1];
+                        let (t1, v1) = keys[a];
+                        v0 + (v1 - v0) * (t - t0) / (t1 - t0)
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Points on the mesh that collide with the planes and push back onto the CVs through their
+/// FFD weights (the demo's wish list): each proxy's weights and rest position.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Proxies {
+    pub rest: Vec<DVec3>,
+    /// `cv_count` weights per proxy.
+    pub weights: Vec<f64>,
+}
+
+/// Everything scripted or placed in the world.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct World {
+    pub planes: Vec<Plane>,
+    pub meteors: Vec<Meteor>,
+    pub anvils: Vec<Anvil>,
+    pub drags: Vec<Drag>,
+    pub impulses: Vec<Impulse>,
+    pub pins: Vec<Pin>,
+    pub muscles: Vec<Muscle>,
+    pub proxies: Option<Proxies>,
+    /// Restitution of CV contacts with meteors and the anvil.
+    pub object_restitution: f64,
+}
