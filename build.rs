@@ -41,7 +41,11 @@ fn main() {
         let Some(kind) = shader_kind(path) else {
             continue;
         };
-        let file_name = path.file_name().unwrap().to_string_lossy().into_owned();
+        let file_name = path
+            .file_name()
+            .expect("a directory entry has a file name")
+            .to_string_lossy()
+            .into_owned();
         let source = fs::read_to_string(path).expect("shader source is readable UTF-8");
         for defines in variants(&source) {
             let mut options = shaderc::CompileOptions::new().expect("shaderc options");
@@ -97,7 +101,7 @@ fn main() {
                         generated,
                         "/// SPIR-V of `shaders/{file_name}`{with}.\npub const {constant}: &[u8] = include_bytes!(concat!(env!(\"OUT_DIR\"), \"/{spv_name}\"));"
                     )
-                    .unwrap();
+                    .expect("writing to a String cannot fail");
                 }
                 Err(e) if defines.is_empty() => failures.push(e.to_string()),
                 Err(e) => failures.push(format!("[variant {}] {e}", defines.join(" "))),

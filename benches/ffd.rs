@@ -3,6 +3,10 @@
 //!
 //! `cargo bench --bench ffd` runs all sizes. For a quick, CI-sized run:
 //! `CRUSHER_BENCH_QUICK=1 cargo bench --bench ffd -- --quick` (10k vertices only, few samples).
+#![allow(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on the first unexpected error"
+)]
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use glam::{DQuat, DVec3};

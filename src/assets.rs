@@ -206,6 +206,7 @@ fn check_extent(loaded: &LoadedMesh) -> Result<()> {
 }
 
 /// The smallest and largest coordinates of `points`, or `None` when there are none.
+#[must_use]
 pub fn point_bounds(points: &[DVec3]) -> Option<(DVec3, DVec3)> {
     let first = *points.first()?;
     Some(

@@ -63,6 +63,7 @@ impl Deformable {
     }
 
     /// A point cloud (no triangles) in `lattice`: what `crusher deform` deforms.
+    #[must_use]
     pub fn points(rest: Vec<SurfaceVertex>, lattice: &Lattice) -> Self {
         let positions: Vec<glam::Vec3> = rest.iter().map(|v| v.position.into()).collect();
         Self {
@@ -75,11 +76,13 @@ impl Deformable {
         }
     }
 
+    #[must_use]
     pub fn vertex_count(&self) -> usize {
         self.rest.len()
     }
 
     /// The rest positions in f64 (what weights are computed from).
+    #[must_use]
     pub fn rest_points(&self) -> Vec<DVec3> {
         self.rest
             .iter()
@@ -254,6 +257,7 @@ fn without_recompute(normals: NormalMode) -> NormalMode {
 }
 
 /// The error for `joints` on a mesh without a skeleton.
+#[must_use]
 pub fn joints_need_a_skeleton() -> Error {
     Error::Invalid(
         "the joints mode needs a skeleton: its lattice deforms the joints of the bone it rides (a scene with [skeleton])"

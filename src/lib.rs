@@ -9,8 +9,6 @@
 //! scene through a renderer and [`cli`] is the command line.
 //! Every fallible function returns [`Result`] with the crate's one [`Error`] type.
 
-#![deny(unsafe_op_in_unsafe_fn)]
-
 pub mod assets;
 pub mod cli;
 pub mod deformable;

@@ -27,6 +27,7 @@ pub struct Overlay {
 }
 
 impl Overlay {
+    #[must_use]
     pub fn is_empty(&self) -> bool {
         self.triangles.is_empty() && self.lines.is_empty() && self.points.is_empty()
     }

@@ -159,6 +159,7 @@ impl Player {
     }
 
     /// Seconds at frame `k`.
+    #[must_use]
     pub fn frame_time(&self, k: usize) -> f64 {
         k as f64 / self.scene.fps
     }
@@ -193,31 +194,37 @@ impl Player {
     }
 
     /// The simulation, if the scene has one.
+    #[must_use]
     pub fn simulation(&self) -> Option<&Simulation> {
         self.simulation.as_ref()
     }
 
     /// The palette of the current frame.
+    #[must_use]
     pub fn palette(&self) -> &Palette {
         &self.palette
     }
 
     /// The skeleton's skinning matrices at the current frame (empty without a skeleton).
+    #[must_use]
     pub fn skinning(&self) -> &[DMat4] {
         &self.skinning
     }
 
     /// The current lattice in the lattice-file format `deform` reads.
+    #[must_use]
     pub fn lattice_json(&self) -> String {
         LatticeFile::describe(&self.scene.lattice, &self.palette).to_json()
     }
 
     /// The view (camera and light).
+    #[must_use]
     pub fn view(&self) -> &View {
         &self.view
     }
 
     /// The deformable mesh (for CPU references).
+    #[must_use]
     pub fn deformable(&self) -> &DeformableMesh {
         &self.deformable
     }
@@ -362,6 +369,7 @@ impl Player {
     }
 
     /// The scene's mesh.
+    #[must_use]
     pub fn mesh(&self) -> &Mesh {
         &self.scene.mesh
     }

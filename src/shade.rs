@@ -26,31 +26,37 @@ pub const BUILTIN_NAMES: [&str; 6] = [
 impl ShadeTable {
     /// The demo's compiled-in table, used when its `.shd` file is missing:
     /// texels 0-7 = 0.4, 8-27 = 0.9, 28-31 = 1.0.
+    #[must_use]
     pub fn demo_builtin() -> Self {
         Self::from_runs(&[(8, 0.4), (20, 0.9), (4, 1.0)])
     }
 
     /// `twoshad.shd`, the table the demo loads: 3 x 0.5, 4 x 0.9, 25 x 1.0.
+    #[must_use]
     pub fn twoshad() -> Self {
         Self::from_runs(&[(3, 0.5), (4, 0.9), (25, 1.0)])
     }
 
     /// `default.shd` (not identical to the built-in table): 8 x 0.4, 21 x 0.9, 3 x 1.0.
+    #[must_use]
     pub fn default_file() -> Self {
         Self::from_runs(&[(8, 0.4), (21, 0.9), (3, 1.0)])
     }
 
     /// `oneshad.shd`: 14 x 0.4, 18 x 1.0.
+    #[must_use]
     pub fn oneshad() -> Self {
         Self::from_runs(&[(14, 0.4), (18, 1.0)])
     }
 
     /// `flat.shd`: 32 x 1.0.
+    #[must_use]
     pub fn flat() -> Self {
         Self::from_runs(&[(32, 1.0)])
     }
 
     /// `gradient.shd`: 3 x 0.0, 0.05..=0.45 by 0.05, 8 x 0.5, 0.55..=0.95 by 0.05, 3 x 1.0.
+    #[must_use]
     pub fn gradient() -> Self {
         let mut texels = [0.0f32; SHADE_TEXELS];
         let mut values = Vec::with_capacity(SHADE_TEXELS);
@@ -65,6 +71,7 @@ impl ShadeTable {
     }
 
     /// A built-in table by name (see [`BUILTIN_NAMES`]).
+    #[must_use]
     pub fn builtin(name: &str) -> Option<Self> {
         Some(match name {
             "twoshad" => Self::twoshad(),
@@ -136,12 +143,14 @@ impl ShadeTable {
     }
 
     /// The file text of this table in the demo's format (CRLF line endings).
+    #[must_use]
     pub fn to_shd(&self) -> String {
         self.texels.iter().map(|v| format!("{v}\r\n")).collect()
     }
 
     /// The texel that nearest sampling picks for `n·l`, as the fragment shader computes it
     /// (clamped at both ends; see the shader for why not GL's default repeat).
+    #[must_use]
     pub fn texel_index(n_dot_l: f32) -> usize {
         let s = n_dot_l.clamp(0.0, 1.0);
         ((s * SHADE_TEXELS as f32) as usize).min(SHADE_TEXELS - 1)

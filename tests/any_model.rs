@@ -2,6 +2,10 @@
 //! checkout, models are found by one rule, any model drops into any scene (`--model`), the
 //! default camera frames any mesh, debug views work on scenes, and `--vertices N` means at
 //! least N.
+#![allow(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on the first unexpected error"
+)]
 
 mod common;
 

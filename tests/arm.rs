@@ -1,6 +1,10 @@
 //! The `arm` scene: a lattice riding the upper-arm bone of a skeleton. The GPU draws what the
 //! layered CPU reference computes in every blend mode, the muscle really bulges the biceps, the
 //! lattice deforms the joints in the `joints` mode, and goldens pin its frames.
+#![allow(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on the first unexpected error"
+)]
 
 mod common;
 

@@ -1,6 +1,10 @@
 //! The bad-input tables of `docs/ROBUSTNESS.md`, run row by row: each command must exit with
 //! code 2, print exactly one `error:` line containing the documented text (and no panic,
 //! validation message or other problem), and leave nothing in its output directory.
+#![allow(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on the first unexpected error"
+)]
 
 mod common;
 

@@ -1,6 +1,10 @@
 //! `crusher compare` end to end: every output exists and parses, identical images give zero
 //! error, a size mismatch is a clear error, and pruned-against-exact vertex error on the demo car
 //! agrees with `analyze` for the same lattice.
+#![allow(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on the first unexpected error"
+)]
 
 mod common;
 

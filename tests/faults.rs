@@ -1,6 +1,10 @@
 //! Fault injection: an allocation failure, and device loss at submit or at a fence wait, each
 //! end the command with a clean error, and the context still tears down with validation silent
 //! and no allocation leaked. A loss mid-animation keeps the finished frames whole.
+#![allow(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on the first unexpected error"
+)]
 
 mod common;
 

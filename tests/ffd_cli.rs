@@ -1,5 +1,9 @@
 //! `crusher deform` and `crusher analyze` end to end, on the test models, against the
 //! exact f64 reference.
+#![allow(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on the first unexpected error"
+)]
 
 mod common;
 

@@ -2,6 +2,10 @@
 //! every normal mode it supports, vertex-shader and compute pre-pass paths, on the demo car,
 //! spot and a generated 100k-vertex mesh, for random lattices that translate, rotate and scale
 //! CVs. Positions must agree within 1e-5 of the box diagonal; validation must stay silent.
+#![allow(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on the first unexpected error"
+)]
 
 mod common;
 

@@ -1,4 +1,8 @@
 //! Mesh loading on the real test models (`tests/data/models`, the built-in car) and on broken files.
+#![allow(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on the first unexpected error"
+)]
 
 mod common;
 

@@ -1,6 +1,10 @@
 //! `crusher profile` end to end on lavapipe: every mode runs interleaved, the table, CSV, JSON
 //! and charts agree with each other and with the requested frames, vertex-shader counts come
 //! from pipeline statistics, and bad options fail before anything is written.
+#![allow(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on the first unexpected error"
+)]
 
 mod common;
 

@@ -1,5 +1,9 @@
 //! Rendering on lavapipe (or any Vulkan device): golden images of the taxicab and the demo
 //! car, validation cleanliness, determinism, and the CLI's error handling around rendering.
+#![allow(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on the first unexpected error"
+)]
 
 mod common;
 

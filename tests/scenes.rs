@@ -1,6 +1,10 @@
 //! Scenes end to end: the built-in scenes resolve, simulate and render deterministically
 //! (bit-identical frames and lattice dumps, whatever the thread counts), `animate` writes what
 //! it promises, the lander drop behaves like the original, and small goldens pin selected frames.
+#![allow(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on the first unexpected error"
+)]
 
 mod common;
 

@@ -4,6 +4,10 @@
 //! makes; run with `CRUSHER_BLESS=1` to rewrite them after changing the design. The other tests
 //! check what the asset promises: 1-5k triangles, every shell closed and consistently wound
 //! outwards, and the materials a taxi needs.
+#![allow(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on the first unexpected error"
+)]
 
 use std::collections::{BTreeMap, HashMap};
 use std::fmt::Write as _;

@@ -52,6 +52,7 @@ pub struct Cli {
 
 impl Cli {
     /// The log level the flags ask for.
+    #[must_use]
     pub fn verbosity(&self) -> log::LevelFilter {
         match (self.quiet, self.verbose) {
             (true, _) => log::LevelFilter::Warn,
@@ -82,6 +83,7 @@ pub struct Session {
 }
 
 impl Session {
+    #[must_use]
     pub fn new(gpu: GpuArgs) -> Self {
         Self {
             gpu,
@@ -403,6 +405,7 @@ pub(crate) fn parse_normal_mode(name: &str) -> std::result::Result<crate::ffd::N
 
 impl BlendArgs {
     /// Whether any blend option was given.
+    #[must_use]
     pub fn given(&self) -> bool {
         self.blend.is_some()
             || self.normals.is_some()

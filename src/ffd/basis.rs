@@ -30,6 +30,7 @@ const fn binomial_table() -> [[f64; MAX_TERMS]; MAX_TERMS] {
 const BINOMIAL: [[f64; MAX_TERMS]; MAX_TERMS] = binomial_table();
 
 /// C(n, k).
+#[must_use]
 pub fn binomial(n: usize, k: usize) -> f64 {
     if k > n || n > MAX_DEGREE {
         0.0

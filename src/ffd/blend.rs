@@ -77,6 +77,7 @@ impl BlendMode {
     }
 
     /// Whether this mode stores pruned weights.
+    #[must_use]
     pub fn is_pruned(self) -> bool {
         matches!(self, BlendMode::Top { .. })
     }
@@ -157,6 +158,7 @@ impl DeformSettings {
     }
 
     /// Whether the vertex shader draws an already-deformed buffer.
+    #[must_use]
     pub fn draws_deformed_buffer(&self) -> bool {
         self.blend == BlendMode::Cpu || self.prepass || self.normals == NormalMode::Recompute
     }
@@ -177,6 +179,7 @@ impl FullPath {
     pub const ALL: [FullPath; 3] = [FullPath::Auto, FullPath::Attributes, FullPath::Storage];
 
     /// The name the CLI uses.
+    #[must_use]
     pub fn name(self) -> &'static str {
         match self {
             FullPath::Auto => "auto",

@@ -48,6 +48,7 @@ impl NormalMode {
     ];
 
     /// The name used on the command line, in scene files and in reports.
+    #[must_use]
     pub fn name(self) -> &'static str {
         match self {
             NormalMode::Rest => "rest",
@@ -70,6 +71,7 @@ impl NormalMode {
 }
 
 /// cof(m)·n, the transformed normal without division.
+#[must_use]
 pub fn cofactor_times(m: DMat3, n: DVec3) -> DVec3 {
     let (a, b, c) = (m.x_axis, m.y_axis, m.z_axis);
     b.cross(c) * n.x + c.cross(a) * n.y + a.cross(b) * n.z
@@ -80,6 +82,7 @@ fn cofactor_times_f32(m: Mat3, n: Vec3) -> Vec3 {
     b.cross(c) * n.x + c.cross(a) * n.y + a.cross(b) * n.z
 }
 
+#[must_use]
 pub fn unit_or(n: DVec3, fallback: DVec3) -> DVec3 {
     let length = n.length();
     if length > 1e-300 && length.is_finite() {
@@ -108,6 +111,7 @@ pub struct PointFfd {
     pub gradient_term: DMat3,
 }
 
+#[must_use]
 pub fn ffd_at(
     affines: &[Affine],
     x: DVec3,

@@ -127,6 +127,7 @@ impl FastDeformer {
     }
 
     /// Deforms positions only.
+    #[must_use]
     pub fn deform_positions(&self, rest: &[Vec3]) -> Vec<Vec3> {
         let surface: Vec<SurfaceVertex> = rest
             .iter()

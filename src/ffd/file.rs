@@ -224,6 +224,7 @@ impl LatticeFile {
     }
 
     /// The file that reproduces `lattice` and `palette` exactly (explicit box, every CV).
+    #[must_use]
     pub fn describe(lattice: &Lattice, palette: &Palette) -> Self {
         let bounds = lattice.bounds();
         let rotate = (bounds.rotation != DQuat::IDENTITY).then(|| bounds.rotation.to_array());
@@ -251,6 +252,7 @@ impl LatticeFile {
     }
 
     /// Pretty JSON text.
+    #[must_use]
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
     }

@@ -35,6 +35,7 @@ pub struct KernelLattice {
 }
 
 impl KernelLattice {
+    #[must_use]
     pub fn new(lattice: &super::Lattice) -> Self {
         let r = lattice.axes();
         let inverse_extent = lattice.extent.recip();
@@ -203,6 +204,7 @@ fn bernstein_lanes<const TERMS: usize>(
 /// nine entries of A − I (column-major) then the translation (12). `TERMS` is at least every
 /// axis's CV count: 4 for the common cubic lattices, [`MAX_TERMS`] otherwise.
 #[inline(always)]
+#[must_use]
 pub fn deform_batch<const PLANES: usize, const TERMS: usize>(
     lattice: &KernelLattice,
     coefficients: &[[f32; PLANES]],
@@ -348,6 +350,8 @@ fn accumulate_avx2<const PLANES: usize, const TERMS: usize>(
 ) -> [Lane; PLANES] {
     use std::arch::x86_64::*;
     let [nx, ny, nz] = dims;
+    // SAFETY: a Lane is 8 contiguous f32s, exactly what an unaligned 256-bit load reads, and
+    // this function only runs where AVX2 is present (its target_feature).
     let load = |lane: &Lane| unsafe { _mm256_loadu_ps(lane.as_ptr()) };
     let zero = _mm256_setzero_ps();
     let mut acc = [zero; PLANES];

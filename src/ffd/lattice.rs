@@ -46,6 +46,7 @@ pub struct LatticeBox {
 
 impl LatticeBox {
     /// An axis-aligned box.
+    #[must_use]
     pub fn aligned(min: DVec3, max: DVec3) -> Self {
         Self {
             min,
@@ -80,6 +81,7 @@ pub struct Lattice {
 
 /// The smallest extent an axis may have, given the largest one: a flatter axis is widened to
 /// this, symmetrically about its centre.
+#[must_use]
 pub fn min_extent(largest: f64) -> f64 {
     1e-6 * largest.max(1.0)
 }
@@ -174,6 +176,7 @@ impl Lattice {
 
     /// The demo's lattice exactly: 4x4x4 over x −3..3, y 0..4.2, z −6..6, with the demo's
     /// outside behaviour (negative weights skipped).
+    #[must_use]
     pub fn lander() -> Self {
         Self {
             dims: [4, 4, 4],
@@ -184,27 +187,32 @@ impl Lattice {
         }
     }
 
+    #[must_use]
     pub fn cv_count(&self) -> usize {
         self.dims[0] * self.dims[1] * self.dims[2]
     }
 
     /// Degree per axis.
+    #[must_use]
     pub fn degrees(&self) -> [usize; 3] {
         self.dims.map(|d| d - 1)
     }
 
     /// CV index of (i, j, k).
+    #[must_use]
     pub fn index(&self, i: usize, j: usize, k: usize) -> usize {
         i + self.dims[0] * (j + self.dims[1] * k)
     }
 
     /// (i, j, k) of a CV index.
+    #[must_use]
     pub fn ijk(&self, index: usize) -> [usize; 3] {
         let [nx, ny, _] = self.dims;
         [index % nx, (index / nx) % ny, index / (nx * ny)]
     }
 
     /// The box in frame coordinates.
+    #[must_use]
     pub fn bounds(&self) -> LatticeBox {
         LatticeBox {
             min: self.min,
@@ -214,21 +222,25 @@ impl Lattice {
     }
 
     /// Length of the box diagonal.
+    #[must_use]
     pub fn diagonal(&self) -> f64 {
         self.extent.length()
     }
 
     /// World centre of the box.
+    #[must_use]
     pub fn center(&self) -> DVec3 {
         self.rotation * (self.min + self.extent * 0.5)
     }
 
     /// The frame's axes as matrix columns (world = axes · frame).
+    #[must_use]
     pub fn axes(&self) -> DMat3 {
         DMat3::from_quat(self.rotation)
     }
 
     /// Rest position of CV `index`: its grid point in the box.
+    #[must_use]
     pub fn rest_position(&self, index: usize) -> DVec3 {
         let [i, j, k] = self.ijk(index);
         let fraction = DVec3::new(
@@ -240,6 +252,7 @@ impl Lattice {
     }
 
     /// Rest positions of every CV, in index order.
+    #[must_use]
     pub fn rest_positions(&self) -> Vec<DVec3> {
         (0..self.cv_count())
             .map(|i| self.rest_position(i))
@@ -247,6 +260,7 @@ impl Lattice {
     }
 
     /// Pairs of neighbouring CVs along each axis (the lattice's grid lines), in index order.
+    #[must_use]
     pub fn edges(&self) -> Vec<(usize, usize)> {
         let [nx, ny, nz] = self.dims;
         let mut edges = Vec::new();
@@ -270,12 +284,14 @@ impl Lattice {
     }
 
     /// Local coordinates (u, v, w) of a world point, unclamped: 0..=1 inside the box.
+    #[must_use]
     pub fn local(&self, p: DVec3) -> DVec3 {
         (self.rotation.inverse() * p - self.min) / self.extent
     }
 }
 
 /// The demo's CV number d (px + 4·pz + 16·py, counted from the maximum side) as crusher's index.
+#[must_use]
 pub fn lander_cv_to_index(d: usize) -> usize {
     let px = d % 4;
     let pz = (d % 16) / 4;

@@ -33,6 +33,7 @@ impl CvTransform {
     };
 
     /// A pure translation.
+    #[must_use]
     pub fn translation(translate: DVec3) -> Self {
         Self {
             translate,
@@ -41,11 +42,13 @@ impl CvTransform {
     }
 
     /// Whether this transform only translates.
+    #[must_use]
     pub fn is_translation_only(&self) -> bool {
         self.rotate == DQuat::IDENTITY && self.scale == DVec3::ONE
     }
 
     /// The linear part R·S.
+    #[must_use]
     pub fn linear(&self) -> DMat3 {
         DMat3::from_quat(self.rotate) * DMat3::from_diagonal(self.scale)
     }
@@ -65,6 +68,7 @@ pub struct Affine {
 }
 
 impl Affine {
+    #[must_use]
     pub fn apply(&self, x: DVec3) -> DVec3 {
         self.linear * x + self.translation
     }
@@ -72,6 +76,7 @@ impl Affine {
 
 impl Palette {
     /// The rest palette (every CV at rest).
+    #[must_use]
     pub fn identity(lattice: &Lattice) -> Self {
         Self {
             transforms: vec![CvTransform::IDENTITY; lattice.cv_count()],
@@ -132,6 +137,7 @@ impl Palette {
     }
 
     /// Current CV positions (rest position plus translation), in CV order.
+    #[must_use]
     pub fn positions(&self, lattice: &Lattice) -> Vec<DVec3> {
         self.transforms
             .iter()
@@ -141,6 +147,7 @@ impl Palette {
     }
 
     /// Each CV's affine map, M = T(p₀ + t)·R·S·T(−p₀).
+    #[must_use]
     pub fn affines(&self, lattice: &Lattice) -> Vec<Affine> {
         self.transforms
             .iter()
@@ -157,6 +164,7 @@ impl Palette {
     }
 
     /// Each CV's matrix in f64.
+    #[must_use]
     pub fn matrices(&self, lattice: &Lattice) -> Vec<DMat4> {
         self.affines(lattice)
             .iter()
@@ -177,6 +185,7 @@ impl Palette {
     }
 
     /// Each CV's translation as a `vec4` (w = 0): the displacement palette.
+    #[must_use]
     pub fn displacements_f32(&self) -> Vec<Vec4> {
         self.transforms
             .iter()

@@ -41,6 +41,7 @@ pub struct Selection {
 }
 
 /// Selects the `k` largest of `weights` (CV order) and re-weights them.
+#[must_use]
 pub fn select(weights: &[f64], k: usize, mode: PruneMode) -> Selection {
     let k = k.clamp(1, weights.len());
     let mut order: Vec<u16> = (0..weights.len() as u16).collect();
@@ -151,11 +152,13 @@ impl PrunedWeights {
     }
 
     /// Vertex `v`'s (indices, weights).
+    #[must_use]
     pub fn vertex(&self, v: usize) -> (&[u16], &[f32]) {
         let range = v * self.k..(v + 1) * self.k;
         (&self.indices[range.clone()], &self.weights[range])
     }
 
+    #[must_use]
     pub fn vertex_count(&self) -> usize {
         self.weights.len() / self.k.max(1)
     }

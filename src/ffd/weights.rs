@@ -57,6 +57,7 @@ impl Lattice {
     }
 
     /// The per-axis bases of world point `p`, in f64.
+    #[must_use]
     pub fn basis_of(&self, p: DVec3) -> VertexBasis<f64> {
         self.basis_at(self.local(p).to_array())
     }

@@ -114,6 +114,7 @@ pub struct DeviceInfo {
 
 impl DeviceInfo {
     /// One line: name, type, API and driver.
+    #[must_use]
     pub fn summary(&self) -> String {
         format!(
             "{} ({:?}, Vulkan {}.{}.{}, driver {} {})",

@@ -90,6 +90,7 @@ pub struct FaultInjector {
 }
 
 impl FaultInjector {
+    #[must_use]
     pub fn new(plan: Option<FaultPlan>) -> Self {
         Self {
             plan,

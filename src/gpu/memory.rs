@@ -24,6 +24,7 @@ pub struct BufferDesc {
 
 impl BufferDesc {
     /// A buffer the CPU writes and the GPU reads (vertex data, palettes, uniforms).
+    #[must_use]
     pub fn new_cpu_to_gpu(size: u64, usage: vk::BufferUsageFlags) -> Self {
         Self {
             size,
@@ -33,6 +34,7 @@ impl BufferDesc {
     }
 
     /// A buffer the GPU writes and the CPU reads back.
+    #[must_use]
     pub fn new_gpu_to_cpu(size: u64, usage: vk::BufferUsageFlags) -> Self {
         Self {
             size,
@@ -42,6 +44,7 @@ impl BufferDesc {
     }
 
     /// A buffer only the GPU touches.
+    #[must_use]
     pub fn new_gpu_only(size: u64, usage: vk::BufferUsageFlags) -> Self {
         Self {
             size,
@@ -99,6 +102,8 @@ impl Buffer {
         let allocation = buffer
             .allocation
             .as_ref()
+            // SAFETY: the memory handle is only bound to this buffer, never freed here; the
+            // allocation outlives the binding because the buffer owns both.
             .map(|a| (unsafe { a.memory() }, a.offset()));
         if let Some((memory, offset)) = allocation {
             // SAFETY: the allocation satisfies the buffer's requirements; on failure `buffer`
@@ -182,6 +187,7 @@ pub struct ImageDesc {
 
 impl ImageDesc {
     /// A 2-D single-mip image.
+    #[must_use]
     pub fn new_2d(
         width: u32,
         height: u32,
@@ -204,6 +210,7 @@ impl ImageDesc {
     }
 
     /// A 1-D single-mip image (shade tables).
+    #[must_use]
     pub fn new_1d(width: u32, format: vk::Format, usage: vk::ImageUsageFlags) -> Self {
         Self {
             image_type: vk::ImageType::TYPE_1D,
@@ -219,6 +226,7 @@ impl ImageDesc {
         }
     }
 
+    #[must_use]
     pub fn with_samples(mut self, samples: vk::SampleCountFlags) -> Self {
         self.samples = samples;
         self

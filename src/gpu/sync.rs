@@ -40,6 +40,7 @@ pub struct AccessInfo {
 }
 
 impl Access {
+    #[must_use]
     pub fn info(self) -> AccessInfo {
         use vk::{AccessFlags2 as A, ImageLayout as L, PipelineStageFlags2 as S};
         let (stage, access, layout) = match self {

@@ -9,6 +9,7 @@ use super::{Bounds, Material, Mesh, SurfaceVertex, smooth_normals};
 
 /// A closed UV ellipsoid filling `bounds`, with at least `target_vertices` vertices (one
 /// vertex per pole, the seam column duplicated), counter-clockwise outwards.
+#[must_use]
 pub fn ellipsoid(bounds: &Bounds, target_vertices: usize, color: [f32; 3]) -> Mesh {
     // 2 + (rings - 1) x (segments + 1) = 2 rings^2 - rings + 1 vertices with segments =
     // 2 rings: the fewest rings that reach the target.
@@ -55,6 +56,7 @@ pub fn ellipsoid(bounds: &Bounds, target_vertices: usize, color: [f32; 3]) -> Me
 
 /// Splits every triangle into four at its edge midpoints, `levels` times. Colours and
 /// materials carry over; normals are recomputed smooth. The shape does not change.
+#[must_use]
 pub fn subdivide(mesh: &Mesh, levels: usize) -> Mesh {
     subdivide_while(mesh, |level, _| level < levels)
 }
@@ -65,6 +67,7 @@ pub const MAX_SUBDIVISION_LEVELS: usize = 8;
 /// Subdivides `mesh` by the fewest levels that give it at least `target_vertices` vertices
 /// (at most [`MAX_SUBDIVISION_LEVELS`]); the model itself, normals and all, when it already
 /// has enough.
+#[must_use]
 pub fn subdivide_to(mesh: &Mesh, target_vertices: usize) -> Mesh {
     if mesh.vertex_count() >= target_vertices {
         return mesh.clone();
@@ -112,6 +115,7 @@ fn subdivide_while(mesh: &Mesh, go_on: impl Fn(usize, usize) -> bool) -> Mesh {
 
 /// A cartoon anvil filling the box `center ± half`: a base, a waist, a face block and a horn,
 /// each a closed box, counter-clockwise outwards. Dark iron grey.
+#[must_use]
 pub fn anvil(center: Vec3, half: Vec3) -> Mesh {
     let size = half * 2.0;
     let bottom = center.y - half.y;
@@ -176,6 +180,7 @@ pub fn anvil(center: Vec3, half: Vec3) -> Mesh {
 /// a sleeve, the upper arm (to the elbow at `upper`), the forearm (to the wrist at
 /// `upper + fore`) and a round white glove, as one closed surface of revolution. Rings are
 /// denser around the elbow, where it bends. Counter-clockwise outwards.
+#[must_use]
 pub fn arm(upper: f32, fore: f32) -> Mesh {
     const SLEEVE: u32 = 0;
     const SKIN: u32 = 1;
@@ -347,6 +352,7 @@ fn finish(name: &str, positions: Vec<Vec3>, indices: Vec<u32>, color: [f32; 3]) 
 
 /// A point cloud as a "mesh" of degenerate triangles, one per vertex, so that the vertex
 /// stage (and its capture) runs once for each point.
+#[must_use]
 pub fn point_cloud(vertices: &[SurfaceVertex]) -> Mesh {
     Mesh {
         name: "points".into(),

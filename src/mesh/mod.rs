@@ -49,15 +49,18 @@ impl Bounds {
         Some(Bounds { min, max })
     }
 
+    #[must_use]
     pub fn center(&self) -> Vec3 {
         (self.min + self.max) * 0.5
     }
 
+    #[must_use]
     pub fn diagonal(&self) -> f32 {
         (self.max - self.min).length()
     }
 
     /// The eight corners, corner `k` taking the maximum along axis `a` where bit `a` of `k` is set.
+    #[must_use]
     pub fn corners(&self) -> [Vec3; 8] {
         std::array::from_fn(|k| {
             Vec3::select(
@@ -79,6 +82,7 @@ pub struct SurfaceVertex {
 
 impl SurfaceVertex {
     /// Vertices from f64 positions and normals (a reference deformer's output), paired in order.
+    #[must_use]
     pub fn from_f64(positions: &[glam::DVec3], normals: &[glam::DVec3]) -> Vec<Self> {
         positions
             .iter()
@@ -109,15 +113,18 @@ pub struct Mesh {
 }
 
 impl Mesh {
+    #[must_use]
     pub fn vertex_count(&self) -> usize {
         self.positions.len()
     }
 
+    #[must_use]
     pub fn triangle_count(&self) -> usize {
         self.indices.len() / 3
     }
 
     /// Bounds of the rest positions (a validated mesh is never empty).
+    #[must_use]
     pub fn bounds(&self) -> Bounds {
         Bounds::of(self.positions.iter().copied()).unwrap_or(Bounds {
             min: Vec3::ZERO,
@@ -126,6 +133,7 @@ impl Mesh {
     }
 
     /// The rest surface in the GPU's vertex layout.
+    #[must_use]
     pub fn surface(&self) -> Vec<SurfaceVertex> {
         self.positions
             .iter()
@@ -205,6 +213,7 @@ impl Mesh {
     }
 
     /// The colour of each vertex, from its material.
+    #[must_use]
     pub fn vertex_colors(&self) -> Vec<[f32; 3]> {
         self.vertex_materials
             .iter()

@@ -7,6 +7,7 @@ use glam::Vec3;
 
 /// Area-weighted smooth vertex normals, welding vertices that share a position exactly so that
 /// material and texture seams do not crease the shading. Degenerate neighbourhoods get +Y.
+#[must_use]
 pub fn smooth_normals(positions: &[Vec3], indices: &[u32]) -> Vec<Vec3> {
     PositionGroups::new(positions, indices).normals(positions, indices)
 }
@@ -25,6 +26,7 @@ pub struct PositionGroups {
 
 impl PositionGroups {
     /// Groups `positions` by exact value and lists the triangles of `indices` around each.
+    #[must_use]
     pub fn new(positions: &[Vec3], indices: &[u32]) -> Self {
         let mut group_of_position: HashMap<[u32; 3], u32> = HashMap::new();
         let group_of_vertex: Vec<u32> = positions
@@ -64,6 +66,7 @@ impl PositionGroups {
 
     /// Area-weighted normals of `positions` (which may be deformed), summed over each group's
     /// triangles in order, in f64; +Y where a neighbourhood has no area.
+    #[must_use]
     pub fn normals(&self, positions: &[Vec3], indices: &[u32]) -> Vec<Vec3> {
         let groups = self.group_start.len() - 1;
         let mut sums = vec![glam::DVec3::ZERO; groups];

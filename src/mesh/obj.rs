@@ -26,6 +26,7 @@ pub struct LoadedMesh {
 impl LoadedMesh {
     /// The file's `v` positions in f64, in file order: what a lattice box is fitted around, for
     /// rendering and `deform` alike.
+    #[must_use]
     pub fn lattice_points(&self) -> Vec<glam::DVec3> {
         self.scan
             .positions

@@ -201,6 +201,7 @@ fn resolve_index(
 
 /// Rewrites OBJ `text`, replacing the values of the `v` lines (and of the `vn` lines when
 /// `normals` is given) and keeping every other byte, line ending and comment as it was.
+#[must_use]
 pub fn rewrite_vertices(
     text: &str,
     positions: &[[f64; 3]],
@@ -264,6 +265,7 @@ fn format_coordinate(value: f64) -> String {
 
 /// A mesh as OBJ text (positions, normals, faces grouped by material) and its MTL text;
 /// `mtl_name` is the file name the OBJ's `mtllib` line refers to.
+#[must_use]
 pub fn write_obj(mesh: &super::Mesh, mtl_name: &str) -> (String, String) {
     use std::fmt::Write as _;
     let mut obj = String::with_capacity(mesh.vertex_count() * 64 + mesh.indices.len() * 8);

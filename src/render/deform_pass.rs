@@ -40,6 +40,7 @@ pub struct BlendPlan {
 
 impl BlendPlan {
     /// The plan for drawing `draw`.
+    #[must_use]
     pub fn of(draw: &DeformDraw) -> Self {
         let settings: DeformSettings = draw.settings;
         let draws_deformed_buffer = settings.draws_deformed_buffer();

@@ -87,6 +87,7 @@ fn palette_descriptor_type(storage: bool) -> vk::DescriptorType {
 }
 
 /// Set 1's layout bindings with the palette in `palette` buffers.
+#[must_use]
 pub fn mesh_set_bindings(
     palette: vk::DescriptorType,
 ) -> Vec<vk::DescriptorSetLayoutBinding<'static>> {
@@ -209,6 +210,7 @@ struct BlendBuffers {
 
 impl BlendData {
     /// Whether the compute pre-pass has the storage words it reads.
+    #[must_use]
     pub fn prepass_ready(&self, vertices: u32, cv_count: usize) -> bool {
         let needed = match self.compute_kind {
             ComputeKind::TopK => vertices as u64 * 2 * self.top_k as u64 * 4,

@@ -73,6 +73,7 @@ pub struct DeformSpec {
 
 impl DeformSpec {
     /// Constants for `lattice` with the given normal mode and palette kind.
+    #[must_use]
     pub fn new(lattice: &Lattice, normals: NormalMode, matrix_palette: bool) -> Self {
         Self {
             normals: match normals {
@@ -90,6 +91,7 @@ impl DeformSpec {
     }
 
     /// Constants for drawing a surface that needs no deformation.
+    #[must_use]
     pub fn passthrough() -> Self {
         Self {
             normals: NormalMode::Rest,
@@ -428,6 +430,7 @@ fn surface_spirv(
 }
 
 /// Vertex attributes the surface shader of `blend` reads (two more when skinned).
+#[must_use]
 pub fn attribute_count(blend: VertexBlend) -> u32 {
     match blend {
         VertexBlend::None | VertexBlend::FullStorage | VertexBlend::Exact => 3,
@@ -438,6 +441,7 @@ pub fn attribute_count(blend: VertexBlend) -> u32 {
 }
 
 /// The first location of the skin attributes (`SKIN_LOCATION` in `shaders/surface.vert`).
+#[must_use]
 pub fn skin_location(blend: VertexBlend) -> u32 {
     if blend == VertexBlend::FullAttributes {
         19

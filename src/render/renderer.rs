@@ -250,16 +250,19 @@ impl Renderer {
         })
     }
 
+    #[must_use]
     pub fn target(&self) -> TargetDesc {
         self.target.desc
     }
 
     /// The context this renderer draws with.
+    #[must_use]
     pub fn context(&self) -> &Arc<Context> {
         &self.ctx
     }
 
     /// The layouts a [`super::DeformableMesh`] binds.
+    #[must_use]
     pub fn mesh_layouts(&self) -> MeshLayouts<'_> {
         self.layouts.mesh()
     }

@@ -124,8 +124,8 @@ impl Renderer {
         let overlay_draws = self.overlay_draws(overlay)?;
         let device = self.ctx.device();
         let statistics = self.statistics.as_ref().map(|p| p.raw);
-        // SAFETY: recording; the query pool was reset at the start of this command buffer.
         if let Some(pool) = statistics {
+            // SAFETY: recording; the query pool was reset at the start of this command buffer.
             unsafe { device.cmd_begin_query(cmd, pool, 0, vk::QueryControlFlags::empty()) };
         }
         begin_rendering(device, cmd, &self.target, style.background);

@@ -147,6 +147,7 @@ impl OffscreenTarget {
     }
 
     /// The image the passes draw into.
+    #[must_use]
     pub fn draw_image(&self) -> &Image {
         self.color_msaa.as_ref().unwrap_or(&self.color)
     }

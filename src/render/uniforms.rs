@@ -40,6 +40,7 @@ pub struct LatticeUniforms {
 const _: () = assert!(std::mem::size_of::<LatticeUniforms>() == 128);
 
 impl LatticeUniforms {
+    #[must_use]
     pub fn new(lattice: &crate::ffd::Lattice) -> Self {
         use glam::{DMat3, DMat4};
         let rotation = lattice.axes();

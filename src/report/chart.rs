@@ -75,6 +75,7 @@ pub fn err<E: std::fmt::Display>(e: E) -> String {
 }
 
 /// A palette of distinguishable series colours.
+#[must_use]
 pub fn series_color(index: usize) -> RGBColor {
     // Tableau's ten: enough that every profile phase has its own colour.
     const COLORS: [RGBColor; 10] = [

@@ -2,6 +2,7 @@
 
 /// Google's Turbo colour map (polynomial approximation by Anton Mikhailov, Apache-2.0), for
 /// `t` in 0..=1: dark blue through green and yellow to dark red.
+#[must_use]
 pub fn turbo(t: f32) -> [f32; 3] {
     let t = t.clamp(0.0, 1.0) as f64;
     let (t2, t3, t4, t5) = (t * t, t * t * t, t.powi(4), t.powi(5));
@@ -16,6 +17,7 @@ pub fn turbo(t: f32) -> [f32; 3] {
 }
 
 /// A diverging map for signed values in -1..=1: blue (negative), white (zero), red (positive).
+#[must_use]
 pub fn diverging(t: f32) -> [f32; 3] {
     let t = t.clamp(-1.0, 1.0);
     if t < 0.0 {

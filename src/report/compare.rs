@@ -39,6 +39,7 @@ pub struct CompareReport {
 
 impl CompareReport {
     /// The printed table.
+    #[must_use]
     pub fn table(&self) -> String {
         let mut out = String::new();
         let frame = self
@@ -103,12 +104,14 @@ impl CompareReport {
         out
     }
 
+    #[must_use]
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).unwrap_or_default()
     }
 }
 
 /// One row per (frame, mode) of a sweep over frames.
+#[must_use]
 pub fn csv(reports: &[CompareReport]) -> String {
     let mut out = String::from(
         "frame,mode,normals,rmse,psnr_db,max_abs,share_over_threshold,flip_mean,vertex_max,vertex_mean,vertex_rms,normal_max_deg,normal_mean_deg\n",

@@ -79,6 +79,7 @@ pub fn image_metrics(
 }
 
 /// The mean FLIP error of `test` against `reference` (same sizes).
+#[must_use]
 pub fn flip_mean(reference: &image::RgbImage, test: &image::RgbImage) -> f64 {
     if reference == test {
         return 0.0;
@@ -92,6 +93,7 @@ pub fn flip_mean(reference: &image::RgbImage, test: &image::RgbImage) -> f64 {
 
 /// Each pixel's largest channel difference as a turbo heatmap, scaled so that `scale` (0..255)
 /// is the hottest colour.
+#[must_use]
 pub fn abs_diff_heatmap(
     reference: &image::RgbImage,
     test: &image::RgbImage,
@@ -112,6 +114,7 @@ pub fn abs_diff_heatmap(
 
 /// The signed difference of luma (test − reference): red where the test is brighter, blue where
 /// it is darker, white where equal; ±`scale` (0..255) saturates.
+#[must_use]
 pub fn signed_diff_heatmap(
     reference: &image::RgbImage,
     test: &image::RgbImage,
@@ -142,6 +145,7 @@ pub struct VertexMetrics {
 }
 
 /// Per-vertex position errors (fractions of `diagonal`) and the summary of `test` against `exact`.
+#[must_use]
 pub fn vertex_metrics(
     test: &[SurfaceVertex],
     exact: &[SurfaceVertex],

@@ -86,6 +86,7 @@ pub struct Environment {
 
 impl Environment {
     /// This machine, for `device` and `driver` as the context reports them.
+    #[must_use]
     pub fn here(device: String, driver: String, timestamps: String) -> Self {
         let cpu = std::fs::read_to_string("/proc/cpuinfo")
             .ok()
@@ -123,6 +124,7 @@ pub struct ModeSummary {
 }
 
 impl ModeSummary {
+    #[must_use]
     pub fn phase(&self, name: &str) -> Stats {
         self.phases
             .iter()
@@ -170,6 +172,7 @@ pub struct MemoryUse {
 
 impl MemoryUse {
     /// Growth from the end of the warm-up to the last frame, in per cent.
+    #[must_use]
     pub fn growth_percent(&self) -> f64 {
         (self.end_kib as f64 / self.after_warmup_kib.max(1) as f64 - 1.0) * 100.0
     }
@@ -184,6 +187,7 @@ pub struct SkippedMode {
 
 impl Profile {
     /// Summarises `samples` of `mode_names`.
+    #[must_use]
     pub fn summarise(mode_names: &[String], samples: &[Sample]) -> Vec<ModeSummary> {
         mode_names
             .iter()
@@ -239,6 +243,7 @@ impl Profile {
     }
 
     /// The printed summary.
+    #[must_use]
     pub fn table(&self) -> String {
         let mut out = String::new();
         let e = &self.environment;
@@ -323,6 +328,7 @@ impl Profile {
     }
 
     /// One row per frame and mode.
+    #[must_use]
     pub fn csv(&self) -> String {
         let mut out = String::from("frame,mode");
         for phase in PHASES {
@@ -349,6 +355,7 @@ impl Profile {
         out
     }
 
+    #[must_use]
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).unwrap_or_default()
     }
@@ -502,6 +509,7 @@ fn sweep_names(points: &[SweepPoint]) -> Vec<String> {
 }
 
 /// The printed sweep table (`-` for a mode skipped at that size).
+#[must_use]
 pub fn sweep_table(points: &[SweepPoint]) -> String {
     let mut out = String::from("median frame time, ms, against vertex count\n");
     let _ = write!(out, "{:>10}", "vertices");

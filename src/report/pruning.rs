@@ -55,6 +55,7 @@ pub struct PruningReport {
 }
 
 /// The standard deformations: (name, palette), all translation-only so that pruning shows.
+#[must_use]
 pub fn standard_deformations(lattice: &Lattice) -> Vec<(String, Palette)> {
     let rest = lattice.rest_positions();
     let center = lattice.center();
@@ -206,6 +207,7 @@ fn mode_name(mode: PruneMode) -> &'static str {
 
 impl PruningReport {
     /// The printed tables.
+    #[must_use]
     pub fn table(&self) -> String {
         use std::fmt::Write as _;
         let mut out = String::new();
@@ -270,6 +272,7 @@ impl PruningReport {
         out
     }
 
+    #[must_use]
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).unwrap_or_default()
     }

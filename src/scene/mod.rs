@@ -125,6 +125,7 @@ impl SkeletonSpec {
 }
 
 /// The built-in scene names and descriptions.
+#[must_use]
 pub fn builtin_list() -> Vec<(&'static str, &'static str)> {
     BUILTIN.iter().map(|(n, d, _)| (*n, *d)).collect()
 }
@@ -228,6 +229,7 @@ impl Scene {
     }
 
     /// The camera for an image of width/height `aspect`.
+    #[must_use]
     pub fn camera(&self, aspect: f32) -> Camera {
         let bounds = self.mesh.bounds();
         match self.camera {
@@ -255,6 +257,7 @@ impl Scene {
     }
 
     /// The floor and world box, drawn every frame.
+    #[must_use]
     pub fn furniture(&self) -> Overlay {
         let mut overlay = Overlay::default();
         if let Some(floor) = self.floor {

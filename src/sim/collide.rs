@@ -21,12 +21,14 @@ pub struct Plane {
 
 impl Plane {
     /// Signed distance: negative inside the wall.
+    #[must_use]
     pub fn distance(&self, p: DVec3) -> f64 {
         self.normal.dot(p) + self.offset
     }
 }
 
 /// The demo's world: a floor and four walls (no ceiling), `size` across, centred at the origin.
+#[must_use]
 pub fn world_planes(size: f64, restitution: f64, friction: f64) -> Vec<Plane> {
     let d = size / 2.0;
     [DVec3::Y, -DVec3::X, DVec3::X, -DVec3::Z, DVec3::Z]
@@ -75,6 +77,7 @@ pub struct Anvil {
 
 impl Anvil {
     /// Centre and velocity at `t` (held at the start before the drop).
+    #[must_use]
     pub fn motion(&self, t: f64) -> (DVec3, DVec3) {
         let fall = (self.start.y - self.half_extent.y - self.stop_bottom).max(0.0);
         let duration = (2.0 * fall / self.gravity.abs().max(1e-12)).sqrt();
@@ -91,6 +94,7 @@ impl Anvil {
 }
 
 /// Reflects velocity `v` of a CV touching a surface of normal `n` moving with `surface_velocity`.
+#[must_use]
 pub fn respond(
     v: DVec3,
     n: DVec3,

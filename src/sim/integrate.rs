@@ -39,6 +39,7 @@ impl Integrator {
         Integrator::Rk4,
     ];
 
+    #[must_use]
     pub fn name(self) -> &'static str {
         match self {
             Integrator::ExplicitEuler => "explicit-euler",
@@ -196,6 +197,7 @@ fn spectral_radius(m: [[f64; 2]; 2]) -> f64 {
 
 /// The largest stable step of `integrator` for a mode of angular frequency `omega` and
 /// damping rate `c` (0 when no step is stable).
+#[must_use]
 pub fn stable_step(integrator: Integrator, omega: f64, c: f64) -> f64 {
     if omega <= 0.0 {
         return f64::INFINITY;

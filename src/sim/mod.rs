@@ -208,11 +208,13 @@ impl Simulation {
     }
 
     /// The springs (muscles last).
+    #[must_use]
     pub fn springs(&self) -> &[Spring] {
         &self.springs
     }
 
     /// CV positions now.
+    #[must_use]
     pub fn positions(&self) -> &[DVec3] {
         &self.state.x
     }
@@ -223,16 +225,19 @@ impl Simulation {
     }
 
     /// Every meteor's state (inactive ones have not been thrown yet).
+    #[must_use]
     pub fn meteors(&self) -> &[MeteorState] {
         &self.meteors
     }
 
     /// The largest stable sub-step estimated for this lattice and integrator.
+    #[must_use]
     pub fn stable_step(&self) -> f64 {
         self.stable_step
     }
 
     /// Kinetic plus elastic energy (gravity excluded).
+    #[must_use]
     pub fn energy(&self) -> f64 {
         let kinetic: f64 = self
             .state
@@ -251,6 +256,7 @@ impl Simulation {
     }
 
     /// Total momentum Σ m·v.
+    #[must_use]
     pub fn momentum(&self) -> DVec3 {
         self.state
             .v

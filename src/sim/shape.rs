@@ -24,6 +24,7 @@ pub struct ShapeMatching {
 }
 
 impl ShapeMatching {
+    #[must_use]
     pub fn new(lattice: &Lattice, rest: &[DVec3], stiffness: f64) -> Self {
         let [nx, ny, nz] = lattice.dims;
         let mut cells = Vec::new();
@@ -89,6 +90,7 @@ impl ShapeMatching {
     }
 
     /// How many cells each CV belongs to (for the stability estimate).
+    #[must_use]
     pub fn cells_per_cv(&self, count: usize) -> Vec<usize> {
         let mut per = vec![0; count];
         for cell in &self.cells {
@@ -100,12 +102,14 @@ impl ShapeMatching {
     }
 
     /// The cells, eight CV indices each.
+    #[must_use]
     pub fn cells(&self) -> &[[usize; 8]] {
         &self.cells
     }
 }
 
 /// The rotation closest to `a`, iterated from `q`.
+#[must_use]
 pub fn extract_rotation(a: DMat3, mut q: DQuat, iterations: usize) -> DQuat {
     for _ in 0..iterations {
         let r = DMat3::from_quat(q);

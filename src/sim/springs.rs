@@ -28,6 +28,7 @@ pub struct Spring {
 impl Spring {
     /// The force on `a` (b gets the negation).
     #[inline]
+    #[must_use]
     pub fn force(&self, xa: DVec3, xb: DVec3, va: DVec3, vb: DVec3) -> DVec3 {
         let d = xa - xb;
         let length = d.length();
@@ -40,6 +41,7 @@ impl Spring {
     }
 
     /// Elastic energy ½ Ks (|d| − rest)².
+    #[must_use]
     pub fn energy(&self, xa: DVec3, xb: DVec3) -> f64 {
         let stretch = (xa - xb).length() - self.rest;
         0.5 * self.ks * stretch * stretch

@@ -17,6 +17,7 @@ pub struct Drag {
 }
 
 impl Drag {
+    #[must_use]
     pub fn new(cvs: Vec<usize>, ks: f64, keys: Vec<(f64, DVec3)>) -> Self {
         Self {
             cvs,
@@ -84,6 +85,7 @@ pub enum MuscleDrive {
 
 impl MuscleDrive {
     /// The activation at time `t`.
+    #[must_use]
     pub fn at(&self, t: f64) -> f64 {
         match self {
             MuscleDrive::Sine { frequency, phase } => {

@@ -102,17 +102,20 @@ impl LayeredRig {
         })
     }
 
+    #[must_use]
     pub fn bone_count(&self) -> usize {
         self.skeleton.bones.len()
     }
 
     /// The vertex's share of the lattice bone.
+    #[must_use]
     pub fn lattice_share(&self, vertex: usize) -> f64 {
         self.skin.vertices[vertex].weight_of(self.lattice_bone)
     }
 
     /// The other bones (palette index offset by `block`) and weights of a vertex: what the
     /// shaders' skin attributes hold. The lattice bone's slot is zeroed.
+    #[must_use]
     pub fn other_bones(&self, vertex: usize, block: usize) -> ([u32; 4], [f32; 4]) {
         let influences = &self.skin.vertices[vertex];
         let mut indices = [block as u32; 4];
@@ -129,6 +132,7 @@ impl LayeredRig {
     /// One palette row of combined weights per vertex, for pruning: `block` entries for the
     /// lattice part (the FFD weights, or the inner joints' weights, times the lattice share),
     /// then one per bone (the lattice bone's is zero: it acts through the lattice part).
+    #[must_use]
     pub fn combined_weights(
         &self,
         lattice: &Lattice,

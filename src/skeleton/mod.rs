@@ -93,6 +93,7 @@ impl Skeleton {
     }
 
     /// The bone called `name`.
+    #[must_use]
     pub fn find(&self, name: &str) -> Option<usize> {
         self.bones.iter().position(|b| b.name == name)
     }
@@ -135,11 +136,13 @@ impl Skeleton {
 
     /// Each bone's rotation relative to its parent at time `t`: held before the first key and
     /// after the last, spherically interpolated between keys.
+    #[must_use]
     pub fn local_rotations(&self, t: f64) -> Vec<DQuat> {
         self.keys.iter().map(|keys| sample(keys, t)).collect()
     }
 
     /// Each bone's world matrix (its head joint's frame) for `rotations`.
+    #[must_use]
     pub fn world_matrices(&self, rotations: &[DQuat]) -> Vec<DMat4> {
         let mut world: Vec<DMat4> = Vec::with_capacity(self.bones.len());
         for (bone, rotation) in self.bones.iter().zip(rotations) {
@@ -160,6 +163,7 @@ impl Skeleton {
     }
 
     /// Each bone's skinning matrix at time `t`: rest model space to posed model space.
+    #[must_use]
     pub fn skinning_matrices(&self, t: f64) -> Vec<DMat4> {
         self.world_matrices(&self.local_rotations(t))
             .iter()
@@ -169,6 +173,7 @@ impl Skeleton {
     }
 
     /// The posed head and tail of every bone at time `t` (for drawing the skeleton).
+    #[must_use]
     pub fn posed_segments(&self, t: f64) -> Vec<(DVec3, DVec3)> {
         self.skinning_matrices(t)
             .iter()
@@ -178,6 +183,7 @@ impl Skeleton {
     }
 
     /// The angle in radians of `bone`'s rotation relative to its parent at time `t`.
+    #[must_use]
     pub fn bend(&self, bone: usize, t: f64) -> f64 {
         let q = sample(&self.keys[bone], t);
         2.0 * q.w.abs().clamp(0.0, 1.0).acos()
@@ -226,6 +232,7 @@ pub struct Influences {
 
 impl Influences {
     /// The weight of `bone` (zero when it is not among the influences).
+    #[must_use]
     pub fn weight_of(&self, bone: usize) -> f64 {
         self.bones
             .iter()
@@ -313,6 +320,7 @@ impl SkinWeights {
 }
 
 /// The distance from `p` to the segment `a`–`b`.
+#[must_use]
 pub fn segment_distance(p: DVec3, a: DVec3, b: DVec3) -> f64 {
     let ab = b - a;
     let t = ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);

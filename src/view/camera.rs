@@ -36,6 +36,7 @@ pub struct Camera {
 impl Camera {
     /// Lander's camera exactly, in GL call order: translate (0, 4, -15), rotate 0 about z,
     /// 20 about x, 90 about y (points get the y rotation first).
+    #[must_use]
     pub fn demo() -> Self {
         let view = Mat4::from_translation(Vec3::new(0.0, 4.0, -15.0))
             * Mat4::from_rotation_z(0.0)
@@ -50,6 +51,7 @@ impl Camera {
     }
 
     /// A camera at `eye` looking at `target`.
+    #[must_use]
     pub fn look_at(eye: Vec3, target: Vec3, up: Vec3, fov_y_degrees: f32) -> Self {
         let view = glam::camera::rh::view::look_at_mat4(eye, target, up);
         let distance = (target - eye).length().max(1e-6);
@@ -62,6 +64,7 @@ impl Camera {
     }
 
     /// The demo's view direction, moved so that `bounds` fill the view at `aspect`.
+    #[must_use]
     pub fn fit(bounds: &Bounds, aspect: f32) -> Self {
         let fov_y = DEMO_FOV_Y_DEGREES.to_radians();
         let fov_x = 2.0 * ((fov_y * 0.5).tan() * aspect).atan();
@@ -176,6 +179,7 @@ impl Camera {
     /// The demo camera when it frames `points` well (all in view, filling at least
     /// [`DEMO_FILL`] of the frame one way and a sixth the other, so a flat model is not seen
     /// edge-on), else [`Camera::three_quarter`]. Returns the camera and whether it is the demo's.
+    #[must_use]
     pub fn auto(points: &[Vec3], aspect: f32) -> (Self, bool) {
         let demo = Self::demo();
         let clip = demo.projection(aspect) * demo.view;
@@ -203,6 +207,7 @@ impl Camera {
     }
 
     /// Vulkan perspective projection for an image of width/height `aspect`.
+    #[must_use]
     pub fn projection(&self, aspect: f32) -> Mat4 {
         glam::camera::rh::proj::vulkan::perspective(
             self.fov_y_degrees.to_radians(),
@@ -222,6 +227,7 @@ pub struct Light {
 
 impl Light {
     /// The demo's light: (0, 0.8, 0.3) normalised.
+    #[must_use]
     pub fn demo() -> Self {
         Self {
             direction_eye: DEMO_LIGHT.normalize(),
@@ -229,6 +235,7 @@ impl Light {
     }
 
     /// A light towards `direction` (eye space), normalised; `None` for a zero or non-finite one.
+    #[must_use]
     pub fn new(direction: Vec3) -> Option<Self> {
         let direction_eye = direction.try_normalize()?;
         Some(Self { direction_eye })

@@ -1,6 +1,10 @@
 //! Shared helpers for the integration tests: a validated Vulkan context, the test models, and
 //! golden-image comparison.
 #![allow(dead_code)]
+#![allow(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on the first unexpected error"
+)]
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
