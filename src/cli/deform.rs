@@ -227,8 +227,7 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
                         deform(&mut out)?;
                         times.push(started.elapsed().as_secs_f64());
                     }
-                    times.sort_by(f64::total_cmp);
-                    deform_seconds = times[times.len() / 2];
+                    deform_seconds = crate::report::stats::Stats::of(&times).median;
                 }
             }
             out.iter()

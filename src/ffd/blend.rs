@@ -146,13 +146,8 @@ impl DeformSettings {
                 self.blend
             )));
         }
-        if let BlendMode::Top { k, .. } = self.blend
-            && k != 4
-            && k != 8
-        {
-            return Err(Error::Invalid(format!(
-                "the GPU blends top4 or top8 (two attribute sets), not top{k}; `crusher deform --backend cpu` takes any K"
-            )));
+        if let BlendMode::Top { k, .. } = self.blend {
+            check_gpu_top_k(k)?;
         }
         Ok(())
     }
@@ -161,6 +156,20 @@ impl DeformSettings {
     #[must_use]
     pub fn draws_deformed_buffer(&self) -> bool {
         self.blend == BlendMode::Cpu || self.prepass || self.normals == NormalMode::Recompute
+    }
+}
+
+/// The K the GPU's top-K blends take: one or two sets of four attributes.
+pub const GPU_TOP_K: [usize; 2] = [4, 8];
+
+/// Refuses a top-K the GPU cannot blend (see [`GPU_TOP_K`]).
+pub fn check_gpu_top_k(k: usize) -> Result<()> {
+    if GPU_TOP_K.contains(&k) {
+        Ok(())
+    } else {
+        Err(Error::Invalid(format!(
+            "the GPU blends top4 or top8 (two attribute sets), not top{k}; `crusher deform --backend cpu` takes any K"
+        )))
     }
 }
 

@@ -126,23 +126,6 @@ impl FastDeformer {
         Ok(())
     }
 
-    /// Deforms positions only.
-    #[must_use]
-    pub fn deform_positions(&self, rest: &[Vec3]) -> Vec<Vec3> {
-        let surface: Vec<SurfaceVertex> = rest
-            .iter()
-            .map(|p| SurfaceVertex {
-                position: p.to_array(),
-                normal: [0.0, 0.0, 1.0],
-            })
-            .collect();
-        let mut out = vec![SurfaceVertex::default(); surface.len()];
-        out.par_chunks_mut(CHUNK)
-            .zip(surface.par_chunks(CHUNK))
-            .for_each(|(out, rest)| self.chunk(rest, KernelNormals::Keep, out));
-        out.iter().map(|v| Vec3::from(v.position)).collect()
-    }
-
     fn chunk(&self, rest: &[SurfaceVertex], normals: KernelNormals, out: &mut [SurfaceVertex]) {
         #[cfg(target_arch = "x86_64")]
         if self.wide {

@@ -79,6 +79,13 @@ pub struct Lattice {
     pub outside: OutsidePolicy,
 }
 
+/// (i, j, k) of CV `index` in a lattice of `dims`: the inverse of i + nx·(j + ny·k).
+#[must_use]
+pub fn cv_ijk(dims: [usize; 3], index: usize) -> [usize; 3] {
+    let [nx, ny, _] = dims;
+    [index % nx, (index / nx) % ny, index / (nx * ny)]
+}
+
 /// The smallest extent an axis may have, given the largest one: a flatter axis is widened to
 /// this, symmetrically about its centre.
 #[must_use]
@@ -207,8 +214,7 @@ impl Lattice {
     /// (i, j, k) of a CV index.
     #[must_use]
     pub fn ijk(&self, index: usize) -> [usize; 3] {
-        let [nx, ny, _] = self.dims;
-        [index % nx, (index / nx) % ny, index / (nx * ny)]
+        cv_ijk(self.dims, index)
     }
 
     /// The box in frame coordinates.

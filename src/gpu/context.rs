@@ -69,23 +69,16 @@ impl ValidationReport {
 #[derive(Debug, Clone, Copy)]
 pub struct Limits {
     pub max_image_dimension_2d: u32,
-    pub max_image_dimension_1d: u32,
     pub max_uniform_buffer_range: u32,
     pub max_storage_buffer_range: u32,
     pub max_vertex_input_attributes: u32,
-    pub max_vertex_input_bindings: u32,
-    pub max_push_constants_size: u32,
     pub max_compute_work_group_count_x: u32,
     pub max_compute_work_group_count_y: u32,
-    pub max_compute_work_group_invocations: u32,
     pub optimal_buffer_copy_row_pitch_alignment: u64,
-    pub min_uniform_buffer_offset_alignment: u64,
-    pub min_storage_buffer_offset_alignment: u64,
     pub color_sample_counts: vk::SampleCountFlags,
     pub depth_sample_counts: vk::SampleCountFlags,
     pub timestamp_period_ns: f32,
     pub timestamp_compute_and_graphics: bool,
-    pub line_width_range: [f32; 2],
     pub max_draw_indexed_index_value: u32,
 }
 
@@ -94,8 +87,6 @@ pub struct Limits {
 pub struct OptionalFeatures {
     pub pipeline_statistics_query: bool,
     pub vertex_pipeline_stores_and_atomics: bool,
-    pub fill_mode_non_solid: bool,
-    pub wide_lines: bool,
     pub large_points: bool,
     pub maintenance4: bool,
 }
@@ -430,30 +421,21 @@ impl PartialInstance {
         let l = &properties.limits;
         let limits = Limits {
             max_image_dimension_2d: l.max_image_dimension2_d,
-            max_image_dimension_1d: l.max_image_dimension1_d,
             max_uniform_buffer_range: l.max_uniform_buffer_range,
             max_storage_buffer_range: l.max_storage_buffer_range,
             max_vertex_input_attributes: l.max_vertex_input_attributes,
-            max_vertex_input_bindings: l.max_vertex_input_bindings,
-            max_push_constants_size: l.max_push_constants_size,
             max_compute_work_group_count_x: l.max_compute_work_group_count[0],
             max_compute_work_group_count_y: l.max_compute_work_group_count[1],
-            max_compute_work_group_invocations: l.max_compute_work_group_invocations,
             optimal_buffer_copy_row_pitch_alignment: l.optimal_buffer_copy_row_pitch_alignment,
-            min_uniform_buffer_offset_alignment: l.min_uniform_buffer_offset_alignment,
-            min_storage_buffer_offset_alignment: l.min_storage_buffer_offset_alignment,
             color_sample_counts: l.framebuffer_color_sample_counts,
             depth_sample_counts: l.framebuffer_depth_sample_counts,
             timestamp_period_ns: l.timestamp_period,
             timestamp_compute_and_graphics: l.timestamp_compute_and_graphics == vk::TRUE,
-            line_width_range: l.line_width_range,
             max_draw_indexed_index_value: l.max_draw_indexed_index_value,
         };
         let features = OptionalFeatures {
             pipeline_statistics_query: core.pipeline_statistics_query == vk::TRUE,
             vertex_pipeline_stores_and_atomics: core.vertex_pipeline_stores_and_atomics == vk::TRUE,
-            fill_mode_non_solid: core.fill_mode_non_solid == vk::TRUE,
-            wide_lines: core.wide_lines == vk::TRUE,
             large_points: core.large_points == vk::TRUE,
             maintenance4: features13.maintenance4 == vk::TRUE,
         };
@@ -491,8 +473,7 @@ impl PartialInstance {
         let core = vk::PhysicalDeviceFeatures::default()
             .pipeline_statistics_query(optional.pipeline_statistics_query)
             .vertex_pipeline_stores_and_atomics(optional.vertex_pipeline_stores_and_atomics)
-            .fill_mode_non_solid(optional.fill_mode_non_solid)
-            .wide_lines(optional.wide_lines)
+            // Control vertices are drawn as points wider than one pixel.
             .large_points(optional.large_points);
         let mut features13 = vk::PhysicalDeviceVulkan13Features::default()
             .dynamic_rendering(true)

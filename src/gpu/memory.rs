@@ -42,16 +42,6 @@ impl BufferDesc {
             location: MemoryLocation::GpuToCpu,
         }
     }
-
-    /// A buffer only the GPU touches.
-    #[must_use]
-    pub fn new_gpu_only(size: u64, usage: vk::BufferUsageFlags) -> Self {
-        Self {
-            size,
-            usage,
-            location: MemoryLocation::GpuOnly,
-        }
-    }
 }
 
 /// A buffer and its memory.

@@ -39,11 +39,15 @@ pub struct BlendPlan {
 }
 
 impl BlendPlan {
-    /// The plan for drawing `draw`.
+    /// The plan for drawing `draw` on a device that can (`vertex_stores`) or cannot write
+    /// storage buffers from the vertex stage (`vertexPipelineStoresAndAtomics`). Capture
+    /// writes the deformed surface from the vertex shader; without that feature it deforms in
+    /// the pre-pass instead and reads back the pre-pass's output, which is what is drawn.
     #[must_use]
-    pub fn of(draw: &DeformDraw) -> Self {
+    pub fn of(draw: &DeformDraw, vertex_stores: bool) -> Self {
         let settings: DeformSettings = draw.settings;
-        let draws_deformed_buffer = settings.draws_deformed_buffer();
+        let capture_in_prepass = settings.capture && !vertex_stores;
+        let draws_deformed_buffer = settings.draws_deformed_buffer() || capture_in_prepass;
         Self {
             key: BlendKey {
                 mode: settings.blend,
@@ -84,7 +88,8 @@ impl Renderer {
         cmd: vk::CommandBuffer,
         draw: &mut DeformDraw,
     ) -> Result<PreparedDeform> {
-        let plan = BlendPlan::of(draw);
+        let vertex_stores = self.ctx.info.features.vertex_pipeline_stores_and_atomics;
+        let plan = BlendPlan::of(draw, vertex_stores);
         let layouts = self.layouts.mesh();
         let mesh = &mut *draw.mesh;
         let palette_storage = mesh.palette_storage;

@@ -500,11 +500,7 @@ impl DeformableMesh {
             BlendMode::Top { k, .. } => k,
             _ => 4,
         };
-        if k != 4 && k != 8 {
-            return Err(Error::Invalid(format!(
-                "the GPU blends top4 or top8 (two attribute sets), not top{k}; the CPU deformer takes any K"
-            )));
-        }
+        crate::ffd::blend::check_gpu_top_k(k)?;
         // The pruned weights live in the source (the CPU references read them too).
         let (pruned, packed) = self.source.packed(mode)?.clone();
         let mut words: Vec<u32> = Vec::with_capacity(pruned.vertex_count() * 2 * k);

@@ -8,3 +8,4 @@ pub mod influence;
 pub mod metrics;
 pub mod profile;
 pub mod pruning;
+pub mod stats;

@@ -183,7 +183,7 @@ impl CvSelector {
     pub fn resolve(&self, field: &str, dims: [usize; 3]) -> Result<Vec<usize>> {
         let [nx, ny, nz] = dims;
         let count = nx * ny * nz;
-        let ijk = |index: usize| [index % nx, (index / nx) % ny, index / (nx * ny)];
+        let ijk = |index: usize| crate::ffd::lattice::cv_ijk(dims, index);
         let chosen: Vec<usize> = match self {
             CvSelector::List(list) => {
                 if let Some(bad) = list.iter().find(|&&c| c >= count) {
