@@ -9,18 +9,11 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use common::run_cli as run;
 use crusher::cli::Session;
 use crusher::scene::Scene;
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("crusher-any-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 fn png(path: &Path) -> image::RgbImage {
     image::open(path).unwrap().into_rgb8()
@@ -31,7 +24,7 @@ fn the_lander_scene_plays_from_an_empty_folder() {
     if common::gpu().is_none() {
         return;
     }
-    let dir = temp_dir("empty-cwd");
+    let dir = common::temp_dir("any", "empty-cwd");
     let output = common::crusher_command()
         .current_dir(&dir)
         .env_remove("CRUSHER_MODEL_PATH")
@@ -49,14 +42,14 @@ fn the_lander_scene_plays_from_an_empty_folder() {
 
 #[test]
 fn scene_models_are_found_beside_the_scene_then_on_the_model_path_then_built_in() {
-    let dir = temp_dir("lookup");
+    let dir = common::temp_dir("any", "lookup");
     let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/models");
     std::fs::copy(models.join("teapot.obj"), dir.join("pot.obj")).unwrap();
     let scene = |model: &str| format!("model = \"{model}\"\n[simulation]\nenabled = false\n");
     std::fs::write(dir.join("beside.toml"), scene("pot.obj")).unwrap();
     std::fs::write(dir.join("on-path.toml"), scene("spot.obj")).unwrap();
     std::fs::write(dir.join("builtin.toml"), scene("lander-car.obj")).unwrap();
-    let elsewhere = temp_dir("lookup-cwd");
+    let elsewhere = common::temp_dir("any", "lookup-cwd");
     // The binary, so that CRUSHER_MODEL_PATH is set for that process only.
     let render_scene = |scene: &str, model_path: Option<&Path>| {
         let mut command = common::crusher_command();
@@ -182,7 +175,7 @@ fn the_default_camera_frames_flat_and_long_models_on_every_axis() {
     let Some(ctx) = common::gpu() else { return };
     {
         let session = Session::with_context(ctx.clone());
-        let dir = temp_dir("framing");
+        let dir = common::temp_dir("any", "framing");
         let mut cases = Vec::new();
         for axis in 0..3 {
             for flip in [false, true] {
@@ -293,7 +286,7 @@ fn model_replaces_the_scene_model_on_the_four_scene_commands() {
     let beetle = beetle.to_str().unwrap();
     {
         let session = Session::with_context(ctx.clone());
-        let dir = temp_dir("four");
+        let dir = common::temp_dir("any", "four");
         let out = |name: &str| dir.join(name).to_str().unwrap().to_string();
         let small = ["--size", "96x72"];
         let mut commands: Vec<Vec<String>> = vec![
@@ -374,7 +367,7 @@ fn model_replaces_the_scene_model_on_the_four_scene_commands() {
     }
     common::finish_clean(ctx);
     // The binary says how it fitted the model.
-    let dir = temp_dir("scale");
+    let dir = common::temp_dir("any", "scale");
     let cow = common::test_model("spot.obj");
     let output = common::crusher_command()
         .args(["render", "--scene", "lander", "--model"])
@@ -396,7 +389,7 @@ fn debug_views_work_on_scenes() {
     let Some(ctx) = common::gpu() else { return };
     {
         let session = Session::with_context(ctx.clone());
-        let dir = temp_dir("views");
+        let dir = common::temp_dir("any", "views");
         let mut images = Vec::new();
         for view in ["toon", "normals", "influence", "lattice"] {
             let out = dir.join(format!("{view}.png"));
@@ -463,7 +456,7 @@ fn vertices_means_at_least_that_many() {
             .collect();
         // Just past one level: the next level is the smallest that reaches it.
         let target = counts[1] + 1;
-        let dir = temp_dir("vertices");
+        let dir = common::temp_dir("any", "vertices");
         run(
             &session,
             &[

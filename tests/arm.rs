@@ -201,10 +201,11 @@ fn joints_mode_draws_a_smooth_approximation_and_its_golden() {
         player.advance(55).unwrap();
         let output = player.render(false).unwrap();
         let rgb = image::DynamicImage::ImageRgba8(output.image).into_rgb8();
+        // Like the other arm frames: one smooth body, its outline and one band edge.
         common::assert_golden(
             "scene-arm-joints-0055-160x120",
             &rgb,
-            common::GOLDEN_TOLERANCE,
+            common::Tolerance::new(24, 0.005),
         );
         // Close to the per-vertex FFD, but not equal: the lattice only moves eight joints.
         let joints = player.cpu_surface(&player.settings.clone()).unwrap();

@@ -10,29 +10,16 @@ mod common;
 
 use common::run_cli as run;
 
-use std::path::{Path, PathBuf};
-
 use crusher::cli::Session;
 use crusher::player::{Player, PlayerOverrides};
 use crusher::scene::Scene;
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("crusher-compare-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
 
 #[test]
 fn scene_compare_writes_every_output() {
     let Some(ctx) = common::gpu() else { return };
     {
         let session = Session::with_context(ctx.clone());
-        let dir = temp_dir("scene");
+        let dir = common::temp_dir("compare", "scene");
         run(
             &session,
             &[
@@ -63,7 +50,7 @@ fn scene_compare_writes_every_output() {
         }
         let montage = image::open(dir.join("montage.png")).unwrap();
         assert!(montage.width() == 800 && montage.height() > 3 * 150);
-        let metrics = json(&dir.join("metrics.json"));
+        let metrics = common::json(&dir.join("metrics.json"));
         let modes = metrics["modes"].as_array().unwrap();
         assert_eq!(modes.len(), 4);
         assert!(
@@ -75,7 +62,7 @@ fn scene_compare_writes_every_output() {
         assert!(vertex(2) < 1e-5 && vertex(3) < 1e-5, "full64 and exact are");
         assert!(modes[3]["image"]["rmse"].as_f64().unwrap() > 0.0);
         // A sweep over frames writes CSV and a chart.
-        let sweep = temp_dir("sweep");
+        let sweep = common::temp_dir("compare", "sweep");
         run(
             &session,
             &[
@@ -102,7 +89,10 @@ fn scene_compare_writes_every_output() {
         assert!(csv.lines().skip(1).all(|l| l.split(',').count() == 13));
         image::open(sweep.join("error-over-time.png")).unwrap();
         assert_eq!(
-            json(&sweep.join("metrics.json")).as_array().unwrap().len(),
+            common::json(&sweep.join("metrics.json"))
+                .as_array()
+                .unwrap()
+                .len(),
             4
         );
     }
@@ -115,7 +105,7 @@ fn image_compare_of_identical_images_is_zero_and_sizes_must_match() {
         validate: true,
         device: None,
     });
-    let dir = temp_dir("images");
+    let dir = common::temp_dir("compare", "images");
     let a = dir.join("a.png");
     let b = dir.join("b.png");
     let small = dir.join("small.png");
@@ -137,7 +127,7 @@ fn image_compare_of_identical_images_is_zero_and_sizes_must_match() {
         ],
     )
     .unwrap();
-    let m = &json(&out.join("metrics.json"))["modes"][0]["image"];
+    let m = &common::json(&out.join("metrics.json"))["modes"][0]["image"];
     assert_eq!(m["rmse"], 0.0);
     assert!(m["psnr_db"].is_null(), "infinite PSNR is written as null");
     assert_eq!(m["flip_mean"], 0.0);

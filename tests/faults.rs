@@ -10,17 +10,10 @@ mod common;
 
 use common::run_cli as run;
 
-use std::path::PathBuf;
 use std::sync::Arc;
 
 use crusher::cli::Session;
 use crusher::gpu::{Context, ContextDesc, FaultPlan};
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("crusher-faults-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
 
 /// A validated context that injects `plan`, or `None` where the GPU tests skip.
 fn faulty_gpu(plan: &str) -> Option<Arc<Context>> {
@@ -46,7 +39,7 @@ fn injected_faults_are_clean_errors_and_teardown_stays_clean() {
     ];
     for (plan, expected) in cases {
         let Some(ctx) = faulty_gpu(plan) else { return };
-        let dir = temp_dir(&plan.replace(':', "-"));
+        let dir = common::temp_path("faults", &plan.replace(':', "-"));
         let out = dir.join("taxi.png");
         {
             let session = Session::with_context(ctx.clone());
@@ -79,7 +72,7 @@ fn a_loss_mid_animation_keeps_finished_frames_whole_and_writes_no_gif() {
     if common::gpu().is_none() {
         return;
     }
-    let out = temp_dir("animate");
+    let out = common::temp_path("faults", "animate");
     let output = common::crusher_command()
         .env("CRUSHER_INJECT_FAULT", "submit:4")
         .args([

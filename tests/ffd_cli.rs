@@ -15,12 +15,6 @@ use crusher::ffd::file::LatticeFile;
 use crusher::ffd::{NormalMode, deform_reference};
 use glam::DVec3;
 
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("crusher-ffd-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 fn run(args: &[&str]) -> crusher::Result<()> {
     let mut argv = vec!["crusher"];
     argv.extend_from_slice(args);
@@ -96,7 +90,7 @@ fn vn_lines(text: &str) -> Vec<DVec3> {
 #[test]
 fn deform_reproduces_the_exact_bezier_deformation_in_file_order() {
     let car = common::test_model("lander-car.obj");
-    let dir = temp_dir("exact");
+    let dir = common::temp_dir("ffd", "exact");
     let lattice_path = random_lattice_file(&dir);
     let input = std::fs::read_to_string(&car).unwrap();
     let rest = v_lines(&input);
@@ -159,7 +153,7 @@ fn deform_reproduces_the_exact_bezier_deformation_in_file_order() {
 #[test]
 fn deform_writes_jacobian_normals_and_pruned_modes_differ_from_exact() {
     let car = common::test_model("lander-car.obj");
-    let dir = temp_dir("modes");
+    let dir = common::temp_dir("ffd", "modes");
     let lattice_path = random_lattice_file(&dir);
     let input = std::fs::read_to_string(&car).unwrap();
     let deform = |blend: &str, normals: &str| {
@@ -219,7 +213,7 @@ fn deform_writes_jacobian_normals_and_pruned_modes_differ_from_exact() {
 
 #[test]
 fn deform_handles_every_test_model() {
-    let dir = temp_dir("models");
+    let dir = common::temp_dir("ffd", "models");
     let lattice_path = random_lattice_file(&dir);
     for name in ["beetle.obj", "spot.obj", "teapot.obj"] {
         let model = common::test_model(name);
@@ -237,7 +231,31 @@ fn deform_handles_every_test_model() {
         let before = v_lines(&std::fs::read_to_string(&model).unwrap());
         let after = v_lines(&std::fs::read_to_string(&out).unwrap());
         assert_eq!(before.len(), after.len(), "{name}");
-        assert!(after.iter().all(|p| p.is_finite()));
+        // Every vertex where the f64 reference puts it (the default exact blend is the fast
+        // f32 deformer, written at OBJ precision).
+        let points: Vec<DVec3> = before.clone();
+        let (lattice, palette) = crusher::ffd::file::LatticeFile::load(&lattice_path)
+            .unwrap()
+            .resolve("random.json", &points)
+            .unwrap();
+        let normals = vec![DVec3::Z; points.len()];
+        let (expected, _) = crusher::ffd::deform_reference(
+            &lattice,
+            &palette,
+            &points,
+            &normals,
+            crusher::ffd::NormalMode::Rest,
+        )
+        .unwrap();
+        let worst = after
+            .iter()
+            .zip(&expected)
+            .map(|(a, e)| (*a - *e).length())
+            .fold(0.0, f64::max);
+        assert!(
+            worst < 1e-5 * lattice.diagonal(),
+            "{name}: {worst} from the reference"
+        );
         assert!(
             before
                 .iter()
@@ -251,7 +269,7 @@ fn deform_handles_every_test_model() {
 #[test]
 fn deform_rejects_bad_input_clearly() {
     let car = common::test_model("lander-car.obj");
-    let dir = temp_dir("bad");
+    let dir = common::temp_dir("ffd", "bad");
     let nan = dir.join("nan.json");
     std::fs::write(
         &nan,
@@ -376,7 +394,7 @@ fn deform_rejects_bad_input_clearly() {
 #[test]
 fn analyze_prints_the_pruning_table_for_the_lander_car() {
     let car = common::test_model("lander-car.obj");
-    let dir = temp_dir("analyze");
+    let dir = common::temp_dir("ffd", "analyze");
     run(&[
         "analyze",
         "--model",
@@ -409,7 +427,7 @@ fn analyze_prints_the_pruning_table_for_the_lander_car() {
 
 #[test]
 fn generate_writes_meshes_that_load_back_at_the_requested_size() {
-    let dir = temp_dir("generate");
+    let dir = common::temp_dir("ffd", "generate");
     let ellipsoid = dir.join("ellipsoid.obj");
     run(&[
         "generate",
@@ -443,9 +461,20 @@ fn generate_writes_meshes_that_load_back_at_the_requested_size() {
     ])
     .unwrap();
     let subdivided = crusher::assets::load_model(&dense).unwrap().mesh;
-    // Each level quadruples the triangles; the nearest level to 20k is chosen.
-    let ratio = subdivided.triangle_count() as f64 / original.triangle_count() as f64;
-    assert!([4.0, 16.0, 64.0].contains(&ratio), "{ratio}");
+    // The fewest levels (each quadruples the triangles) that give at least 20k vertices.
+    let levels = (1..=8)
+        .find(|&l| {
+            crusher::mesh::generate::subdivide(&original, l).triangle_count()
+                == subdivided.triangle_count()
+        })
+        .expect("a whole number of levels");
+    let vertices = |l| crusher::mesh::generate::subdivide(&original, l).vertex_count();
+    assert!(
+        vertices(levels) >= 20_000 && vertices(levels - 1) < 20_000,
+        "{levels} levels: {} vertices, one fewer {}",
+        vertices(levels),
+        vertices(levels - 1)
+    );
     let (a, b) = (original.bounds(), subdivided.bounds());
     assert!((a.min - b.min).length() < 1e-4 && (a.max - b.max).length() < 1e-4);
 

@@ -18,13 +18,8 @@ use crusher::render::{DeformableMesh, Renderer, TargetDesc, capture_with};
 use glam::{DQuat, DVec3, Vec3};
 
 fn random_palette(lattice: &Lattice, seed: u64, rigid_only: bool) -> Palette {
-    let mut state = seed;
-    let mut next = || {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((state >> 33) as f64 / (1u64 << 31) as f64) * 2.0 - 1.0
-    };
+    let mut random = common::Random::new(seed);
+    let mut next = || random.next();
     let scale = lattice.diagonal() * 0.05;
     let mut palette = Palette::identity(lattice);
     for t in &mut palette.transforms {

@@ -10,12 +10,6 @@ use std::path::{Path, PathBuf};
 
 use crusher::mesh::load_obj;
 
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("crusher-mesh-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 #[test]
 fn lander_car_loads_as_the_scene_notes_describe() {
     let path = common::test_model("lander-car.obj");
@@ -79,7 +73,7 @@ fn models_without_normals_get_unit_smooth_normals() {
 
 #[test]
 fn broken_files_give_errors_that_name_file_and_line() {
-    let dir = temp_dir("broken");
+    let dir = common::temp_dir("mesh", "broken");
     let write = |name: &str, text: &str| {
         let path = dir.join(name);
         std::fs::write(&path, text).unwrap();
@@ -129,7 +123,7 @@ fn broken_files_give_errors_that_name_file_and_line() {
 
 #[test]
 fn tobj_panic_input_is_an_error() {
-    let dir = temp_dir("mtl");
+    let dir = common::temp_dir("mesh", "mtl");
     std::fs::write(dir.join("m.mtl"), "newmtl a\nKa 1 0\n").unwrap();
     std::fs::write(
         dir.join("m.obj"),
@@ -142,7 +136,7 @@ fn tobj_panic_input_is_an_error() {
 
 #[test]
 fn short_faces_are_dropped_with_a_warning() {
-    let dir = temp_dir("short");
+    let dir = common::temp_dir("mesh", "short");
     let path = dir.join("s.obj");
     std::fs::write(&path, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2\nf 1 2 3\n").unwrap();
     let loaded = load_obj(&path).unwrap();

@@ -10,19 +10,7 @@ mod common;
 
 use common::run_cli as run;
 
-use std::path::{Path, PathBuf};
-
 use crusher::cli::Session;
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("crusher-profile-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
 
 const MODES: [&str; 7] = [
     "rest",
@@ -39,7 +27,7 @@ fn profile_writes_consistent_csv_json_and_chart() {
     let Some(ctx) = common::gpu() else { return };
     {
         let session = Session::with_context(ctx.clone());
-        let dir = temp_dir("all");
+        let dir = common::temp_path("profile", "all");
         let modes = MODES.join(",");
         run(
             &session,
@@ -95,7 +83,7 @@ fn profile_writes_consistent_csv_json_and_chart() {
         }
 
         // JSON: the same modes, medians between min and max, the environment named.
-        let profile = json(&dir.join("profile.json"));
+        let profile = common::json(&dir.join("profile.json"));
         assert_eq!(profile["scene"], "taxi-anvil");
         assert_eq!(profile["frames"], 3);
         assert_eq!(profile["width"], 160);
@@ -107,6 +95,13 @@ fn profile_writes_consistent_csv_json_and_chart() {
             );
         }
         let modes = profile["modes"].as_array().unwrap();
+        // The meshes each surface pass draws: the taxicab and the anvil.
+        let scene = crusher::scene::Scene::load("taxi-anvil").unwrap();
+        let (_, world) = scene.simulation.as_ref().unwrap();
+        let anvil =
+            crusher::mesh::generate::anvil(glam::Vec3::ZERO, world.anvils[0].half_extent.as_vec3());
+        let indices_per_vertex = (scene.mesh.indices.len() + anvil.indices.len()) as f64
+            / (scene.mesh.vertex_count() + anvil.vertex_count()) as f64;
         assert_eq!(modes.len(), MODES.len());
         for (m, name) in modes.iter().zip(MODES) {
             assert_eq!(m["mode"], name);
@@ -121,9 +116,13 @@ fn profile_writes_consistent_csv_json_and_chart() {
                 min <= median && median <= max,
                 "{name}: {min} {median} {max}"
             );
-            // Each unique vertex runs the vertex shader at least once per surface pass.
+            // Each unique vertex runs the vertex shader at least once per surface pass, and
+            // each index at most once (the post-transform cache only saves invocations).
             let per_vertex = m["invocations_per_vertex"].as_f64().unwrap();
-            assert!((1.0..3.0).contains(&per_vertex), "{name}: {per_vertex}");
+            assert!(
+                (1.0..=indices_per_vertex).contains(&per_vertex),
+                "{name}: {per_vertex} (at most {indices_per_vertex})"
+            );
         }
         let (before, after) = (
             profile["cache_before"].as_f64().unwrap(),
@@ -146,7 +145,7 @@ fn sweep_measures_each_vertex_count() {
     let Some(ctx) = common::gpu() else { return };
     {
         let session = Session::with_context(ctx.clone());
-        let dir = temp_dir("sweep");
+        let dir = common::temp_path("profile", "sweep");
         run(
             &session,
             &[
@@ -171,7 +170,7 @@ fn sweep_measures_each_vertex_count() {
             ],
         )
         .unwrap();
-        let sweep = json(&dir.join("sweep.json"));
+        let sweep = common::json(&dir.join("sweep.json"));
         let points = sweep.as_array().unwrap();
         assert_eq!(points.len(), 2);
         let counts: Vec<u64> = points
@@ -206,7 +205,7 @@ fn bad_options_fail_before_writing() {
             (&["--sweep-vertices", "100,0"], "--sweep-vertices 0"),
         ];
         for (i, (extra, needle)) in cases.iter().enumerate() {
-            let dir = temp_dir(&format!("bad-{i}"));
+            let dir = common::temp_path("profile", &format!("bad-{i}"));
             let mut args = vec![
                 "profile",
                 "--scene",
@@ -222,7 +221,7 @@ fn bad_options_fail_before_writing() {
             );
             assert!(!dir.exists(), "{extra:?} left {}", dir.display());
         }
-        let dir = temp_dir("no-scene");
+        let dir = common::temp_path("profile", "no-scene");
         let err = run(
             &session,
             &[
@@ -248,7 +247,7 @@ fn resident_memory_stays_flat_through_a_long_profile() {
     if common::gpu().is_none() {
         return;
     }
-    let dir = temp_dir("soak");
+    let dir = common::temp_path("profile", "soak");
     let output = common::crusher_command()
         .args([
             "-q",
@@ -269,7 +268,7 @@ fn resident_memory_stays_flat_through_a_long_profile() {
         .output()
         .unwrap();
     common::assert_clean_run(&output);
-    let profile = json(&dir.join("profile.json"));
+    let profile = common::json(&dir.join("profile.json"));
     let memory = &profile["memory"];
     let after_warmup = memory["after_warmup_kib"].as_f64().unwrap();
     let end = memory["end_kib"].as_f64().unwrap();

@@ -41,13 +41,19 @@ fn golden_taxi_and_lander_car_with_clean_validation() {
     {
         let session = Session::with_context(ctx.clone());
         let taxi = render_png(&session, "taxi", &["--size", "256x192"]);
-        common::assert_golden("taxi-256x192", &taxi, common::GOLDEN_TOLERANCE);
+        // Large flat bands: only silhouette and band-edge pixels move between Mesa versions.
+        common::assert_golden("taxi-256x192", &taxi, common::Tolerance::new(24, 0.005));
         let car_image = render_png(
             &session,
             "car",
             &["--model", car.to_str().unwrap(), "--size", "256x192"],
         );
-        common::assert_golden("lander-car-256x192", &car_image, common::GOLDEN_TOLERANCE);
+        // The open car drawn two-sided: its holes' edges count with the silhouette's.
+        common::assert_golden(
+            "lander-car-256x192",
+            &car_image,
+            common::Tolerance::new(24, 0.005),
+        );
         let demo = render_png(
             &session,
             "car-demo",
@@ -60,10 +66,11 @@ fn golden_taxi_and_lander_car_with_clean_validation() {
                 "demo",
             ],
         );
+        // The car small and partly off the top edge: few pixels, so a tighter share.
         common::assert_golden(
             "lander-car-demo-camera-256x192",
             &demo,
-            common::GOLDEN_TOLERANCE,
+            common::Tolerance::new(24, 0.003),
         );
     }
     common::finish_clean(ctx);
@@ -264,7 +271,8 @@ fn golden_flattened_roof_in_every_blend_mode() {
             common::assert_golden(
                 &format!("lander-car-flat-roof-{mode}-256x192"),
                 &image,
-                common::GOLDEN_TOLERANCE,
+                // The side view's band edges and, for pruned modes, the tears along the roof.
+                common::Tolerance::new(24, 0.005),
             );
             images.push((mode, image));
         }

@@ -8,24 +8,28 @@
 
 mod common;
 
-use std::path::PathBuf;
-
 use clap::Parser as _;
 use crusher::cli::{Cli, Session};
 use crusher::player::{Player, PlayerOverrides};
 use crusher::scene::Scene;
 
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("crusher-scenes-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 fn small() -> PlayerOverrides {
     PlayerOverrides {
         size: Some([160, 120]),
         ..PlayerOverrides::default()
+    }
+}
+
+/// How far a small scene frame may drift across Mesa versions, and why.
+fn scene_tolerance(name: &str) -> common::Tolerance {
+    match name {
+        // No outlines, a black background: only the car's edges and the thin lattice lines,
+        // whose rasterisation is exact; a tighter share.
+        "lander" => common::Tolerance::new(24, 0.003),
+        // Meteors and the anvil add silhouettes, and 2 px outlines are a large share of 160x120.
+        "meteor-storm" | "taxi-anvil" => common::Tolerance::new(24, 0.005),
+        // One smooth body: its outline and the biceps' band edge.
+        _ => common::Tolerance::new(24, 0.005),
     }
 }
 
@@ -49,7 +53,7 @@ fn golden_frames_of_every_builtin_scene() {
                 common::assert_golden(
                     &format!("scene-{name}-{k:04}-160x120"),
                     &rgb,
-                    common::GOLDEN_TOLERANCE,
+                    scene_tolerance(name),
                 );
             }
         }
@@ -93,7 +97,7 @@ fn output_does_not_depend_on_thread_counts() {
     if common::gpu().is_none() {
         return;
     }
-    let dir = temp_dir("threads");
+    let dir = common::temp_dir("scenes", "threads");
     let run = |threads: Option<&str>, name: &str| {
         let out = dir.join(name);
         let mut command = common::crusher_command();
@@ -134,7 +138,7 @@ fn output_does_not_depend_on_thread_counts() {
 fn animate_writes_frames_gif_and_lattices_that_deform_reads() {
     let Some(ctx) = common::gpu() else { return };
     {
-        let dir = temp_dir("animate");
+        let dir = common::temp_dir("scenes", "animate");
         let argv = [
             "crusher",
             "animate",
@@ -238,15 +242,62 @@ fn lander_drops_bounces_and_settles_like_the_original() {
 fn the_commented_example_scene_loads_and_runs() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/example.toml");
     let scene = Scene::load(path.to_str().unwrap()).unwrap();
+    let lattice = scene.lattice;
     let mut sim = scene.new_simulation().unwrap().unwrap();
+    let path = path.to_path_buf();
+    let cvs = |pick: &dyn Fn([usize; 3]) -> bool| -> Vec<usize> {
+        (0..lattice.cv_count())
+            .filter(|&c| pick(lattice.ijk(c)))
+            .collect()
+    };
+    let pinned = cvs(&|[_, j, k]| j == 0 && k == 0);
+    let dragged = cvs(&|[i, j, k]| (1..=2).contains(&i) && j == 3 && (1..=2).contains(&k));
+    let mean_y = |sim: &crusher::sim::Simulation, set: &[usize]| {
+        set.iter().map(|&c| sim.positions()[c].y).sum::<f64>() / set.len() as f64
+    };
+    // The pin holds the bottom back row still until 1.5 s (where the floor first put it: the
+    // lattice's bottom starts below the floor, and contacts beat pins).
+    sim.advance_to(0.1).unwrap();
+    let held: Vec<glam::DVec3> = pinned.iter().map(|&c| sim.positions()[c]).collect();
+    // The drag pulls the roof's middle down towards its target 1.8 below where it was
+    // (0.8..1.2 s), against the stiff lattice: lower than in the same scene without the drag.
+    sim.advance_to(1.2).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(
+        text.contains("ks = 30.0 "),
+        "the example's drag stiffness moved"
+    );
+    let undragged =
+        Scene::from_text("undragged", None, &text.replace("ks = 30.0 ", "ks = 1e-9 ")).unwrap();
+    let mut free = undragged.new_simulation().unwrap().unwrap();
+    free.advance_to(1.2).unwrap();
+    let sag = mean_y(&sim, &dragged) - mean_y(&free, &dragged);
+    // About 0.25 here: the lattice (ks 80 and shape matching) holds the roof up.
+    assert!(sag < -0.15, "the drag moved the roof by {sag}");
+    sim.advance_to(1.45).unwrap();
+    for (&c, held) in pinned.iter().zip(&held) {
+        assert!(
+            (sim.positions()[c] - *held).length() < 1e-9,
+            "CV {c} left its pin: at {} from {held}",
+            sim.positions()[c]
+        );
+    }
+    // The kick at 2 s adds 6 upwards to every CV.
+    sim.advance_to(1.99).unwrap();
+    let before = sim.state.v.iter().map(|v| v.y).sum::<f64>() / 64.0;
+    sim.advance_to(2.01).unwrap();
+    let after = sim.state.v.iter().map(|v| v.y).sum::<f64>() / 64.0;
+    assert!(
+        after - before > 4.0,
+        "the impulse changed vy by {}",
+        after - before
+    );
     sim.advance_to(4.0).unwrap();
-    assert!(sim.stats.steps > 0);
-    assert!(sim.positions().iter().all(|p| p.is_finite()));
 }
 
 #[test]
 fn scene_errors_name_the_field() {
-    let dir = temp_dir("errors");
+    let dir = common::temp_dir("scenes", "errors");
     let bad = [
         (
             "model = \"builtin:taxi\"\n[simulation]\nmass = -1.0\n",

@@ -76,10 +76,51 @@ pub struct Tolerance {
     pub fraction: f64,
 }
 
-pub const GOLDEN_TOLERANCE: Tolerance = Tolerance {
-    channel: 24,
-    fraction: 0.005,
-};
+impl Tolerance {
+    /// At most `fraction` of pixels differ by more than `channel` in any channel.
+    pub const fn new(channel: u8, fraction: f64) -> Self {
+        Self { channel, fraction }
+    }
+}
+
+/// A scratch path for test `name` of suite `suite`, unique to this process, with nothing
+/// there (for tests that check what a command leaves behind).
+pub fn temp_path(suite: &str, name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("crusher-{suite}-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// An empty scratch folder for test `name` of suite `suite`, unique to this process.
+pub fn temp_dir(suite: &str, name: &str) -> PathBuf {
+    let dir = temp_path(suite, name);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A JSON file, parsed.
+pub fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// A deterministic generator (a 64-bit LCG) of uniform values in -1..1, for random palettes
+/// that are the same on every run.
+pub struct Random(u64);
+
+impl Random {
+    pub fn new(seed: u64) -> Self {
+        Self(seed)
+    }
+
+    /// The next value in -1..1.
+    pub fn next(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 33) as f64 / (1u64 << 31) as f64) * 2.0 - 1.0
+    }
+}
 
 /// Compares `actual` with `tests/golden/NAME.png`. `CRUSHER_BLESS=1` (re)writes the reference;
 /// nothing else does. On failure, `NAME-actual.png` and `NAME-diff.png` are written beside it.
