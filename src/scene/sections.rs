@@ -17,9 +17,19 @@ use crate::skeleton::{Bone, BoneKey, Skeleton, SkinWeights, euler_degrees};
 use crate::view::{Light, Style, ViewMode};
 use crate::{Error, Result};
 
-/// An error from a domain check, renamed to this scene file (`source`).
+/// An error from a check, named for this scene file (`source`): a section's own field
+/// (`event[3].mass`), or a field of the simulation's config or the skeleton, which those
+/// modules name neutrally (`ks`, `bone.upper`) and the file calls `simulation.ks` and
+/// `skeleton.bone.upper`.
 pub(super) fn named(source: &str) -> impl Fn(Error) -> Error + '_ {
     move |e| match e {
+        Error::Field {
+            source_name,
+            field,
+            reason,
+        } if source_name == "simulation" || source_name == "skeleton" => {
+            Error::field(source, format!("{source_name}.{field}"), reason)
+        }
         Error::Field { field, reason, .. } => Error::field(source, field, reason),
         other => other,
     }
@@ -284,15 +294,30 @@ pub(super) fn skeleton_of(section: &file::SkeletonSection) -> Result<SkeletonSpe
             format!("no bone `{}`", section.lattice_bone),
         )
     })?;
+    if !(2..=layer::MAX_JOINTS).contains(&section.joints) {
+        return Err(Error::field(
+            "scene",
+            "skeleton.joints",
+            format!("{}: use 2 to {} joints", section.joints, layer::MAX_JOINTS),
+        ));
+    }
     let longest = skeleton
         .bones
         .iter()
         .map(|b| (b.tail - b.head).length())
         .fold(0.0, f64::max);
+    let blend = section.blend.unwrap_or(0.1 * longest);
+    if !(blend.is_finite() && blend > 0.0) {
+        return Err(Error::field(
+            "scene",
+            "skeleton.blend",
+            format!("{blend} must be a positive distance"),
+        ));
+    }
     Ok(SkeletonSpec {
         skeleton,
         lattice_bone,
-        blend: section.blend.unwrap_or(0.1 * longest),
+        blend,
         joints: section.joints,
         draw: section.draw,
     })

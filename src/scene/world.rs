@@ -34,6 +34,9 @@ pub(super) fn simulation_of(
     if file.simulation.proxies > 0 {
         world.proxies = Some(proxies(lattice, mesh, file.simulation.proxies));
     }
+    // What only a running lattice knows (its stiffness against its mass), checked now, so
+    // the error names this file rather than surfacing when the scene is played.
+    sim::Simulation::new(lattice, config.clone(), world.clone())?;
     Ok((config, world))
 }
 
@@ -129,14 +132,25 @@ fn add_events(
                 if !(m.radius.is_finite() && m.radius > 0.0) {
                     return Err(Error::field("scene", field("radius"), "must be positive"));
                 }
-                world.meteors.push(Meteor {
+                let meteor = Meteor {
                     spawn_time: m.time,
                     start: DVec3::from(m.position),
                     velocity: DVec3::from(m.velocity),
                     radius: m.radius,
                     mass: m.mass.unwrap_or_else(|| rock_mass(m.radius, 1.0)),
                     restitution: m.restitution,
-                });
+                };
+                if !(meteor.mass.is_finite() && meteor.mass > 0.0) {
+                    return Err(Error::field("scene", field("mass"), "must be positive"));
+                }
+                if !(meteor.start.is_finite() && meteor.velocity.is_finite()) {
+                    return Err(Error::field(
+                        "scene",
+                        field("position"),
+                        "position and velocity must be finite",
+                    ));
+                }
+                world.meteors.push(meteor);
             }
             Event::Storm(storm) => {
                 if storm.radius[0] <= 0.0
@@ -149,7 +163,15 @@ fn add_events(
                         "needs 0 < min <= max and start <= end",
                     ));
                 }
-                world.meteors.extend(storm_meteors(storm));
+                let meteors = storm_meteors(storm);
+                if !meteors.iter().all(Meteor::is_valid) {
+                    return Err(Error::field(
+                        "scene",
+                        field("density"),
+                        "the storm's meteors need positive, finite sizes, speeds and density",
+                    ));
+                }
+                world.meteors.extend(meteors);
             }
             Event::Anvil(a) => {
                 let half = DVec3::from(a.size) * 0.5;
@@ -237,13 +259,30 @@ fn muscles_of(
                 ));
             }
         };
-        muscles.push(Muscle {
+        if let MuscleDrive::Sine { frequency, phase } = drive
+            && !(frequency.is_finite() && frequency >= 0.0 && phase.is_finite())
+        {
+            return Err(Error::field(
+                "scene",
+                field("frequency"),
+                "frequency and phase must be finite, the frequency not negative",
+            ));
+        }
+        let muscle = Muscle {
             pairs,
             amplitude: m.amplitude,
             drive,
             ks: m.ks,
             kd: m.kd,
-        });
+        };
+        if !muscle.has_valid_strength() {
+            return Err(Error::field(
+                "scene",
+                field("amplitude"),
+                "amplitude must be within -1..1 (exclusive), ks and kd finite and not negative",
+            ));
+        }
+        muscles.push(muscle);
     }
     Ok(muscles)
 }

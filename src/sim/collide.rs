@@ -54,6 +54,14 @@ pub struct Meteor {
     pub restitution: f64,
 }
 
+impl Meteor {
+    /// A positive radius and mass, and finite motion.
+    #[must_use]
+    pub fn is_valid(&self) -> bool {
+        self.radius > 0.0 && self.mass > 0.0 && self.start.is_finite() && self.velocity.is_finite()
+    }
+}
+
 /// A meteor in flight.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MeteorState {

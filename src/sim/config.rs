@@ -72,30 +72,27 @@ pub struct SimConfig {
 }
 
 impl SimConfig {
-    /// Checks every number, naming the scene field.
+    /// Checks every number, naming the config's field (source `simulation`; a scene file
+    /// calls it `simulation.FIELD`).
     pub fn validate(&self) -> Result<()> {
-        check_positive("simulation.mass", self.mass)?;
-        check_positive("simulation.max_step", self.max_step)?;
+        check_positive("mass", self.mass)?;
+        check_positive("max_step", self.max_step)?;
         for (name, value) in [
-            ("simulation.ks", self.ks),
-            ("simulation.kd", self.kd),
-            ("simulation.damping", self.damping),
-            ("simulation.shape_matching", self.shape_matching),
+            ("ks", self.ks),
+            ("kd", self.kd),
+            ("damping", self.damping),
+            ("shape_matching", self.shape_matching),
         ] {
             if !value.is_finite() || value < 0.0 {
                 return Err(Error::field(
-                    "scene",
+                    "simulation",
                     name,
                     format!("{value} must be finite and not negative"),
                 ));
             }
         }
         if !self.gravity.is_finite() {
-            return Err(Error::field(
-                "scene",
-                "simulation.gravity",
-                "must be finite",
-            ));
+            return Err(Error::field("simulation", "gravity", "must be finite"));
         }
         if let Some(p) = self.plasticity
             && !(p.yield_strain.is_finite()
@@ -104,29 +101,25 @@ impl SimConfig {
                 && p.creep >= 0.0)
         {
             return Err(Error::field(
-                "scene",
-                "simulation.plasticity",
+                "simulation",
+                "plasticity",
                 "yield_strain and creep must be finite and not negative",
             ));
         }
         if self.substeps == Some(0) {
-            return Err(Error::field(
-                "scene",
-                "simulation.substeps",
-                "must be at least 1",
-            ));
+            return Err(Error::field("simulation", "substeps", "must be at least 1"));
         }
         if self.substeps.is_some_and(|n| n > MAX_SUBSTEPS_PER_FRAME) {
             return Err(Error::field(
-                "scene",
-                "simulation.substeps",
+                "simulation",
+                "substeps",
                 format!("must be at most {MAX_SUBSTEPS_PER_FRAME}"),
             ));
         }
         if 1.0 / self.max_step > MAX_STEPS_PER_SECOND {
             return Err(Error::field(
-                "scene",
-                "simulation.max_step",
+                "simulation",
+                "max_step",
                 format!(
                     "{} s is shorter than the shortest step crusher takes ({} s)",
                     self.max_step,
@@ -164,7 +157,7 @@ pub(super) fn check_positive(field: &str, value: f64) -> Result<()> {
         Ok(())
     } else {
         Err(Error::field(
-            "scene",
+            "simulation",
             field,
             format!("{value} must be a positive number"),
         ))

@@ -72,46 +72,40 @@ pub struct Simulation {
 }
 
 impl Simulation {
-    /// A lattice at rest, ready to run.
+    /// A lattice at rest, ready to run. The config and world are checked here with neutral
+    /// errors (a scene file checks its own sections first, naming their fields, and then
+    /// builds one of these to check what only the running lattice knows, like its stiffness).
     pub fn new(lattice: &Lattice, config: SimConfig, mut world: World) -> Result<Self> {
         config.validate()?;
         let rest = lattice.rest_positions();
         let n = rest.len();
-        let check_cvs = |what: &str, cvs: &[usize]| -> Result<()> {
+        let check_cvs = |what: String, cvs: &[usize]| -> Result<()> {
             match cvs.iter().find(|&&c| c >= n) {
-                Some(c) => Err(Error::field(
-                    "scene",
-                    what,
-                    format!("CV {c} does not exist (the lattice has {n})"),
-                )),
+                Some(c) => Err(Error::Invalid(format!(
+                    "{what}: CV {c} does not exist (the lattice has {n})"
+                ))),
                 None => Ok(()),
             }
         };
-        for drag in &world.drags {
-            check_cvs("events.drag.cvs", &drag.cvs)?;
+        for (i, drag) in world.drags.iter().enumerate() {
+            check_cvs(format!("drag {i}"), &drag.cvs)?;
         }
-        for impulse in &world.impulses {
-            check_cvs("events.impulse.cvs", &impulse.cvs)?;
+        for (i, impulse) in world.impulses.iter().enumerate() {
+            check_cvs(format!("impulse {i}"), &impulse.cvs)?;
         }
-        for pin in &world.pins {
-            check_cvs("events.pin.cvs", &pin.cvs)?;
+        for (i, pin) in world.pins.iter().enumerate() {
+            check_cvs(format!("pin {i}"), &pin.cvs)?;
         }
-        for meteor in &world.meteors {
-            if !(meteor.radius > 0.0
-                && meteor.mass > 0.0
-                && meteor.start.is_finite()
-                && meteor.velocity.is_finite())
-            {
-                return Err(Error::field(
-                    "scene",
-                    "events.meteor",
-                    "needs a positive radius and mass and finite motion",
-                ));
+        for (i, meteor) in world.meteors.iter().enumerate() {
+            if !meteor.is_valid() {
+                return Err(Error::Invalid(format!(
+                    "meteor {i} needs a positive radius and mass and finite motion"
+                )));
             }
         }
         let mut springs = springs::build(lattice, config.topology, &rest, config.ks, config.kd)?;
         let mut muscle_springs = Vec::new();
-        for muscle in &world.muscles {
+        for (m, muscle) in world.muscles.iter().enumerate() {
             let drive_ok = match &muscle.drive {
                 MuscleDrive::Sine { frequency, phase } => {
                     frequency.is_finite() && *frequency >= 0.0 && phase.is_finite()
@@ -123,23 +117,14 @@ impl Simulation {
                             .all(|k| k.0.is_finite() && (-1.0..=1.0).contains(&k.1))
                 }
             };
-            // |amplitude| < 1 keeps every rest length positive for activations in -1..=1.
-            let finite_non_negative = |value: f64| value.is_finite() && value >= 0.0;
-            let valid = muscle.amplitude.is_finite()
-                && muscle.amplitude.abs() < 1.0
-                && finite_non_negative(muscle.ks)
-                && finite_non_negative(muscle.kd)
-                && drive_ok;
-            if !valid {
-                return Err(Error::field(
-                    "scene",
-                    "muscle",
-                    "amplitude must be within -1..1 (exclusive), ks and kd finite and not negative, and the drive finite",
-                ));
+            if !(muscle.has_valid_strength() && drive_ok) {
+                return Err(Error::Invalid(format!(
+                    "muscle {m}: amplitude must be within -1..1 (exclusive), ks and kd finite and not negative, and the drive finite"
+                )));
             }
             let mut indices = Vec::new();
             for &(a, b) in &muscle.pairs {
-                check_cvs("muscles.pairs", &[a, b])?;
+                check_cvs(format!("muscle {m}"), &[a, b])?;
                 let rest_length = (rest[a] - rest[b]).length();
                 springs.push(Spring {
                     a,
@@ -196,8 +181,8 @@ impl Simulation {
             && 1.0 / (0.9 * simulation.stable_step) > MAX_STEPS_PER_SECOND
         {
             return Err(Error::field(
-                "scene",
-                "simulation.ks",
+                "simulation",
+                "ks",
                 format!(
                     "the lattice is too stiff for its mass: its stable step is {:.2e} s, more than {MAX_STEPS_PER_SECOND:.0} sub-steps per simulated second; lower ks, kd or shape_matching, or raise mass",
                     simulation.stable_step

@@ -112,7 +112,10 @@ fn absurd_stiffness_and_time_spans_are_refused_not_run() {
     let Err(error) = Simulation::new(&lattice, stiff, World::default()) else {
         panic!("a lattice needing billions of sub-steps is refused");
     };
-    assert!(error.to_string().contains("simulation.ks"), "{error}");
+    assert!(
+        error.to_string().contains("`ks`: the lattice is too stiff"),
+        "{error}"
+    );
     let tiny_step = SimConfig {
         max_step: 1e-12,
         ..SimConfig::default()
@@ -120,7 +123,7 @@ fn absurd_stiffness_and_time_spans_are_refused_not_run() {
     let error = tiny_step
         .validate()
         .expect_err("a 1e-12 s max_step is refused");
-    assert!(error.to_string().contains("simulation.max_step"), "{error}");
+    assert!(error.to_string().contains("`max_step`"), "{error}");
     let many = SimConfig {
         substeps: Some(usize::MAX),
         ..SimConfig::default()

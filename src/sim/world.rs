@@ -83,6 +83,19 @@ pub enum MuscleDrive {
     Keys(Vec<(f64, f64)>),
 }
 
+impl Muscle {
+    /// |amplitude| < 1 (which keeps every rest length positive for activations in −1..=1), and
+    /// ks and kd finite and not negative.
+    #[must_use]
+    pub fn has_valid_strength(&self) -> bool {
+        let finite_non_negative = |value: f64| value.is_finite() && value >= 0.0;
+        self.amplitude.is_finite()
+            && self.amplitude.abs() < 1.0
+            && finite_non_negative(self.ks)
+            && finite_non_negative(self.kd)
+    }
+}
+
 impl MuscleDrive {
     /// The activation at time `t`.
     #[must_use]

@@ -74,16 +74,12 @@ impl LayeredRig {
     ) -> Result<Self> {
         skin.validate(skeleton.bones.len())?;
         if lattice_bone >= skeleton.bones.len() {
-            return Err(Error::field(
-                "scene",
-                "skeleton.lattice_bone",
-                "names no bone",
-            ));
+            return Err(Error::field("skeleton", "lattice_bone", "names no bone"));
         }
         if !(2..=MAX_JOINTS).contains(&joint_count) {
             return Err(Error::field(
-                "scene",
-                "skeleton.joints",
+                "skeleton",
+                "joints",
                 format!("{joint_count}: use 2 to {MAX_JOINTS} joints"),
             ));
         }
@@ -431,8 +427,8 @@ pub fn bone_box(
         .collect();
     if owned.is_empty() {
         return Err(Error::field(
-            "scene",
-            "skeleton.lattice_bone",
+            "skeleton",
+            "lattice_bone",
             "no vertex belongs mostly to this bone, so there is nothing for its lattice to hold",
         ));
     }

@@ -50,39 +50,39 @@ impl Skeleton {
     /// Checks the hierarchy and sorts nothing: `bones` must list parents before children.
     pub fn new(bones: Vec<Bone>) -> Result<Self> {
         if bones.is_empty() {
-            return Err(Error::field(
-                "scene",
-                "skeleton.bone",
-                "a skeleton needs a bone",
-            ));
+            return Err(Error::field("skeleton", "bone", "a skeleton needs a bone"));
         }
         if bones.len() > MAX_BONES {
             return Err(Error::field(
-                "scene",
-                "skeleton.bone",
+                "skeleton",
+                "bone",
                 format!("{} bones; crusher takes at most {MAX_BONES}", bones.len()),
             ));
         }
         for (index, bone) in bones.iter().enumerate() {
-            let field = format!("skeleton.bone.{}", bone.name);
+            let field = format!("bone.{}", bone.name);
             if bones[..index].iter().any(|b| b.name == bone.name) {
-                return Err(Error::field("scene", field, "two bones have this name"));
+                return Err(Error::field("skeleton", field, "two bones have this name"));
             }
             if let Some(parent) = bone.parent
                 && parent >= index
             {
                 return Err(Error::field(
-                    "scene",
+                    "skeleton",
                     field,
                     "its parent must be listed before it",
                 ));
             }
             if !(bone.head.is_finite() && bone.tail.is_finite()) {
-                return Err(Error::field("scene", field, "head and tail must be finite"));
+                return Err(Error::field(
+                    "skeleton",
+                    field,
+                    "head and tail must be finite",
+                ));
             }
             if (bone.tail - bone.head).length() <= 1e-9 {
                 return Err(Error::field(
-                    "scene",
+                    "skeleton",
                     field,
                     "head and tail are the same point",
                 ));
@@ -103,23 +103,23 @@ impl Skeleton {
         let name = &self.bones[bone].name;
         if !key.time.is_finite() || key.time < 0.0 {
             return Err(Error::field(
-                "scene",
-                format!("skeleton.key.{name}.time"),
+                "skeleton",
+                format!("key.{name}.time"),
                 format!("{} must be finite and not negative", key.time),
             ));
         }
         if !key.rotation.is_finite() || key.rotation.length() < 1e-9 {
             return Err(Error::field(
-                "scene",
-                format!("skeleton.key.{name}.rotate"),
+                "skeleton",
+                format!("key.{name}.rotate"),
                 "must be a finite rotation",
             ));
         }
         let keys = &mut self.keys[bone];
         if keys.iter().any(|k| k.time == key.time) {
             return Err(Error::field(
-                "scene",
-                format!("skeleton.key.{name}.time"),
+                "skeleton",
+                format!("key.{name}.time"),
                 format!("two keys at {} s", key.time),
             ));
         }
@@ -258,8 +258,8 @@ impl SkinWeights {
     pub fn from_segments(skeleton: &Skeleton, points: &[DVec3], blend: f64) -> Result<Self> {
         if !(blend.is_finite() && blend > 0.0) {
             return Err(Error::field(
-                "scene",
-                "skeleton.blend",
+                "skeleton",
+                "blend",
                 format!("{blend} must be a positive distance"),
             ));
         }
