@@ -15,10 +15,12 @@ use crate::{Error, Result};
 
 /// The project's cartoon taxicab (see `tests/taxi_asset.rs`, which generates it).
 pub const TAXI_OBJ: &str = include_str!("../assets/taxi/taxi.obj");
+/// The taxicab's materials.
 pub const TAXI_MTL: &str = include_str!("../assets/taxi/taxi.mtl");
 
 /// The article's car, converted from the ToonTown demo (see `assets/models/README.md`).
 pub const LANDER_CAR_OBJ: &str = include_str!("../assets/models/lander-car.obj");
+/// The car's three materials (the demo's `matColor` entries).
 pub const LANDER_CAR_MTL: &str = include_str!("../assets/models/lander-car.mtl");
 
 /// The name built-in models are addressed by (`--model builtin:taxi`).

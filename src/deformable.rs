@@ -25,6 +25,7 @@ use crate::{Error, Result};
 /// A mesh ready to deform by its lattice (and rig).
 #[derive(Debug, Clone)]
 pub struct Deformable {
+    /// The lattice the weights are computed in.
     pub lattice: Lattice,
     /// The rest surface (the CPU deformers' input).
     pub rest: Vec<SurfaceVertex>,
@@ -76,6 +77,7 @@ impl Deformable {
         }
     }
 
+    /// The number of vertices.
     #[must_use]
     pub fn vertex_count(&self) -> usize {
         self.rest.len()

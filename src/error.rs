@@ -17,7 +17,9 @@ pub enum Error {
     /// A file could not be read or written.
     #[error("{}: {source}", path.display())]
     Io {
+        /// The file.
         path: PathBuf,
+        /// What the operating system said.
         #[source]
         source: std::io::Error,
     },
@@ -25,16 +27,22 @@ pub enum Error {
     /// A file was read but its contents are unusable (`line` is 1-based, 0 when unknown).
     #[error("{}{}: {reason}", path.display(), line_suffix(*line))]
     Parse {
+        /// The file.
         path: PathBuf,
+        /// The line (1-based; 0 when unknown).
         line: usize,
+        /// What is wrong.
         reason: String,
     },
 
     /// A named field of a structured file or option is invalid.
     #[error("{source_name}: `{field}`: {reason}")]
     Field {
+        /// The file or source the field belongs to.
         source_name: String,
+        /// The field's path (`simulation.ks`, `event[3].mass`).
         field: String,
+        /// What is wrong with it.
         reason: String,
     },
 
@@ -46,11 +54,17 @@ pub enum Error {
     #[error(
         "cannot load the Vulkan loader ({reason}); install the packages `libvulkan1 mesa-vulkan-drivers`"
     )]
-    NoLoader { reason: String },
+    NoLoader {
+        /// Why the loader could not be opened.
+        reason: String,
+    },
 
     /// No physical device satisfied crusher's requirements.
     #[error("{}", no_device_message(rejected))]
-    NoDevice { rejected: Vec<String> },
+    NoDevice {
+        /// Each device considered and why it was not usable.
+        rejected: Vec<String>,
+    },
 
     /// The Khronos validation layer was requested but is not installed.
     #[error(
@@ -61,13 +75,20 @@ pub enum Error {
     /// A Vulkan call returned an error code.
     #[error("{}", vulkan_message(call, *result))]
     Vulkan {
+        /// The Vulkan function.
         call: &'static str,
+        /// The result it returned.
         result: vk::Result,
     },
 
     /// A GPU memory allocation failed.
     #[error("GPU memory allocation for {what} failed: {reason}")]
-    Allocation { what: String, reason: String },
+    Allocation {
+        /// What the memory was for.
+        what: String,
+        /// The allocator's reason.
+        reason: String,
+    },
 
     /// A request exceeds what the device supports.
     #[error("device limit exceeded: {0}")]

@@ -11,7 +11,9 @@ use crate::view::rgba8;
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
 pub struct ColoredVertex {
+    /// World position.
     pub position: [f32; 3],
+    /// RGBA8 colour.
     pub color: [u8; 4],
 }
 const _: () = assert!(std::mem::size_of::<ColoredVertex>() == 16);
@@ -23,15 +25,18 @@ pub struct Overlay {
     pub triangles: Vec<ColoredVertex>,
     /// Line list (pairs).
     pub lines: Vec<ColoredVertex>,
+    /// Point list.
     pub points: Vec<ColoredVertex>,
 }
 
 impl Overlay {
+    /// Whether there is nothing to draw.
     #[must_use]
     pub fn is_empty(&self) -> bool {
         self.triangles.is_empty() && self.lines.is_empty() && self.points.is_empty()
     }
 
+    /// A line from `a` to `b`.
     pub fn line(&mut self, a: Vec3, b: Vec3, color: [f32; 3]) {
         let color = rgba8(color);
         self.lines.push(ColoredVertex {
@@ -44,6 +49,7 @@ impl Overlay {
         });
     }
 
+    /// A point (drawn a few pixels wide).
     pub fn point(&mut self, p: Vec3, color: [f32; 3]) {
         self.points.push(ColoredVertex {
             position: p.to_array(),

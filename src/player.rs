@@ -46,8 +46,11 @@ enum ObjectKind {
 /// Options that override the scene's own.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct PlayerOverrides {
+    /// Image size instead of the scene's.
     pub size: Option<[u32; 2]>,
+    /// Blend settings instead of the scene's.
     pub settings: Option<DeformSettings>,
+    /// Samples per pixel instead of the scene's.
     pub samples: Option<u32>,
     /// Keep the model file's triangle and vertex order instead of reordering for the vertex
     /// cache (see [`Mesh::optimize_vertex_order`]).
@@ -57,14 +60,19 @@ pub struct PlayerOverrides {
 /// Timings of one played frame, with the simulation's share.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct PlayedFrame {
+    /// Time spent stepping the simulation.
     pub simulate: Duration,
+    /// Time spent turning CV positions into the palette.
     pub palette: Duration,
 }
 
 /// A scene being played on a GPU.
 pub struct Player {
+    /// The scene being played.
     pub scene: Scene,
+    /// How the mesh is blended.
     pub settings: DeformSettings,
+    /// How frames look.
     pub style: Style,
     simulation: Option<Simulation>,
     frame: Option<usize>,
@@ -81,6 +89,8 @@ pub struct Player {
 }
 
 impl Player {
+    /// Prepares `scene` for playing on `ctx`: reorders its mesh for the vertex cache (unless
+    /// told not to), uploads it and its moving objects, and builds the renderer.
     pub fn new(ctx: &Arc<Context>, mut scene: Scene, overrides: PlayerOverrides) -> Result<Self> {
         if !overrides.keep_vertex_order {
             scene.mesh.optimize_vertex_order();

@@ -15,6 +15,7 @@ pub const SHADE_TEXELS: usize = 32;
 /// A 32-texel brightness table.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ShadeTable {
+    /// Shade values in 0..1, texel 0 for n·l = 0.
     pub texels: [f32; SHADE_TEXELS],
 }
 

@@ -30,6 +30,7 @@ pub struct AnimateArgs {
     /// Replace the scene's model with this OBJ (or built-in), scaled and moved into its place.
     #[arg(long, value_name = "PATH")]
     pub model: Option<PathBuf>,
+    /// Blend options (default: the scene's own).
     #[command(flatten)]
     pub blend: BlendArgs,
     /// What the frames show.

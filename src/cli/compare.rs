@@ -20,7 +20,9 @@ use crate::{Error, Result, output};
 /// A frame range `A..B` (inclusive of both ends).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FrameRange {
+    /// The first frame of the range.
     pub first: usize,
+    /// The last frame of the range (included).
     pub last: usize,
 }
 

@@ -26,6 +26,7 @@ pub struct GenerateArgs {
     /// The model whose bounds (ellipsoid) or surface (subdivide) to use.
     #[arg(long, default_value = assets::TAXI_NAME)]
     pub like: PathBuf,
+    /// Which mesh to make.
     #[arg(long, value_enum, default_value_t = Shape::Ellipsoid)]
     pub shape: Shape,
     /// OBJ file to write (its MTL is written beside it).

@@ -38,8 +38,10 @@ use crate::{Error, Result, output};
 #[derive(Debug, Parser)]
 #[command(name = "crusher", version, propagate_version = true)]
 pub struct Cli {
+    /// The subcommand to run.
     #[command(subcommand)]
     pub command: Command,
+    /// Which Vulkan device, and validation.
     #[command(flatten)]
     pub gpu: GpuArgs,
     /// Print only warnings and errors.
@@ -83,6 +85,7 @@ pub struct Session {
 }
 
 impl Session {
+    /// A session that opens its device on first use.
     #[must_use]
     pub fn new(gpu: GpuArgs) -> Self {
         Self {
@@ -127,6 +130,7 @@ impl std::fmt::Debug for Session {
     }
 }
 
+/// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Render a toon-shaded, outlined model to a PNG image.
@@ -151,7 +155,9 @@ pub enum Command {
 /// An image size, `WIDTHxHEIGHT`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Size {
+    /// Pixels across.
     pub width: u32,
+    /// Pixels down.
     pub height: u32,
 }
 
@@ -329,6 +335,7 @@ pub struct StyleArgs {
 }
 
 impl StyleArgs {
+    /// The style the options describe, checked.
     pub fn style(&self) -> Result<Style> {
         if !(0.0..=64.0).contains(&self.outline_width) {
             return Err(Error::Invalid(format!(

@@ -48,6 +48,7 @@ pub struct RenderArgs {
     /// Deform the model with this lattice file (or `lander`, the demo's lattice at rest).
     #[arg(long)]
     pub lattice: Option<PathBuf>,
+    /// Blend options (deforming the model, or overriding the scene's).
     #[command(flatten)]
     pub blend: BlendArgs,
     /// What to show.
@@ -59,8 +60,10 @@ pub struct RenderArgs {
     /// Image size (default 1024x768, or the scene's).
     #[arg(long)]
     pub size: Option<Size>,
+    /// Camera and light.
     #[command(flatten)]
     pub camera: CameraArgs,
+    /// Look: shade table, outlines, background, samples.
     #[command(flatten)]
     pub style: StyleArgs,
     /// PNG file to write.

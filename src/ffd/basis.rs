@@ -49,8 +49,11 @@ pub trait Real:
     + std::ops::Mul<Output = Self>
     + std::ops::AddAssign
 {
+    /// Zero.
     const ZERO: Self;
+    /// One.
     const ONE: Self;
+    /// The nearest value to `value`.
     fn from_f64(value: f64) -> Self;
 }
 
@@ -75,7 +78,9 @@ impl Real for f32 {
 pub struct AxisBasis<T> {
     /// Number of terms (degree + 1).
     pub terms: usize,
+    /// Bᵢ(t) for each term.
     pub value: [T; MAX_TERMS],
+    /// Bᵢ′(t) for each term.
     pub derivative: [T; MAX_TERMS],
 }
 

@@ -20,10 +20,20 @@ use crate::{Error, Result};
 /// A blend mode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum BlendMode {
-    Top { k: usize, mode: PruneMode },
+    /// The K largest weights, renormalised or continuous.
+    Top {
+        /// Weights kept per vertex.
+        k: usize,
+        /// How the kept weights are made to sum.
+        mode: PruneMode,
+    },
+    /// Every weight per vertex.
     Full64,
+    /// Only (u, v, w) per vertex: the basis is evaluated per vertex.
     Exact,
+    /// The article's path: the CPU deforms, the GPU draws.
     Cpu,
+    /// A skinned mesh's joints carry the lattice (see [`crate::skeleton::layer`]).
     Joints,
 }
 
@@ -113,10 +123,13 @@ impl std::str::FromStr for BlendMode {
 /// How the deformable mesh of a frame is deformed and drawn.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct DeformSettings {
+    /// How weights are stored and combined.
     pub blend: BlendMode,
+    /// How normals follow the deformation.
     pub normals: NormalMode,
     /// Deform once in a compute pre-pass and draw the result in both passes.
     pub prepass: bool,
+    /// Where `full64` keeps its weights.
     pub full_path: FullPath,
     /// Read back the deformed surface the GPU actually drew.
     pub capture: bool,
@@ -179,7 +192,9 @@ pub enum FullPath {
     /// 16 vec4 vertex attributes when the device has enough, else a storage buffer.
     #[default]
     Auto,
+    /// 16 vec4 vertex attributes (lattices of up to 64 CVs).
     Attributes,
+    /// A storage buffer (any lattice).
     Storage,
 }
 

@@ -40,6 +40,7 @@ pub enum NormalMode {
 }
 
 impl NormalMode {
+    /// Every mode, in the order `--help` lists them.
     pub const ALL: [NormalMode; 4] = [
         NormalMode::Rest,
         NormalMode::Blended,
@@ -58,6 +59,7 @@ impl NormalMode {
         }
     }
 
+    /// Parses `rest`, `blended`, `recompute` or `jacobian`.
     pub fn parse(name: &str) -> Result<Self> {
         Self::ALL
             .into_iter()
@@ -82,6 +84,7 @@ fn cofactor_times_f32(m: Mat3, n: Vec3) -> Vec3 {
     b.cross(c) * n.x + c.cross(a) * n.y + a.cross(b) * n.z
 }
 
+/// `n` normalised, or `fallback` where `n` has (almost) no length.
 #[must_use]
 pub fn unit_or(n: DVec3, fallback: DVec3) -> DVec3 {
     let length = n.length();
@@ -101,16 +104,20 @@ fn unit_or_f32(n: Vec3, fallback: Vec3) -> Vec3 {
     }
 }
 
+/// What [`ffd_at`] computes at one point.
+pub struct PointFfd {
+    /// F(x), the deformed point.
+    pub position: DVec3,
+    /// Σ wᵢ(Aᵢ − I): the blended linear part minus the identity.
+    pub linear_minus_identity: DMat3,
+    /// Σ dᵢ ⊗ ∇wᵢ: the weights' gradients times the CV displacements (zero unless asked for).
+    pub gradient_term: DMat3,
+}
+
 /// The FFD of one point with explicit CV maps: F(x), Σ wᵢ(Aᵢ − I) and Σ dᵢ ⊗ ∇wᵢ (the last
 /// only `with_gradients`). The one per-point core of the f64 reference deformers: the lattice's
 /// own ([`deform_reference`]) and the layered one ([`crate::skeleton::layer`]). A CV with no
 /// weight and no gradient at `x` adds nothing and is skipped.
-pub struct PointFfd {
-    pub position: DVec3,
-    pub linear_minus_identity: DMat3,
-    pub gradient_term: DMat3,
-}
-
 #[must_use]
 pub fn ffd_at(
     affines: &[Affine],

@@ -1,5 +1,5 @@
 //! The fast CPU deformer: all weights, f32, on every thread, with an AVX2/FMA kernel that
-//! contracts the tensor product axis by axis where the CPU has one (see [`super::kernel`]).
+//! contracts the tensor product axis by axis where the CPU has one (see `super::kernel`).
 //! Deterministic and independent of thread count: each vertex is computed alone, with a fixed
 //! summation order. Same semantics as [`super::deform::deform_reference`], in f32.
 
@@ -16,12 +16,16 @@ use crate::{Error, Result};
 /// The palette in f32, per CV: linear part minus identity (A − I) and translation b.
 #[derive(Debug, Clone)]
 pub struct FastPalette {
+    /// A − I per CV.
     pub linear_minus_identity: Vec<Mat3>,
+    /// b per CV.
     pub translation: Vec<Vec3>,
+    /// Every CV only translates (A = I).
     pub translation_only: bool,
 }
 
 impl FastPalette {
+    /// The palette of `palette` in `lattice`, checked.
     pub fn new(lattice: &Lattice, palette: &Palette) -> Result<Self> {
         palette.validate()?;
         let affines = palette.affines(lattice);
@@ -60,7 +64,7 @@ impl FastPalette {
 }
 
 /// The fast f32 FFD: all weights, evaluated from (u, v, w) per vertex by the batched kernel
-/// (see [`super::kernel`]), rayon-parallel over chunks of vertices.
+/// (see `super::kernel`), rayon-parallel over chunks of vertices.
 #[derive(Debug, Clone)]
 pub struct FastDeformer {
     kernel: KernelLattice,
@@ -78,6 +82,7 @@ pub struct FastDeformer {
 pub(super) const CHUNK: usize = 4096;
 
 impl FastDeformer {
+    /// A deformer for `lattice` posed by `palette`.
     pub fn new(lattice: &Lattice, palette: &Palette) -> Result<Self> {
         let fast = FastPalette::new(lattice, palette)?;
         let translations = fast.translation.iter().map(|t| t.to_array()).collect();

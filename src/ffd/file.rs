@@ -29,18 +29,25 @@ use crate::{Error, Result};
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LatticeFile {
+    /// `lander`: the demo's lattice exactly.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub preset: Option<Preset>,
+    /// CVs per axis (2..16 each).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dims: Option<[usize; 3]>,
+    /// An explicit box (JSON `box`).
     #[serde(default, rename = "box", skip_serializing_if = "Option::is_none")]
     pub bounds: Option<BoxSpec>,
+    /// Grow a fitted box by this fraction of its diagonal.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub padding: Option<f64>,
+    /// Fit the box to the world axes or the mesh's principal axes.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub align: Option<Alignment>,
+    /// What vertices outside the box get.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub outside: Option<OutsidePolicy>,
+    /// One transform per CV, in index order (fewer leave the rest at identity).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub cvs: Vec<CvSpec>,
 }
@@ -57,26 +64,36 @@ pub enum Preset {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Alignment {
+    /// The world's x, y and z.
     World,
+    /// The mesh's principal axes.
     Principal,
 }
 
+/// An explicit lattice box.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BoxSpec {
+    /// The minimum corner.
     pub min: [f64; 3],
+    /// The maximum corner.
     pub max: [f64; 3],
+    /// A rotation of the box's frame (quaternion x, y, z, w).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rotate: Option<[f64; 4]>,
 }
 
+/// One CV's transform about its rest point.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CvSpec {
+    /// Moves the CV.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub translate: Option<[f64; 3]>,
+    /// Rotates about the CV (quaternion x, y, z, w).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rotate: Option<[f64; 4]>,
+    /// Scales about the CV.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub scale: Option<[f64; 3]>,
 }
@@ -262,6 +279,7 @@ impl LatticeFile {
 /// [`crate::mesh::obj_text::MAX_COORDINATE`] (1e18), deformed positions stay far inside f32's
 /// range (3.4e38), so no deformer writes an infinity.
 pub const MAX_TRANSLATE: f64 = 1e18;
+/// The largest CV scale a lattice file may give (f32 range for the deformed positions).
 pub const MAX_SCALE: f64 = 1e6;
 
 fn check_bounded(source: &str, field: &str, values: &[f64], bound: f64) -> Result<()> {

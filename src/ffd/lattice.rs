@@ -17,6 +17,7 @@ use crate::{Error, Result};
 
 /// Fewest and most control vertices per axis.
 pub const MIN_DIM: usize = 2;
+/// The most CVs per axis of a Bézier lattice (degree 15).
 pub const MAX_DIM: usize = 16;
 
 /// What weights vertices outside the box get.
@@ -39,8 +40,11 @@ pub enum OutsidePolicy {
 /// (world = rotation · frame coordinates).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LatticeBox {
+    /// The minimum corner, in the box's frame.
     pub min: DVec3,
+    /// The maximum corner, in the box's frame.
     pub max: DVec3,
+    /// The frame's rotation from world axes.
     pub rotation: DQuat,
 }
 
@@ -76,6 +80,7 @@ pub struct Lattice {
     pub min: DVec3,
     /// The box's edge lengths along the frame axes (never below the flat-axis minimum).
     pub extent: DVec3,
+    /// What vertices outside the box get.
     pub outside: OutsidePolicy,
 }
 
@@ -194,6 +199,7 @@ impl Lattice {
         }
     }
 
+    /// The number of CVs, nx·ny·nz.
     #[must_use]
     pub fn cv_count(&self) -> usize {
         self.dims[0] * self.dims[1] * self.dims[2]

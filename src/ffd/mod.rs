@@ -14,7 +14,7 @@ pub mod blend;
 pub mod deform;
 pub mod fast;
 pub mod file;
-pub mod kernel;
+pub(crate) mod kernel;
 pub mod lattice;
 pub mod palette;
 pub mod prune;

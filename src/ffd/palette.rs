@@ -14,8 +14,11 @@ use crate::{Error, Result};
 /// One CV's transform about its rest point.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CvTransform {
+    /// Added to the rest point.
     pub translate: DVec3,
+    /// Rotation about the rest point.
     pub rotate: DQuat,
+    /// Scale about the rest point (before the rotation).
     pub scale: DVec3,
 }
 
@@ -26,6 +29,7 @@ impl Default for CvTransform {
 }
 
 impl CvTransform {
+    /// No change.
     pub const IDENTITY: Self = Self {
         translate: DVec3::ZERO,
         rotate: DQuat::IDENTITY,
@@ -57,17 +61,21 @@ impl CvTransform {
 /// The transforms of every CV of a lattice, in CV index order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Palette {
+    /// One per CV, in index order.
     pub transforms: Vec<CvTransform>,
 }
 
 /// One CV's affine map as its linear part A and translation b: M·x = A·x + b.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Affine {
+    /// The linear part A.
     pub linear: DMat3,
+    /// The translation b.
     pub translation: DVec3,
 }
 
 impl Affine {
+    /// A·x + b.
     #[must_use]
     pub fn apply(&self, x: DVec3) -> DVec3 {
         self.linear * x + self.translation

@@ -27,14 +27,18 @@ use crate::{Error, Result};
 /// How kept weights are re-weighted.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum PruneMode {
+    /// The kept weights rescaled to sum to one (exact for rigid motions, not continuous).
     Renormalized,
+    /// The kept weights faded out as the next one catches up (continuous, not renormalised).
     Continuous,
 }
 
 /// The K most influential CVs of one vertex and their re-weighted weights.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Selection {
+    /// The CVs kept, largest weight first.
     pub indices: Vec<u16>,
+    /// Their weights.
     pub weights: Vec<f64>,
     /// Σ of the kept weights before re-weighting: the share of the full weight captured.
     pub captured: f64,
@@ -88,8 +92,11 @@ pub fn select(weights: &[f64], k: usize, mode: PruneMode) -> Selection {
 /// Top-K weights of every vertex, flat: vertex v's entries are `[v·k .. v·k + k]`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PrunedWeights {
+    /// Weights kept per vertex.
     pub k: usize,
+    /// How they were made to sum.
     pub mode: PruneMode,
+    /// `k` CV indices per vertex.
     pub indices: Vec<u16>,
     /// The weights as the blend uses them (already through quantisation when packed).
     pub weights: Vec<f32>,
@@ -158,6 +165,7 @@ impl PrunedWeights {
         (&self.indices[range.clone()], &self.weights[range])
     }
 
+    /// The number of vertices.
     #[must_use]
     pub fn vertex_count(&self) -> usize {
         self.weights.len() / self.k.max(1)
@@ -234,7 +242,9 @@ fn quantize_unorm16(weights: &[f32]) -> Vec<u16> {
 /// How packed CV indices are stored.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum IndexFormat {
+    /// One byte per index (up to 256 palette entries).
     U8,
+    /// Two bytes per index.
     U16,
 }
 
@@ -243,18 +253,24 @@ pub enum IndexFormat {
 pub enum WeightFormat {
     /// UNORM16 (the last weight implicit when [`PackedWeights::implicit_last`]).
     Unorm16,
+    /// Full-precision weights.
     F32,
 }
 
 /// Top-K indices and weights as vertex-attribute bytes, k entries per vertex.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PackedWeights {
+    /// Entries per vertex.
     pub k: usize,
+    /// How indices are stored.
     pub index_format: IndexFormat,
+    /// How weights are stored.
     pub weight_format: WeightFormat,
     /// The last UNORM16 weight is ignored and taken as 1 − Σ others.
     pub implicit_last: bool,
+    /// `k` indices per vertex in `index_format`.
     pub index_bytes: Vec<u8>,
+    /// `k` weights per vertex in `weight_format`.
     pub weight_bytes: Vec<u8>,
 }
 

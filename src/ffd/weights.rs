@@ -15,6 +15,7 @@ use super::lattice::{Lattice, OutsidePolicy};
 /// The three per-axis bases of one vertex, after the outside policy.
 #[derive(Debug, Clone, Copy)]
 pub struct VertexBasis<T> {
+    /// The basis along u, v and w.
     pub axes: [AxisBasis<T>; 3],
     /// Drop negative products (the lander policy).
     pub skip_negative: bool,

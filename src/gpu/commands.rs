@@ -115,12 +115,6 @@ impl CommandRing {
         // An injected device loss comes after the real wait: the GPU really is idle.
         self.ctx.faults.wait().map_err(Error::vk("vkWaitForFences"))
     }
-
-    /// Submits and waits.
-    pub fn submit_and_wait(&mut self) -> Result<()> {
-        self.submit()?;
-        self.wait()
-    }
 }
 
 impl Drop for CommandRing {

@@ -33,7 +33,9 @@ pub enum FaultPoint {
 /// One fault: at the `nth` (1-based) event of a kind.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FaultPlan {
+    /// Where the fault strikes.
     pub point: FaultPoint,
+    /// At which occurrence of that point (1-based).
     pub nth: u64,
 }
 
@@ -90,6 +92,7 @@ pub struct FaultInjector {
 }
 
 impl FaultInjector {
+    /// Injects `plan`, or nothing.
     #[must_use]
     pub fn new(plan: Option<FaultPlan>) -> Self {
         Self {

@@ -215,7 +215,6 @@ pub struct GraphicsPipelineDesc<'a> {
 /// A graphics or compute pipeline.
 pub struct Pipeline {
     pub raw: vk::Pipeline,
-    pub bind_point: vk::PipelineBindPoint,
     ctx: Arc<Context>,
 }
 
@@ -324,7 +323,6 @@ impl Pipeline {
         };
         Ok(Self {
             raw,
-            bind_point: vk::PipelineBindPoint::GRAPHICS,
             ctx: ctx.clone(),
         })
     }
@@ -361,7 +359,6 @@ impl Pipeline {
         };
         Ok(Self {
             raw,
-            bind_point: vk::PipelineBindPoint::COMPUTE,
             ctx: ctx.clone(),
         })
     }

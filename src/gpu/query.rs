@@ -15,7 +15,6 @@ use crate::{Error, Result};
 /// A pool of queries of one type.
 pub struct QueryPool {
     pub raw: vk::QueryPool,
-    pub kind: vk::QueryType,
     pub count: u32,
     ctx: Arc<Context>,
 }
@@ -62,7 +61,6 @@ impl QueryPool {
             .map_err(Error::vk("vkCreateQueryPool"))?;
         Ok(Self {
             raw,
-            kind,
             count,
             ctx: ctx.clone(),
         })

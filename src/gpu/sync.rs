@@ -17,18 +17,14 @@ pub enum Access {
     TransferWrite,
     /// Sampled or read as a uniform/storage buffer by the fragment shader.
     FragmentShaderRead,
-    /// Read by the vertex shader (uniform, storage or sampled).
-    VertexShaderRead,
     /// Written by the vertex shader (GPU capture of deformed vertices).
     VertexShaderWrite,
     /// Read as vertex or index data by the input assembler.
     VertexInput,
-    ComputeShaderRead,
     ComputeShaderWrite,
-    /// Read by the host after the GPU wrote it.
+    /// Read by the host after the GPU wrote it. (Host writes need no barrier: submitting
+    /// makes them visible.)
     HostRead,
-    /// Written by the host before the GPU reads it.
-    HostWrite,
 }
 
 /// The stage, access mask and layout of an [`Access`].
@@ -62,21 +58,11 @@ impl Access {
                 A::SHADER_SAMPLED_READ | A::SHADER_STORAGE_READ | A::UNIFORM_READ,
                 L::SHADER_READ_ONLY_OPTIMAL,
             ),
-            Access::VertexShaderRead => (
-                S::VERTEX_SHADER,
-                A::SHADER_SAMPLED_READ | A::SHADER_STORAGE_READ | A::UNIFORM_READ,
-                L::SHADER_READ_ONLY_OPTIMAL,
-            ),
             Access::VertexShaderWrite => (S::VERTEX_SHADER, A::SHADER_STORAGE_WRITE, L::GENERAL),
             Access::VertexInput => (
                 S::VERTEX_ATTRIBUTE_INPUT | S::INDEX_INPUT,
                 A::VERTEX_ATTRIBUTE_READ | A::INDEX_READ,
                 L::UNDEFINED,
-            ),
-            Access::ComputeShaderRead => (
-                S::COMPUTE_SHADER,
-                A::SHADER_STORAGE_READ | A::UNIFORM_READ,
-                L::GENERAL,
             ),
             Access::ComputeShaderWrite => (
                 S::COMPUTE_SHADER,
@@ -84,7 +70,6 @@ impl Access {
                 L::GENERAL,
             ),
             Access::HostRead => (S::HOST, A::HOST_READ, L::GENERAL),
-            Access::HostWrite => (S::HOST, A::HOST_WRITE, L::GENERAL),
         };
         AccessInfo {
             stage,

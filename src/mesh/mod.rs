@@ -29,14 +29,18 @@ pub const WELD_TOLERANCE: f32 = 1e-6;
 /// A material: its name and diffuse (`Kd`) colour.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Material {
+    /// The `newmtl` name.
     pub name: String,
+    /// The diffuse colour in 0..1.
     pub color: [f32; 3],
 }
 
 /// An axis-aligned bounding box.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Bounds {
+    /// The smallest coordinates.
     pub min: Vec3,
+    /// The largest coordinates.
     pub max: Vec3,
 }
 
@@ -49,11 +53,13 @@ impl Bounds {
         Some(Bounds { min, max })
     }
 
+    /// The middle of the box.
     #[must_use]
     pub fn center(&self) -> Vec3 {
         (self.min + self.max) * 0.5
     }
 
+    /// The length of the box's diagonal.
     #[must_use]
     pub fn diagonal(&self) -> f32 {
         (self.max - self.min).length()
@@ -76,7 +82,9 @@ impl Bounds {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct SurfaceVertex {
+    /// Where the vertex is.
     pub position: [f32; 3],
+    /// Its unit normal.
     pub normal: [f32; 3],
 }
 
@@ -113,11 +121,13 @@ pub struct Mesh {
 }
 
 impl Mesh {
+    /// The number of vertices.
     #[must_use]
     pub fn vertex_count(&self) -> usize {
         self.positions.len()
     }
 
+    /// The number of triangles.
     #[must_use]
     pub fn triangle_count(&self) -> usize {
         self.indices.len() / 3

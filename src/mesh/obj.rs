@@ -17,9 +17,11 @@ use crate::{Error, Result};
 /// A loaded mesh with the warnings its loading raised (also logged).
 #[derive(Debug, Clone)]
 pub struct LoadedMesh {
+    /// The validated mesh.
     pub mesh: Mesh,
     /// The pre-scan of the OBJ text: `v` and `vn` lines in file order.
     pub scan: obj_text::ObjScan,
+    /// Every warning raised (each also logged).
     pub warnings: Vec<String>,
 }
 

@@ -172,8 +172,11 @@ fn skin_attribute_buffers(
 
 /// The descriptor set layouts a deformable mesh binds (owned by the renderer).
 pub struct MeshLayouts<'a> {
+    /// Set 1 with the palette in uniform buffers.
     pub palette_uniform: &'a DescriptorSetLayout,
+    /// Set 1 with the palette in storage buffers.
     pub palette_storage: &'a DescriptorSetLayout,
+    /// The normal-recomputation pass's set.
     pub normals: &'a DescriptorSetLayout,
 }
 
@@ -181,6 +184,7 @@ pub struct MeshLayouts<'a> {
 pub struct BlendData {
     /// The vertex-shader variant and the attribute formats.
     pub blend: VertexBlend,
+    /// The formats of the packed top-K attributes (top-K modes).
     pub top: Option<TopFormats>,
     /// Vertex bindings 2 and 3 (top-K indices and weights, or all 64 weights in binding 2).
     pub attribute_buffers: Vec<Buffer>,
@@ -190,7 +194,9 @@ pub struct BlendData {
     pub set: vk::DescriptorSet,
     /// What the compute pre-pass runs for this mode.
     pub compute_kind: ComputeKind,
+    /// Weights per vertex of the top-K modes.
     pub top_k: usize,
+    /// The last top-K weight is 1 − Σ others (UNORM16 weights).
     pub implicit_last: bool,
     /// Whether the vertex shader runs the skin step (full and exact blends of skinned meshes;
     /// pruned weights of skinned meshes already include the bones).
@@ -224,7 +230,9 @@ impl BlendData {
 /// The key of one mode's blend data.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct BlendKey {
+    /// The blend mode.
     pub mode: BlendMode,
+    /// Where `full64` keeps its weights.
     pub full_path: FullPath,
 }
 
@@ -233,8 +241,11 @@ pub struct DeformableMesh {
     /// The rest surface, lattice and rig the GPU buffers were made from; the CPU path and
     /// the CPU references deform it.
     pub source: Deformable,
+    /// The number of vertices.
     pub vertex_count: u32,
+    /// The number of indices.
     pub index_count: u32,
+    /// The palette is in storage buffers (past `maxUniformBufferRange`).
     pub palette_storage: bool,
     /// Drawn with both sides visible: the mesh is not closed (see [`Mesh::is_closed`]).
     pub two_sided: bool,
@@ -243,13 +254,19 @@ pub struct DeformableMesh {
     blends: HashMap<BlendKey, BlendData>,
     normals_set: Option<(vk::DescriptorSet, Vec<Buffer>)>,
     // GPU buffers; the pool goes last so sets never outlive it in any drop order.
+    /// The rest surface (binding 0 of the vertex-shader paths).
     pub surface: Buffer,
+    /// Vertex colours (binding 1).
     pub colors: Buffer,
+    /// The triangle indices (also read by the normals pass).
     pub index_buffer: Buffer,
     /// The deformed surface: CPU-written, pre-pass output, or capture target.
     pub deformed: Buffer,
+    /// The CV (and bone) matrices.
     pub palette: Buffer,
+    /// The CVs' displacements (translation-only palettes).
     pub displacement: Buffer,
+    /// The lattice's box and dims.
     pub lattice_uniforms: Buffer,
     pool: DescriptorPool,
     ctx: Arc<Context>,

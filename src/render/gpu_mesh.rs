@@ -14,10 +14,15 @@ use crate::{Error, Result};
 
 /// A static mesh's vertex and index buffers on the GPU.
 pub struct GpuMesh {
+    /// Positions and normals (binding 0).
     pub surface: Buffer,
+    /// Vertex colours (binding 1).
     pub colors: Buffer,
+    /// Triangle indices.
     pub indices: Buffer,
+    /// The number of indices.
     pub index_count: u32,
+    /// The number of vertices.
     pub vertex_count: u32,
     /// Drawn with both sides visible: the mesh is not closed (see [`Mesh::is_closed`]).
     pub two_sided: bool,

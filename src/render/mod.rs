@@ -4,13 +4,13 @@
 //! turns it into Vulkan work.
 //!
 //! - [`renderer`]: the [`Renderer`] and its frame loop (inputs, recording, submission, output);
-//! - [`deform_pass`]: what a frame's deformation needs ([`deform_pass::BlendPlan`]) and its
+//! - `deform_pass`: what a frame's deformation needs (`deform_pass::BlendPlan`) and its
 //!   compute passes;
-//! - [`surface_pass`]: the toon and outline passes, the overlay, the shade-table upload;
+//! - `surface_pass`: the toon and outline passes, the overlay, the shade-table upload;
 //! - [`gpu_mesh`] and [`deformable`]: static and deformable meshes on the GPU;
 //! - [`target`]: where a frame draws ([`RenderTarget`]; the offscreen image and its readback);
 //! - [`capture`]: the deformed surface the GPU drew, read back;
-//! - [`pipelines`], [`shaders`], [`uniforms`]: pipeline variants, SPIR-V, GPU layouts.
+//! - `pipelines`, `shaders`, `uniforms`: pipeline variants, SPIR-V, GPU layouts.
 //!
 //! Ownership: a [`Renderer`] owns its target, layouts, pipeline cache, frame uniforms, shade
 //! texture and command ring; its fields are declared so that the command ring drops first
@@ -21,18 +21,18 @@
 //! the uniforms, palette and (for the CPU path) the deformed surface from the host, records one
 //! command buffer (shade-table upload when it changed, deformation compute passes, both surface
 //! passes, what the target records after them), submits it and waits. Barriers between the
-//! passes come from the access table in [`crate::gpu::sync`].
+//! passes come from the access table in `crate::gpu::sync`.
 
 pub mod capture;
-pub mod deform_pass;
+pub(crate) mod deform_pass;
 pub mod deformable;
 pub mod gpu_mesh;
-pub mod pipelines;
+pub(crate) mod pipelines;
 pub mod renderer;
-pub mod shaders;
-pub mod surface_pass;
+pub(crate) mod shaders;
+pub(crate) mod surface_pass;
 pub mod target;
-pub mod uniforms;
+pub(crate) mod uniforms;
 
 use std::time::Duration;
 
@@ -47,17 +47,22 @@ pub use target::{OffscreenTarget, RenderTarget, TargetDesc};
 
 /// The deformable mesh of a frame and how to deform it.
 pub struct DeformDraw<'a> {
+    /// The mesh to deform.
     pub mesh: &'a mut DeformableMesh,
+    /// The lattice's pose this frame.
     pub palette: &'a Palette,
     /// One skinning matrix per bone of a skinned mesh's skeleton (empty for a plain mesh).
     pub skinning: &'a [glam::DMat4],
+    /// How it is deformed and drawn.
     pub settings: DeformSettings,
 }
 
 /// What to draw in one frame.
 #[derive(Default)]
 pub struct Frame<'a> {
+    /// The deformable mesh, if any.
     pub deform: Option<DeformDraw<'a>>,
+    /// Meshes drawn as they are.
     pub statics: &'a [&'a GpuMesh],
     /// Unlit lines, points and triangles drawn after the surfaces.
     pub overlay: Option<&'a Overlay>,
@@ -72,11 +77,13 @@ pub struct FrameTimings {
     pub upload: Duration,
     /// The CPU deformation of the `cpu` mode, written into the mapped vertex buffer.
     pub cpu_deform: Duration,
+    /// Recording the command buffer.
     pub record: Duration,
     /// The `vkQueueSubmit2` call itself.
     pub submit: Duration,
     /// Waiting on the fence: the GPU's (for lavapipe, the CPU threads') work.
     pub wait: Duration,
+    /// Reading the image (and any captured surface) back.
     pub readback: Duration,
     /// Vertex-shader invocations of all surface passes (when profiling). One query brackets
     /// the whole rendering scope: lavapipe 22.3 crashes on statistics queries begun inside a
@@ -96,14 +103,18 @@ pub struct FrameTimings {
 /// What the device can measure for profiles.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Profiling {
+    /// Vertex-shader invocation counts (pipeline statistics).
     pub vertex_invocations: bool,
+    /// GPU timestamps that bracket work (not on lavapipe).
     pub timestamps: bool,
 }
 
 /// What a frame produced.
 pub struct FrameOutput {
+    /// The image (empty when readback was skipped).
     pub image: image::RgbaImage,
     /// The deformed surface the GPU drew, when capture was asked for.
     pub captured: Option<Vec<SurfaceVertex>>,
+    /// Where the frame's time went.
     pub timings: FrameTimings,
 }

@@ -211,6 +211,7 @@ fn binding(
 }
 
 impl Renderer {
+    /// A renderer drawing into a new offscreen target of `target`'s size and samples.
     pub fn new(ctx: &Arc<Context>, target: TargetDesc) -> Result<Self> {
         let target = OffscreenTarget::new(ctx, target)?;
         let layouts = Layouts::new(ctx)?;
@@ -250,6 +251,7 @@ impl Renderer {
         })
     }
 
+    /// The target's size and samples.
     #[must_use]
     pub fn target(&self) -> TargetDesc {
         self.target.desc

@@ -17,6 +17,7 @@ use ash::vk;
 use crate::gpu::{self, Access, Buffer, BufferDesc, Context, Image, ImageDesc};
 use crate::{Error, Result};
 
+/// The offscreen colour format (see the module docs).
 pub const COLOR_FORMAT: vk::Format = vk::Format::R8G8B8A8_UNORM;
 const BYTES_PER_PIXEL: u64 = 4;
 /// The largest image crusher will allocate for readback, whatever the device allows.
@@ -25,8 +26,11 @@ const MAX_READBACK_BYTES: u64 = 1 << 30;
 /// Size and sample count of a target.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct TargetDesc {
+    /// Pixels across.
     pub width: u32,
+    /// Pixels down.
     pub height: u32,
+    /// Samples per pixel (1, 2, 4 or 8).
     pub samples: u32,
 }
 
@@ -40,6 +44,7 @@ pub trait RenderTarget {
     fn draw_attachment(&self) -> &Image;
     /// The single-sample image a multisampled draw resolves into.
     fn resolve_attachment(&self) -> Option<&Image>;
+    /// The depth image.
     fn depth_attachment(&self) -> &Image;
     /// Records what follows the passes on `cmd` (the offscreen target copies its colour into
     /// the readback buffer when `readback`; a swapchain image would move to presentation).
@@ -48,13 +53,17 @@ pub trait RenderTarget {
 
 /// Colour, depth and readback storage for rendering at one size.
 pub struct OffscreenTarget {
+    /// Size and samples.
     pub desc: TargetDesc,
+    /// The depth format the device renders to.
     pub depth_format: vk::Format,
     /// The multisampled colour image when `samples > 1`.
     pub color_msaa: Option<Image>,
     /// The single-sample colour image that is read back.
     pub color: Image,
+    /// The depth image (multisampled like the colour).
     pub depth: Image,
+    /// Host-visible rows of the resolved colour.
     pub readback: Buffer,
     /// Bytes per row in `readback`.
     pub row_pitch: u64,

@@ -25,9 +25,6 @@ const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 2 * 64 + 3 * 16);
 pub use crate::mesh::SurfaceVertex;
 const _: () = assert!(std::mem::size_of::<SurfaceVertex>() == 24);
 
-/// Binding 1 of the mesh: material colour as `R8G8B8A8_UNORM` ([`crate::view::rgba8`]).
-pub type ColorVertex = [u8; 4];
-
 /// `LatticeBlock` in `shaders/deform.glsl` (std140).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]

@@ -15,6 +15,7 @@ use crate::Result;
 /// One mode's results.
 #[derive(Debug, Clone, Serialize)]
 pub struct ModeResult {
+    /// The blend mode.
     pub mode: String,
     /// The normal mode it was drawn with.
     pub normals: String,
@@ -27,13 +28,21 @@ pub struct ModeResult {
 /// Everything `compare` measured for one frame.
 #[derive(Debug, Clone, Serialize)]
 pub struct CompareReport {
+    /// The scene (or images) compared.
     pub source: String,
+    /// The frame, for a scene.
     pub frame: Option<usize>,
+    /// The mode images are compared against.
     pub reference: String,
+    /// The normal mode.
     pub normals: String,
+    /// Image width.
     pub width: u32,
+    /// Image height.
     pub height: u32,
+    /// The mesh's vertex count.
     pub vertices: usize,
+    /// One row per mode.
     pub modes: Vec<ModeResult>,
 }
 
@@ -104,6 +113,7 @@ impl CompareReport {
         out
     }
 
+    /// The report as pretty JSON.
     #[must_use]
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).unwrap_or_default()

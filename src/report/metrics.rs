@@ -14,13 +14,17 @@ use crate::{Error, Result};
 /// How two images differ.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ImageMetrics {
+    /// Root mean square difference over every channel (0..255).
     pub rmse: f64,
     /// Peak signal-to-noise ratio in dB; `None` when the images are identical.
     pub psnr_db: Option<f64>,
+    /// The largest channel difference.
     pub max_abs: u8,
     /// Share of pixels whose largest channel difference exceeds `threshold`.
     pub share_over_threshold: f64,
+    /// The channel difference past which a pixel counts as different.
     pub threshold: u8,
+    /// The mean of NVIDIA's FLIP perceptual error (0..1).
     pub flip_mean: f64,
 }
 
@@ -137,10 +141,13 @@ pub fn signed_diff_heatmap(
 pub struct VertexMetrics {
     /// Position distances as fractions of the lattice box diagonal.
     pub max: f64,
+    /// Mean position distance, in % of the box diagonal.
     pub mean: f64,
+    /// RMS position distance, in % of the box diagonal.
     pub rms: f64,
     /// Angles between normals, in degrees.
     pub normal_max_deg: f64,
+    /// Mean angle between normals, in degrees.
     pub normal_mean_deg: f64,
 }
 

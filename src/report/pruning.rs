@@ -25,32 +25,45 @@ pub const REPORT_KS: [usize; 7] = [1, 2, 4, 8, 16, 27, 64];
 /// Captured weight for one K.
 #[derive(Debug, Clone, Serialize)]
 pub struct MassRow {
+    /// Weights kept.
     pub k: usize,
     /// Mean over vertices of Σ kept weights / Σ all weights.
     pub mean: f64,
+    /// The smallest share kept by any vertex.
     pub min: f64,
 }
 
 /// Vertex error for one deformation, K and prune mode.
 #[derive(Debug, Clone, Serialize)]
 pub struct ErrorRow {
+    /// The test deformation (rotate-30, squash, dent, twist).
     pub deformation: String,
+    /// Weights kept.
     pub k: usize,
+    /// Renormalised or continuous.
     pub mode: &'static str,
     /// Largest vertex error / box diagonal.
     pub max: f64,
+    /// Mean vertex error, in % of the box diagonal.
     pub mean: f64,
 }
 
 /// Everything `analyze` reports.
 #[derive(Debug, Clone, Serialize)]
 pub struct PruningReport {
+    /// The model analysed.
     pub model: String,
+    /// Its vertex count.
     pub vertices: usize,
+    /// The lattice's CVs per axis.
     pub dims: [usize; 3],
+    /// The lattice's outside policy.
     pub outside: crate::ffd::OutsidePolicy,
+    /// The box diagonal errors are measured against.
     pub diagonal: f64,
+    /// Weight kept per K.
     pub mass: Vec<MassRow>,
+    /// Vertex error per deformation, K and pruning mode.
     pub errors: Vec<ErrorRow>,
 }
 
@@ -272,6 +285,7 @@ impl PruningReport {
         out
     }
 
+    /// The analysis as pretty JSON.
     #[must_use]
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).unwrap_or_default()

@@ -6,10 +6,15 @@ use serde::Serialize;
 /// Order statistics of a set of values.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct Stats {
+    /// The smallest value.
     pub min: f64,
+    /// The median (nearest rank).
     pub median: f64,
+    /// The 95th percentile.
     pub p95: f64,
+    /// The 99th percentile.
     pub p99: f64,
+    /// The largest value.
     pub max: f64,
 }
 

@@ -1,9 +1,10 @@
-//! Scenes: what is simulated, drawn and seen. A scene file (TOML, see [`mod@file`]) names a mesh, a
-//! lattice, the simulation and its events, the camera, light and look, and the animation length;
+//! Scenes: what is simulated, drawn and seen. A scene file (TOML: `assets/scenes/example.toml`
+//! documents every field) names a mesh, a lattice, the simulation and its events, the camera,
+//! light and look, and the animation length;
 //! [`Scene::load`] resolves it into the domain objects the player runs. The built-in scenes are
 //! files in `assets/scenes/`, embedded in the binary.
 
-pub mod file;
+pub(crate) mod file;
 pub mod sections;
 pub mod world;
 
@@ -55,14 +56,23 @@ pub const MAX_SCENE_SECONDS: f64 = 3600.0;
 /// How the scene's camera is placed.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum CameraSpec {
+    /// Lander's camera exactly.
     Demo,
+    /// The demo's view direction, fitted to the model.
     Fit,
+    /// A three-quarter view from above, fitted to the model.
     ThreeQuarter,
+    /// The demo's camera where it frames the model, else three-quarter.
     Auto,
+    /// A look-at camera.
     LookAt {
+        /// Where the eye is.
         eye: Vec3,
+        /// What it looks at.
         target: Vec3,
+        /// Which way is up.
         up: Vec3,
+        /// Vertical field of view in degrees.
         fov: f32,
     },
 }
@@ -70,34 +80,52 @@ pub enum CameraSpec {
 /// A drawn floor quad.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Floor {
+    /// Its height.
     pub y: f32,
+    /// Half its width (a square).
     pub half: f32,
+    /// Its colour in 0..1.
     pub color: [f32; 3],
 }
 
 /// A resolved, runnable scene.
 #[derive(Debug, Clone)]
 pub struct Scene {
+    /// Shown in progress and reports.
     pub name: String,
+    /// One line about it.
     pub description: String,
+    /// The model (possibly replaced by `--model`).
     pub mesh: Mesh,
     /// The model file's positions, which the lattice box is fitted around.
     pub points: Vec<DVec3>,
+    /// The lattice around the model.
     pub lattice: Lattice,
     /// The lattice's initial palette (from the scene or its lattice file).
     pub palette: crate::ffd::Palette,
+    /// The simulation's constants and world, when it is enabled.
     pub simulation: Option<(SimConfig, World)>,
+    /// How the camera is placed.
     pub camera: CameraSpec,
+    /// The light.
     pub light: Light,
+    /// How frames look.
     pub style: Style,
+    /// How the mesh is blended.
     pub settings: DeformSettings,
+    /// Image size.
     pub size: [u32; 2],
+    /// Samples per pixel.
     pub samples: u32,
+    /// Draw the lattice's springs and CVs.
     pub draw_lattice: bool,
+    /// The floor quad drawn under everything.
     pub floor: Option<Floor>,
     /// The world box's half size and colour, drawn as white lines in the demo.
     pub world_box: Option<(f32, [f32; 3])>,
+    /// Frames in the animation.
     pub frames: usize,
+    /// Frames per simulated second.
     pub fps: f64,
     /// The skeleton whose bone the lattice rides, if any.
     pub skeleton: Option<SkeletonSpec>,
@@ -106,12 +134,15 @@ pub struct Scene {
 /// A scene's skeleton and how its lattice rides it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SkeletonSpec {
+    /// The bones and their keys.
     pub skeleton: Skeleton,
+    /// The bone the lattice rides.
     pub lattice_bone: usize,
     /// The skin's blend distance across joints (model units).
     pub blend: f64,
     /// Inner joints for the `joints` blend mode.
     pub joints: usize,
+    /// Draw the bones.
     pub draw: bool,
 }
 

@@ -14,8 +14,11 @@ use glam::DVec3;
 pub struct Plane {
     /// Unit normal pointing into the allowed side.
     pub normal: DVec3,
+    /// Offset along the normal: the plane is n·x + offset = 0.
     pub offset: f64,
+    /// Bounciness of the normal velocity (0..1).
     pub restitution: f64,
+    /// Coulomb friction coefficient.
     pub friction: f64,
 }
 
@@ -46,11 +49,17 @@ pub fn world_planes(size: f64, restitution: f64, friction: f64) -> Vec<Plane> {
 /// bounces off the planes, and trades momentum with the CVs (and mesh proxies) it hits.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Meteor {
+    /// When it appears.
     pub spawn_time: f64,
+    /// Where it appears.
     pub start: DVec3,
+    /// Its velocity then.
     pub velocity: DVec3,
+    /// Its radius.
     pub radius: f64,
+    /// Its mass.
     pub mass: f64,
+    /// Its bounciness against CVs.
     pub restitution: f64,
 }
 
@@ -65,7 +74,9 @@ impl Meteor {
 /// A meteor in flight.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MeteorState {
+    /// Where it is.
     pub position: DVec3,
+    /// How fast it moves.
     pub velocity: DVec3,
     /// Whether it has been thrown yet.
     pub active: bool,
@@ -75,11 +86,17 @@ pub struct MeteorState {
 /// until its bottom reaches `stop_bottom`, where it stays: the anvil.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Anvil {
+    /// When it starts to fall.
     pub drop_time: f64,
+    /// Its centre before the drop.
     pub start: DVec3,
+    /// Half its size on each axis.
     pub half_extent: DVec3,
+    /// The acceleration of its fall.
     pub gravity: f64,
+    /// The height its bottom stops at.
     pub stop_bottom: f64,
+    /// Its bounciness against CVs.
     pub restitution: f64,
 }
 

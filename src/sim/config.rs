@@ -11,6 +11,7 @@ use crate::{Error, Result};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum Friction {
+    /// No friction.
     None,
     /// The demo's: applied to every CV on every step, touching the floor or not (kinetic
     /// N·0.05 above |vₜ|² = 0.03, else static N·0.2·|vₜ|²/0.03, along −vₜ).
@@ -37,7 +38,9 @@ pub enum CollisionMode {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Plasticity {
+    /// The strain past which springs yield.
     pub yield_strain: f64,
+    /// How fast rest lengths follow (per second).
     pub creep: f64,
 }
 
@@ -49,21 +52,30 @@ pub const MAX_SUBSTEPS_PER_FRAME: usize = 100_000;
 /// The longest single `advance_to` span (a day of simulated time).
 pub const MAX_ADVANCE_SECONDS: f64 = 86_400.0;
 
+/// The simulation's constants, as a scene file's `[simulation]` gives them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimConfig {
+    /// How the state advances.
     pub integrator: Integrator,
+    /// Which CVs are joined by springs.
     pub topology: Topology,
+    /// Spring stiffness.
     pub ks: f64,
+    /// Spring damping.
     pub kd: f64,
     /// Mass of every CV.
     pub mass: f64,
+    /// Acceleration of every CV.
     pub gravity: DVec3,
     /// Global damping: force −damping·v on every CV.
     pub damping: f64,
+    /// Friction at contacts or on every CV.
     pub friction: Friction,
+    /// How contacts with planes are resolved.
     pub collision: CollisionMode,
     /// Shape-matching stiffness per cell (0 = off).
     pub shape_matching: f64,
+    /// Springs yield past a strain, so dents stay.
     pub plasticity: Option<Plasticity>,
     /// The longest sub-step.
     pub max_step: f64,

@@ -22,15 +22,21 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Integrator {
+    /// The demo's default: first order, unstable without damping.
     ExplicitEuler,
+    /// Second order, explicit.
     Midpoint,
+    /// First order, symplectic: velocities first, then positions.
     #[default]
     SymplecticEuler,
+    /// Velocity Verlet, second order and symplectic.
     Verlet,
+    /// Classic fourth-order Runge-Kutta.
     Rk4,
 }
 
 impl Integrator {
+    /// Every integrator, in the order `--help` lists them.
     pub const ALL: [Integrator; 5] = [
         Integrator::ExplicitEuler,
         Integrator::Midpoint,
@@ -39,6 +45,7 @@ impl Integrator {
         Integrator::Rk4,
     ];
 
+    /// The scene-file name.
     #[must_use]
     pub fn name(self) -> &'static str {
         match self {
@@ -54,12 +61,15 @@ impl Integrator {
 /// Positions and velocities of every particle.
 #[derive(Debug, Clone, PartialEq)]
 pub struct State {
+    /// Positions.
     pub x: Vec<DVec3>,
+    /// Velocities.
     pub v: Vec<DVec3>,
 }
 
 /// Computes forces at time t for state (x, v) into `out` (zeroed by the caller).
 pub trait Forces {
+    /// Writes the force on each CV at time `t` and state (`x`, `v`) into `out`.
     fn forces(&self, t: f64, x: &[DVec3], v: &[DVec3], out: &mut [DVec3]);
 }
 

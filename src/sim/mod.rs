@@ -45,7 +45,9 @@ pub use world::{Drag, Impulse, Muscle, MuscleDrive, Pin, Proxies, World};
 /// Counters of what happened, for reports.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct SimStats {
+    /// Sub-steps taken.
     pub steps: u64,
+    /// Contacts resolved.
     pub contacts: u64,
     /// Steps the demo's collision mode halved.
     pub halvings: u64,
@@ -54,11 +56,17 @@ pub struct SimStats {
 /// The running simulation.
 #[derive(Debug, Clone)]
 pub struct Simulation {
+    /// The lattice whose CVs are simulated.
     pub lattice: Lattice,
+    /// The constants.
     pub config: SimConfig,
+    /// What the lattice meets.
     pub world: World,
+    /// Positions and velocities of the CVs.
     pub state: State,
+    /// Simulated seconds so far.
     pub time: f64,
+    /// What happened.
     pub stats: SimStats,
     pub(super) rest: Vec<DVec3>,
     pub(super) inverse_mass: Vec<f64>,

@@ -15,6 +15,7 @@ use crate::ffd::Lattice;
 /// The cells of a lattice and their current rotations.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ShapeMatching {
+    /// How strongly each cell is pulled back to its rest shape.
     pub stiffness: f64,
     /// Eight CV indices per cell.
     cells: Vec<[usize; 8]>,
@@ -24,6 +25,7 @@ pub struct ShapeMatching {
 }
 
 impl ShapeMatching {
+    /// Cells of `lattice` around its `rest` positions, pulled with `stiffness`.
     #[must_use]
     pub fn new(lattice: &Lattice, rest: &[DVec3], stiffness: f64) -> Self {
         let [nx, ny, nz] = lattice.dims;

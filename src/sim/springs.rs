@@ -15,13 +15,17 @@ use crate::{Error, Result};
 /// One damped spring.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Spring {
+    /// One end (a CV index).
     pub a: usize,
+    /// The other end.
     pub b: usize,
     /// Rest length now (plasticity and muscles change it).
     pub rest: f64,
     /// Rest length at creation.
     pub original_rest: f64,
+    /// Stiffness.
     pub ks: f64,
+    /// Damping along the spring.
     pub kd: f64,
 }
 

@@ -9,7 +9,9 @@ use super::collide::{Anvil, Meteor, Plane};
 /// mouse drag does (offsets from each CV's position when the drag starts, linear between keys).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Drag {
+    /// The dragged CVs.
     pub cvs: Vec<usize>,
+    /// The drag springs' stiffness (zero rest length).
     pub ks: f64,
     /// (time, offset) keys, increasing in time.
     pub keys: Vec<(f64, DVec3)>,
@@ -17,6 +19,8 @@ pub struct Drag {
 }
 
 impl Drag {
+    /// A drag of `cvs` by springs of stiffness `ks` towards their positions when it starts
+    /// plus the keyed offset.
     #[must_use]
     pub fn new(cvs: Vec<usize>, ks: f64, keys: Vec<(f64, DVec3)>) -> Self {
         Self {
@@ -50,26 +54,37 @@ impl Drag {
 /// A velocity change applied to some CVs (all when `cvs` is empty) at `time`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Impulse {
+    /// When.
     pub time: f64,
+    /// Which CVs (all when empty).
     pub cvs: Vec<usize>,
+    /// The velocity added.
     pub velocity: DVec3,
 }
 
 /// CVs held in place from `from` until `until` (forever when `None`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Pin {
+    /// Which CVs.
     pub cvs: Vec<usize>,
+    /// From when.
     pub from: f64,
+    /// Until when (for ever when `None`).
     pub until: Option<f64>,
 }
 
 /// Active springs: their rest length is rest·(1 + amplitude·drive(t)).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Muscle {
+    /// The CV pairs joined by the muscle's springs.
     pub pairs: Vec<(usize, usize)>,
+    /// How far rest lengths change: rest·(1 + amplitude·activation).
     pub amplitude: f64,
+    /// What drives the activation.
     pub drive: MuscleDrive,
+    /// The springs' stiffness.
     pub ks: f64,
+    /// The springs' damping.
     pub kd: f64,
 }
 
@@ -77,7 +92,12 @@ pub struct Muscle {
 #[derive(Debug, Clone, PartialEq)]
 pub enum MuscleDrive {
     /// sin(2π·frequency·t + phase).
-    Sine { frequency: f64, phase: f64 },
+    Sine {
+        /// Cycles per second.
+        frequency: f64,
+        /// Phase in radians.
+        phase: f64,
+    },
     /// Piecewise linear between (time, activation) keys in time order, held outside them
     /// (a skeleton's bend sampled over the animation, say).
     Keys(Vec<(f64, f64)>),
@@ -125,6 +145,7 @@ impl MuscleDrive {
 /// FFD weights (the demo's wish list): each proxy's weights and rest position.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Proxies {
+    /// Each proxy's rest position.
     pub rest: Vec<DVec3>,
     /// `cv_count` weights per proxy.
     pub weights: Vec<f64>,
@@ -133,13 +154,21 @@ pub struct Proxies {
 /// Everything scripted or placed in the world.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct World {
+    /// Floor, walls and extra planes.
     pub planes: Vec<Plane>,
+    /// Rocks.
     pub meteors: Vec<Meteor>,
+    /// Falling anvils.
     pub anvils: Vec<Anvil>,
+    /// Mouse-style drags.
     pub drags: Vec<Drag>,
+    /// Velocity kicks.
     pub impulses: Vec<Impulse>,
+    /// Held CVs.
     pub pins: Vec<Pin>,
+    /// Active springs.
     pub muscles: Vec<Muscle>,
+    /// Mesh points that collide too.
     pub proxies: Option<Proxies>,
     /// Restitution of CV contacts with meteors and the anvil.
     pub object_restitution: f64,

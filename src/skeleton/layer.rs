@@ -46,15 +46,22 @@ use crate::{Error, Result};
 pub enum LatticeTarget {
     /// Every vertex (per-vertex FFD).
     Vertices,
-    /// A chain of joints inside the lattice bone, which the vertices are skinned to.
-    Joints { count: usize },
+    /// A chain of joints inside the lattice bone, which the vertices are skinned to (the
+    /// `joints` mode).
+    Joints {
+        /// How many joints.
+        count: usize,
+    },
 }
 
 /// A skeleton, its skin, and the bone its lattice rides.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LayeredRig {
+    /// The bones.
     pub skeleton: Skeleton,
+    /// Each vertex's bone weights.
     pub skin: SkinWeights,
+    /// The bone the lattice rides.
     pub lattice_bone: usize,
     /// The inner joints' rest positions along the lattice bone (for [`LatticeTarget::Joints`]).
     pub joints: Vec<DVec3>,
@@ -98,6 +105,7 @@ impl LayeredRig {
         })
     }
 
+    /// The number of bones.
     #[must_use]
     pub fn bone_count(&self) -> usize {
         self.skeleton.bones.len()

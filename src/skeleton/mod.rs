@@ -23,7 +23,9 @@ pub const MAX_INFLUENCES: usize = 4;
 /// One bone: a segment from its head joint to its tail at rest.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Bone {
+    /// Its name in the scene file.
     pub name: String,
+    /// Its parent's index (listed before it).
     pub parent: Option<usize>,
     /// The joint it rotates about, at rest, in model space.
     pub head: DVec3,
@@ -34,13 +36,16 @@ pub struct Bone {
 /// A rotation of one bone at one time.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BoneKey {
+    /// When (seconds).
     pub time: f64,
+    /// The bone's rotation about its head, relative to its parent.
     pub rotation: DQuat,
 }
 
 /// A bone hierarchy and its keyframed animation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Skeleton {
+    /// Parents before children.
     pub bones: Vec<Bone>,
     /// Per bone, its keys in time order (none: it stays at rest).
     pub keys: Vec<Vec<BoneKey>>,
@@ -226,7 +231,9 @@ fn sample(keys: &[BoneKey], t: f64) -> DQuat {
 /// zero.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Influences {
+    /// Up to four bones per vertex.
     pub bones: [u16; MAX_INFLUENCES],
+    /// Their weights (summing to one).
     pub weights: [f64; MAX_INFLUENCES],
 }
 
@@ -246,6 +253,7 @@ impl Influences {
 /// Linear-blend skin weights: one set of influences per vertex.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SkinWeights {
+    /// One set of influences per vertex.
     pub vertices: Vec<Influences>,
 }
 

@@ -10,10 +10,13 @@ use crate::mesh::Bounds;
 
 /// The demo's vertical field of view, near and far planes (RENDERWORLD.C).
 pub const DEMO_FOV_Y_DEGREES: f32 = 60.0;
+/// The demo's near plane.
 pub const DEMO_NEAR: f32 = 0.2;
+/// The demo's far plane.
 pub const DEMO_FAR: f32 = 2000.0;
 /// The demo's view angles: 20 degrees about x (pitch) after 90 degrees about y (yaw).
 pub const DEMO_PITCH_DEGREES: f32 = 20.0;
+/// The demo's yaw (after the pitch in matrix order).
 pub const DEMO_YAW_DEGREES: f32 = 90.0;
 /// How far above the horizon the default three-quarter view looks down from.
 pub const THREE_QUARTER_ELEVATION_DEGREES: f32 = 30.0;
@@ -27,9 +30,13 @@ pub const DEMO_LIGHT: Vec3 = Vec3::new(0.0, 0.8, 0.3);
 /// A perspective camera: a world-to-view matrix and a frustum.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Camera {
+    /// World to view space.
     pub view: Mat4,
+    /// Vertical field of view in degrees.
     pub fov_y_degrees: f32,
+    /// Near plane distance.
     pub near: f32,
+    /// Far plane distance.
     pub far: f32,
 }
 

@@ -12,11 +12,15 @@ use crate::shade::ShadeTable;
 /// How the frame looks: shade table, background and outline.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Style {
+    /// The 1-D table toon shading samples.
     pub shade: ShadeTable,
+    /// The clear colour in 0..1.
     pub background: [f32; 3],
     /// Outline width in pixels; 0 turns outlines off.
     pub outline_width_px: f32,
+    /// Outline colour in 0..1.
     pub outline_color: [f32; 3],
+    /// What the surface shows.
     pub view_mode: ViewMode,
 }
 
@@ -38,7 +42,9 @@ pub const DEFAULT_BACKGROUND: [f32; 3] = [0.62, 0.76, 0.88];
 /// Where the frame is seen from.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct View {
+    /// The camera.
     pub camera: Camera,
+    /// The light, in eye space.
     pub light: Light,
 }
 

@@ -30,14 +30,19 @@ pub const PHASES: [&str; 10] = [
 /// One mode's measurements of one frame, in milliseconds (by [`PHASES`] index).
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Sample {
+    /// The frame number (after the warm-up).
     pub frame: usize,
+    /// The mode's index in the profile's list.
     pub mode: usize,
+    /// Milliseconds per phase (see [`PHASES`]).
     pub ms: [f64; PHASES.len()],
     /// Vertex-shader invocations of all surface passes, and how many passes there were.
     pub vertex_invocations: Option<u64>,
+    /// Surface passes drawn.
     pub surface_passes: u32,
     /// Mesh vertices each pass draws, and overlay vertices (shaded once each).
     pub surface_vertices: u64,
+    /// Overlay vertices drawn.
     pub overlay_vertices: u64,
     /// GPU ms of the compute and surface passes, where timestamps bracket work.
     pub gpu_ms: Option<[f64; 2]>,
@@ -46,13 +51,21 @@ pub struct Sample {
 /// Where the profile ran.
 #[derive(Debug, Clone, Serialize)]
 pub struct Environment {
+    /// The CPU's model name.
     pub cpu: String,
+    /// Its cores.
     pub cores: usize,
+    /// The Vulkan device.
     pub device: String,
+    /// Its driver and version.
     pub driver: String,
+    /// `LP_NUM_THREADS` as set (lavapipe's rasteriser threads).
     pub lp_num_threads: String,
+    /// rayon's worker threads.
     pub rayon_threads: usize,
+    /// crusher's version.
     pub crusher: String,
+    /// Whether GPU timestamps bracket work on this device, and why.
     pub timestamps: String,
 }
 
@@ -85,6 +98,7 @@ impl Environment {
 /// One mode's summary.
 #[derive(Debug, Clone, Serialize)]
 pub struct ModeSummary {
+    /// The mode's name.
     pub mode: String,
     /// Per phase, by [`PHASES`] name.
     pub phases: Vec<(String, Stats)>,
@@ -92,10 +106,12 @@ pub struct ModeSummary {
     pub vertex_invocations: Option<u64>,
     /// Invocations per unique vertex and pass (median frame).
     pub invocations_per_vertex: Option<f64>,
+    /// Statistics of the GPU ms of the compute and surface passes, where measured.
     pub gpu_ms: Option<[Stats; 2]>,
 }
 
 impl ModeSummary {
+    /// The statistics of phase `name` (zeros for an unknown name).
     #[must_use]
     pub fn phase(&self, name: &str) -> Stats {
         self.phases
@@ -109,24 +125,36 @@ impl ModeSummary {
 /// A profile run's result.
 #[derive(Debug, Clone, Serialize)]
 pub struct Profile {
+    /// The scene profiled.
     pub scene: String,
+    /// The mesh's vertex count.
     pub vertices: usize,
+    /// Its triangle count.
     pub triangles: usize,
+    /// Image width.
     pub width: u32,
+    /// Image height.
     pub height: u32,
+    /// Measured frames per mode.
     pub frames: usize,
+    /// Frames run before measuring.
     pub warmup: usize,
+    /// Whether the image was read back.
     pub readback: bool,
+    /// Where it ran.
     pub environment: Environment,
     /// Vertex-shader invocations per unique vertex and pass with the file's index order and
     /// after vertex-cache optimisation.
     pub cache_before: Option<f64>,
+    /// Invocations per vertex and pass in the optimised order.
     pub cache_after: Option<f64>,
+    /// One summary per mode.
     pub modes: Vec<ModeSummary>,
     /// Modes that cannot run at this size on this device, with the reason (a device limit).
     pub skipped: Vec<SkippedMode>,
     /// The process's resident memory through the run, where the OS reports it.
     pub memory: Option<MemoryUse>,
+    /// Every measured frame.
     #[serde(skip)]
     pub samples: Vec<Sample>,
 }
@@ -153,7 +181,9 @@ impl MemoryUse {
 /// A requested mode left out of a profile.
 #[derive(Debug, Clone, Serialize)]
 pub struct SkippedMode {
+    /// The mode.
     pub mode: String,
+    /// What ruled it out.
     pub reason: String,
 }
 
@@ -327,6 +357,7 @@ impl Profile {
         out
     }
 
+    /// The profile as pretty JSON.
     #[must_use]
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).unwrap_or_default()

@@ -14,7 +14,9 @@ use crate::report::chart;
 /// where the mode was skipped at that size).
 #[derive(Debug, Clone, Serialize)]
 pub struct SweepPoint {
+    /// The mesh's vertex count.
     pub vertices: usize,
+    /// Median frame ms per requested mode (`None`: skipped at this size).
     pub median_ms: Vec<(String, Option<f64>)>,
 }
 
