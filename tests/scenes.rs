@@ -171,6 +171,28 @@ fn animate_writes_frames_gif_and_lattices_that_deform_reads() {
             .collect_frames()
             .unwrap();
         assert_eq!(frames.len(), 6);
+        // The GIF's frames are the PNG frames in order (frames are written while the next
+        // renders): each GIF frame is nearest its own PNG frame.
+        let pngs: Vec<image::RgbaImage> = (0..6)
+            .map(|k| {
+                image::open(dir.join(format!("frame_{k:04}.png")))
+                    .unwrap()
+                    .into_rgba8()
+            })
+            .collect();
+        let distance = |a: &image::RgbaImage, b: &image::RgbaImage| -> u64 {
+            a.as_raw()
+                .iter()
+                .zip(b.as_raw())
+                .map(|(x, y)| u64::from(x.abs_diff(*y)))
+                .sum()
+        };
+        for (k, frame) in frames.iter().enumerate() {
+            let nearest = (0..6)
+                .min_by_key(|&j| distance(frame.buffer(), &pngs[j]))
+                .unwrap();
+            assert_eq!(nearest, k, "GIF frame {k} looks like PNG frame {nearest}");
+        }
         // A dumped lattice deforms the taxi through `deform` without complaint.
         let out = dir.join("taxi.obj");
         let lattice = dir.join("lattice_0005.json");

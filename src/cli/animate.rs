@@ -107,28 +107,40 @@ pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
     } else {
         Some(output::AtomicFile::create(&args.out.join("animation.gif"))?)
     };
-    let mut gif_encoder = match gif.as_mut() {
-        Some(file) => Some(gif_encoder(file)?),
-        None => None,
-    };
-    for k in 0..frames {
-        player.advance(k)?;
-        let image = player.render(false)?.image;
-        output::write_png(&args.out.join(format!("frame_{k:04}.png")), &image)?;
-        if args.dump_lattice {
-            output::write_bytes(
-                &args.out.join(format!("lattice_{k:04}.json")),
-                player.lattice_json().as_bytes(),
-            )?;
-        }
-        if let Some(encoder) = gif_encoder.as_mut() {
-            add_gif_frame(encoder, image, fps)?;
-        }
-        progress.inc(1);
-    }
+    let out = args.out.as_path();
+    // Frames are written (PNG, and GIF in frame order) on a worker thread while the next one
+    // renders; a bounded queue keeps at most a few frames in memory. The same encoders see
+    // the same frames in the same order, so the files are the same bytes as written inline.
+    std::thread::scope(|scope| -> Result<()> {
+        let (frames_out, frames_in) =
+            std::sync::mpsc::sync_channel::<(usize, image::RgbaImage)>(WRITE_QUEUE_FRAMES);
+        let gif_file = gif.as_mut();
+        let writer = scope.spawn(move || write_frames(out, frames_in, gif_file, fps));
+        let rendered = (|| -> Result<()> {
+            for k in 0..frames {
+                player.advance(k)?;
+                let image = player.render(false)?.image;
+                if args.dump_lattice {
+                    output::write_bytes(
+                        &out.join(format!("lattice_{k:04}.json")),
+                        player.lattice_json().as_bytes(),
+                    )?;
+                }
+                if frames_out.send((k, image)).is_err() {
+                    // The writer stopped on an error, which its join reports.
+                    break;
+                }
+                progress.inc(1);
+            }
+            Ok(())
+        })();
+        drop(frames_out);
+        let written = writer
+            .join()
+            .unwrap_or_else(|_| Err(Error::Invalid("the frame writer panicked".into())));
+        rendered.and(written)
+    })?;
     progress.finish_and_clear();
-    // Dropping the encoder writes the GIF trailer; the commit then reports any write error.
-    drop(gif_encoder);
     if let Some(file) = gif {
         file.commit()?;
     }
@@ -139,6 +151,31 @@ pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
         started.elapsed().as_secs_f64(),
         args.out.display()
     );
+    Ok(())
+}
+
+/// Frames rendered but not yet written, at most: enough to overlap encoding with rendering.
+const WRITE_QUEUE_FRAMES: usize = 2;
+
+/// Writes each received frame as `frame_NNNN.png` in `out` and, with `gif`, appends it to the
+/// animated GIF (frames arrive in order). The GIF encoder is dropped before returning, which
+/// writes the trailer; the caller commits the file.
+fn write_frames(
+    out: &std::path::Path,
+    frames: std::sync::mpsc::Receiver<(usize, image::RgbaImage)>,
+    gif: Option<&mut output::AtomicFile>,
+    fps: f64,
+) -> Result<()> {
+    let mut encoder = match gif {
+        Some(file) => Some(gif_encoder(file)?),
+        None => None,
+    };
+    for (k, image) in frames {
+        output::write_png(&out.join(format!("frame_{k:04}.png")), &image)?;
+        if let Some(encoder) = encoder.as_mut() {
+            add_gif_frame(encoder, image, fps)?;
+        }
+    }
     Ok(())
 }
 
