@@ -182,10 +182,11 @@ impl Mesh {
     }
 
     /// Whether the surface is closed and consistently wound: with vertices within
-    /// [`WELD_TOLERANCE`] of the diagonal of each other welded, every edge is shared by exactly
-    /// two triangles that run along it in opposite directions. Only a closed surface hides its
-    /// back faces, so only a closed mesh may be drawn with back faces culled; an open one (a
-    /// sheet, a shell with holes) is drawn two-sided.
+    /// [`WELD_TOLERANCE`] of the diagonal of each other welded, every edge a triangle runs along
+    /// is also run along the other way by another. (An edge shared by more than two triangles,
+    /// as five of the article's car are, does not open it.) Only a closed surface hides its back
+    /// faces, so only a closed mesh may be drawn with back faces culled; an open one (a sheet, a
+    /// shell with holes, a triangle turned inside out) is drawn two-sided.
     #[must_use]
     pub fn is_closed(&self) -> bool {
         let bounds = self.bounds();
@@ -215,11 +216,9 @@ impl Mesh {
             return false;
         }
         edges.sort_unstable();
-        let unique = edges.windows(2).all(|w| w[0] != w[1]);
-        unique
-            && edges
-                .iter()
-                .all(|&e| edges.binary_search(&e.rotate_right(32)).is_ok())
+        edges
+            .iter()
+            .all(|&e| edges.binary_search(&e.rotate_right(32)).is_ok())
     }
 
     /// The colour of each vertex, from its material.

@@ -371,8 +371,9 @@ mod tests {
 
     #[test]
     fn closed_surfaces_are_told_from_open_ones() {
-        // A sheet is open; the taxicab, the anvil, the arm and a UV sphere (whose seam
-        // vertices differ by rounding) are closed; the article's car has holes.
+        // A sheet is open; the taxicab, the anvil, the arm, the article's car (with five
+        // edges shared by three triangles) and a UV sphere (whose seam vertices differ by
+        // rounding) are closed.
         assert!(!load(QUAD, None).unwrap().mesh.is_closed());
         let unit = Bounds {
             min: Vec3::ZERO,
@@ -383,7 +384,7 @@ mod tests {
         for (name, closed) in [
             (crate::assets::TAXI_NAME, true),
             (crate::assets::ARM_NAME, true),
-            (crate::assets::LANDER_CAR_NAME, false),
+            (crate::assets::LANDER_CAR_NAME, true),
         ] {
             let mesh = crate::assets::load_model(Path::new(name)).unwrap().mesh;
             assert_eq!(mesh.is_closed(), closed, "{name}");
