@@ -133,6 +133,30 @@ Deformed blend_exact(vec3 x, vec3 n) {
     axis_basis(NZ - 1, uvw.z, bw, dbw);
     bool blend_linear = MATRIX_PALETTE && NORMALS != NORMALS_REST;
     vec3 p = x;
+    if (!MATRIX_PALETTE && NORMALS != NORMALS_JACOBIAN) {
+        // Displacements only and no gradient: contract the tensor product axis by axis, as the
+        // CPU kernel does, p = x + sum_k sum_j bv[j] bw[k] sum_i bu[i] d[i,j,k]. The demo's rule
+        // (skip negative weights) keeps, in each row, the u terms whose sign matches the row's
+        // v-w weight. Measured on lavapipe: half the cost of the per-CV loop below.
+        float pos[TERMS], neg[TERMS];
+        for (int i = 0; i < NX; ++i) {
+            pos[i] = max(bu[i], 0.0);
+            neg[i] = min(bu[i], 0.0);
+        }
+        for (int k = 0; k < NZ; ++k) {
+            for (int j = 0; j < NY; ++j) {
+                float vw = bv[j] * bw[k];
+                vec3 row = vec3(0.0);
+                int base = NX * (j + NY * k);
+                for (int i = 0; i < NX; ++i) {
+                    float u = OUTSIDE == OUTSIDE_LANDER ? (vw > 0.0 ? pos[i] : neg[i]) : bu[i];
+                    row += u * displacement.d[base + i].xyz;
+                }
+                p += vw * row;
+            }
+        }
+        return Deformed(p, n, mat3(1.0));
+    }
     mat3 b = mat3(0.0);
     mat3 g = mat3(0.0); // sum of displacement (x) d(w)/d(u,v,w)
     for (int k = 0; k < NZ; ++k) {

@@ -161,6 +161,48 @@ fn lander_car_matches_the_cpu_in_every_mode() {
 }
 
 #[test]
+fn exact_displacements_in_the_demo_lattice_match_the_cpu() {
+    // The demo's lattice skips negative weights, and the car's roof pokes out of its box, so
+    // the vertex shader's axis-by-axis sums must keep exactly the non-negative terms.
+    let Some(ctx) = common::gpu() else { return };
+    {
+        let path = common::test_model("lander-car.obj");
+        let mesh = crusher::mesh::load_obj(&path).unwrap().mesh;
+        let lattice = Lattice::lander();
+        let outside = mesh.positions.iter().filter(|p| p.y > 4.2).count();
+        assert!(outside > 0, "some of the car is outside the box");
+        let mut renderer = Renderer::new(
+            &ctx,
+            TargetDesc {
+                width: 1,
+                height: 1,
+                samples: 1,
+            },
+        )
+        .unwrap();
+        let mut deformable = DeformableMesh::new(&ctx, &mesh, &lattice).unwrap();
+        for seed in [5, 6] {
+            let palette = random_palette(&lattice, seed, true);
+            assert!(palette.is_translation_only());
+            for prepass in [false, true] {
+                let settings = DeformSettings {
+                    blend: BlendMode::Exact,
+                    normals: NormalMode::Rest,
+                    prepass,
+                    ..DeformSettings::default()
+                };
+                let gpu =
+                    capture_with(&mut renderer, &mut deformable, &palette, &[], settings).unwrap();
+                let cpu = deformable.source.surface(&palette, &[], &settings).unwrap();
+                let (error, _) = common::max_vertex_error(&gpu, &cpu, lattice.diagonal());
+                assert!(error < 1e-5, "seed {seed}, prepass {prepass}: {error}");
+            }
+        }
+    }
+    common::finish_clean(ctx);
+}
+
+#[test]
 fn spot_matches_the_cpu_in_every_mode() {
     let path = common::test_model("spot.obj");
     let mesh = crusher::mesh::load_obj(&path).unwrap().mesh;
