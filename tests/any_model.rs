@@ -139,35 +139,15 @@ fn star_obj(axis: usize, flip: bool) -> String {
     text
 }
 
-/// A thin closed box from the origin to 30 units along `axis`.
+/// A thin closed rod from the origin to 30 units along `axis` (an ellipsoid filling that box).
 fn rod_obj(axis: usize) -> String {
-    let mut text = String::new();
-    for corner in 0..8 {
-        let mut p = [0.0f32; 3];
-        for (k, slot) in p.iter_mut().enumerate() {
-            let high = corner & (1 << k) != 0;
-            *slot = match (high, k == axis) {
-                (false, _) => -0.2,
-                (true, true) => 30.0,
-                (true, false) => 0.2,
-            };
-        }
-        text.push_str(&format!("v {} {} {}\n", p[0], p[1], p[2]));
-    }
-    // The six faces of the box, counter-clockwise from outside (corner k has bit a set for
-    // the high side of axis a; OBJ indices are 1-based).
-    for face in [
-        [0, 2, 3, 1],
-        [4, 5, 7, 6],
-        [0, 1, 5, 4],
-        [2, 6, 7, 3],
-        [0, 4, 6, 2],
-        [1, 3, 7, 5],
-    ] {
-        let [a, b, c, d] = face.map(|i| i + 1);
-        text.push_str(&format!("f {a} {b} {c}\nf {a} {c} {d}\n"));
-    }
-    text
+    let mut bounds = crusher::mesh::Bounds {
+        min: glam::Vec3::splat(-0.2),
+        max: glam::Vec3::splat(0.2),
+    };
+    bounds.max[axis] = 30.0;
+    let rod = crusher::mesh::generate::ellipsoid(&bounds, 400, [0.8, 0.3, 0.2]);
+    crusher::mesh::obj_text::write_obj(&rod, "rod.mtl").0
 }
 
 #[test]

@@ -43,6 +43,19 @@ fn random_palette(lattice: &Lattice, seed: u64, rigid_only: bool) -> Palette {
     palette
 }
 
+/// A renderer for capturing deformed vertices: the 1x1 image is never looked at.
+fn capture_renderer(ctx: &std::sync::Arc<crusher::gpu::Context>) -> Renderer {
+    Renderer::new(
+        ctx,
+        TargetDesc {
+            width: 1,
+            height: 1,
+            samples: 1,
+        },
+    )
+    .unwrap()
+}
+
 fn modes() -> Vec<(BlendMode, FullPath)> {
     let top = |k, mode| BlendMode::Top { k, mode };
     vec![
@@ -79,15 +92,7 @@ fn check_mesh(name: &str, mesh: &Mesh, seeds: &[(u64, bool)], full: bool) {
             OutsidePolicy::Clamp,
         )
         .unwrap();
-        let mut renderer = Renderer::new(
-            &ctx,
-            TargetDesc {
-                width: 1,
-                height: 1,
-                samples: 1,
-            },
-        )
-        .unwrap();
+        let mut renderer = capture_renderer(&ctx);
         let mut deformable = DeformableMesh::new(&ctx, mesh, &lattice).unwrap();
         for &(seed, rigid) in seeds {
             let palette = random_palette(&lattice, seed, rigid);
@@ -171,15 +176,7 @@ fn exact_displacements_in_the_demo_lattice_match_the_cpu() {
         let lattice = Lattice::lander();
         let outside = mesh.positions.iter().filter(|p| p.y > 4.2).count();
         assert!(outside > 0, "some of the car is outside the box");
-        let mut renderer = Renderer::new(
-            &ctx,
-            TargetDesc {
-                width: 1,
-                height: 1,
-                samples: 1,
-            },
-        )
-        .unwrap();
+        let mut renderer = capture_renderer(&ctx);
         let mut deformable = DeformableMesh::new(&ctx, &mesh, &lattice).unwrap();
         for seed in [5, 6] {
             let palette = random_palette(&lattice, seed, true);

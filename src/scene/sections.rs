@@ -44,7 +44,6 @@ pub(super) fn lattice_of(
     skeleton: Option<&SkeletonSpec>,
 ) -> Result<(Lattice, Palette)> {
     let named = named(source);
-    let points = points.to_vec();
     // A lattice on a bone fits that bone's part of the mesh (padded here) unless the scene
     // boxes it.
     let fitted_to_bone =
@@ -52,11 +51,11 @@ pub(super) fn lattice_of(
     let bounds = match (skeleton, &file.lattice.bounds, file.lattice.preset) {
         (Some(spec), None, None) => {
             let skin =
-                SkinWeights::from_segments(&spec.skeleton, &points, spec.blend).map_err(&named)?;
+                SkinWeights::from_segments(&spec.skeleton, points, spec.blend).map_err(&named)?;
             let b = layer::bone_box(
                 &skin,
                 spec.lattice_bone,
-                &points,
+                points,
                 file.lattice.padding.unwrap_or(0.04),
             )
             .map_err(&named)?;
@@ -81,7 +80,7 @@ pub(super) fn lattice_of(
         outside: file.lattice.outside,
         cvs: Vec::new(),
     };
-    lattice_file.resolve(source, &points).map_err(&named)
+    lattice_file.resolve(source, points).map_err(&named)
 }
 
 /// `[render]`: the blend settings, the style, and the image size.
