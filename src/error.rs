@@ -94,6 +94,10 @@ pub enum Error {
     #[error("device limit exceeded: {0}")]
     Limit(String),
 
+    /// A window was asked for but there is no display to open it on.
+    #[error("no display: {0}")]
+    NoDisplay(String),
+
     /// The simulation produced non-finite or runaway values.
     #[error("simulation diverged: {0}")]
     Diverged(String),

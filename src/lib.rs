@@ -6,7 +6,9 @@
 //! [`overlay`], [`report`], [`assets`]) know nothing of Vulkan and are tested on the CPU; none
 //! of them imports [`render`] or [`gpu`]. The [`gpu`] layer owns every Vulkan object; [`render`]
 //! records the passes with them from a frame described in domain terms; [`player`] plays a
-//! scene through a renderer and [`cli`] is the command line.
+//! scene through a renderer and [`cli`] is the command line. [`interact`] is the viewer's
+//! window-free domain (input, scripts, controls, HUD text); [`live`] plays a scene
+//! interactively through a player, and [`window`] (feature `view`) is its winit shell.
 //! Every fallible function returns [`Result`] with the crate's one [`Error`] type.
 
 pub mod assets;
@@ -15,6 +17,8 @@ pub mod deformable;
 pub mod error;
 pub mod ffd;
 pub mod gpu;
+pub mod interact;
+pub mod live;
 pub mod mesh;
 pub mod output;
 pub mod overlay;
@@ -26,5 +30,7 @@ pub mod shade;
 pub mod sim;
 pub mod skeleton;
 pub mod view;
+#[cfg(feature = "view")]
+pub mod window;
 
 pub use error::{Error, Result};

@@ -76,6 +76,10 @@ pub struct Player {
     pub style: Style,
     simulation: Option<Simulation>,
     frame: Option<usize>,
+    /// Simulated seconds of the current frame.
+    time: f64,
+    /// CVs drawn in their own colour (the viewer's grabbed ones), over the lattice's.
+    highlights: Vec<(usize, [f32; 3])>,
     palette: Palette,
     /// The skeleton's skinning matrices at the current frame (empty without a skeleton).
     skinning: Vec<DMat4>,
@@ -159,6 +163,8 @@ impl Player {
             skinning,
             simulation,
             frame: None,
+            time: 0.0,
+            highlights: Vec::new(),
             objects,
             rest_mesh: None,
             deformable,
@@ -200,7 +206,108 @@ impl Player {
             self.skinning = spec.skeleton.skinning_matrices(k as f64 / fps);
         }
         self.frame = Some(k);
+        self.time = k as f64 / fps;
         Ok(played)
+    }
+
+    /// Runs the simulation on to `t` seconds in one span (the viewer's frames, whose times
+    /// follow the clock) and updates the palette and skeleton. A `t` before the current time
+    /// leaves the simulation where it is. Frame-numbered calls to [`Player::advance`] and
+    /// this one must not be mixed; [`Player::reset`] starts either afresh.
+    pub fn advance_live(&mut self, t: f64) -> Result<PlayedFrame> {
+        let mut played = PlayedFrame::default();
+        if let Some(sim) = self.simulation.as_mut() {
+            let started = Instant::now();
+            sim.advance_to(t)?;
+            played.simulate = started.elapsed();
+            let started = Instant::now();
+            self.palette = sim.palette()?;
+            played.palette = started.elapsed();
+        }
+        self.time = self.time.max(t);
+        if let Some(spec) = &self.scene.skeleton {
+            self.skinning = spec.skeleton.skinning_matrices(self.time);
+        }
+        Ok(played)
+    }
+
+    /// Back to the scene's start: a new simulation at rest, time 0.
+    pub fn reset(&mut self) -> Result<()> {
+        self.simulation = self.scene.new_simulation()?;
+        self.frame = None;
+        self.time = 0.0;
+        self.palette = self.scene.palette.clone();
+        if let Some(spec) = &self.scene.skeleton {
+            self.skinning = spec.skeleton.skinning_matrices(0.0);
+        }
+        Ok(())
+    }
+
+    /// Simulated seconds of the current frame.
+    #[must_use]
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Draws at `width` x `height` from the next frame on.
+    pub fn resize(&mut self, width: u32, height: u32) -> Result<()> {
+        self.renderer.resize(width, height)
+    }
+
+    /// Draws in a window's byte order (blue first) or not; see [`Renderer::set_blue_first`].
+    pub fn set_blue_first(&mut self, blue_first: bool) -> Result<()> {
+        self.renderer.set_blue_first(blue_first)
+    }
+
+    /// The size frames are drawn at.
+    #[must_use]
+    pub fn size(&self) -> [u32; 2] {
+        let target = self.renderer.target();
+        [target.width, target.height]
+    }
+
+    /// Sees the scene from `camera` from the next frame on.
+    pub fn set_camera(&mut self, camera: crate::view::Camera) {
+        self.view.camera = camera;
+    }
+
+    /// The simulation, to change what acts on it (the viewer's grabs and toggles).
+    pub fn simulation_mut(&mut self) -> Option<&mut Simulation> {
+        self.simulation.as_mut()
+    }
+
+    /// Draws these CVs in their own colours from the next frame on.
+    pub fn set_highlights(&mut self, highlights: Vec<(usize, [f32; 3])>) {
+        self.highlights = highlights;
+    }
+
+    /// The CVs where the frame draws them: the palette's positions, carried by the lattice's
+    /// bone for a skinned mesh.
+    #[must_use]
+    pub fn cv_world_positions(&self) -> Vec<Vec3> {
+        let carrier = self.lattice_carrier();
+        self.palette
+            .positions(&self.scene.lattice)
+            .iter()
+            .map(|p| carrier.transform_point3(*p).as_vec3())
+            .collect()
+    }
+
+    /// The bone transform that carries the lattice (identity without a skeleton).
+    #[must_use]
+    pub fn lattice_carrier(&self) -> DMat4 {
+        self.scene
+            .skeleton
+            .as_ref()
+            .and_then(|spec| self.skinning.get(spec.lattice_bone))
+            .copied()
+            .unwrap_or(DMat4::IDENTITY)
+    }
+
+    /// The renderer (the window presents its finished image).
+    #[cfg(feature = "view")]
+    pub(crate) fn renderer(&self) -> &Renderer {
+        &self.renderer
     }
 
     /// The simulation, if the scene has one.
@@ -272,21 +379,9 @@ impl Player {
     /// (or its grid edges without a simulation) and CVs.
     fn frame_overlay(&self) -> Overlay {
         let mut overlay = self.furniture.clone();
-        // A lattice on a bone is drawn where the bone carries it.
-        let carrier = self
-            .scene
-            .skeleton
-            .as_ref()
-            .and_then(|spec| self.skinning.get(spec.lattice_bone))
-            .copied()
-            .unwrap_or(DMat4::IDENTITY);
         if self.scene.draw_lattice {
-            let positions: Vec<Vec3> = self
-                .palette
-                .positions(&self.scene.lattice)
-                .iter()
-                .map(|p| carrier.transform_point3(*p).as_vec3())
-                .collect();
+            // A lattice on a bone is drawn where the bone carries it.
+            let positions = self.cv_world_positions();
             let edges: Vec<(usize, usize)> = match &self.simulation {
                 // Doubled springs (the demo's 36) are drawn once.
                 Some(sim) => {
@@ -301,10 +396,16 @@ impl Player {
                 }
                 None => self.scene.lattice.edges(),
             };
+            let first_cv_point = overlay.points.len();
             overlay.lattice(&positions, &edges);
+            for &(cv, color) in &self.highlights {
+                if let Some(point) = overlay.points.get_mut(first_cv_point + cv) {
+                    point.color = crate::view::rgba8(color);
+                }
+            }
         }
         if let Some(spec) = self.scene.skeleton.as_ref().filter(|s| s.draw) {
-            let t = self.frame.map_or(0.0, |k| self.frame_time(k));
+            let t = self.time;
             for (head, tail) in spec.skeleton.posed_segments(t) {
                 overlay.line(head.as_vec3(), tail.as_vec3(), BONE_COLOR);
                 overlay.point(head.as_vec3(), BONE_COLOR);
@@ -325,7 +426,7 @@ impl Player {
         style: &Style,
         skip_readback: bool,
     ) -> Result<FrameOutput> {
-        let t = self.frame.map_or(0.0, |k| self.frame_time(k));
+        let t = self.time;
         let overlay = self.frame_overlay();
         let mut visible = Vec::new();
         if let (Some((_, world)), Some(sim)) = (&self.scene.simulation, &self.simulation) {

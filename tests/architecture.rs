@@ -53,6 +53,7 @@ fn the_domain_knows_nothing_of_vulkan_or_the_renderer() {
         "report",
         "scene",
         "view",
+        "interact",
         "overlay.rs",
         "deformable.rs",
         "shade.rs",

@@ -10,6 +10,7 @@ mod deform;
 mod generate;
 mod profile;
 mod render;
+mod view;
 
 use std::path::Path;
 use std::str::FromStr;
@@ -27,6 +28,7 @@ pub use deform::{Backend, DeformArgs};
 pub use generate::GenerateArgs;
 pub use profile::ProfileArgs;
 pub use render::RenderArgs;
+pub use view::ViewArgs;
 
 use crate::shade::ShadeTable;
 use crate::view::{Camera, Light};
@@ -120,6 +122,24 @@ impl Session {
         )?)?;
         Ok(self.context.get_or_init(|| ctx))
     }
+
+    /// Opens the device with a window's surface extensions (and the swapchain); fails if a
+    /// context without them is already open.
+    #[cfg(feature = "view")]
+    pub fn context_with_window(
+        &self,
+        extensions: Vec<&'static std::ffi::CStr>,
+    ) -> Result<&Arc<Context>> {
+        if self.context.get().is_some() {
+            return Err(Error::Invalid(
+                "the Vulkan device was opened before the window".into(),
+            ));
+        }
+        let mut desc = ContextDesc::from_env(self.gpu.validate, self.gpu.device.clone())?;
+        desc.window_extensions = extensions;
+        let ctx = Context::new(&desc)?;
+        Ok(self.context.get_or_init(|| ctx))
+    }
 }
 
 impl std::fmt::Debug for Session {
@@ -146,6 +166,8 @@ pub enum Command {
     Compare(CompareArgs),
     /// Profile frame times of several modes, interleaved, per phase, with vertex-shader counts.
     Profile(ProfileArgs),
+    /// Play a scene live in a window: pull CVs with the mouse (or replay a script headless).
+    View(ViewArgs),
     /// Write a dense test mesh (an ellipsoid or a subdivided model) as OBJ.
     Generate(GenerateArgs),
     /// List the built-in scenes.
@@ -382,6 +404,7 @@ fn run_command(session: &Session, command: Command, quiet: bool) -> Result<()> {
         Command::Compare(args) => compare::run(session, &args),
         Command::Profile(args) => profile::run(session, &args, quiet),
         Command::Generate(args) => generate::run(&args),
+        Command::View(args) => view::run(session, &args),
         Command::Scenes => animate::list_scenes(),
     }
 }

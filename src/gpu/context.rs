@@ -33,6 +33,9 @@ pub struct ContextDesc {
     pub device_filter: Option<String>,
     /// A fault to inject, for testing error paths (see [`super::fault`]).
     pub fault: Option<FaultPlan>,
+    /// Instance extensions a window's surface needs (`VK_KHR_surface` and the platform's);
+    /// when not empty, the device must also offer `VK_KHR_swapchain`, which is enabled.
+    pub window_extensions: Vec<&'static CStr>,
 }
 
 impl ContextDesc {
@@ -44,6 +47,7 @@ impl ContextDesc {
             validation: validation || env,
             device_filter,
             fault: FaultPlan::from_env()?,
+            window_extensions: Vec::new(),
         })
     }
 }
@@ -165,7 +169,11 @@ pub struct Context {
     report: Arc<ValidationReport>,
     pub(crate) faults: FaultInjector,
     pub(crate) instance: ash::Instance,
-    _entry: ash::Entry,
+    #[cfg_attr(
+        not(feature = "view"),
+        allow(dead_code, reason = "a window's surface needs it")
+    )]
+    pub(crate) entry: ash::Entry,
 }
 
 impl Context {
@@ -205,6 +213,8 @@ impl Context {
             layers.push(VALIDATION_LAYER.as_ptr());
             extensions.push(ash::ext::debug_utils::NAME.as_ptr());
         }
+        extensions.extend(desc.window_extensions.iter().map(|e| e.as_ptr()));
+        let presents = !desc.window_extensions.is_empty();
 
         let report = Arc::new(ValidationReport::default());
         let application = vk::ApplicationInfo::default()
@@ -261,8 +271,8 @@ impl Context {
             debug,
             entry,
         };
-        let chosen = partial.choose_device(desc.device_filter.as_deref())?;
-        partial.open(chosen, report, FaultInjector::new(desc.fault))
+        let chosen = partial.choose_device(desc.device_filter.as_deref(), presents)?;
+        partial.open(chosen, report, FaultInjector::new(desc.fault), presents)
     }
 
     /// The device-level function table.
@@ -367,14 +377,14 @@ struct ChosenDevice {
 }
 
 impl PartialInstance {
-    fn choose_device(&self, filter: Option<&str>) -> Result<ChosenDevice> {
+    fn choose_device(&self, filter: Option<&str>, presents: bool) -> Result<ChosenDevice> {
         // SAFETY: a plain query on a live instance.
         let physical_devices = unsafe { self.instance.enumerate_physical_devices() }
             .map_err(Error::vk("vkEnumeratePhysicalDevices"))?;
         let mut rejected = Vec::new();
         let mut candidates = Vec::new();
         for physical in physical_devices {
-            match self.inspect(physical, filter) {
+            match self.inspect(physical, filter, presents) {
                 Ok(candidate) => candidates.push(candidate),
                 Err(reason) => rejected.push(reason),
             }
@@ -392,6 +402,7 @@ impl PartialInstance {
         &self,
         physical: vk::PhysicalDevice,
         filter: Option<&str>,
+        presents: bool,
     ) -> Result<ChosenDevice, String> {
         let mut driver = vk::PhysicalDeviceDriverProperties::default();
         let mut properties2 = vk::PhysicalDeviceProperties2::default().push_next(&mut driver);
@@ -432,6 +443,22 @@ impl PartialInstance {
         }
         if features13.synchronization2 == vk::FALSE {
             return Err(format!("{name}: lacks synchronization2"));
+        }
+        if presents {
+            // SAFETY: as above.
+            let extensions = unsafe {
+                self.instance
+                    .enumerate_device_extension_properties(physical)
+            }
+            .unwrap_or_default();
+            let swapchain = extensions
+                .iter()
+                .any(|e| e.extension_name_as_c_str() == Ok(ash::khr::swapchain::NAME));
+            if !swapchain {
+                return Err(format!(
+                    "{name}: lacks VK_KHR_swapchain (needed for a window)"
+                ));
+            }
         }
         // SAFETY: as above.
         let families = unsafe {
@@ -491,6 +518,7 @@ impl PartialInstance {
         chosen: ChosenDevice,
         report: Arc<ValidationReport>,
         faults: FaultInjector,
+        presents: bool,
     ) -> Result<Arc<Context>> {
         let priorities = [1.0f32];
         let queue_infos = [vk::DeviceQueueCreateInfo::default()
@@ -510,8 +538,14 @@ impl PartialInstance {
         let mut features2 = vk::PhysicalDeviceFeatures2::default()
             .features(core)
             .push_next(&mut features13);
+        let device_extensions = if presents {
+            vec![ash::khr::swapchain::NAME.as_ptr()]
+        } else {
+            Vec::new()
+        };
         let device_info = vk::DeviceCreateInfo::default()
             .queue_create_infos(&queue_infos)
+            .enabled_extension_names(&device_extensions)
             .push_next(&mut features2);
         // SAFETY: all pointers refer to locals that outlive the call; the physical device came
         // from this instance and supports every feature enabled.
@@ -561,7 +595,7 @@ impl PartialInstance {
             report,
             faults,
             instance,
-            _entry: entry,
+            entry,
         }))
     }
 }

@@ -24,6 +24,8 @@ pub mod fault;
 pub(crate) mod memory;
 pub(crate) mod pipeline;
 pub(crate) mod query;
+#[cfg(feature = "view")]
+pub(crate) mod swapchain;
 pub(crate) mod sync;
 
 pub(crate) use commands::CommandRing;

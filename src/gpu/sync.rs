@@ -22,6 +22,13 @@ pub enum Access {
     /// Read as vertex or index data by the input assembler.
     VertexInput,
     ComputeShaderWrite,
+    /// A swapchain image just acquired: the acquire semaphore's wait happens at the transfer
+    /// stages, so the transition out of it chains after the wait.
+    #[cfg_attr(not(feature = "view"), allow(dead_code, reason = "windows only"))]
+    Acquired,
+    /// Handed to the presentation engine (the signalled semaphore orders the present).
+    #[cfg_attr(not(feature = "view"), allow(dead_code, reason = "windows only"))]
+    Present,
     /// Read by the host after the GPU wrote it. (Host writes need no barrier: submitting
     /// makes them visible.)
     HostRead,
@@ -51,8 +58,8 @@ impl Access {
                 A::DEPTH_STENCIL_ATTACHMENT_READ | A::DEPTH_STENCIL_ATTACHMENT_WRITE,
                 L::DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
             ),
-            Access::TransferRead => (S::COPY, A::TRANSFER_READ, L::TRANSFER_SRC_OPTIMAL),
-            Access::TransferWrite => (S::COPY, A::TRANSFER_WRITE, L::TRANSFER_DST_OPTIMAL),
+            Access::TransferRead => (S::ALL_TRANSFER, A::TRANSFER_READ, L::TRANSFER_SRC_OPTIMAL),
+            Access::TransferWrite => (S::ALL_TRANSFER, A::TRANSFER_WRITE, L::TRANSFER_DST_OPTIMAL),
             Access::FragmentShaderRead => (
                 S::FRAGMENT_SHADER,
                 A::SHADER_SAMPLED_READ | A::SHADER_STORAGE_READ | A::UNIFORM_READ,
@@ -69,6 +76,8 @@ impl Access {
                 A::SHADER_STORAGE_WRITE | A::SHADER_STORAGE_READ,
                 L::GENERAL,
             ),
+            Access::Acquired => (S::ALL_TRANSFER, A::NONE, L::UNDEFINED),
+            Access::Present => (S::NONE, A::NONE, L::PRESENT_SRC_KHR),
             Access::HostRead => (S::HOST, A::HOST_READ, L::GENERAL),
         };
         AccessInfo {

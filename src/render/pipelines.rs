@@ -12,7 +12,6 @@ use std::sync::Arc;
 use ash::vk;
 
 use super::shaders;
-use super::target;
 use crate::Result;
 use crate::ffd::prune::{IndexFormat, WeightFormat};
 use crate::ffd::{Lattice, NormalMode, OutsidePolicy};
@@ -194,6 +193,7 @@ pub struct PipelineCache {
 impl PipelineCache {
     pub fn new(
         ctx: &Arc<Context>,
+        color_format: vk::Format,
         depth_format: vk::Format,
         samples: vk::SampleCountFlags,
     ) -> Self {
@@ -202,7 +202,7 @@ impl PipelineCache {
             compute: HashMap::new(),
             normals: None,
             overlay: HashMap::new(),
-            color_format: target::COLOR_FORMAT,
+            color_format,
             depth_format,
             samples,
             ctx: ctx.clone(),

@@ -216,8 +216,12 @@ impl Renderer {
         let target = OffscreenTarget::new(ctx, target)?;
         let layouts = Layouts::new(ctx)?;
         let frame = FrameResources::new(ctx, &layouts.frame_set)?;
-        let pipelines =
-            PipelineCache::new(ctx, target.depth_format, target.draw_image().desc.samples);
+        let pipelines = PipelineCache::new(
+            ctx,
+            target.color_format,
+            target.depth_format,
+            target.draw_image().desc.samples,
+        );
         Ok(Self {
             commands: CommandRing::new(ctx)?,
             pipelines,
@@ -255,6 +259,60 @@ impl Renderer {
     #[must_use]
     pub fn target(&self) -> TargetDesc {
         self.target.desc
+    }
+
+    /// Draws at `width` x `height` (same samples) from the next frame on: a new target; the
+    /// pipelines stay, since they depend on formats and samples only.
+    pub fn resize(&mut self, width: u32, height: u32) -> Result<()> {
+        if [width, height] == [self.target.desc.width, self.target.desc.height] {
+            return Ok(());
+        }
+        self.commands.wait()?;
+        self.target = OffscreenTarget::with_format(
+            &self.ctx,
+            TargetDesc {
+                width,
+                height,
+                ..self.target.desc
+            },
+            self.target.color_format,
+        )?;
+        Ok(())
+    }
+
+    /// Draws blue first (`blue_first`, a window's byte order) or red first from the next
+    /// frame on: a new target and new pipelines. The pixels read back are RGBA either way,
+    /// and the same values.
+    pub fn set_blue_first(&mut self, blue_first: bool) -> Result<()> {
+        let format = if blue_first {
+            super::target::BLUE_FIRST_FORMAT
+        } else {
+            super::target::COLOR_FORMAT
+        };
+        if format == self.target.color_format {
+            return Ok(());
+        }
+        self.commands.wait()?;
+        self.target = OffscreenTarget::with_format(&self.ctx, self.target.desc, format)?;
+        self.pipelines = PipelineCache::new(
+            &self.ctx,
+            format,
+            self.target.depth_format,
+            self.target.draw_image().desc.samples,
+        );
+        Ok(())
+    }
+
+    /// The last frame's finished single-sample colour image and how it was last used: copied
+    /// to the readback buffer, or still a colour attachment when readback was skipped.
+    #[cfg(feature = "view")]
+    pub(crate) fn finished_image(&self, read_back: bool) -> (&Image, Access) {
+        let access = if read_back {
+            Access::TransferRead
+        } else {
+            Access::ColorAttachmentWrite
+        };
+        (&self.target.color, access)
     }
 
     /// The context this renderer draws with.

@@ -19,6 +19,10 @@ use crate::{Error, Result};
 
 /// The offscreen colour format (see the module docs).
 pub const COLOR_FORMAT: vk::Format = vk::Format::R8G8B8A8_UNORM;
+/// The same values stored blue first, as window systems want them: a window's frames are
+/// drawn in it so that presenting is a plain copy (lavapipe's format-converting blit costs
+/// as much as the present itself). Read back, its pixels are swapped into RGBA order.
+pub const BLUE_FIRST_FORMAT: vk::Format = vk::Format::B8G8R8A8_UNORM;
 const BYTES_PER_PIXEL: u64 = 4;
 /// The largest image crusher will allocate for readback, whatever the device allows.
 const MAX_READBACK_BYTES: u64 = 1 << 30;
@@ -55,6 +59,8 @@ pub trait RenderTarget {
 pub struct OffscreenTarget {
     /// Size and samples.
     pub desc: TargetDesc,
+    /// The colour format: [`COLOR_FORMAT`] or [`BLUE_FIRST_FORMAT`].
+    pub color_format: vk::Format,
     /// The depth format the device renders to.
     pub depth_format: vk::Format,
     /// The multisampled colour image when `samples > 1`.
@@ -70,8 +76,24 @@ pub struct OffscreenTarget {
 }
 
 impl OffscreenTarget {
-    /// Checks `desc` against the device limits, then creates the images and buffer.
+    /// Checks `desc` against the device limits, then creates the images and buffer, in
+    /// [`COLOR_FORMAT`].
     pub fn new(ctx: &Arc<Context>, desc: TargetDesc) -> Result<Self> {
+        Self::with_format(ctx, desc, COLOR_FORMAT)
+    }
+
+    /// As [`OffscreenTarget::new`], in `color_format` ([`COLOR_FORMAT`] or
+    /// [`BLUE_FIRST_FORMAT`]).
+    pub fn with_format(
+        ctx: &Arc<Context>,
+        desc: TargetDesc,
+        color_format: vk::Format,
+    ) -> Result<Self> {
+        if ![COLOR_FORMAT, BLUE_FIRST_FORMAT].contains(&color_format) {
+            return Err(Error::Invalid(format!(
+                "colour format {color_format:?}: use {COLOR_FORMAT:?} or {BLUE_FIRST_FORMAT:?}"
+            )));
+        }
         let limits = &ctx.info.limits;
         check_size(desc, limits.max_image_dimension_2d)?;
         let samples = sample_flag(desc.samples)?;
@@ -106,7 +128,7 @@ impl OffscreenTarget {
                 ImageDesc::new_2d(
                     desc.width,
                     desc.height,
-                    COLOR_FORMAT,
+                    color_format,
                     vk::ImageUsageFlags::COLOR_ATTACHMENT
                         | vk::ImageUsageFlags::TRANSIENT_ATTACHMENT,
                     vk::ImageAspectFlags::COLOR,
@@ -122,7 +144,7 @@ impl OffscreenTarget {
             ImageDesc::new_2d(
                 desc.width,
                 desc.height,
-                COLOR_FORMAT,
+                color_format,
                 vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::TRANSFER_SRC,
                 vk::ImageAspectFlags::COLOR,
             ),
@@ -146,6 +168,7 @@ impl OffscreenTarget {
         )?;
         Ok(Self {
             desc,
+            color_format,
             depth_format,
             color_msaa,
             color,
@@ -182,7 +205,7 @@ impl OffscreenTarget {
         }
     }
 
-    /// The read-back pixels as tightly packed RGBA rows, top row first.
+    /// The read-back pixels as tightly packed RGBA rows, top row first (whatever the format).
     pub fn read_pixels(&self) -> Result<Vec<u8>> {
         let mapped = self.readback.mapped()?;
         let row_bytes = (self.desc.width as u64 * BYTES_PER_PIXEL) as usize;
@@ -192,6 +215,11 @@ impl OffscreenTarget {
             .take(self.desc.height as usize)
         {
             pixels.extend_from_slice(&row[..row_bytes]);
+        }
+        if self.color_format == BLUE_FIRST_FORMAT {
+            for pixel in pixels.chunks_exact_mut(4) {
+                pixel.swap(0, 2);
+            }
         }
         Ok(pixels)
     }

@@ -1,5 +1,5 @@
 //! Forces: the field the integrators sample at trial states (gravity, damping, springs,
-//! friction, drags, muscles, shape matching), and plastic yield of the springs.
+//! friction, drags, hand grabs, muscles, shape matching), and plastic yield of the springs.
 
 use glam::DVec3;
 
@@ -67,6 +67,9 @@ impl Forces for ForceField<'_> {
             for (&c, anchor) in drag.cvs.iter().zip(anchors) {
                 out[c] -= (x[c] - (*anchor + offset)) * drag.ks;
             }
+        }
+        for grab in &sim.grabs {
+            out[grab.cv] -= (x[grab.cv] - grab.target) * grab.ks;
         }
         if let Some(shape) = &sim.shape {
             shape.add_forces(x, out);

@@ -77,6 +77,19 @@ pub struct Simulation {
     pub(super) meteors: Vec<MeteorState>,
     pub(super) impulses_applied: usize,
     pub(super) stable_step: f64,
+    /// CVs pulled by hand (the viewer's mouse drags), in the force field until released.
+    pub(super) grabs: Vec<Grab>,
+}
+
+/// A CV pulled by hand toward a target by a zero-rest, undamped spring (Lander's mouse drag).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Grab {
+    /// The CV pulled.
+    pub cv: usize,
+    /// Where it is pulled to.
+    pub target: DVec3,
+    /// The spring's stiffness.
+    pub ks: f64,
 }
 
 impl Simulation {
@@ -173,6 +186,7 @@ impl Simulation {
                 .collect(),
             impulses_applied: 0,
             stable_step: 0.0,
+            grabs: Vec::new(),
             config,
             world,
         };
@@ -198,6 +212,30 @@ impl Simulation {
             ));
         }
         Ok(simulation)
+    }
+
+    /// Replaces the CVs pulled by hand (an empty slice lets go of all). The grab springs are
+    /// soft next to the lattice's own (the demo's 8.8 against 50), so the stable step holds.
+    pub fn set_grabs(&mut self, grabs: &[Grab]) -> Result<()> {
+        let n = self.state.x.len();
+        if let Some(grab) = grabs
+            .iter()
+            .find(|g| g.cv >= n || !g.target.is_finite() || !(g.ks.is_finite() && g.ks >= 0.0))
+        {
+            return Err(Error::Invalid(format!(
+                "grab of CV {}: the lattice has CVs 0 to {}, and the target and ks must be finite",
+                grab.cv,
+                n - 1
+            )));
+        }
+        self.grabs = grabs.to_vec();
+        Ok(())
+    }
+
+    /// The CVs pulled by hand now.
+    #[must_use]
+    pub fn grabs(&self) -> &[Grab] {
+        &self.grabs
     }
 
     /// The springs (muscles last).

@@ -1,0 +1,194 @@
+//! `crusher view`: the scene live in a window (feature `view`), or a script replayed headless.
+
+use std::path::PathBuf;
+
+use clap::Args;
+
+use super::{BlendArgs, Session, Size};
+use crate::interact::Script;
+use crate::live::LiveOptions;
+use crate::player::PlayerOverrides;
+use crate::scene;
+use crate::{Error, Result, output};
+
+/// `crusher view`.
+#[derive(Debug, Clone, Args)]
+pub struct ViewArgs {
+    /// A built-in scene (see `crusher scenes`) or a scene file (reloaded when it changes).
+    #[arg(long, default_value = scene::DEFAULT_SCENE)]
+    pub scene: String,
+    /// Replace the scene's model with this OBJ (or built-in), scaled and moved into its place.
+    #[arg(long, value_name = "PATH")]
+    pub model: Option<PathBuf>,
+    /// Window size (default: the scene's).
+    #[arg(long)]
+    pub size: Option<Size>,
+    /// Blend options (default: the scene's own; `B` cycles through the modes).
+    #[command(flatten)]
+    pub blend: BlendArgs,
+    /// At most this many frames per second (default: as fast as it goes).
+    #[arg(long, value_name = "N", allow_hyphen_values = true)]
+    pub fps_cap: Option<f64>,
+    /// Pace frames by the display (FIFO presents).
+    #[arg(long)]
+    pub vsync: bool,
+    /// Replay these frame-numbered input events (the format `--record` writes).
+    #[arg(long, value_name = "FILE")]
+    pub script: Option<PathBuf>,
+    /// Write every input event and each frame's simulated time to this script.
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
+    /// Quit after this many frames.
+    #[arg(long, value_name = "N")]
+    pub exit_after: Option<u64>,
+    /// Write the last frame (without the HUD) to this PNG when the view ends.
+    #[arg(long, value_name = "PATH")]
+    pub screenshot: Option<PathBuf>,
+    /// No window: replay --script offscreen (through its last event, or --exit-after frames).
+    #[arg(long)]
+    pub headless: bool,
+    /// Start paused: the scene at rest until `Space` (run) or `N` (one step).
+    #[arg(long)]
+    pub paused: bool,
+    /// No HUD in the window.
+    #[arg(long)]
+    pub no_hud: bool,
+    /// Where `P` (screenshots) and `J` (lattice JSON) write.
+    #[arg(long, value_name = "DIR", default_value = ".")]
+    pub out: PathBuf,
+}
+
+/// Runs `crusher view`.
+pub fn run(session: &Session, args: &ViewArgs) -> Result<()> {
+    // Everything the command line says is checked before a device or window opens.
+    let script = args.script.as_deref().map(Script::load).transpose()?;
+    if args.exit_after == Some(0) {
+        return Err(Error::Invalid(
+            "--exit-after 0: draw at least one frame".into(),
+        ));
+    }
+    if let Some(cap) = args.fps_cap
+        && !(cap.is_finite() && cap >= 0.0)
+    {
+        return Err(Error::Invalid(format!(
+            "--fps-cap {cap}: use a rate of 0 (no cap) or more"
+        )));
+    }
+    if !args.out.is_dir() {
+        return Err(Error::Invalid(format!(
+            "--out {}: not a directory",
+            args.out.display()
+        )));
+    }
+    let overrides = PlayerOverrides {
+        size: args.size.map(|s| [s.width, s.height]),
+        settings: if args.blend.given() {
+            Some(args.blend.settings()?)
+        } else {
+            None
+        },
+        ..PlayerOverrides::default()
+    };
+    let live = LiveOptions {
+        scene: args.scene.clone(),
+        model: args.model.clone(),
+        overrides,
+        out_dir: args.out.clone(),
+        record: args.record.is_some(),
+        paused: args.paused,
+    };
+    if args.headless {
+        let Some(script) = script.as_ref().or(args.exit_after.map(|_| &EMPTY)) else {
+            return Err(Error::Invalid(
+                "--headless replays a --script (or draws --exit-after N frames)".into(),
+            ));
+        };
+        let ctx = session.context()?;
+        let (session, image) = crate::live::replay(ctx, live, script, args.exit_after)?;
+        finish(args, Some(&image), session.recording())?;
+        log::info!(
+            "replayed {} frames of {} headless (simulated {:.3} s)",
+            session.frame(),
+            session.player().scene.name,
+            session.time()
+        );
+        return Ok(());
+    }
+    run_window(session, args, live, script)
+}
+
+static EMPTY: Script = Script { events: Vec::new() };
+
+/// Writes the screenshot and the recording.
+fn finish(
+    args: &ViewArgs,
+    image: Option<&image::RgbaImage>,
+    recording: Option<&Script>,
+) -> Result<()> {
+    if let Some(path) = &args.screenshot {
+        let image = image.ok_or_else(|| {
+            Error::Invalid("no frame was drawn, so there is no screenshot".into())
+        })?;
+        output::write_png(path, image)?;
+    }
+    if let (Some(path), Some(script)) = (&args.record, recording) {
+        output::write_bytes(path, script.to_text().as_bytes())?;
+    }
+    Ok(())
+}
+
+#[cfg(feature = "view")]
+fn run_window(
+    session: &Session,
+    args: &ViewArgs,
+    live: LiveOptions,
+    script: Option<Script>,
+) -> Result<()> {
+    // The scene is checked before a window opens, so a bad scene fails the same with or
+    // without a display.
+    scene::Scene::load_with_model(&live.scene, live.model.as_deref())?;
+    let (event_loop, extensions) = crate::window::open_display()?;
+    let ctx = session.context_with_window(extensions)?;
+    let options = crate::window::WindowOptions {
+        live,
+        fps_cap: args.fps_cap.unwrap_or(0.0),
+        vsync: args.vsync,
+        script,
+        exit_after: args.exit_after,
+        hud: !args.no_hud,
+    };
+    let summary = crate::window::run(event_loop, ctx, options)?;
+    finish(
+        args,
+        summary.last_image.as_ref(),
+        summary.recording.as_ref(),
+    )?;
+    let report = ctx.validation_report();
+    let fps = if summary.median_frame_ms > 0.0 {
+        1000.0 / summary.median_frame_ms
+    } else {
+        0.0
+    };
+    println!(
+        "view: {} frames in {:.2} s, median frame {:.3} ms ({fps:.0} fps), {} swapchain rebuilds, validation {} errors {} warnings",
+        summary.frames,
+        summary.seconds,
+        summary.median_frame_ms,
+        summary.recreations,
+        report.errors.load(std::sync::atomic::Ordering::SeqCst),
+        report.warnings.load(std::sync::atomic::Ordering::SeqCst),
+    );
+    Ok(())
+}
+
+#[cfg(not(feature = "view"))]
+fn run_window(
+    _session: &Session,
+    _args: &ViewArgs,
+    _live: LiveOptions,
+    _script: Option<Script>,
+) -> Result<()> {
+    Err(Error::Invalid(
+        "this crusher was built without the `view` feature, so it has no window; replay with --headless".into(),
+    ))
+}

@@ -1,0 +1,623 @@
+//! A window's surface and swapchain, and presenting a rendered image in it.
+//!
+//! Frames are drawn offscreen by the same renderer as every headless command, then
+//! [`Swapchain::present`] blits the finished colour image into an acquired swapchain image,
+//! copies the HUD box over its corner, and presents. So what the window shows is, pixel for
+//! pixel, what `render` writes (a 1:1 nearest blit between 8-bit UNORM formats is exact), and a
+//! screenshot is a readback of the offscreen image.
+//!
+//! Ownership: a [`Swapchain`] owns the surface, the swapchain and its per-image semaphores, one
+//! command pool with one buffer, a fence, the acquire semaphore and the HUD staging buffer.
+//! `Drop` waits for the device to go idle, then destroys them in reverse order of creation,
+//! swapchain before surface.
+//!
+//! Synchronisation: one present in flight. `present` waits for its own previous submission
+//! before reusing the command buffer, the acquire semaphore and the HUD buffer, and the caller
+//! renders the next frame only after `present` returned, which waited for the copy out of the
+//! offscreen image. The "rendered" semaphore is per swapchain image, because the presentation
+//! engine may hold it until that image comes round again.
+//!
+//! Resizing: lavapipe's X11 path reports a resize as `SUBOPTIMAL` from acquire, never
+//! `OUT_OF_DATE`; both (and the window system's own resize event, through
+//! [`Swapchain::recreate`]) rebuild the swapchain at the surface's current extent. A zero
+//! extent (a minimised window) presents nothing until it grows again.
+
+use std::sync::Arc;
+
+use ash::vk;
+use raw_window_handle::{RawDisplayHandle, RawWindowHandle};
+
+use super::{Access, Buffer, BufferDesc, Context, Image};
+use crate::{Error, Result};
+
+/// How presents are paced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pacing {
+    /// Wait for the display (FIFO).
+    Vsync,
+    /// As fast as the frames come (IMMEDIATE, else MAILBOX, else FIFO).
+    Uncapped,
+}
+
+/// A box of pixels in the swapchain's byte order ([`Swapchain::is_bgra`]) copied over the
+/// presented image (the HUD).
+#[derive(Debug, Clone, Copy)]
+pub struct HudBox<'a> {
+    /// Tightly packed 4-byte pixels, top row first.
+    pub pixels: &'a [u8],
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+}
+
+/// What a present did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Presented {
+    /// The image is on screen.
+    Shown,
+    /// Nothing was shown: the window has no area, or the swapchain was out of date and has
+    /// been rebuilt (draw again at the new size).
+    Skipped,
+}
+
+/// A window surface with its swapchain.
+pub struct Swapchain {
+    images: Vec<vk::Image>,
+    rendered: Vec<vk::Semaphore>,
+    swapchain: vk::SwapchainKHR,
+    extent: vk::Extent2D,
+    format: vk::Format,
+    present_mode: vk::PresentModeKHR,
+    hud: Option<Buffer>,
+    acquired: vk::Semaphore,
+    fence: vk::Fence,
+    in_flight: bool,
+    pool: vk::CommandPool,
+    cmd: vk::CommandBuffer,
+    recreations: u32,
+    swapchain_loader: ash::khr::swapchain::Device,
+    surface: vk::SurfaceKHR,
+    surface_loader: ash::khr::surface::Instance,
+    ctx: Arc<Context>,
+}
+
+impl Swapchain {
+    /// Creates a surface for the window and a swapchain at `size` (the surface's own extent
+    /// wins where it has one). The context must have been opened with the window's instance
+    /// extensions.
+    pub fn new(
+        ctx: &Arc<Context>,
+        display: RawDisplayHandle,
+        window: RawWindowHandle,
+        size: [u32; 2],
+        pacing: Pacing,
+    ) -> Result<Self> {
+        // SAFETY: the handles come from a live window that outlives this swapchain (the
+        // window shell drops the swapchain first); the instance has the surface extensions.
+        let surface =
+            unsafe { ash_window::create_surface(&ctx.entry, &ctx.instance, display, window, None) }
+                .map_err(Error::vk("vkCreate*SurfaceKHR"))?;
+        let surface_loader = ash::khr::surface::Instance::new(&ctx.entry, &ctx.instance);
+        let swapchain_loader = ash::khr::swapchain::Device::new(&ctx.instance, &ctx.device);
+        let mut this = Self {
+            images: Vec::new(),
+            rendered: Vec::new(),
+            swapchain: vk::SwapchainKHR::null(),
+            extent: vk::Extent2D::default(),
+            format: vk::Format::UNDEFINED,
+            present_mode: vk::PresentModeKHR::FIFO,
+            hud: None,
+            acquired: vk::Semaphore::null(),
+            fence: vk::Fence::null(),
+            in_flight: false,
+            pool: vk::CommandPool::null(),
+            cmd: vk::CommandBuffer::null(),
+            recreations: 0,
+            swapchain_loader,
+            surface,
+            surface_loader,
+            ctx: ctx.clone(),
+        };
+        this.choose_format_and_mode(pacing)?;
+        let device = &ctx.device;
+        // SAFETY: valid create infos on a live device; on error `this` drops and destroys
+        // whatever was created (null handles are ignored).
+        unsafe {
+            this.acquired = device
+                .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)
+                .map_err(Error::vk("vkCreateSemaphore"))?;
+            this.fence = device
+                .create_fence(&vk::FenceCreateInfo::default(), None)
+                .map_err(Error::vk("vkCreateFence"))?;
+            this.pool = device
+                .create_command_pool(
+                    &vk::CommandPoolCreateInfo::default()
+                        .queue_family_index(ctx.queue_family)
+                        .flags(vk::CommandPoolCreateFlags::RESET_COMMAND_BUFFER),
+                    None,
+                )
+                .map_err(Error::vk("vkCreateCommandPool"))?;
+            this.cmd = device
+                .allocate_command_buffers(
+                    &vk::CommandBufferAllocateInfo::default()
+                        .command_pool(this.pool)
+                        .level(vk::CommandBufferLevel::PRIMARY)
+                        .command_buffer_count(1),
+                )
+                .map_err(Error::vk("vkAllocateCommandBuffers"))?[0];
+        }
+        this.build(size)?;
+        this.recreations = 0;
+        Ok(this)
+    }
+
+    /// The swapchain's format and present mode, for the log.
+    #[must_use]
+    pub fn describe(&self) -> String {
+        format!(
+            "{:?} {:?}, {} images",
+            self.format,
+            self.present_mode,
+            self.images.len()
+        )
+    }
+
+    /// Whether the window's pixels are stored blue first (else red first).
+    #[must_use]
+    pub fn is_bgra(&self) -> bool {
+        self.format == vk::Format::B8G8R8A8_UNORM
+    }
+
+    /// How often the swapchain was rebuilt after creation.
+    #[must_use]
+    pub fn recreations(&self) -> u32 {
+        self.recreations
+    }
+
+    /// Rebuilds the swapchain at the surface's current extent (`size` where it has none).
+    pub fn recreate(&mut self, size: [u32; 2]) -> Result<()> {
+        self.wait()?;
+        self.ctx.wait_idle()?;
+        self.build(size)?;
+        self.recreations += 1;
+        Ok(())
+    }
+
+    fn choose_format_and_mode(&mut self, pacing: Pacing) -> Result<()> {
+        let physical = self.ctx.physical_device;
+        // SAFETY: plain queries on a live surface of this instance.
+        let (supported, formats, modes) = unsafe {
+            (
+                self.surface_loader
+                    .get_physical_device_surface_support(
+                        physical,
+                        self.ctx.queue_family,
+                        self.surface,
+                    )
+                    .map_err(Error::vk("vkGetPhysicalDeviceSurfaceSupportKHR"))?,
+                self.surface_loader
+                    .get_physical_device_surface_formats(physical, self.surface)
+                    .map_err(Error::vk("vkGetPhysicalDeviceSurfaceFormatsKHR"))?,
+                self.surface_loader
+                    .get_physical_device_surface_present_modes(physical, self.surface)
+                    .map_err(Error::vk("vkGetPhysicalDeviceSurfacePresentModesKHR"))?,
+            )
+        };
+        if !supported {
+            return Err(Error::Limit(format!(
+                "{} cannot present to this window from its queue",
+                self.ctx.info.name
+            )));
+        }
+        // UNORM, not sRGB: the window shows the bytes a PNG of the same frame holds.
+        let format = [vk::Format::B8G8R8A8_UNORM, vk::Format::R8G8B8A8_UNORM]
+            .into_iter()
+            .find(|f| formats.iter().any(|s| s.format == *f))
+            .ok_or_else(|| {
+                Error::Limit(format!(
+                    "the window offers no 8-bit UNORM BGRA or RGBA format (it offers {:?}); on Xvfb use a depth-24 screen (-screen 0 1024x768x24)",
+                    formats.iter().map(|f| f.format).collect::<Vec<_>>()
+                ))
+            })?;
+        let blit_dst = self.ctx.format_features(format);
+        let blit_src = self
+            .ctx
+            .format_features(crate::render::target::COLOR_FORMAT);
+        if !blit_dst.contains(vk::FormatFeatureFlags::BLIT_DST)
+            || !blit_src.contains(vk::FormatFeatureFlags::BLIT_SRC)
+        {
+            return Err(Error::Limit(format!(
+                "{} cannot blit {:?} into the window's {format:?}",
+                self.ctx.info.name,
+                crate::render::target::COLOR_FORMAT
+            )));
+        }
+        let preference: &[vk::PresentModeKHR] = match pacing {
+            Pacing::Vsync => &[vk::PresentModeKHR::FIFO],
+            Pacing::Uncapped => &[
+                vk::PresentModeKHR::MAILBOX,
+                vk::PresentModeKHR::IMMEDIATE,
+                vk::PresentModeKHR::FIFO,
+            ],
+        };
+        // FIFO is always supported.
+        self.present_mode = preference
+            .iter()
+            .copied()
+            .find(|m| modes.contains(m))
+            .unwrap_or(vk::PresentModeKHR::FIFO);
+        self.format = format;
+        Ok(())
+    }
+
+    /// Creates the swapchain (retiring the old one), its images' semaphores and the extent.
+    fn build(&mut self, size: [u32; 2]) -> Result<()> {
+        let device = &self.ctx.device;
+        // SAFETY: a plain query on a live surface.
+        let caps = unsafe {
+            self.surface_loader
+                .get_physical_device_surface_capabilities(self.ctx.physical_device, self.surface)
+        }
+        .map_err(Error::vk("vkGetPhysicalDeviceSurfaceCapabilitiesKHR"))?;
+        let extent = if caps.current_extent.width == u32::MAX {
+            vk::Extent2D {
+                width: size[0].clamp(caps.min_image_extent.width, caps.max_image_extent.width),
+                height: size[1].clamp(caps.min_image_extent.height, caps.max_image_extent.height),
+            }
+        } else {
+            caps.current_extent
+        };
+        if !caps
+            .supported_usage_flags
+            .contains(vk::ImageUsageFlags::TRANSFER_DST)
+        {
+            return Err(Error::Limit(
+                "the window's swapchain images cannot be copied into (no TRANSFER_DST usage)"
+                    .into(),
+            ));
+        }
+        // SAFETY: the semaphores are idle: `recreate` waited for the device, and `new` made
+        // none yet.
+        unsafe {
+            for semaphore in self.rendered.drain(..) {
+                device.destroy_semaphore(semaphore, None);
+            }
+        }
+        self.images.clear();
+        self.extent = extent;
+        if extent.width == 0 || extent.height == 0 {
+            // Minimised: keep the old swapchain retired until the window has area again.
+            return Ok(());
+        }
+        let mut count = caps.min_image_count.max(2);
+        if caps.max_image_count > 0 {
+            count = count.min(caps.max_image_count);
+        }
+        let old = self.swapchain;
+        let info = vk::SwapchainCreateInfoKHR::default()
+            .surface(self.surface)
+            .min_image_count(count)
+            .image_format(self.format)
+            .image_color_space(vk::ColorSpaceKHR::SRGB_NONLINEAR)
+            .image_extent(extent)
+            .image_array_layers(1)
+            .image_usage(vk::ImageUsageFlags::TRANSFER_DST)
+            .image_sharing_mode(vk::SharingMode::EXCLUSIVE)
+            .pre_transform(caps.current_transform)
+            .composite_alpha(vk::CompositeAlphaFlagsKHR::OPAQUE)
+            .present_mode(self.present_mode)
+            .clipped(true)
+            .old_swapchain(old);
+        // SAFETY: a valid create info; the old swapchain is idle (the device waited) and is
+        // destroyed right after its successor exists.
+        unsafe {
+            self.swapchain = self
+                .swapchain_loader
+                .create_swapchain(&info, None)
+                .map_err(Error::vk("vkCreateSwapchainKHR"))?;
+            self.swapchain_loader.destroy_swapchain(old, None);
+            self.images = self
+                .swapchain_loader
+                .get_swapchain_images(self.swapchain)
+                .map_err(Error::vk("vkGetSwapchainImagesKHR"))?;
+            for _ in 0..self.images.len() {
+                self.rendered.push(
+                    device
+                        .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)
+                        .map_err(Error::vk("vkCreateSemaphore"))?,
+                );
+            }
+        }
+        Ok(())
+    }
+
+    fn wait(&mut self) -> Result<()> {
+        if self.in_flight {
+            // SAFETY: the fence belongs to this device and was submitted.
+            unsafe {
+                self.ctx
+                    .device
+                    .wait_for_fences(&[self.fence], true, u64::MAX)
+            }
+            .map_err(Error::vk("vkWaitForFences"))?;
+            self.in_flight = false;
+        }
+        Ok(())
+    }
+
+    /// Shows `source` (the renderer's finished single-sample colour image, last used as
+    /// `source_access`, of the swapchain's size) with `hud` over its top-left corner.
+    /// Returns when the copy out of `source` is complete.
+    pub fn present(
+        &mut self,
+        source: &Image,
+        source_access: Access,
+        hud: Option<HudBox>,
+        size: [u32; 2],
+    ) -> Result<Presented> {
+        if self.extent.width == 0 || self.extent.height == 0 || self.images.is_empty() {
+            // A minimised window: look again at the surface.
+            self.recreate(size)?;
+            if self.images.is_empty() {
+                return Ok(Presented::Skipped);
+            }
+        }
+        self.wait()?;
+        if let Some(hud) = hud {
+            self.stage_hud(hud)?;
+        }
+        // SAFETY: the swapchain and semaphore are live; the semaphore is unsignalled (its last
+        // wait completed with the fence above).
+        let acquired = unsafe {
+            self.swapchain_loader.acquire_next_image(
+                self.swapchain,
+                u64::MAX,
+                self.acquired,
+                vk::Fence::null(),
+            )
+        };
+        let (index, suboptimal) = match acquired {
+            Ok(result) => result,
+            Err(vk::Result::ERROR_OUT_OF_DATE_KHR) => {
+                self.recreate(size)?;
+                return Ok(Presented::Skipped);
+            }
+            Err(e) => return Err(Error::vk("vkAcquireNextImageKHR")(e)),
+        };
+        let target = self.images[index as usize];
+        self.record(target, source, source_access, hud)?;
+        let waits = [vk::SemaphoreSubmitInfo::default()
+            .semaphore(self.acquired)
+            .stage_mask(vk::PipelineStageFlags2::ALL_TRANSFER)];
+        let signals = [vk::SemaphoreSubmitInfo::default()
+            .semaphore(self.rendered[index as usize])
+            .stage_mask(vk::PipelineStageFlags2::ALL_COMMANDS)];
+        let buffers = [vk::CommandBufferSubmitInfo::default().command_buffer(self.cmd)];
+        let submit = [vk::SubmitInfo2::default()
+            .wait_semaphore_infos(&waits)
+            .command_buffer_infos(&buffers)
+            .signal_semaphore_infos(&signals)];
+        let swapchains = [self.swapchain];
+        let indices = [index];
+        let wait_rendered = [self.rendered[index as usize]];
+        let present_info = vk::PresentInfoKHR::default()
+            .wait_semaphores(&wait_rendered)
+            .swapchains(&swapchains)
+            .image_indices(&indices);
+        let device = &self.ctx.device;
+        let presented = {
+            let queue = self.ctx.queue();
+            // SAFETY: the fence is unsignalled after the reset; the queue is locked for both
+            // calls; the command buffer finished recording.
+            unsafe {
+                device
+                    .reset_fences(&[self.fence])
+                    .map_err(Error::vk("vkResetFences"))?;
+                device
+                    .queue_submit2(*queue, &submit, self.fence)
+                    .map_err(Error::vk("vkQueueSubmit2"))?;
+                self.in_flight = true;
+                self.swapchain_loader.queue_present(*queue, &present_info)
+            }
+        };
+        // The copy out of `source` must be done before the renderer draws into it again.
+        self.wait()?;
+        match presented {
+            Ok(false) if !suboptimal => Ok(Presented::Shown),
+            Ok(_) | Err(vk::Result::ERROR_OUT_OF_DATE_KHR) => {
+                self.recreate(size)?;
+                Ok(Presented::Shown)
+            }
+            Err(e) => Err(Error::vk("vkQueuePresentKHR")(e)),
+        }
+    }
+
+    fn stage_hud(&mut self, hud: HudBox) -> Result<()> {
+        let bytes = hud.pixels.len() as u64;
+        if self.hud.as_ref().is_none_or(|b| b.desc.size < bytes) {
+            self.hud = Some(Buffer::new(
+                &self.ctx,
+                "HUD staging",
+                BufferDesc::new_cpu_to_gpu(bytes.max(4), vk::BufferUsageFlags::TRANSFER_SRC),
+            )?);
+        }
+        if let Some(buffer) = self.hud.as_mut() {
+            buffer.write(0, hud.pixels)?;
+        }
+        Ok(())
+    }
+
+    fn record(
+        &self,
+        target: vk::Image,
+        source: &Image,
+        source_access: Access,
+        hud: Option<HudBox>,
+    ) -> Result<()> {
+        let device = &self.ctx.device;
+        let cmd = self.cmd;
+        let color = vk::ImageSubresourceRange {
+            aspect_mask: vk::ImageAspectFlags::COLOR,
+            base_mip_level: 0,
+            level_count: 1,
+            base_array_layer: 0,
+            layer_count: 1,
+        };
+        let layers = vk::ImageSubresourceLayers {
+            aspect_mask: vk::ImageAspectFlags::COLOR,
+            mip_level: 0,
+            base_array_layer: 0,
+            layer_count: 1,
+        };
+        let src = source.desc.extent;
+        let width = src.width.min(self.extent.width) as i32;
+        let height = src.height.min(self.extent.height) as i32;
+        let corners = [
+            vk::Offset3D::default(),
+            vk::Offset3D {
+                x: width,
+                y: height,
+                z: 1,
+            },
+        ];
+        let blit = [vk::ImageBlit::default()
+            .src_subresource(layers)
+            .src_offsets(corners)
+            .dst_subresource(layers)
+            .dst_offsets(corners)];
+        // SAFETY: the buffer is not pending (the fence was waited); every handle is live.
+        unsafe {
+            device
+                .reset_command_buffer(cmd, vk::CommandBufferResetFlags::empty())
+                .map_err(Error::vk("vkResetCommandBuffer"))?;
+            device
+                .begin_command_buffer(
+                    cmd,
+                    &vk::CommandBufferBeginInfo::default()
+                        .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
+                )
+                .map_err(Error::vk("vkBeginCommandBuffer"))?;
+        }
+        super::sync::record(
+            device,
+            cmd,
+            &[],
+            &[
+                super::sync::image_barrier(source.raw, color, source_access, Access::TransferRead),
+                super::sync::image_barrier(target, color, Access::Acquired, Access::TransferWrite),
+            ],
+        );
+        // SAFETY: both images are in the layouts the barriers above moved them to; the regions
+        // lie inside both; a copy only between images of one format.
+        unsafe {
+            if source.desc.format == self.format {
+                let copy = [vk::ImageCopy {
+                    src_subresource: layers,
+                    src_offset: vk::Offset3D::default(),
+                    dst_subresource: layers,
+                    dst_offset: vk::Offset3D::default(),
+                    extent: vk::Extent3D {
+                        width: width as u32,
+                        height: height as u32,
+                        depth: 1,
+                    },
+                }];
+                device.cmd_copy_image(
+                    cmd,
+                    source.raw,
+                    vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                    target,
+                    vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                    &copy,
+                );
+            } else {
+                device.cmd_blit_image(
+                    cmd,
+                    source.raw,
+                    vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                    target,
+                    vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                    &blit,
+                    vk::Filter::NEAREST,
+                );
+            }
+        }
+        if let (Some(hud), Some(buffer)) = (hud, self.hud.as_ref()) {
+            let hud_width = hud.width.min(self.extent.width);
+            let hud_height = hud.height.min(self.extent.height);
+            if hud_width > 0 && hud_height > 0 {
+                // The blit and the copy write the same image: order them.
+                super::sync::record(
+                    device,
+                    cmd,
+                    &[],
+                    &[super::sync::image_barrier(
+                        target,
+                        color,
+                        Access::TransferWrite,
+                        Access::TransferWrite,
+                    )],
+                );
+                let region = [vk::BufferImageCopy {
+                    buffer_offset: 0,
+                    buffer_row_length: hud.width,
+                    buffer_image_height: hud.height,
+                    image_subresource: layers,
+                    image_offset: vk::Offset3D::default(),
+                    image_extent: vk::Extent3D {
+                        width: hud_width,
+                        height: hud_height,
+                        depth: 1,
+                    },
+                }];
+                // SAFETY: the buffer holds `hud.width * hud.height` pixels; the region is
+                // clipped to the image.
+                unsafe {
+                    device.cmd_copy_buffer_to_image(
+                        cmd,
+                        buffer.raw,
+                        target,
+                        vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                        &region,
+                    );
+                }
+            }
+        }
+        super::sync::record(
+            device,
+            cmd,
+            &[],
+            &[super::sync::image_barrier(
+                target,
+                color,
+                Access::TransferWrite,
+                Access::Present,
+            )],
+        );
+        // SAFETY: recording began above.
+        unsafe { device.end_command_buffer(cmd) }.map_err(Error::vk("vkEndCommandBuffer"))
+    }
+}
+
+impl Drop for Swapchain {
+    fn drop(&mut self) {
+        if self.wait().is_err() || self.ctx.wait_idle().is_err() {
+            log::warn!("waiting for the device failed while closing the window");
+        }
+        // SAFETY: the device is idle; every handle was created here (null ones are ignored).
+        unsafe {
+            let device = &self.ctx.device;
+            for semaphore in self.rendered.drain(..) {
+                device.destroy_semaphore(semaphore, None);
+            }
+            self.swapchain_loader
+                .destroy_swapchain(self.swapchain, None);
+            device.destroy_semaphore(self.acquired, None);
+            device.destroy_fence(self.fence, None);
+            device.destroy_command_pool(self.pool, None);
+            self.surface_loader.destroy_surface(self.surface, None);
+        }
+        self.hud = None;
+    }
+}

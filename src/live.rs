@@ -1,0 +1,622 @@
+//! A scene played interactively: the [`Player`] driven by the viewer's [`Controls`], one
+//! frame at a time, from a window or from a script. The window shell and the headless replay
+//! both go through [`LiveSession`], so the same events at the same frames and times give the
+//! same frames, byte for byte.
+//!
+//! A frame: the inputs of the frame are applied in order ([`LiveSession::apply`]), then
+//! [`LiveSession::draw`] sets the frame's simulated time (given, or the previous one plus the
+//! elapsed time, nothing while paused, one frame interval per single step), pushes the grabs
+//! and toggles into the simulation, advances it, and renders. With recording on, every input
+//! and each frame's time go into a [`Script`] that replays the session exactly.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use glam::{DVec3, Vec3};
+
+use crate::ffd::{BlendMode, DeformSettings, NormalMode, PruneMode};
+use crate::gpu::Context;
+use crate::interact::controls::{self, GRAB_KS};
+use crate::interact::{Command, Controls, Input, PickContext, Script, ScriptEvent};
+use crate::player::{PlayedFrame, Player, PlayerOverrides};
+use crate::render::FrameTimings;
+use crate::scene::Scene;
+use crate::sim::{Friction, Grab};
+use crate::view::{Camera, Style, ViewMode};
+use crate::{Error, Result, output};
+
+/// The first grabbed CV is drawn green, the second red (the demo's colours).
+pub const GRAB_COLORS: [[f32; 3]; 2] = [[0.1, 0.9, 0.1], [0.95, 0.1, 0.1]];
+
+/// The debug views `V` steps through.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LiveView {
+    /// Toon shading.
+    Shaded,
+    /// Eye-space normals as colours.
+    Normals,
+    /// Each vertex coloured by its weight for the most influential CV.
+    Influence,
+}
+
+const VIEWS: [LiveView; 3] = [LiveView::Shaded, LiveView::Normals, LiveView::Influence];
+
+/// What a live session plays.
+#[derive(Debug, Clone)]
+pub struct LiveOptions {
+    /// A built-in scene or a scene file.
+    pub scene: String,
+    /// A model to put in the scene's model's place.
+    pub model: Option<PathBuf>,
+    /// Size, blend and samples instead of the scene's.
+    pub overrides: PlayerOverrides,
+    /// Where `P` and `J` write their files.
+    pub out_dir: PathBuf,
+    /// Record every input and frame time.
+    pub record: bool,
+    /// Start paused (frame 0 shows the scene at rest until `Space` or `N`).
+    pub paused: bool,
+}
+
+/// One drawn frame.
+pub struct LiveFrame {
+    /// The frame's image when it was read back (screenshots), else empty.
+    pub image: Option<image::RgbaImage>,
+    /// Whether the renderer read the image back (its colour image was then copied out).
+    pub read_back: bool,
+    /// The renderer's timings.
+    pub timings: FrameTimings,
+    /// The simulation's share.
+    pub played: PlayedFrame,
+}
+
+/// A scene being played interactively.
+pub struct LiveSession {
+    player: Player,
+    /// The viewer's state.
+    pub controls: Controls,
+    options: LiveOptions,
+    ctx: Arc<Context>,
+    blends: Vec<DeformSettings>,
+    blend_index: usize,
+    view_index: usize,
+    scene_style: Style,
+    scene_gravity: DVec3,
+    scene_friction: Friction,
+    frame: u64,
+    time: f64,
+    steps: u32,
+    screenshot_pending: bool,
+    quit: bool,
+    files_written: u32,
+    blue_first: bool,
+    recording: Option<Script>,
+    scene_file: Option<(PathBuf, Option<std::time::SystemTime>)>,
+    /// The last reload's error, shown until a good reload.
+    pub reload_error: Option<String>,
+    /// The last thing worth telling the user (a file written, a mode changed).
+    pub message: Option<String>,
+}
+
+impl LiveSession {
+    /// Loads the scene and prepares it for playing on `ctx`.
+    pub fn new(ctx: &Arc<Context>, options: LiveOptions) -> Result<Self> {
+        let scene = Scene::load_with_model(&options.scene, options.model.as_deref())?;
+        let scene_file = Path::new(&options.scene)
+            .is_file()
+            .then(|| PathBuf::from(&options.scene))
+            .map(|path| {
+                let modified = modified(&path);
+                (path, modified)
+            });
+        let player = Player::new(ctx, scene, options.overrides)?;
+        let mut session = Self {
+            controls: Controls::new(player.scene.draw_lattice),
+            blends: Vec::new(),
+            blend_index: 0,
+            view_index: 0,
+            scene_style: player.style,
+            scene_gravity: DVec3::ZERO,
+            scene_friction: Friction::None,
+            frame: 0,
+            time: 0.0,
+            steps: 0,
+            screenshot_pending: false,
+            quit: false,
+            files_written: 0,
+            blue_first: false,
+            recording: options.record.then(Script::default),
+            scene_file,
+            reload_error: None,
+            message: None,
+            ctx: ctx.clone(),
+            options,
+            player,
+        };
+        session.adopt_player();
+        session.controls.paused = session.options.paused;
+        Ok(session)
+    }
+
+    /// Takes the new player's blend modes, style and simulation constants as the baseline.
+    fn adopt_player(&mut self) {
+        let settings = self.player.settings;
+        self.blends = blend_cycle(settings, self.player.scene.skeleton.is_some());
+        self.blend_index = self.blends.iter().position(|s| *s == settings).unwrap_or(0);
+        self.scene_style = self.player.scene.style;
+        if let Some(sim) = self.player.simulation() {
+            self.scene_gravity = sim.config.gravity;
+            self.scene_friction = sim.config.friction;
+        }
+        self.controls.grabs.clear();
+    }
+
+    /// Draws in the window's byte order (see [`Player::set_blue_first`]); kept across reloads.
+    pub fn set_blue_first(&mut self, blue_first: bool) -> Result<()> {
+        self.blue_first = blue_first;
+        self.player.set_blue_first(blue_first)
+    }
+
+    /// The player (its scene, settings and frames).
+    #[must_use]
+    pub fn player(&self) -> &Player {
+        &self.player
+    }
+
+    /// The number of the next frame to draw (frames count from 0).
+    #[must_use]
+    pub fn frame(&self) -> u64 {
+        self.frame
+    }
+
+    /// Simulated seconds of the last frame drawn.
+    #[must_use]
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Whether the user asked to quit.
+    #[must_use]
+    pub fn quit_requested(&self) -> bool {
+        self.quit
+    }
+
+    /// The blend settings in use.
+    #[must_use]
+    pub fn settings(&self) -> DeformSettings {
+        self.player.settings
+    }
+
+    /// The debug view in use.
+    #[must_use]
+    pub fn view(&self) -> LiveView {
+        VIEWS[self.view_index]
+    }
+
+    /// The recording so far (with recording on).
+    #[must_use]
+    pub fn recording(&self) -> Option<&Script> {
+        self.recording.as_ref()
+    }
+
+    /// Where the picking and the drags need the scene: CVs in window pixels and in the
+    /// simulation's space, the view's axes in that space.
+    #[must_use]
+    pub fn pick_context(&self) -> PickContext {
+        let [width, height] = self.player.size();
+        let camera = self.player.view().camera;
+        let world = self.player.cv_world_positions();
+        let projected = world
+            .iter()
+            .map(|p| controls::project(&camera, *p, width, height))
+            .collect();
+        // The simulation works in the lattice's space, which a bone may carry.
+        let to_lattice = self.player.lattice_carrier().inverse();
+        let [x, y] = controls::view_axes(&camera);
+        let pivot_distance = -camera.view.transform_point3(self.pivot()).z;
+        let units_per_pixel =
+            2.0 * pivot_distance.max(camera.near) * (camera.fov_y_degrees.to_radians() * 0.5).tan()
+                / height as f32;
+        PickContext {
+            projected,
+            world: self
+                .player
+                .palette()
+                .positions(&self.player.scene.lattice)
+                .to_vec(),
+            view_axes: [
+                to_lattice.transform_vector3(x).normalize_or_zero(),
+                to_lattice.transform_vector3(y).normalize_or_zero(),
+            ],
+            units_per_pixel,
+        }
+    }
+
+    fn pivot(&self) -> Vec3 {
+        let bounds = self.player.mesh().bounds();
+        (bounds.min + bounds.max) * 0.5
+    }
+
+    /// Applies one input of the current frame (recorded when recording).
+    pub fn apply(&mut self, input: &Input) -> Result<()> {
+        if let Some(script) = self.recording.as_mut() {
+            script.push(self.frame, ScriptEvent::Input(*input));
+        }
+        let context = self.pick_context();
+        let Some(command) = self.controls.handle(input, &context) else {
+            return Ok(());
+        };
+        match command {
+            Command::Step => self.steps += 1,
+            Command::Reset => {
+                self.player.reset()?;
+                self.time = 0.0;
+                self.message = Some("reset".into());
+            }
+            Command::CycleBlend(by) => {
+                let count = self.blends.len() as i64;
+                self.blend_index = (self.blend_index as i64 + by as i64).rem_euclid(count) as usize;
+                self.player.settings = self.blends[self.blend_index];
+                self.message = Some(format!("blend {}", self.player.settings.blend));
+            }
+            Command::CycleView => {
+                self.view_index = (self.view_index + 1) % VIEWS.len();
+                self.show_view()?;
+            }
+            Command::Screenshot => self.screenshot_pending = true,
+            Command::WriteLattice => {
+                let path = self.next_file("lattice", "json");
+                output::write_bytes(&path, self.player.lattice_json().as_bytes())?;
+                self.message = Some(format!("wrote {}", path.display()));
+                log::info!("wrote {}", path.display());
+            }
+            Command::Resize(width, height) => {
+                if width > 0 && height > 0 {
+                    self.player.resize(width, height)?;
+                }
+            }
+            Command::Quit => self.quit = true,
+        }
+        Ok(())
+    }
+
+    fn show_view(&mut self) -> Result<()> {
+        match self.view() {
+            LiveView::Shaded | LiveView::Normals => {
+                self.player.set_colors(None)?;
+            }
+            LiveView::Influence => {
+                let cv = self.player.show_influence(None)?;
+                self.message = Some(format!("influence of CV {cv}"));
+            }
+        }
+        Ok(())
+    }
+
+    fn next_file(&mut self, stem: &str, extension: &str) -> PathBuf {
+        self.files_written += 1;
+        self.options.out_dir.join(format!(
+            "crusher-{stem}-{:04}-{:02}.{extension}",
+            self.frame, self.files_written
+        ))
+    }
+
+    /// Draws the current frame at simulated time `time` when given (a script's or a
+    /// recording's), else `elapsed` seconds after the last frame (one frame interval when
+    /// `None`); reads it back when `read_back` or a screenshot is due.
+    pub fn draw(
+        &mut self,
+        time: Option<f64>,
+        elapsed: Option<f64>,
+        read_back: bool,
+    ) -> Result<LiveFrame> {
+        let interval = 1.0 / self.player.scene.fps;
+        let t = match time {
+            Some(t) => t,
+            None if self.frame == 0 => 0.0,
+            None => {
+                let running = if self.controls.paused {
+                    0.0
+                } else {
+                    elapsed.unwrap_or(interval)
+                };
+                self.time + running + self.steps as f64 * interval
+            }
+        };
+        self.steps = 0;
+        if let Some(script) = self.recording.as_mut() {
+            script.push(self.frame, ScriptEvent::Time(t));
+        }
+        self.push_controls()?;
+        let played = self.player.advance_live(t)?;
+        self.time = t;
+        let camera = self.camera();
+        self.player.set_camera(camera);
+        let read_back = read_back || self.screenshot_pending;
+        let output = self.player.render(!read_back)?;
+        let image = read_back.then_some(output.image);
+        if self.screenshot_pending
+            && let Some(image) = &image
+        {
+            self.screenshot_pending = false;
+            let path = self.next_file("screenshot", "png");
+            output::write_png(&path, image)?;
+            self.message = Some(format!("wrote {}", path.display()));
+            log::info!("wrote {}", path.display());
+        }
+        self.frame += 1;
+        Ok(LiveFrame {
+            image,
+            read_back,
+            timings: output.timings,
+            played,
+        })
+    }
+
+    /// Draws the last frame again, read back (nothing moves: the same image as the last
+    /// frame drawn, for `--screenshot` when a window closes).
+    pub fn redraw_last(&mut self) -> Result<image::RgbaImage> {
+        Ok(self.player.render(false)?.image)
+    }
+
+    /// The scene's camera at the current size, moved by the user's orbit.
+    fn camera(&self) -> Camera {
+        let [width, height] = self.player.size();
+        let base = self.player.scene.camera(width as f32 / height as f32);
+        self.controls.orbit.apply(&base, self.pivot())
+    }
+
+    /// Grabs, gravity, friction, lattice, outlines and view into the player and simulation.
+    fn push_controls(&mut self) -> Result<()> {
+        let controls = &self.controls;
+        let grabs: Vec<Grab> = controls
+            .grabs
+            .iter()
+            .map(|g| Grab {
+                cv: g.cv,
+                target: g.target,
+                ks: GRAB_KS,
+            })
+            .collect();
+        let highlights = controls
+            .grabs
+            .iter()
+            .zip(GRAB_COLORS)
+            .map(|(g, color)| (g.cv, color))
+            .collect();
+        let (gravity, friction) = (
+            if controls.gravity {
+                self.scene_gravity
+            } else {
+                DVec3::ZERO
+            },
+            if controls.friction {
+                self.scene_friction
+            } else {
+                Friction::None
+            },
+        );
+        self.player.scene.draw_lattice = controls.show_lattice;
+        self.player.style.outline_width_px = if controls.outlines {
+            self.scene_style.outline_width_px
+        } else {
+            0.0
+        };
+        self.player.style.view_mode = match self.view() {
+            LiveView::Shaded => ViewMode::Toon,
+            LiveView::Normals => ViewMode::Normals,
+            LiveView::Influence => ViewMode::Color,
+        };
+        self.player.set_highlights(highlights);
+        if let Some(sim) = self.player.simulation_mut() {
+            sim.set_grabs(&grabs)?;
+            sim.config.gravity = gravity;
+            sim.config.friction = friction;
+        }
+        Ok(())
+    }
+
+    /// The vertex error of the current mode against the exact FFD, on the CPU: the largest
+    /// and the mean vertex distance over the model's diagonal.
+    pub fn vertex_error(&self) -> Result<[f64; 2]> {
+        let settings = DeformSettings {
+            capture: false,
+            ..self.player.settings
+        };
+        let mode = self.player.cpu_surface(&settings)?;
+        let exact = self.player.exact_surface()?;
+        let bounds = self.player.mesh().bounds();
+        let diagonal = (bounds.max - bounds.min).length().max(f32::MIN_POSITIVE) as f64;
+        let mut max = 0.0f64;
+        let mut sum = 0.0f64;
+        for (a, b) in mode.iter().zip(&exact) {
+            let d = (Vec3::from(a.position) - Vec3::from(b.position)).length() as f64;
+            max = max.max(d);
+            sum += d;
+        }
+        let mean = sum / mode.len().max(1) as f64;
+        Ok([max / diagonal, mean / diagonal])
+    }
+
+    /// Reloads the scene if its file changed on disk since the last look. A bad edit keeps
+    /// the running scene and sets [`LiveSession::reload_error`]; returns whether it reloaded.
+    pub fn reload_if_changed(&mut self) -> bool {
+        let Some((path, seen)) = self.scene_file.clone() else {
+            return false;
+        };
+        let now = modified(&path);
+        if now == seen {
+            return false;
+        }
+        self.scene_file = Some((path.clone(), now));
+        let reloaded = Scene::load_with_model(&self.options.scene, self.options.model.as_deref())
+            .and_then(|scene| {
+                let overrides = PlayerOverrides {
+                    size: Some(self.player.size()),
+                    ..self.options.overrides
+                };
+                Player::new(&self.ctx, scene, overrides)
+            });
+        match reloaded {
+            Ok(mut player) => {
+                if let Err(e) = player.set_blue_first(self.blue_first) {
+                    self.reload_error = Some(e.to_string());
+                    return false;
+                }
+                self.player = player;
+                self.adopt_player();
+                self.time = 0.0;
+                self.reload_error = None;
+                self.message = Some(format!("reloaded {}", path.display()));
+                log::info!("reloaded {}", path.display());
+                if let Err(e) = self.show_view() {
+                    self.reload_error = Some(e.to_string());
+                }
+                true
+            }
+            Err(e) => {
+                log::error!("reloading {}: {e}", path.display());
+                self.reload_error = Some(e.to_string());
+                false
+            }
+        }
+    }
+
+    /// The HUD's lines: scene, mode, frame time, simulation, vertices, grabs, state, and
+    /// (when on) the vertex error and the key table.
+    #[must_use]
+    pub fn hud_lines(&self, frame_ms: f64, sim_ms: f64, error: Option<[f64; 2]>) -> Vec<String> {
+        let player = &self.player;
+        let fps = if frame_ms > 0.0 {
+            1000.0 / frame_ms
+        } else {
+            0.0
+        };
+        let mut lines = vec![format!(
+            "{} | {} | {frame_ms:.2} ms {fps:.0} fps | sim {sim_ms:.2} ms | {} vertices | t {:.2} s",
+            player.scene.name,
+            player.settings.blend,
+            player.mesh().positions.len(),
+            self.time
+        )];
+        let mut state = Vec::new();
+        if self.controls.paused {
+            state.push("paused".to_string());
+        }
+        if !self.controls.gravity {
+            state.push("gravity off".into());
+        }
+        if !self.controls.friction {
+            state.push("friction off".into());
+        }
+        if self.view() != LiveView::Shaded {
+            state.push(format!("view {:?}", self.view()).to_lowercase());
+        }
+        for (grab, name) in self.controls.grabs.iter().zip(["green", "red"]) {
+            state.push(format!("CV {} ({name}) pulled {:.2}", grab.cv, grab.pull()));
+        }
+        if player.simulation().is_none() {
+            state.push("no simulation: CVs stay put".into());
+        }
+        if !state.is_empty() {
+            lines.push(state.join(" | "));
+        }
+        if let Some([max, mean]) = error.filter(|_| self.controls.show_error) {
+            lines.push(format!(
+                "vertex error vs exact FFD: max {max:.2e}, mean {mean:.2e} of the diagonal"
+            ));
+        }
+        if let Some(error) = &self.reload_error {
+            lines.push(format!("reload failed: {error}"));
+        } else if let Some(message) = &self.message {
+            lines.push(message.clone());
+        }
+        if self.controls.show_help {
+            lines.push("left-drag: pull a CV (with Shift: a second one)".into());
+            lines.push("right-drag: orbit | middle-drag: pan | wheel: zoom".into());
+            for key in crate::interact::input::ALL_KEYS {
+                lines.push(format!("{:>7}  {}", key.name(), key.help()));
+            }
+        } else {
+            lines.push("H help".into());
+        }
+        lines
+    }
+}
+
+/// The blend modes `B` steps through: every mode the scene allows, from `settings` (its
+/// normals kept where the mode can compute them).
+fn blend_cycle(settings: DeformSettings, skinned: bool) -> Vec<DeformSettings> {
+    let mut modes = vec![
+        BlendMode::TOP4,
+        BlendMode::Top {
+            k: 8,
+            mode: PruneMode::Renormalized,
+        },
+        BlendMode::Top {
+            k: 4,
+            mode: PruneMode::Continuous,
+        },
+        BlendMode::Full64,
+        BlendMode::Exact,
+        BlendMode::Cpu,
+    ];
+    if skinned {
+        modes.push(BlendMode::Joints);
+    }
+    let mut cycle: Vec<DeformSettings> = modes
+        .into_iter()
+        .map(|blend| {
+            let mut candidate = DeformSettings { blend, ..settings };
+            if candidate.check().is_err() {
+                candidate.normals = NormalMode::Rest;
+            }
+            candidate
+        })
+        .filter(|s| s.check().is_ok())
+        .collect();
+    match cycle.iter().position(|s| s.blend == settings.blend) {
+        Some(i) => cycle[i] = settings,
+        None => cycle.insert(0, settings),
+    }
+    cycle
+}
+
+fn modified(path: &Path) -> Option<std::time::SystemTime> {
+    std::fs::metadata(path).and_then(|m| m.modified()).ok()
+}
+
+/// Replays `script` headless for `frames` frames (default: through its last event) and
+/// returns the last frame's image.
+pub fn replay(
+    ctx: &Arc<Context>,
+    options: LiveOptions,
+    script: &Script,
+    frames: Option<u64>,
+) -> Result<(LiveSession, image::RgbaImage)> {
+    let mut session = LiveSession::new(ctx, options)?;
+    let count = frames.unwrap_or(script.last_frame() + 1);
+    if count == 0 {
+        return Err(Error::Invalid(
+            "--exit-after 0: draw at least one frame".into(),
+        ));
+    }
+    let mut last = None;
+    for frame in 0..count {
+        let mut time = None;
+        for event in script.at(frame) {
+            match event {
+                ScriptEvent::Input(input) => session.apply(input)?,
+                ScriptEvent::Time(t) => time = Some(*t),
+            }
+        }
+        let is_last = frame + 1 == count || session.quit_requested();
+        let drawn = session.draw(time, None, is_last)?;
+        if is_last {
+            last = drawn.image;
+            break;
+        }
+    }
+    let image = last.ok_or_else(|| Error::Invalid("the replay drew no frame".into()))?;
+    Ok((session, image))
+}

@@ -1,0 +1,234 @@
+//! The viewer without a window: scripted sessions through the real live session and renderer
+//! on lavapipe. A replay with no input equals `render --scene --frame`; a recording replays
+//! to the same frame; a scripted drag pulls the picked CV the way the drag went; `B` changes
+//! the blend mode.
+#![allow(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on the first unexpected error"
+)]
+
+mod common;
+
+use std::path::Path;
+
+use crusher::interact::{Button, Input, Key, Script, ScriptEvent};
+use crusher::live::{LiveOptions, LiveSession, replay};
+use crusher::player::{Player, PlayerOverrides};
+use crusher::scene::Scene;
+
+const SIZE: [u32; 2] = [200, 140];
+
+fn options(paused: bool, record: bool) -> LiveOptions {
+    LiveOptions {
+        scene: "lander".into(),
+        model: None,
+        overrides: PlayerOverrides {
+            size: Some(SIZE),
+            ..PlayerOverrides::default()
+        },
+        out_dir: std::env::temp_dir(),
+        record,
+        paused,
+    }
+}
+
+#[test]
+fn a_replay_without_input_equals_render_of_the_same_frame() {
+    let Some(ctx) = common::gpu() else { return };
+    let (_, replayed) = replay(&ctx, options(false, false), &Script::default(), Some(12)).unwrap();
+    let scene = Scene::load("lander").unwrap();
+    let mut player = Player::new(
+        &ctx,
+        scene,
+        PlayerOverrides {
+            size: Some(SIZE),
+            ..PlayerOverrides::default()
+        },
+    )
+    .unwrap();
+    player.advance(11).unwrap();
+    let rendered = player.render(false).unwrap().image;
+    assert!(
+        replayed == rendered,
+        "frame 11 differs from render --frame 11"
+    );
+    drop(player);
+    common::finish_clean(ctx);
+}
+
+/// The pixel of a CV near the middle of the lattice's front face in the first frame, with no
+/// other CV within 8 pixels.
+fn pickable_cv(session: &LiveSession) -> (usize, [f32; 2]) {
+    let context = session.pick_context();
+    let projected = &context.projected;
+    let (cv, at) = projected
+        .iter()
+        .enumerate()
+        .filter_map(|(i, p)| p.map(|p| (i, p)))
+        .find(|(i, p)| {
+            p.x > 20.0
+                && p.y > 20.0
+                && p.x < SIZE[0] as f32 - 20.0
+                && p.y < SIZE[1] as f32 - 20.0
+                && projected
+                    .iter()
+                    .enumerate()
+                    .all(|(j, q)| j == *i || q.is_none_or(|q| q.distance(*p) > 8.0))
+        })
+        .expect("a CV to pick");
+    (cv, [at.x, at.y])
+}
+
+fn drag_script(at: [f32; 2], drag_x: f32) -> Script {
+    let mut script = Script::default();
+    let input = |i| ScriptEvent::Input(i);
+    script.push(1, input(Input::Move { x: at[0], y: at[1] }));
+    script.push(
+        1,
+        input(Input::Press {
+            button: Button::Left,
+            shift: false,
+        }),
+    );
+    script.push(
+        2,
+        input(Input::Move {
+            x: at[0] + drag_x,
+            y: at[1],
+        }),
+    );
+    // Run while holding, then let go.
+    script.push(
+        2,
+        input(Input::Key {
+            key: Key::Space,
+            shift: false,
+        }),
+    );
+    script.push(
+        60,
+        input(Input::Release {
+            button: Button::Left,
+            shift: false,
+        }),
+    );
+    script.push(
+        61,
+        input(Input::Key {
+            key: Key::B,
+            shift: false,
+        }),
+    );
+    script
+}
+
+#[test]
+fn a_scripted_drag_pulls_the_picked_cv_and_a_recording_replays_exactly() {
+    let Some(ctx) = common::gpu() else { return };
+    let mut probe = LiveSession::new(&ctx, options(true, false)).unwrap();
+    probe.draw(None, None, false).unwrap();
+    let (cv, at) = pickable_cv(&probe);
+    drop(probe);
+
+    // The same script with a 150-pixel drag to the right and with no drag at all.
+    let (dragged, dragged_image) =
+        replay(&ctx, options(true, true), &drag_script(at, 150.0), Some(70)).unwrap();
+    let (still, _) = replay(&ctx, options(true, false), &drag_script(at, 0.0), Some(70)).unwrap();
+    let moved = dragged
+        .player()
+        .palette()
+        .positions(&dragged.player().scene.lattice)[cv]
+        - still
+            .player()
+            .palette()
+            .positions(&still.player().scene.lattice)[cv];
+    // The demo's camera looks along -x (yawed 90 degrees): screen right is world -z.
+    let view_x = crusher::interact::controls::view_axes(&dragged.player().view().camera)[0];
+    assert!(
+        moved.dot(view_x) > 0.3,
+        "CV {cv} moved {moved} against the drag's direction {view_x}"
+    );
+    // `B` moved on from the scene's mode.
+    assert_ne!(
+        dragged.settings().blend,
+        dragged.player().scene.settings.blend
+    );
+
+    // The session's own recording replays to the same last frame, byte for byte.
+    let recording = dragged.recording().unwrap().clone();
+    let text = recording.to_text();
+    let reparsed = Script::parse(&text, Path::new("recording")).unwrap();
+    let (_, again) = replay(&ctx, options(true, false), &reparsed, Some(70)).unwrap();
+    assert!(again == dragged_image, "the recording replays differently");
+    drop((dragged, still));
+    common::finish_clean(ctx);
+}
+
+#[test]
+fn the_cli_replays_a_script_headless_to_a_screenshot() {
+    if common::gpu().is_none() {
+        return;
+    }
+    let dir = common::temp_dir("view", "cli");
+    let script = dir.join("s.txt");
+    std::fs::write(&script, "0 key v\n3 key o\n5 key b\n").unwrap();
+    let shot = dir.join("shot.png");
+    let output = common::crusher_command()
+        .args([
+            "view",
+            "--headless",
+            "--scene",
+            "lander",
+            "--size",
+            "160x120",
+        ])
+        .arg("--script")
+        .arg(&script)
+        .arg("--screenshot")
+        .arg(&shot)
+        .output()
+        .unwrap();
+    common::assert_clean_run(&output);
+    let image = image::open(&shot).unwrap().to_rgba8();
+    assert_eq!(image.dimensions(), (160, 120));
+}
+
+#[test]
+fn a_changed_scene_file_reloads_and_a_bad_edit_keeps_the_last_good_scene() {
+    let Some(ctx) = common::gpu() else { return };
+    let dir = common::temp_dir("view", "reload");
+    let scene = dir.join("live.toml");
+    let write = |text: &str, stamp: u64| {
+        std::fs::write(&scene, text).unwrap();
+        let file = std::fs::File::options().write(true).open(&scene).unwrap();
+        file.set_modified(std::time::UNIX_EPOCH + std::time::Duration::from_secs(stamp))
+            .unwrap();
+    };
+    write("name = \"first\"\nmodel = \"builtin:taxi\"\n", 1_000);
+    let mut live_options = options(false, false);
+    live_options.scene = scene.to_string_lossy().into_owned();
+    let mut session = LiveSession::new(&ctx, live_options).unwrap();
+    session.draw(None, None, false).unwrap();
+    assert!(!session.reload_if_changed(), "nothing changed yet");
+
+    write(
+        "name = \"second\"\nmodel = \"builtin:taxi\"\n[animation]\nframes = 0\n",
+        2_000,
+    );
+    assert!(!session.reload_if_changed());
+    let error = session
+        .reload_error
+        .clone()
+        .expect("the bad edit is reported");
+    assert!(error.contains("live.toml"), "{error}");
+    session.draw(None, None, false).unwrap();
+    assert_eq!(session.player().scene.name, "first");
+
+    write("name = \"third\"\nmodel = \"builtin:taxi\"\n", 3_000);
+    assert!(session.reload_if_changed());
+    assert!(session.reload_error.is_none());
+    session.draw(None, None, true).unwrap();
+    assert_eq!(session.player().scene.name, "third");
+    drop(session);
+    common::finish_clean(ctx);
+}

@@ -1,0 +1,327 @@
+//! `crusher view` in a real window: the test starts its own Xvfb, runs the viewer on the
+//! lander scene, drives it with xdotool (pick a CV at its projected pixel, drag it, press
+//! keys), and checks the screen, the log, the recording and the screenshot: the CV moved
+//! the way the drag went, `B` changed the blend mode, the window shows the rendered frame,
+//! the headless replay of the recording equals the window's last frame byte for byte, and
+//! validation (with synchronisation validation) stayed silent.
+//!
+//! Needs `Xvfb`, `xdotool` and `xwd` (Debian: xvfb, xdotool, x11-apps); without them the test
+//! skips, except in CI (`CI` set), where it fails.
+#![cfg(feature = "view")]
+#![allow(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on the first unexpected error"
+)]
+
+mod common;
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use crusher::interact::{Button, Input, Script, ScriptEvent};
+use crusher::live::{LiveOptions, LiveSession, replay};
+use crusher::player::PlayerOverrides;
+
+const SIZE: [u32; 2] = [626, 428];
+
+fn on_path(tool: &str) -> bool {
+    std::env::var_os("PATH")
+        .is_some_and(|paths| std::env::split_paths(&paths).any(|dir| dir.join(tool).is_file()))
+}
+
+/// An Xvfb on a free display, stopped by PID (SIGTERM, so it removes its socket).
+struct Xvfb {
+    child: Child,
+    display: String,
+}
+
+impl Xvfb {
+    fn start() -> Self {
+        let mut child = Command::new("Xvfb")
+            .args([
+                "-displayfd",
+                "1",
+                "-screen",
+                "0",
+                "1024x768x24",
+                "-nolisten",
+                "tcp",
+            ])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let mut line = String::new();
+        BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut line)
+            .unwrap();
+        let number = line.trim();
+        assert!(!number.is_empty(), "Xvfb printed no display number");
+        Self {
+            child,
+            display: format!(":{number}"),
+        }
+    }
+
+    fn xdotool(&self, args: &[&str]) -> String {
+        let output = Command::new("xdotool")
+            .env("DISPLAY", &self.display)
+            .args(args)
+            .output()
+            .unwrap();
+        String::from_utf8_lossy(&output.stdout).into_owned()
+    }
+}
+
+impl Drop for Xvfb {
+    fn drop(&mut self) {
+        let _ = Command::new("kill")
+            .arg(self.child.id().to_string())
+            .status();
+        let _ = self.child.wait();
+    }
+}
+
+/// A root-window dump as RGB rows (xwd's ZPixmap at depth 24: 32-bit pixels, blue first).
+struct Screen {
+    width: usize,
+    height: usize,
+    rgb: Vec<[u8; 3]>,
+}
+
+fn screenshot(x: &Xvfb) -> Screen {
+    let output = Command::new("xwd")
+        .env("DISPLAY", &x.display)
+        .args(["-root", "-silent"])
+        .output()
+        .unwrap();
+    let data = output.stdout;
+    let field = |i: usize| u32::from_be_bytes(data[i * 4..i * 4 + 4].try_into().unwrap()) as usize;
+    let (header, width, height, byte_order, bpp, stride, ncolors) = (
+        field(0),
+        field(4),
+        field(5),
+        field(7),
+        field(11),
+        field(12),
+        field(19),
+    );
+    assert_eq!((bpp, byte_order), (32, 0), "an LSB-first 32-bit dump");
+    let start = header + ncolors * 12;
+    let mut rgb = Vec::with_capacity(width * height);
+    for row in 0..height {
+        for col in 0..width {
+            let p = start + row * stride + col * 4;
+            rgb.push([data[p + 2], data[p + 1], data[p]]);
+        }
+    }
+    Screen { width, height, rgb }
+}
+
+fn options(paused: bool) -> LiveOptions {
+    LiveOptions {
+        scene: "lander".into(),
+        model: None,
+        overrides: PlayerOverrides {
+            size: Some(SIZE),
+            ..PlayerOverrides::default()
+        },
+        out_dir: std::env::temp_dir(),
+        record: false,
+        paused,
+    }
+}
+
+/// Polls `done` every 50 ms for up to 20 s.
+fn wait_for(what: &str, mut done: impl FnMut() -> bool) {
+    let start = Instant::now();
+    while !done() {
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "timed out: {what}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn the_window_pulls_a_cv_changes_mode_and_replays_exactly() {
+    let tools = ["Xvfb", "xdotool", "xwd"];
+    if let Some(missing) = tools.iter().find(|t| !on_path(t)) {
+        assert!(
+            !common::in_ci(),
+            "{missing} is missing; .ci/run installs xvfb xdotool x11-apps"
+        );
+        eprintln!("skipping the window test: {missing} is not installed");
+        return;
+    }
+    let Some(ctx) = common::gpu() else { return };
+    // Where the CV to pick is on frame 0 (paused: the lattice at rest).
+    let mut probe = LiveSession::new(&ctx, options(true)).unwrap();
+    probe.draw(None, None, false).unwrap();
+    let projected = probe.pick_context().projected;
+    drop(probe);
+    let (cv, at) = projected
+        .iter()
+        .enumerate()
+        .filter_map(|(i, p)| p.map(|p| (i, p)))
+        .find(|(i, p)| {
+            p.x > 60.0
+                && p.x < SIZE[0] as f32 - 60.0
+                && p.y > 60.0
+                && p.y < SIZE[1] as f32 - 20.0
+                && projected
+                    .iter()
+                    .enumerate()
+                    .all(|(j, q)| j == *i || q.is_none_or(|q| q.distance(*p) > 10.0))
+        })
+        .unwrap_or_else(|| panic!("a CV clear of the others among {projected:?}"));
+
+    let dir = common::temp_dir("xvfb", "session");
+    let recording = dir.join("session.script");
+    let shot = dir.join("last.png");
+    let x = Xvfb::start();
+    let viewer = common::crusher_command()
+        .env("DISPLAY", &x.display)
+        .args(["view", "--scene", "lander", "--paused", "--fps-cap", "120"])
+        .arg("--record")
+        .arg(&recording)
+        .arg("--screenshot")
+        .arg(&shot)
+        .arg("--out")
+        .arg(&dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut window = String::new();
+    wait_for("the window", || {
+        window = x.xdotool(&["search", "--name", "^crusher"]);
+        !window.trim().is_empty()
+    });
+    let window = window.lines().next().unwrap().trim().to_string();
+    x.xdotool(&["windowfocus", "--sync", &window]);
+    let geometry = x.xdotool(&["getwindowgeometry", &window]);
+    let origin: Vec<usize> = geometry
+        .split("Position: ")
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .map(|s| s.split(',').map(|n| n.parse().unwrap()).collect())
+        .unwrap();
+    let (px, py) = (at.x.round() as i32, at.y.round() as i32);
+    let pointer = |dx: i32| {
+        x.xdotool(&[
+            "mousemove",
+            "--window",
+            &window,
+            &(px + dx).to_string(),
+            &py.to_string(),
+        ]);
+        std::thread::sleep(Duration::from_millis(60));
+    };
+    pointer(0);
+    x.xdotool(&["mousedown", "1"]);
+    std::thread::sleep(Duration::from_millis(60));
+    for step in 1..=5 {
+        pointer(step * 30);
+    }
+    // Run with the CV held, let go, change the mode, pause again.
+    x.xdotool(&["key", "space"]);
+    std::thread::sleep(Duration::from_millis(800));
+    x.xdotool(&["mouseup", "1"]);
+    std::thread::sleep(Duration::from_millis(60));
+    x.xdotool(&["key", "b"]);
+    std::thread::sleep(Duration::from_millis(60));
+    x.xdotool(&["key", "space"]);
+    std::thread::sleep(Duration::from_millis(400));
+    let screen = screenshot(&x);
+    x.xdotool(&["key", "Escape"]);
+    let output = viewer.wait_with_output().unwrap();
+    drop(x);
+    common::assert_clean_run(&output);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        stdout.contains("validation 0 errors 0 warnings"),
+        "{stdout}"
+    );
+
+    // The recording has what was done, and replays to the window's last frame exactly.
+    let script = Script::load(&recording).unwrap();
+    let has = |wanted: &dyn Fn(&Input) -> bool| {
+        script
+            .events
+            .iter()
+            .any(|(_, e)| matches!(e, ScriptEvent::Input(i) if wanted(i)))
+    };
+    assert!(has(&|i| matches!(
+        i,
+        Input::Press {
+            button: Button::Left,
+            ..
+        }
+    )));
+    assert!(has(&|i| matches!(
+        i,
+        Input::Key {
+            key: crusher::interact::Key::B,
+            ..
+        }
+    )));
+    let frames = script.last_frame() + 1;
+    let (session, replayed) = replay(&ctx, options(true), &script, Some(frames)).unwrap();
+    let last = image::open(&shot).unwrap().to_rgba8();
+    assert!(
+        last == replayed,
+        "the headless replay differs from the window's last frame"
+    );
+    assert_ne!(
+        session.settings().blend,
+        session.player().scene.settings.blend
+    );
+
+    // The CV went the way the drag went: against the same session without the left button.
+    let mut undragged = script.clone();
+    undragged.events.retain(|(_, e)| {
+        !matches!(
+            e,
+            ScriptEvent::Input(
+                Input::Press {
+                    button: Button::Left,
+                    ..
+                } | Input::Release {
+                    button: Button::Left,
+                    ..
+                }
+            )
+        )
+    });
+    let (still, _) = replay(&ctx, options(true), &undragged, Some(frames)).unwrap();
+    let lattice = &session.player().scene.lattice;
+    let moved = session.player().palette().positions(lattice)[cv]
+        - still.player().palette().positions(lattice)[cv];
+    let view_x = crusher::interact::controls::view_axes(&session.player().view().camera)[0];
+    // 150 pixels pull the target 4.5 units; in 0.8 s against the lattice's springs the CV
+    // itself goes a few tenths.
+    assert!(
+        moved.dot(view_x) > 0.1,
+        "CV {cv} moved {moved}, not along the drag ({view_x})"
+    );
+
+    // The window showed the frame: below the HUD box, the screen equals the screenshot.
+    let [ox, oy] = [origin[0], origin[1]];
+    assert!(ox + SIZE[0] as usize <= screen.width && oy + SIZE[1] as usize <= screen.height);
+    let mut differing = 0;
+    for row in 200..SIZE[1] as usize {
+        for col in 0..SIZE[0] as usize {
+            let shown = screen.rgb[(oy + row) * screen.width + ox + col];
+            let pixel = last.get_pixel(col as u32, row as u32).0;
+            if shown != [pixel[0], pixel[1], pixel[2]] {
+                differing += 1;
+            }
+        }
+    }
+    assert_eq!(differing, 0, "pixels on screen differ from the screenshot");
+    drop((session, still));
+    common::finish_clean(ctx);
+}
