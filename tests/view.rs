@@ -232,3 +232,83 @@ fn a_changed_scene_file_reloads_and_a_bad_edit_keeps_the_last_good_scene() {
     drop(session);
     common::finish_clean(ctx);
 }
+
+#[test]
+fn every_key_of_the_table_works_in_a_scripted_session() {
+    let Some(ctx) = common::gpu() else { return };
+    let dir = common::temp_dir("view", "keys");
+    let mut script = Script::default();
+    let keys = [
+        (1, Key::P),
+        (2, Key::J),
+        (3, Key::Space),
+        (4, Key::N),
+        (5, Key::N),
+        (6, Key::V),
+        (7, Key::V),
+        (8, Key::E),
+        (9, Key::L),
+        (10, Key::G),
+        (11, Key::F),
+        (12, Key::O),
+        (13, Key::H),
+        (14, Key::Home),
+        (15, Key::R),
+        (16, Key::V),
+        (17, Key::B),
+    ];
+    for (frame, key) in keys {
+        script.push(frame, ScriptEvent::Input(Input::Key { key, shift: false }));
+    }
+    script.push(
+        18,
+        ScriptEvent::Input(Input::Key {
+            key: Key::B,
+            shift: true,
+        }),
+    );
+    script.push(19, ScriptEvent::Input(Input::Wheel { lines: 2.0 }));
+    script.push(
+        20,
+        ScriptEvent::Input(Input::Key {
+            key: Key::Q,
+            shift: false,
+        }),
+    );
+    let mut live_options = options(false, false);
+    live_options.out_dir = dir.clone();
+    let (session, _) = replay(&ctx, live_options, &script, Some(100)).unwrap();
+    // Q ended the replay at its frame.
+    assert_eq!(session.frame(), 21);
+    let controls = &session.controls;
+    assert!(controls.paused && controls.show_error && controls.show_help);
+    assert!(!(controls.show_lattice || controls.gravity || controls.friction || controls.outlines));
+    // Two N steps while paused, then R: back at 0 and on from there.
+    assert!(session.time() < 0.2, "{}", session.time());
+    // B then Shift+B: back to the scene's mode; three V: shaded again.
+    assert_eq!(session.settings(), session.player().scene.settings);
+    assert_eq!(session.view(), crusher::live::LiveView::Shaded);
+    let hud = session.hud_lines(1.0, 0.1, Some([1e-6, 1e-7])).join("\n");
+    assert!(
+        hud.contains("vertex error") && hud.contains("escape"),
+        "{hud}"
+    );
+    let written: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        written
+            .iter()
+            .any(|n| n.starts_with("crusher-screenshot-") && n.ends_with(".png")),
+        "{written:?}"
+    );
+    let lattice = written
+        .iter()
+        .find(|n| n.starts_with("crusher-lattice-"))
+        .unwrap();
+    // `J` wrote a lattice that `deform --lattice` reads.
+    crusher::ffd::file::LatticeFile::load(&dir.join(lattice)).unwrap();
+    drop(session);
+    common::finish_clean(ctx);
+}

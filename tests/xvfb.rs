@@ -25,6 +25,10 @@ use crusher::player::PlayerOverrides;
 
 const SIZE: [u32; 2] = [626, 428];
 
+/// One X session at a time: two Xvfbs started at once with `-displayfd` were seen to race for
+/// a display, and two viewers would fight over the two cores anyway.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn on_path(tool: &str) -> bool {
     std::env::var_os("PATH")
         .is_some_and(|paths| std::env::split_paths(&paths).any(|dir| dir.join(tool).is_file()))
@@ -156,6 +160,7 @@ fn the_window_pulls_a_cv_changes_mode_and_replays_exactly() {
         eprintln!("skipping the window test: {missing} is not installed");
         return;
     }
+    let _serial = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let Some(ctx) = common::gpu() else { return };
     // Where the CV to pick is on frame 0 (paused: the lattice at rest).
     let mut probe = LiveSession::new(&ctx, options(true)).unwrap();
@@ -323,5 +328,76 @@ fn the_window_pulls_a_cv_changes_mode_and_replays_exactly() {
     }
     assert_eq!(differing, 0, "pixels on screen differ from the screenshot");
     drop((session, still));
+    common::finish_clean(ctx);
+}
+
+#[test]
+fn a_storm_of_resizes_keeps_the_window_clean() {
+    if ["Xvfb", "xdotool", "xwd"].iter().any(|t| !on_path(t)) {
+        assert!(!common::in_ci(), "the window tools are missing");
+        return;
+    }
+    let _serial = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    if common::gpu().is_none() {
+        return;
+    }
+    let dir = common::temp_dir("xvfb", "resize");
+    let shot = dir.join("last.png");
+    let recording = dir.join("resize.script");
+    let x = Xvfb::start();
+    let viewer = common::crusher_command()
+        .env("DISPLAY", &x.display)
+        .args(["view", "--scene", "lander", "--fps-cap", "200"])
+        .arg("--screenshot")
+        .arg(&shot)
+        .arg("--record")
+        .arg(&recording)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut window = String::new();
+    wait_for("the window", || {
+        window = x.xdotool(&["search", "--name", "^crusher"]);
+        !window.trim().is_empty()
+    });
+    let window = window.lines().next().unwrap().trim().to_string();
+    x.xdotool(&["windowfocus", "--sync", &window]);
+    for (width, height) in [
+        (800, 600),
+        (320, 200),
+        (1, 1),
+        (700, 300),
+        (640, 480),
+        (333, 517),
+    ] {
+        x.xdotool(&[
+            "windowsize",
+            &window,
+            &width.to_string(),
+            &height.to_string(),
+        ]);
+        std::thread::sleep(Duration::from_millis(40));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    x.xdotool(&["key", "q"]);
+    let output = viewer.wait_with_output().unwrap();
+    drop(x);
+    common::assert_clean_run(&output);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        stdout.contains("validation 0 errors 0 warnings"),
+        "{stdout}"
+    );
+    let last = image::open(&shot).unwrap().to_rgba8();
+    assert_eq!(last.dimensions(), (333, 517));
+    // The resizes are in the recording, and its replay draws the same last frame.
+    let script = Script::load(&recording).unwrap();
+    let ctx = common::gpu().unwrap();
+    let (_, replayed) = replay(&ctx, options(false), &script, None).unwrap();
+    assert!(
+        replayed == last,
+        "the replay of the resized session differs"
+    );
     common::finish_clean(ctx);
 }
