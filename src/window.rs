@@ -25,7 +25,7 @@ use winit::raw_window_handle::{HasDisplayHandle, HasWindowHandle};
 use winit::window::{Window, WindowId};
 
 use crate::gpu::Context;
-use crate::gpu::swapchain::{HudBox, Pacing, Swapchain};
+use crate::gpu::swapchain::{HudBox, Pacing, Presented, Swapchain};
 use crate::interact::hud::{Hud, HudImage};
 use crate::interact::{Button, Input, Key, Script, ScriptEvent};
 use crate::live::{LiveOptions, LiveSession};
@@ -104,6 +104,7 @@ pub fn run(
         swapchain: None,
         window: None,
         swapchain_stale: false,
+        size: PhysicalSize::new(0, 0),
         pending: Vec::new(),
         shift: false,
         hud: Hud::new()?,
@@ -169,6 +170,8 @@ struct WindowApp {
     swapchain: Option<Swapchain>,
     window: Option<Window>,
     swapchain_stale: bool,
+    /// The window's drawable size, as the last resize event gave it.
+    size: PhysicalSize<u32>,
     pending: Vec<Input>,
     shift: bool,
     hud: Hud,
@@ -232,16 +235,19 @@ impl WindowApp {
         // Frames drawn in the window's byte order present with a plain copy.
         self.live.set_blue_first(swapchain.is_bgra())?;
         self.swapchain = Some(swapchain);
+        self.size = window.inner_size();
         self.window = Some(window);
         Ok(())
     }
 
     /// Applies the frame's events, draws, presents; returns whether the session ends.
     fn frame(&mut self) -> Result<bool> {
-        let Some(window) = self.window.as_ref() else {
+        if self.window.is_none() {
             return Ok(false);
-        };
-        let size = window.inner_size();
+        }
+        // From the resize events, not `inner_size()`: asking the X server for the geometry of
+        // a window destroyed under us panics inside winit 0.30.
+        let size = self.size;
         let frame = self.live.frame();
         let mut time = None;
         if let Some(script) = &self.options.script {
@@ -292,7 +298,12 @@ impl WindowApp {
             height: h.height,
         });
         let present_started = Instant::now();
-        swapchain.present(image, access, hud, [size.width, size.height])?;
+        let presented = swapchain.present(image, access, hud, [size.width, size.height])?;
+        if presented == Presented::SurfaceLost {
+            // The window was destroyed under us: the session ends as if it were closed.
+            log::info!("the window's surface is gone; ending the view");
+            return Ok(true);
+        }
         let done = Instant::now();
         self.draw_ms.push(draw_ms);
         self.present_ms
@@ -382,8 +393,9 @@ impl ApplicationHandler for WindowApp {
             return;
         }
         match event {
-            WindowEvent::CloseRequested => event_loop.exit(),
+            WindowEvent::CloseRequested | WindowEvent::Destroyed => event_loop.exit(),
             WindowEvent::Resized(size) => {
+                self.size = size;
                 self.swapchain_stale = true;
                 self.queue(Input::Resize {
                     width: size.width,

@@ -332,7 +332,7 @@ fn the_window_pulls_a_cv_changes_mode_and_replays_exactly() {
 }
 
 #[test]
-fn a_storm_of_resizes_keeps_the_window_clean() {
+fn a_storm_of_resizes_hiding_and_destroying_the_window_end_cleanly() {
     if ["Xvfb", "xdotool", "xwd"].iter().any(|t| !on_path(t)) {
         assert!(!common::in_ci(), "the window tools are missing");
         return;
@@ -380,7 +380,13 @@ fn a_storm_of_resizes_keeps_the_window_clean() {
         std::thread::sleep(Duration::from_millis(40));
     }
     std::thread::sleep(Duration::from_millis(300));
-    x.xdotool(&["key", "q"]);
+    // Hidden and shown again, then destroyed under the viewer (no window manager sends a
+    // close request here): the surface is lost and the view ends as if closed.
+    x.xdotool(&["windowunmap", &window]);
+    std::thread::sleep(Duration::from_millis(200));
+    x.xdotool(&["windowmap", &window]);
+    std::thread::sleep(Duration::from_millis(200));
+    x.xdotool(&["windowclose", &window]);
     let output = viewer.wait_with_output().unwrap();
     drop(x);
     common::assert_clean_run(&output);

@@ -59,6 +59,9 @@ pub enum Presented {
     /// Nothing was shown: the window has no area, or the swapchain was out of date and has
     /// been rebuilt (draw again at the new size).
     Skipped,
+    /// The window is gone (its surface was lost, as when the X window is destroyed under the
+    /// viewer): nothing more can be shown.
+    SurfaceLost,
 }
 
 /// A window surface with its swapchain.
@@ -383,6 +386,7 @@ impl Swapchain {
                 self.recreate(size)?;
                 return Ok(Presented::Skipped);
             }
+            Err(vk::Result::ERROR_SURFACE_LOST_KHR) => return Ok(Presented::SurfaceLost),
             Err(e) => return Err(Error::vk("vkAcquireNextImageKHR")(e)),
         };
         let target = self.images[index as usize];
@@ -429,6 +433,7 @@ impl Swapchain {
                 self.recreate(size)?;
                 Ok(Presented::Shown)
             }
+            Err(vk::Result::ERROR_SURFACE_LOST_KHR) => Ok(Presented::SurfaceLost),
             Err(e) => Err(Error::vk("vkQueuePresentKHR")(e)),
         }
     }
