@@ -7,6 +7,10 @@
 //! destroyed while its window still exists; the live session (and its GPU resources) drops
 //! after both, and the context last.
 //!
+//! Presenting follows drawing: showing frame k while the device draws frame k+1 was measured
+//! slower on a 2-core machine (docs/PERFORMANCE.md), where lavapipe's threads and the X
+//! server already share the cores.
+//!
 //! Frames: events that arrive between two redraws are queued in order and applied at the
 //! start of the next frame (a click's press and release may land in one frame; both apply).
 //! The simulated time follows the wall clock (at most 0.1 s per frame), or the script's
@@ -114,6 +118,7 @@ pub fn run(
         all_frame_ms: Vec::new(),
         draw_ms: Vec::new(),
         present_ms: Vec::new(),
+        stage_ms: Vec::new(),
         sim_ms: 0.0,
         vertex_error: None,
         last_frame_at: None,
@@ -146,8 +151,9 @@ pub fn run(
         _ => 0.0,
     };
     log::debug!(
-        "median ms per frame: draw {:.3}, present {:.3}",
+        "median ms per frame: draw {:.3}, staging the copy {:.3}, present {:.3}",
         median(app.draw_ms.clone()),
+        median(app.stage_ms.clone()),
         median(app.present_ms.clone())
     );
     Ok(WindowSummary {
@@ -180,9 +186,11 @@ struct WindowApp {
     /// (when, ms) of the frames of the last second.
     frame_times: VecDeque<(Instant, f64)>,
     all_frame_ms: Vec<f64>,
-    /// Per frame: ms drawing (simulation and render) and ms presenting.
+    /// Per frame: ms drawing (simulation and render), ms staging the copy into the swapchain
+    /// image, ms presenting.
     draw_ms: Vec<f64>,
     present_ms: Vec<f64>,
+    stage_ms: Vec<f64>,
     sim_ms: f64,
     vertex_error: Option<[f64; 2]>,
     last_frame_at: Option<Instant>,
@@ -297,17 +305,23 @@ impl WindowApp {
             width: h.width,
             height: h.height,
         });
-        let present_started = Instant::now();
-        let presented = swapchain.present(image, access, hud, [size.width, size.height])?;
+        let stage_started = Instant::now();
+        let mut presented = swapchain.stage(image, access, hud, [size.width, size.height])?;
+        let show_started = Instant::now();
+        if presented == Presented::Shown {
+            presented = swapchain.show()?;
+        }
         if presented == Presented::SurfaceLost {
             // The window was destroyed under us: the session ends as if it were closed.
             log::info!("the window's surface is gone; ending the view");
             return Ok(true);
         }
+        self.stage_ms
+            .push((show_started - stage_started).as_secs_f64() * 1e3);
+        self.present_ms
+            .push(show_started.elapsed().as_secs_f64() * 1e3);
         let done = Instant::now();
         self.draw_ms.push(draw_ms);
-        self.present_ms
-            .push((done - present_started).as_secs_f64() * 1e3);
         if let Some(at) = self.last_frame_at {
             let ms = (done - at).as_secs_f64() * 1e3;
             self.frame_times.push_back((done, ms));

@@ -1,21 +1,24 @@
 //! A window's surface and swapchain, and presenting a rendered image in it.
 //!
 //! Frames are drawn offscreen by the same renderer as every headless command, then
-//! [`Swapchain::present`] blits the finished colour image into an acquired swapchain image,
-//! copies the HUD box over its corner, and presents. So what the window shows is, pixel for
-//! pixel, what `render` writes (a 1:1 nearest blit between 8-bit UNORM formats is exact), and a
-//! screenshot is a readback of the offscreen image.
+//! [`Swapchain::stage`] copies the finished colour image into an acquired swapchain image (a
+//! plain copy when the renderer drew in the swapchain's byte order, as the window has it do;
+//! else a 1:1 nearest blit, which converts exactly between 8-bit UNORM formats) with the HUD
+//! box over its corner, and [`Swapchain::show`] presents it. So what the window shows is, pixel
+//! for pixel, what `render` writes, and a screenshot is a readback of the offscreen image.
 //!
 //! Ownership: a [`Swapchain`] owns the surface, the swapchain and its per-image semaphores, one
 //! command pool with one buffer, a fence, the acquire semaphore and the HUD staging buffer.
 //! `Drop` waits for the device to go idle, then destroys them in reverse order of creation,
 //! swapchain before surface.
 //!
-//! Synchronisation: one present in flight. `present` waits for its own previous submission
-//! before reusing the command buffer, the acquire semaphore and the HUD buffer, and the caller
-//! renders the next frame only after `present` returned, which waited for the copy out of the
-//! offscreen image. The "rendered" semaphore is per swapchain image, because the presentation
-//! engine may hold it until that image comes round again.
+//! Synchronisation: one image staged at a time. `stage` waits for its own previous copy before
+//! reusing the command buffer, the acquire semaphore and the HUD buffer, acquires, and submits
+//! the copy; `show` presents it and waits for the copy, so the caller may resize or redraw
+//! the renderer's image once it returns (the renderer's first barrier on its colour image
+//! also waits for transfers, which keeps synchronisation validation exact). The "rendered"
+//! semaphore is per swapchain image, because the presentation engine may hold it until that
+//! image comes round again.
 //!
 //! Resizing: lavapipe's X11 path reports a resize as `SUBOPTIMAL` from acquire, never
 //! `OUT_OF_DATE`; both (and the window system's own resize event, through
@@ -76,6 +79,9 @@ pub struct Swapchain {
     acquired: vk::Semaphore,
     fence: vk::Fence,
     in_flight: bool,
+    /// The image `stage` acquired and filled, waiting for `show`: (index, acquire said
+    /// suboptimal, the window size then).
+    staged: Option<(u32, bool, [u32; 2])>,
     pool: vk::CommandPool,
     cmd: vk::CommandBuffer,
     recreations: u32,
@@ -114,6 +120,7 @@ impl Swapchain {
             acquired: vk::Semaphore::null(),
             fence: vk::Fence::null(),
             in_flight: false,
+            staged: None,
             pool: vk::CommandPool::null(),
             cmd: vk::CommandBuffer::null(),
             recreations: 0,
@@ -178,8 +185,10 @@ impl Swapchain {
         self.recreations
     }
 
-    /// Rebuilds the swapchain at the surface's current extent (`size` where it has none).
+    /// Rebuilds the swapchain at the surface's current extent (`size` where it has none); an
+    /// image staged and not shown is dropped.
     pub fn recreate(&mut self, size: [u32; 2]) -> Result<()> {
+        self.staged = None;
         self.wait()?;
         self.ctx.wait_idle()?;
         self.build(size)?;
@@ -349,10 +358,10 @@ impl Swapchain {
         Ok(())
     }
 
-    /// Shows `source` (the renderer's finished single-sample colour image, last used as
-    /// `source_access`, of the swapchain's size) with `hud` over its top-left corner.
-    /// Returns when the copy out of `source` is complete.
-    pub fn present(
+    /// Copies `source` (the renderer's finished single-sample colour image, last used as
+    /// `source_access`) with `hud` over its top-left corner into a newly acquired swapchain
+    /// image, to be shown by [`Swapchain::show`], which returns when the copy is done.
+    pub fn stage(
         &mut self,
         source: &Image,
         source_access: Access,
@@ -402,18 +411,11 @@ impl Swapchain {
             .wait_semaphore_infos(&waits)
             .command_buffer_infos(&buffers)
             .signal_semaphore_infos(&signals)];
-        let swapchains = [self.swapchain];
-        let indices = [index];
-        let wait_rendered = [self.rendered[index as usize]];
-        let present_info = vk::PresentInfoKHR::default()
-            .wait_semaphores(&wait_rendered)
-            .swapchains(&swapchains)
-            .image_indices(&indices);
         let device = &self.ctx.device;
-        let presented = {
+        {
             let queue = self.ctx.queue();
-            // SAFETY: the fence is unsignalled after the reset; the queue is locked for both
-            // calls; the command buffer finished recording.
+            // SAFETY: the fence is unsignalled after the reset; the queue is locked; the
+            // command buffer finished recording.
             unsafe {
                 device
                     .reset_fences(&[self.fence])
@@ -421,11 +423,33 @@ impl Swapchain {
                 device
                     .queue_submit2(*queue, &submit, self.fence)
                     .map_err(Error::vk("vkQueueSubmit2"))?;
-                self.in_flight = true;
-                self.swapchain_loader.queue_present(*queue, &present_info)
             }
+        }
+        self.in_flight = true;
+        self.staged = Some((index, suboptimal, size));
+        Ok(Presented::Shown)
+    }
+
+    /// Presents the image [`Swapchain::stage`] prepared, if any.
+    pub fn show(&mut self) -> Result<Presented> {
+        let Some((index, suboptimal, size)) = self.staged.take() else {
+            return Ok(Presented::Skipped);
         };
-        // The copy out of `source` must be done before the renderer draws into it again.
+        let swapchains = [self.swapchain];
+        let indices = [index];
+        let wait_rendered = [self.rendered[index as usize]];
+        let present_info = vk::PresentInfoKHR::default()
+            .wait_semaphores(&wait_rendered)
+            .swapchains(&swapchains)
+            .image_indices(&indices);
+        let presented = {
+            let queue = self.ctx.queue();
+            // SAFETY: the queue is locked; the image was acquired and its copy submitted,
+            // signalling the semaphore the present waits on.
+            unsafe { self.swapchain_loader.queue_present(*queue, &present_info) }
+        };
+        // The copy out of the renderer's image is done before the caller may resize (destroy)
+        // or redraw it. The present already waited for it, so this costs microseconds.
         self.wait()?;
         match presented {
             Ok(false) if !suboptimal => Ok(Presented::Shown),

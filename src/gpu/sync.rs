@@ -11,6 +11,9 @@ use ash::vk;
 pub enum Access {
     /// Not used before (contents may be discarded).
     Nothing,
+    /// Contents discarded, after whatever copy out of it came before in the queue (a colour
+    /// image the window copies from, or the last frame's readback).
+    Overwritten,
     ColorAttachmentWrite,
     DepthAttachmentReadWrite,
     TransferRead,
@@ -48,6 +51,7 @@ impl Access {
         use vk::{AccessFlags2 as A, ImageLayout as L, PipelineStageFlags2 as S};
         let (stage, access, layout) = match self {
             Access::Nothing => (S::NONE, A::NONE, L::UNDEFINED),
+            Access::Overwritten => (S::ALL_TRANSFER, A::NONE, L::UNDEFINED),
             Access::ColorAttachmentWrite => (
                 S::COLOR_ATTACHMENT_OUTPUT,
                 A::COLOR_ATTACHMENT_WRITE | A::COLOR_ATTACHMENT_READ,

@@ -253,7 +253,7 @@ fn begin_rendering(
         gpu::sync::image_barrier(
             draw.raw,
             draw.desc.full_range(),
-            Access::Nothing,
+            Access::Overwritten,
             Access::ColorAttachmentWrite,
         ),
         gpu::sync::image_barrier(
@@ -267,7 +267,7 @@ fn begin_rendering(
         barriers.push(gpu::sync::image_barrier(
             resolve.raw,
             resolve.desc.full_range(),
-            Access::Nothing,
+            Access::Overwritten,
             Access::ColorAttachmentWrite,
         ));
     }
