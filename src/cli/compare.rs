@@ -259,12 +259,53 @@ fn measure(
     })
 }
 
+/// PNGs queued for the writer thread at most: enough to keep it busy while the vertex-error
+/// frames render.
+const WRITE_QUEUE_IMAGES: usize = 4;
+
+/// Writes a frame's images, heatmaps, vertex-error renders and montage. The PNGs are encoded
+/// on a worker thread while the next vertex-error frame renders; each file's bytes are the
+/// same as when written inline, and every write's error is reported.
 fn write_frame_outputs(
     player: &mut Player,
     context: &Context,
     measured: &Measured,
     out: &Path,
     settings_of: &dyn Fn(BlendMode) -> DeformSettings,
+) -> Result<()> {
+    std::thread::scope(|scope| -> Result<()> {
+        let (images_out, images_in) = std::sync::mpsc::sync_channel::<(
+            std::path::PathBuf,
+            image::RgbImage,
+        )>(WRITE_QUEUE_IMAGES);
+        let writer = scope.spawn(move || -> Result<()> {
+            for (path, image) in images_in {
+                output::write_png_rgb(&path, &image)?;
+            }
+            Ok(())
+        });
+        let mut write = |path: std::path::PathBuf, image: image::RgbImage| -> Result<()> {
+            // A closed queue means the writer stopped on an error, which its join reports.
+            let _ = images_out.send((path, image));
+            Ok(())
+        };
+        let produced =
+            produce_frame_outputs(player, context, measured, out, settings_of, &mut write);
+        drop(images_out);
+        let written = writer
+            .join()
+            .unwrap_or_else(|_| Err(Error::Invalid("the image writer panicked".into())));
+        produced.and(written)
+    })
+}
+
+fn produce_frame_outputs(
+    player: &mut Player,
+    context: &Context,
+    measured: &Measured,
+    out: &Path,
+    settings_of: &dyn Fn(BlendMode) -> DeformSettings,
+    write: &mut dyn FnMut(std::path::PathBuf, image::RgbImage) -> Result<()>,
 ) -> Result<()> {
     let reference_index = context
         .modes
@@ -294,7 +335,7 @@ fn write_frame_outputs(
     for (index, &mode) in context.modes.iter().enumerate() {
         let name = mode.to_string();
         let image = &measured.images[index];
-        output::write_png_rgb(&out.join(format!("{name}.png")), image)?;
+        write(out.join(format!("{name}.png")), image.clone())?;
         let result = &measured.report.modes[index];
         let label = match &result.image {
             Some(i) => format!("{name}  RMSE {:.2}  FLIP {:.3}", i.rmse, i.flip_mean),
@@ -318,8 +359,8 @@ fn write_frame_outputs(
                 &format!("+{diff_scale}"),
                 &|t| colormap::diverging(t * 2.0 - 1.0),
             )?;
-            output::write_png_rgb(&out.join(format!("{name}-absdiff.png")), &abs_legend)?;
-            output::write_png_rgb(&out.join(format!("{name}-signed.png")), &signed_legend)?;
+            write(out.join(format!("{name}-absdiff.png")), abs_legend)?;
+            write(out.join(format!("{name}-signed.png")), signed_legend)?;
             diffs.push((
                 format!("|{name} - {}|, 0..{diff_scale}", context.reference),
                 abs,
@@ -355,7 +396,7 @@ fn write_frame_outputs(
             &high,
             &colormap::turbo,
         )?;
-        output::write_png_rgb(&out.join(format!("{name}-vertex-error.png")), &legend)?;
+        write(out.join(format!("{name}-vertex-error.png")), legend)?;
         errors.push((
             format!("{name} vertex error, 0..{:.3}%", error_scale * 100.0),
             error_image,
@@ -366,7 +407,7 @@ fn write_frame_outputs(
     all.extend(diffs.iter().map(|(l, i)| (l.clone(), i)));
     all.extend(errors.iter().map(|(l, i)| (l.clone(), i)));
     let montage = compare::montage(&all, context.modes.len())?;
-    output::write_png_rgb(&out.join("montage.png"), &montage)
+    write(out.join("montage.png"), montage)
 }
 
 fn compare_images(a: &Path, b: &Path, args: &CompareArgs) -> Result<()> {
