@@ -475,7 +475,7 @@ impl LiveSession {
                 true
             }
             Err(e) => {
-                log::error!("reloading {}: {e}", path.display());
+                log::warn!("reloading {}: {e}", path.display());
                 self.reload_error = Some(e.to_string());
                 false
             }

@@ -39,6 +39,8 @@ use crate::{Error, Result};
 const MAX_FRAME_SECONDS: f64 = 0.1;
 /// How often the HUD text and the vertex error are recomputed.
 const HUD_REFRESH: Duration = Duration::from_millis(250);
+/// How often the scene file's modification time is looked at (live reload).
+const RELOAD_POLL: Duration = Duration::from_millis(500);
 
 /// How the window runs.
 #[derive(Debug, Clone)]
@@ -126,6 +128,7 @@ pub fn run(
         first_frame_at: None,
         last_image: None,
         title_refreshed: None,
+        reload_checked: None,
         failure: None,
         options,
         live,
@@ -199,6 +202,7 @@ struct WindowApp {
     first_frame_at: Option<Instant>,
     last_image: Option<image::RgbaImage>,
     title_refreshed: Option<Instant>,
+    reload_checked: Option<Instant>,
     failure: Option<Error>,
     options: WindowOptions,
     live: LiveSession,
@@ -252,6 +256,16 @@ impl WindowApp {
     fn frame(&mut self) -> Result<bool> {
         if self.window.is_none() {
             return Ok(false);
+        }
+        if self
+            .reload_checked
+            .is_none_or(|at| at.elapsed() >= RELOAD_POLL)
+        {
+            self.reload_checked = Some(Instant::now());
+            // A bad edit keeps the running scene; its error shows in the HUD and the log.
+            if self.live.reload_if_changed() || self.live.reload_error.is_some() {
+                self.hud_refreshed = None;
+            }
         }
         // From the resize events, not `inner_size()`: asking the X server for the geometry of
         // a window destroyed under us panics inside winit 0.30.
