@@ -1,4 +1,5 @@
-//! Bernstein basis polynomials of any degree up to [`MAX_DEGREE`], with their derivatives.
+//! Bernstein basis polynomials of any degree up to [`MAX_DEGREE`], with their derivatives, and
+//! the local bases of Blender's Lattice modifier ([`Basis`], [`evaluate_local`]).
 //!
 //! `B(i, n, t) = C(n, i) tⁱ (1 − t)ⁿ⁻ⁱ` and `B'(i, n, t) = n (B(i−1, n−1, t) − B(i, n−1, t))`.
 //! Values are computed from the power form, which is exact at t = 0 and t = 1 and stable for the
@@ -39,6 +40,123 @@ pub fn binomial(n: usize, k: usize) -> f64 {
     }
 }
 
+/// How an axis of a lattice weights its control points.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum Basis {
+    /// One Bernstein polynomial of degree n − 1 over the whole box (the article's).
+    #[default]
+    Bezier,
+    /// Blender's default: the uniform cubic B-spline on points at s = i/(n − 1), end values
+    /// repeated (C2, approximating, weights ≥ 0).
+    Bspline,
+    /// Blender's Catmull-Rom: cardinal with tangent scale 0.5 (C1, interpolating).
+    CatmullRom,
+    /// Blender's cardinal spline, tangent scale 0.71.
+    Cardinal,
+    /// Piecewise linear between neighbouring points (Blender's linear).
+    Linear,
+}
+
+impl Basis {
+    /// The name files use.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Basis::Bezier => "bezier",
+            Basis::Bspline => "bspline",
+            Basis::CatmullRom => "catmull-rom",
+            Basis::Cardinal => "cardinal",
+            Basis::Linear => "linear",
+        }
+    }
+
+    /// Whether each point weights only its neighbourhood (every basis but Bézier).
+    #[must_use]
+    pub fn is_local(self) -> bool {
+        self != Basis::Bezier
+    }
+}
+
+/// Blender's `key_curve_position_weights` and `key_curve_tangent_weights` at `t` in 0..1: the
+/// weights of points i−1, i, i+1, i+2 of the cell [i, i+1], and their t-derivatives.
+fn local_weights(basis: Basis, t: f64) -> ([f64; 4], [f64; 4]) {
+    let (t2, t3) = (t * t, t * t * t);
+    let cardinal = |fc: f64| {
+        (
+            [
+                -fc * t3 + 2.0 * fc * t2 - fc * t,
+                (2.0 - fc) * t3 + (fc - 3.0) * t2 + 1.0,
+                (fc - 2.0) * t3 + (3.0 - 2.0 * fc) * t2 + fc * t,
+                fc * t3 - fc * t2,
+            ],
+            [
+                -3.0 * fc * t2 + 4.0 * fc * t - fc,
+                3.0 * (2.0 - fc) * t2 + 2.0 * (fc - 3.0) * t,
+                3.0 * (fc - 2.0) * t2 + 2.0 * (3.0 - 2.0 * fc) * t + fc,
+                3.0 * fc * t2 - 2.0 * fc * t,
+            ],
+        )
+    };
+    match basis {
+        Basis::Linear => ([0.0, 1.0 - t, t, 0.0], [0.0, -1.0, 1.0, 0.0]),
+        Basis::Bspline => (
+            [
+                (1.0 - t).powi(3) / 6.0,
+                (3.0 * t3 - 6.0 * t2 + 4.0) / 6.0,
+                (-3.0 * t3 + 3.0 * t2 + 3.0 * t + 1.0) / 6.0,
+                t3 / 6.0,
+            ],
+            [
+                -0.5 * (1.0 - t) * (1.0 - t),
+                1.5 * t2 - 2.0 * t,
+                -1.5 * t2 + t + 0.5,
+                0.5 * t2,
+            ],
+        ),
+        Basis::CatmullRom => cardinal(0.5),
+        // Blender's KEY_CARDINAL tangent scale.
+        Basis::Cardinal => cardinal(0.71),
+        Basis::Bezier => ([0.0, 1.0, 0.0, 0.0], [0.0; 4]),
+    }
+}
+
+/// The weights of an axis of `points` points (1..=[`MAX_TERMS`]) under a local `basis` at the
+/// box coordinate `s`, with their s-derivatives, exactly as Blender's Lattice modifier forms
+/// them: u = s·(n − 1), i = ⌊u⌋, t = u − i; four weights to points i−1..i+2, each index clamped
+/// to 0..n−1 and weights landing on one index summed. One point takes all the weight. Outside
+/// the box the index clamp decides (a one-cell band for the cubic bases, then the end point).
+pub fn evaluate_local<T: Real>(basis: Basis, points: usize, s: T) -> AxisBasis<T> {
+    debug_assert!(basis.is_local() && (1..=MAX_TERMS).contains(&points));
+    let points = points.clamp(1, MAX_TERMS);
+    let mut value = [T::ZERO; MAX_TERMS];
+    let mut derivative = [T::ZERO; MAX_TERMS];
+    if points == 1 {
+        value[0] = T::ONE;
+        return AxisBasis {
+            terms: 1,
+            value,
+            derivative,
+        };
+    }
+    let scale = (points - 1) as f64;
+    let u = s.to_f64() * scale;
+    let cell = u.floor();
+    let (weights, tangents) = local_weights(basis, u - cell);
+    for a in 0..4 {
+        let index = (cell as i64 - 1 + a as i64).clamp(0, points as i64 - 1) as usize;
+        value[index] += T::from_f64(weights[a]);
+        derivative[index] += T::from_f64(tangents[a] * scale);
+    }
+    AxisBasis {
+        terms: points,
+        value,
+        derivative,
+    }
+}
+
 /// The float types the basis is evaluated in.
 pub trait Real:
     Copy
@@ -55,6 +173,8 @@ pub trait Real:
     const ONE: Self;
     /// The nearest value to `value`.
     fn from_f64(value: f64) -> Self;
+    /// The value in f64.
+    fn to_f64(self) -> f64;
 }
 
 impl Real for f64 {
@@ -63,6 +183,9 @@ impl Real for f64 {
     fn from_f64(value: f64) -> Self {
         value
     }
+    fn to_f64(self) -> f64 {
+        self
+    }
 }
 
 impl Real for f32 {
@@ -70,6 +193,9 @@ impl Real for f32 {
     const ONE: Self = 1.0;
     fn from_f64(value: f64) -> Self {
         value as f32
+    }
+    fn to_f64(self) -> f64 {
+        self as f64
     }
 }
 
@@ -190,6 +316,79 @@ mod tests {
                     assert!(
                         (numeric - b.derivative[i]).abs() < 1e-5 * scale,
                         "degree {degree} i {i}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn local_bases_sum_to_one_everywhere_and_match_blender_at_the_points() {
+        for basis in [
+            Basis::Bspline,
+            Basis::CatmullRom,
+            Basis::Cardinal,
+            Basis::Linear,
+        ] {
+            for points in [1, 2, 3, 4, 7, 16] {
+                for s in [
+                    -5.0f64,
+                    -0.4,
+                    -0.2,
+                    0.0,
+                    1.0 / 6.0,
+                    0.37,
+                    0.5,
+                    1.0,
+                    1.3,
+                    9.0,
+                ] {
+                    let b = evaluate_local(basis, points, s);
+                    let sum: f64 = b.value[..b.terms].iter().sum();
+                    let dsum: f64 = b.derivative[..b.terms].iter().sum();
+                    assert!(
+                        (sum - 1.0).abs() < 1e-12,
+                        "{basis:?} n {points} s {s}: {sum}"
+                    );
+                    assert!(dsum.abs() < 1e-9, "{basis:?} n {points} s {s}: {dsum}");
+                }
+            }
+        }
+        // ffd-peers.md §2.4: a 4-point B-spline axis at its points.
+        let expected = [
+            [5.0 / 6.0, 1.0 / 6.0, 0.0, 0.0],
+            [1.0 / 6.0, 2.0 / 3.0, 1.0 / 6.0, 0.0],
+            [0.0, 1.0 / 6.0, 2.0 / 3.0, 1.0 / 6.0],
+            [0.0, 0.0, 1.0 / 6.0, 5.0 / 6.0],
+        ];
+        for (point, weights) in expected.iter().enumerate() {
+            let b = evaluate_local(Basis::Bspline, 4, point as f64 / 3.0);
+            for (value, expected) in b.value.iter().zip(weights) {
+                assert!((value - expected).abs() < 1e-12, "point {point}");
+            }
+        }
+    }
+
+    #[test]
+    fn local_derivatives_match_finite_differences() {
+        let h = 1e-6;
+        for basis in [
+            Basis::Bspline,
+            Basis::CatmullRom,
+            Basis::Cardinal,
+            Basis::Linear,
+        ] {
+            for s in [0.05f64, 0.3, 0.62, 0.9, -0.1, 1.1] {
+                let b = evaluate_local(basis, 5, s);
+                let (lo, hi) = (
+                    evaluate_local(basis, 5, s - h),
+                    evaluate_local(basis, 5, s + h),
+                );
+                for i in 0..5 {
+                    let numeric = (hi.value[i] - lo.value[i]) / (2.0 * h);
+                    assert!(
+                        (numeric - b.derivative[i]).abs() < 1e-5,
+                        "{basis:?} s {s} i {i}"
                     );
                 }
             }

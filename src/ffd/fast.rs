@@ -3,7 +3,7 @@
 //! Deterministic and independent of thread count: each vertex is computed alone, with a fixed
 //! summation order. Same semantics as [`super::deform::deform_reference`], in f32.
 
-use glam::{DMat3, DMat4, Mat3, Vec3};
+use glam::{DMat3, DMat4, DVec3, Mat3, Vec3};
 use rayon::prelude::*;
 
 use super::deform::NormalMode;
@@ -75,6 +75,9 @@ pub struct FastDeformer {
     translation_only: bool,
     /// Whether the AVX2 + FMA build of the kernel runs on this CPU.
     pub(super) wide: bool,
+    /// A lattice the kernel does not evaluate (local bases, a strength, the `fixed` rule) and
+    /// its pose: deformed by the f64 reference instead, correct and slower.
+    general: Option<Box<(Lattice, Palette)>>,
 }
 
 /// Vertices per rayon task.
@@ -103,6 +106,7 @@ impl FastDeformer {
             affines,
             translation_only: fast.translation_only,
             wide: wide_kernel_available(),
+            general: (!lattice.is_plain_bezier()).then(|| Box::new((*lattice, palette.clone()))),
         })
     }
 
@@ -119,6 +123,30 @@ impl FastDeformer {
                 rest.len(),
                 out.len()
             )));
+        }
+        if let Some(general) = &self.general {
+            let (lattice, palette) = &**general;
+            let points: Vec<DVec3> = rest
+                .iter()
+                .map(|v| Vec3::from(v.position).as_dvec3())
+                .collect();
+            let normals: Vec<DVec3> = rest
+                .iter()
+                .map(|v| Vec3::from(v.normal).as_dvec3())
+                .collect();
+            let mode = match mode {
+                NormalMode::Recompute => NormalMode::Rest,
+                other => other,
+            };
+            let (positions, normals) =
+                super::deform::deform_reference(lattice, palette, &points, &normals, mode)?;
+            for ((o, p), n) in out.iter_mut().zip(positions).zip(normals) {
+                *o = SurfaceVertex {
+                    position: p.as_vec3().to_array(),
+                    normal: n.as_vec3().to_array(),
+                };
+            }
+            return Ok(());
         }
         let normals = match mode {
             NormalMode::Rest | NormalMode::Recompute => KernelNormals::Keep,

@@ -21,7 +21,7 @@ use std::path::Path;
 use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
-use super::lattice::{BoxFit, Lattice, LatticeBox, OutsidePolicy, min_extent};
+use super::lattice::{Basis, BoxFit, Lattice, LatticeBox, OutsidePolicy, min_extent};
 use super::palette::{CvTransform, Palette};
 use crate::{Error, Result};
 
@@ -47,6 +47,16 @@ pub struct LatticeFile {
     /// What vertices outside the box get.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub outside: Option<OutsidePolicy>,
+    /// The basis: one name for every axis, or one per axis (default `bezier`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub basis: Option<BasisSpec>,
+    /// Scales every displacement (Blender's modifier strength; default 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub strength: Option<f64>,
+    /// Blender's "Outside" option: each inner CV's move becomes the mean of the three linear
+    /// blends between the opposite outer CVs along u, v and w (translations only).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub outside_rule: bool,
     /// One transform per CV, in index order (fewer leave the rest at identity).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub cvs: Vec<CvSpec>,
@@ -58,6 +68,27 @@ pub struct LatticeFile {
 pub enum Preset {
     /// The demo's 4x4x4 lattice over x −3..3, y 0..4.2, z −6..6, lander outside policy.
     Lander,
+}
+
+/// `"basis": "bspline"` or `"basis": ["bspline", "linear", "bezier"]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum BasisSpec {
+    /// The same basis on every axis.
+    All(Basis),
+    /// One per frame axis.
+    PerAxis([Basis; 3]),
+}
+
+impl BasisSpec {
+    /// The basis of each axis.
+    #[must_use]
+    pub fn axes(self) -> [Basis; 3] {
+        match self {
+            BasisSpec::All(b) => [b; 3],
+            BasisSpec::PerAxis(axes) => axes,
+        }
+    }
 }
 
 /// How a fitted box is oriented.
@@ -208,6 +239,12 @@ impl LatticeFile {
                 "only apply when `box` is not given",
             ));
         }
+        if let Some(basis) = self.basis {
+            lattice = lattice.with_bases(basis.axes()).map_err(named)?;
+        }
+        if let Some(strength) = self.strength {
+            lattice = lattice.with_strength(strength).map_err(named)?;
+        }
         Ok(lattice)
     }
 
@@ -237,6 +274,16 @@ impl LatticeFile {
                 slot.scale = DVec3::from(s);
             }
         }
+        if self.outside_rule {
+            if !palette.is_translation_only() {
+                return Err(Error::field(
+                    source,
+                    "outside_rule",
+                    "recomputes inner CVs from translations; this lattice rotates or scales some",
+                ));
+            }
+            apply_outside_rule(lattice, &mut palette);
+        }
         Ok(palette)
     }
 
@@ -256,6 +303,13 @@ impl LatticeFile {
             padding: None,
             align: None,
             outside: Some(lattice.outside),
+            basis: lattice
+                .bases
+                .iter()
+                .any(|b| b.is_local())
+                .then_some(BasisSpec::PerAxis(lattice.bases)),
+            strength: (lattice.strength != 1.0).then_some(lattice.strength),
+            outside_rule: false,
             cvs: palette
                 .transforms
                 .iter()
@@ -310,6 +364,27 @@ fn quaternion(source: &str, field: &str, q: [f64; 4]) -> Result<DQuat> {
         return Err(Error::field(source, field, "quaternion has zero length"));
     }
     Ok(quat / length)
+}
+
+/// Blender's `outside_lattice`: every inner CV's move becomes the mean of the three linear
+/// blends, along u, v and w, between the two outer CVs of its row (moves and positions agree,
+/// since rest positions are linear in the indices).
+fn apply_outside_rule(lattice: &Lattice, palette: &mut Palette) {
+    let [nx, ny, nz] = lattice.dims;
+    let moves: Vec<DVec3> = palette.transforms.iter().map(|t| t.translate).collect();
+    let at = |i: usize, j: usize, k: usize| moves[lattice.index(i, j, k)];
+    let lerp = |a: DVec3, b: DVec3, i: usize, n: usize| a + (b - a) * (i as f64 / (n - 1) as f64);
+    for k in 1..nz.saturating_sub(1) {
+        for j in 1..ny.saturating_sub(1) {
+            for i in 1..nx.saturating_sub(1) {
+                let along_u = lerp(at(0, j, k), at(nx - 1, j, k), i, nx);
+                let along_v = lerp(at(i, 0, k), at(i, ny - 1, k), j, ny);
+                let along_w = lerp(at(i, j, 0), at(i, j, nz - 1), k, nz);
+                palette.transforms[lattice.index(i, j, k)].translate =
+                    (along_u + along_v + along_w) / 3.0;
+            }
+        }
+    }
 }
 
 #[cfg(test)]

@@ -13,6 +13,7 @@
 use glam::{DMat3, DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
+pub use super::basis::Basis;
 use crate::{Error, Result};
 
 /// Fewest and most control vertices per axis.
@@ -34,6 +35,8 @@ pub enum OutsidePolicy {
     /// The demo's behaviour: extrapolate, then skip CVs whose weight is negative (without
     /// renormalising), as ToonTown's deform loop does for the roof vertices above its lattice.
     Lander,
+    /// PyGeM's: a vertex outside the box (any coordinate outside 0..=1) is not moved at all.
+    Fixed,
 }
 
 /// The box a lattice spans: `min..max` in the frame rotated by `rotation`
@@ -82,6 +85,10 @@ pub struct Lattice {
     pub extent: DVec3,
     /// What vertices outside the box get.
     pub outside: OutsidePolicy,
+    /// The basis along each frame axis.
+    pub bases: [Basis; 3],
+    /// Scales every displacement (Blender's modifier strength; 1 is the plain FFD).
+    pub strength: f64,
 }
 
 /// (i, j, k) of CV `index` in a lattice of `dims`: the inverse of i + nx·(j + ny·k).
@@ -140,7 +147,52 @@ impl Lattice {
             min,
             extent,
             outside,
+            bases: [Basis::Bezier; 3],
+            strength: 1.0,
         })
+    }
+
+    /// This lattice with `bases` along its axes. The local bases bring their own behaviour
+    /// outside the box (Blender's index clamp), so with any of them the outside policy must
+    /// be `clamp` (meaning that) or `fixed`.
+    pub fn with_bases(mut self, bases: [Basis; 3]) -> Result<Self> {
+        if bases.iter().any(|b| b.is_local())
+            && matches!(
+                self.outside,
+                OutsidePolicy::Extrapolate | OutsidePolicy::Lander
+            )
+        {
+            return Err(Error::field(
+                "lattice",
+                "outside",
+                format!(
+                    "{:?} extends a Bezier polynomial and means nothing for the {} basis: use clamp (Blender's behaviour) or fixed",
+                    self.outside,
+                    bases.iter().find(|b| b.is_local()).map_or("", |b| b.name())
+                )
+                .to_lowercase(),
+            ));
+        }
+        self.bases = bases;
+        Ok(self)
+    }
+
+    /// This lattice with its displacements scaled by `strength` (finite).
+    pub fn with_strength(mut self, strength: f64) -> Result<Self> {
+        if !strength.is_finite() {
+            return Err(Error::field("lattice", "strength", "must be finite"));
+        }
+        self.strength = strength;
+        Ok(self)
+    }
+
+    /// Whether this is the article's plain Bézier volume (every axis Bézier, strength 1, no
+    /// `fixed` outside rule): what the fast CPU kernel and the GPU's `exact` evaluation compute.
+    #[must_use]
+    pub fn is_plain_bezier(&self) -> bool {
+        self.bases.iter().all(|b| !b.is_local())
+            && self.strength == 1.0
+            && self.outside != OutsidePolicy::Fixed
     }
 
     /// A lattice whose box is fitted around `points`.
@@ -196,6 +248,8 @@ impl Lattice {
             min: DVec3::new(-3.0, 0.0, -6.0),
             extent: DVec3::new(6.0, 4.2, 12.0),
             outside: OutsidePolicy::Lander,
+            bases: [Basis::Bezier; 3],
+            strength: 1.0,
         }
     }
 

@@ -25,8 +25,21 @@ impl Lattice {
     /// The per-axis bases at local coordinates `uvw` (see [`Lattice::local`]).
     pub fn basis_at<T: Real>(&self, uvw: [T; 3]) -> VertexBasis<T> {
         let degrees = self.degrees();
-        let axes = [0, 1, 2].map(|axis| {
+        let outside = (0..3).any(|axis| !(T::ZERO..=T::ONE).contains(&uvw[axis]));
+        let mut axes = [0, 1, 2].map(|axis| {
             let t = uvw[axis];
+            if self.outside == OutsidePolicy::Fixed && outside {
+                // PyGeM's rule: not moved at all, so no weight anywhere.
+                return AxisBasis {
+                    terms: self.dims[axis],
+                    value: [T::ZERO; basis::MAX_TERMS],
+                    derivative: [T::ZERO; basis::MAX_TERMS],
+                };
+            }
+            if self.bases[axis].is_local() {
+                // The index clamp is the local bases' own outside behaviour.
+                return basis::evaluate_local(self.bases[axis], self.dims[axis], t);
+            }
             match self.outside {
                 OutsidePolicy::Clamp => {
                     let clamped = if t < T::ZERO {
@@ -46,11 +59,20 @@ impl Lattice {
                         None => basis::evaluate(degrees[axis], t),
                     }
                 }
-                OutsidePolicy::Extrapolate | OutsidePolicy::Lander => {
+                OutsidePolicy::Extrapolate | OutsidePolicy::Lander | OutsidePolicy::Fixed => {
                     basis::evaluate(degrees[axis], t)
                 }
             }
         });
+        if self.strength != 1.0 {
+            // Every displacement scales, so every weight (and gradient) does.
+            let strength = T::from_f64(self.strength);
+            let first = &mut axes[0];
+            for i in 0..first.terms {
+                first.value[i] = first.value[i] * strength;
+                first.derivative[i] = first.derivative[i] * strength;
+            }
+        }
         VertexBasis {
             axes,
             skip_negative: self.outside == OutsidePolicy::Lander,

@@ -114,7 +114,9 @@ impl DeformSpec {
             NormalMode::Jacobian => 2,
         };
         let outside = match self.outside {
-            OutsidePolicy::Clamp => 0,
+            // `fixed` lattices never reach the shader's own evaluation (`exact` refuses them);
+            // the stored-weight modes carry the rule in their weights.
+            OutsidePolicy::Clamp | OutsidePolicy::Fixed => 0,
             OutsidePolicy::Extrapolate => 1,
             OutsidePolicy::Lander => 2,
         };

@@ -53,6 +53,8 @@ pub struct LatticeSection {
     pub padding: Option<f64>,
     pub align: Option<Alignment>,
     pub outside: Option<OutsidePolicy>,
+    pub basis: Option<crate::ffd::file::BasisSpec>,
+    pub strength: Option<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

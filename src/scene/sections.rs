@@ -78,6 +78,9 @@ pub(super) fn lattice_of(
         },
         align: file.lattice.align,
         outside: file.lattice.outside,
+        basis: file.lattice.basis,
+        strength: file.lattice.strength,
+        outside_rule: false,
         cvs: Vec::new(),
     };
     lattice_file.resolve(source, points).map_err(&named)
