@@ -203,3 +203,76 @@ fn the_gpu_matches_blenders_lattice_modifier_with_all_weights() {
         );
     }
 }
+
+#[test]
+fn prm_files_load_directly_and_deform_as_pygem_does() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/peers/pygem");
+    for case in cases("pygem") {
+        let prm = dir.join(format!("{}.prm", case.name));
+        let file = LatticeFile::load(&prm).unwrap();
+        let (lattice, palette) = file.resolve(&case.name, &case.points).unwrap();
+        let normals = vec![DVec3::Z; case.points.len()];
+        let (reference, _) =
+            deform_reference(&lattice, &palette, &case.points, &normals, NormalMode::Rest).unwrap();
+        let diagonal = lattice.diagonal();
+        let error = worst(&reference, &case.deformed) / diagonal;
+        eprintln!("{}: reference {error:.2e} of the diagonal", case.name);
+        assert!(
+            error <= TOLERANCE,
+            "{}: off by {error:.2e} of the diagonal",
+            case.name
+        );
+        assert!(
+            worst(&case.points, &case.deformed) / diagonal > 1e-3,
+            "{}",
+            case.name
+        );
+    }
+}
+
+#[test]
+fn the_gpu_matches_pygem_from_its_prm_files() {
+    if common::gpu().is_none() {
+        return;
+    }
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/peers/pygem");
+    let dir = common::temp_dir("peers", "pygem-gpu");
+    for case in cases("pygem") {
+        let prm = data.join(format!("{}.prm", case.name));
+        let (lattice, _) = LatticeFile::load(&prm)
+            .unwrap()
+            .resolve(&case.name, &case.points)
+            .unwrap();
+        let model = dir.join(format!("{}.obj", case.name));
+        let out = dir.join(format!("{}-gpu.obj", case.name));
+        write_obj(&case.points, &model);
+        for blend in ["full64", "exact"] {
+            let output = common::crusher_command()
+                .args(["deform", "--backend", "gpu", "--blend", blend])
+                .arg("--model")
+                .arg(&model)
+                .arg("--lattice")
+                .arg(&prm)
+                .arg("--out")
+                .arg(&out)
+                .output()
+                .unwrap();
+            if blend == "exact" {
+                // PyGeM's rule leaves outside points alone; the shader's own Bezier
+                // evaluation does not know it, and says so.
+                assert!(!output.status.success());
+                assert!(String::from_utf8_lossy(&output.stderr).contains("stored weights"));
+                continue;
+            }
+            common::assert_clean_run(&output);
+            let gpu = read_obj_positions(&out);
+            let error = worst(&gpu, &case.deformed) / lattice.diagonal();
+            eprintln!("{}: gpu {blend} {error:.2e}", case.name);
+            assert!(
+                error <= TOLERANCE,
+                "{}: GPU {blend} off by {error:.2e}",
+                case.name
+            );
+        }
+    }
+}

@@ -72,12 +72,53 @@ pub enum Preset {
 
 /// `"basis": "bspline"` or `"basis": ["bspline", "linear", "bezier"]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(untagged)]
+#[serde(untagged, try_from = "RawBasis")]
 pub enum BasisSpec {
     /// The same basis on every axis.
     All(Basis),
     /// One per frame axis.
     PerAxis([Basis; 3]),
+}
+
+/// What a file may write for `basis`, before the names are checked.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum RawBasis {
+    One(String),
+    PerAxis(Vec<String>),
+}
+
+impl TryFrom<RawBasis> for BasisSpec {
+    type Error = String;
+
+    fn try_from(raw: RawBasis) -> std::result::Result<Self, String> {
+        let named = |name: &str| -> std::result::Result<Basis, String> {
+            [
+                Basis::Bezier,
+                Basis::Bspline,
+                Basis::CatmullRom,
+                Basis::Cardinal,
+                Basis::Linear,
+            ]
+            .into_iter()
+            .find(|b| b.name() == name)
+            .ok_or_else(|| {
+                format!(
+                    "unknown basis `{name}`: use bezier, bspline, catmull-rom, cardinal or linear"
+                )
+            })
+        };
+        match raw {
+            RawBasis::One(name) => Ok(BasisSpec::All(named(&name)?)),
+            RawBasis::PerAxis(names) => match names.as_slice() {
+                [x, y, z] => Ok(BasisSpec::PerAxis([named(x)?, named(y)?, named(z)?])),
+                _ => Err(format!(
+                    "{} names: give one basis for every axis or one per axis (three)",
+                    names.len()
+                )),
+            },
+        }
+    }
 }
 
 impl BasisSpec {
@@ -130,7 +171,8 @@ pub struct CvSpec {
 }
 
 impl LatticeFile {
-    /// Reads and parses `path` (or the name `lander` for the demo's preset at rest).
+    /// Reads and parses `path` (or the name `lander` for the demo's preset at rest); a `.prm`
+    /// file is read as PyGeM's parameters (see [`super::prm`]).
     pub fn load(path: &Path) -> Result<Self> {
         if path == Path::new("lander") && !path.exists() {
             return Ok(Self {
@@ -139,6 +181,13 @@ impl LatticeFile {
             });
         }
         let text = crate::mesh::read_text(path)?;
+        if path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("prm"))
+        {
+            // PyGeM's parameter file.
+            return super::prm::parse(&path.display().to_string(), &text);
+        }
         Self::parse(&path.display().to_string(), &text)
     }
 

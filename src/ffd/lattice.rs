@@ -166,11 +166,14 @@ impl Lattice {
                 "lattice",
                 "outside",
                 format!(
-                    "{:?} extends a Bezier polynomial and means nothing for the {} basis: use clamp (Blender's behaviour) or fixed",
-                    self.outside,
+                    "{} extends the Bezier polynomial and means nothing for the {} basis: use clamp (Blender's own behaviour there) or fixed",
+                    if self.outside == OutsidePolicy::Lander {
+                        "lander"
+                    } else {
+                        "extrapolate"
+                    },
                     bases.iter().find(|b| b.is_local()).map_or("", |b| b.name())
-                )
-                .to_lowercase(),
+                ),
             ));
         }
         self.bases = bases;

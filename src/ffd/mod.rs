@@ -1,13 +1,14 @@
 //! Free-form deformation: the article's mathematics, exactly, with no Vulkan in sight.
 //!
-//! - [`lattice`]: the Bézier lattice of any l×m×n (2..=16 per axis), its box and CV order;
-//! - [`basis`]: Bernstein polynomials and their derivatives;
+//! - [`lattice`]: the lattice of any l×m×n (2..=16 per axis), its box, CV order and basis per
+//!   axis (the article's Bézier, or Blender's B-spline, Catmull-Rom, cardinal and linear);
+//! - [`basis`]: Bernstein polynomials and Blender's local bases, with their derivatives;
 //! - [`weights`]: per-vertex weights Bᵢ(u)Bⱼ(v)Bₖ(w) and their gradients;
 //! - [`palette`]: one affine transform per CV, M = T(p)·R·S·T(−p₀);
 //! - [`prune`]: top-K selection (renormalised and continuous) and compact packing;
 //! - [`deform`]: the f64 reference and the pruned CPU deformers, normals;
 //! - [`fast`]: the fast f32 multi-threaded deformer;
-//! - [`mod@file`]: the lattice JSON format.
+//! - [`mod@file`]: the lattice JSON format; [`prm`]: PyGeM's parameter files read into it.
 
 pub mod basis;
 pub mod blend;
@@ -17,6 +18,7 @@ pub mod file;
 pub(crate) mod kernel;
 pub mod lattice;
 pub mod palette;
+pub mod prm;
 pub mod prune;
 pub mod weights;
 
