@@ -101,9 +101,8 @@ impl Renderer {
                 "--blend exact evaluates the Bezier basis on the GPU; this lattice ({} basis, strength {}, outside {:?}) needs stored weights: use top4, top8, full64 or cpu",
                 lattice.bases.map(|b| b.name()).join("/"),
                 lattice.strength,
-                lattice.outside
-            )
-            .replace("outside Fixed", "outside fixed")));
+                format!("{:?}", lattice.outside).to_lowercase()
+            )));
         }
         let blend = mesh.blend(plan.key, &layouts)?;
         if plan.prepass && !blend.prepass_ready(vertex_count, lattice.cv_count()) {

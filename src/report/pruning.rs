@@ -59,6 +59,8 @@ pub struct PruningReport {
     pub dims: [usize; 3],
     /// The lattice's outside policy.
     pub outside: crate::ffd::OutsidePolicy,
+    /// The basis of each axis (local bases keep far more weight in few CVs).
+    pub basis: [crate::ffd::basis::Basis; 3],
     /// The box diagonal errors are measured against.
     pub diagonal: f64,
     /// Weight kept per K.
@@ -197,6 +199,7 @@ pub fn analyze(
         vertices: points.len(),
         dims: lattice.dims,
         outside: lattice.outside,
+        basis: lattice.bases,
         diagonal,
         mass,
         errors,
@@ -227,10 +230,11 @@ impl PruningReport {
         let [nx, ny, nz] = self.dims;
         let _ = writeln!(
             out,
-            "pruning report: {} ({} vertices), lattice {nx}x{ny}x{nz} ({} CVs), outside {:?}",
+            "pruning report: {} ({} vertices), lattice {nx}x{ny}x{nz} ({} CVs), {} basis, outside {:?}",
             self.model,
             self.vertices,
             nx * ny * nz,
+            self.basis.map(|b| b.name()).join("/"),
             self.outside
         );
         let _ = writeln!(
