@@ -18,6 +18,11 @@ layout(constant_id = 11) const int TERMS = 4;
 // Skinned meshes: the bones' skinning matrices follow the CV (or inner-joint) block of the
 // palette, at CV_COUNT + bone (see src/skeleton/layer.rs).
 layout(constant_id = 13) const int BONE_COUNT = 0;
+// The basis of each axis: 0 Bezier, 1 B-spline, 2 Catmull-Rom, 3 cardinal, 4 linear (Blender's).
+layout(constant_id = 14) const int BASIS_U = 0;
+layout(constant_id = 15) const int BASIS_V = 0;
+layout(constant_id = 16) const int BASIS_W = 0;
+layout(constant_id = 17) const float STRENGTH = 1.0;
 const int PALETTE_SIZE = CV_COUNT + BONE_COUNT;
 
 const int NORMALS_REST = 0;
@@ -25,6 +30,11 @@ const int NORMALS_BLENDED = 1;
 const int NORMALS_JACOBIAN = 2;
 const int OUTSIDE_CLAMP = 0;
 const int OUTSIDE_LANDER = 2;
+const int OUTSIDE_FIXED = 3;
+const int BASIS_BEZIER = 0;
+const int BASIS_BSPLINE = 1;
+const int BASIS_CATMULL_ROM = 2;
+const int BASIS_CARDINAL = 3;
 
 // Set 1: per deformable mesh.
 #ifdef PALETTE_SSBO
@@ -113,9 +123,53 @@ void bernstein(int degree, float t, out float value[TERMS], out float slope[TERM
     }
 }
 
-// One axis of (u, v, w) after the outside policy.
-void axis_basis(int degree, float t, out float value[TERMS], out float slope[TERMS]) {
-    bool clamped = OUTSIDE == OUTSIDE_CLAMP && (t < 0.0 || t > 1.0);
+// Blender's key_curve_position/tangent_weights for points i-1..i+2 of the cell at t.
+void local_weights(int basis, float t, out vec4 w, out vec4 dw) {
+    float t2 = t * t;
+    float t3 = t2 * t;
+    if (basis == BASIS_BSPLINE) {
+        float s = 1.0 - t;
+        w = vec4(s * s * s, 3.0 * t3 - 6.0 * t2 + 4.0, -3.0 * t3 + 3.0 * t2 + 3.0 * t + 1.0, t3) / 6.0;
+        dw = vec4(-0.5 * s * s, 1.5 * t2 - 2.0 * t, -1.5 * t2 + t + 0.5, 0.5 * t2);
+    } else if (basis == BASIS_CATMULL_ROM || basis == BASIS_CARDINAL) {
+        float fc = basis == BASIS_CATMULL_ROM ? 0.5 : 0.71;
+        w = vec4(-fc * t3 + 2.0 * fc * t2 - fc * t,
+                 (2.0 - fc) * t3 + (fc - 3.0) * t2 + 1.0,
+                 (fc - 2.0) * t3 + (3.0 - 2.0 * fc) * t2 + fc * t,
+                 fc * t3 - fc * t2);
+        dw = vec4(-3.0 * fc * t2 + 4.0 * fc * t - fc,
+                  3.0 * (2.0 - fc) * t2 + 2.0 * (fc - 3.0) * t,
+                  3.0 * (fc - 2.0) * t2 + 2.0 * (3.0 - 2.0 * fc) * t + fc,
+                  3.0 * fc * t2 - 2.0 * fc * t);
+    } else {
+        w = vec4(0.0, 1.0 - t, t, 0.0);
+        dw = vec4(0.0, -1.0, 1.0, 0.0);
+    }
+}
+
+// One axis of (u, v, w) after the outside policy: the Bernstein basis of `points` - 1, or a
+// local basis as Blender forms it (four weights on points i-1..i+2 with the index clamped,
+// weights on one index summed; src/ffd/basis.rs has the same).
+void axis_basis(int basis, int points, float t, out float value[TERMS], out float slope[TERMS]) {
+    if (basis != BASIS_BEZIER) {
+        for (int i = 0; i < TERMS; ++i) {
+            value[i] = 0.0;
+            slope[i] = 0.0;
+        }
+        float scale = float(points - 1);
+        float u = t * scale;
+        float cell = floor(u);
+        vec4 w, dw;
+        local_weights(basis, u - cell, w, dw);
+        for (int a = 0; a < 4; ++a) {
+            int index = clamp(int(cell) - 1 + a, 0, points - 1);
+            value[index] += w[a];
+            slope[index] += dw[a] * scale;
+        }
+        return;
+    }
+    int degree = points - 1;
+    bool clamped = (OUTSIDE == OUTSIDE_CLAMP || OUTSIDE == OUTSIDE_FIXED) && (t < 0.0 || t > 1.0);
     bernstein(degree, clamped ? clamp(t, 0.0, 1.0) : t, value, slope);
     if (clamped) {
         for (int i = 0; i <= degree; ++i) {
@@ -127,10 +181,21 @@ void axis_basis(int degree, float t, out float value[TERMS], out float slope[TER
 // The exact FFD: all weights from the Bernstein basis, normals from its gradient.
 Deformed blend_exact(vec3 x, vec3 n) {
     vec3 uvw = (lattice.to_local * vec4(x, 1.0)).xyz;
+    if (OUTSIDE == OUTSIDE_FIXED && (any(lessThan(uvw, vec3(0.0))) || any(greaterThan(uvw, vec3(1.0))))) {
+        // PyGeM's rule: outside the box nothing moves.
+        return Deformed(x, n, mat3(1.0));
+    }
     float bu[TERMS], dbu[TERMS], bv[TERMS], dbv[TERMS], bw[TERMS], dbw[TERMS];
-    axis_basis(NX - 1, uvw.x, bu, dbu);
-    axis_basis(NY - 1, uvw.y, bv, dbv);
-    axis_basis(NZ - 1, uvw.z, bw, dbw);
+    axis_basis(BASIS_U, NX, uvw.x, bu, dbu);
+    axis_basis(BASIS_V, NY, uvw.y, bv, dbv);
+    axis_basis(BASIS_W, NZ, uvw.z, bw, dbw);
+    if (STRENGTH != 1.0) {
+        // Every displacement scales, so every weight and gradient does.
+        for (int i = 0; i < NX; ++i) {
+            bu[i] *= STRENGTH;
+            dbu[i] *= STRENGTH;
+        }
+    }
     bool blend_linear = MATRIX_PALETTE && NORMALS != NORMALS_REST;
     vec3 p = x;
     if (!MATRIX_PALETTE && NORMALS != NORMALS_JACOBIAN) {

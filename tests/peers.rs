@@ -1,8 +1,11 @@
 //! crusher against the FFD peers themselves: reference deformations produced by Blender's own
 //! Lattice modifier (`tests/data/peers/blender/`, made by `tests/data/peers/blender_lattice.py`
 //! with Blender 3.4.1), every basis, rotated boxes, points inside and outside the box, a
-//! strength and Blender's "Outside" rule. Each case must match on the CPU (the f64 reference and
-//! the `cpu` mode's deformer) and on the GPU (`full64`, all weights) to 1e-5 of the box diagonal.
+//! strength and Blender's "Outside" rule; and by PyGeM's own FFD from `.prm` files
+//! (`tests/data/peers/pygem/`, made by `tests/data/peers/pygem_ffd.py`). Each case must match on
+//! the CPU (the f64 reference and the `cpu` mode's deformer) and on the GPU (`full64` with all
+//! stored weights, and `exact`, which evaluates the basis per vertex in the vertex shader and
+//! in the compute pre-pass) to 1e-5 of the box diagonal.
 #![allow(
     clippy::unwrap_used,
     reason = "a test fails loudly on the first unexpected error"
@@ -174,33 +177,33 @@ fn the_gpu_matches_blenders_lattice_modifier_with_all_weights() {
         } else {
             "storage"
         };
-        let output = common::crusher_command()
-            .args([
-                "deform",
-                "--backend",
-                "gpu",
-                "--blend",
-                "full64",
-                "--full64-path",
-                path,
-            ])
-            .arg("--model")
-            .arg(&model)
-            .arg("--lattice")
-            .arg(&lattice_file)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
-        common::assert_clean_run(&output);
-        let gpu = read_obj_positions(&out);
-        let error = worst(&gpu, &case.deformed) / lattice.diagonal();
-        eprintln!("{}: gpu full64 ({path}) {error:.2e}", case.name);
-        assert!(
-            error <= TOLERANCE,
-            "{}: GPU off by {error:.2e} of the diagonal",
-            case.name
-        );
+        for blend in [
+            vec!["--blend", "full64", "--full64-path", path],
+            vec!["--blend", "exact"],
+            vec!["--blend", "exact", "--prepass"],
+        ] {
+            let output = common::crusher_command()
+                .args(["deform", "--backend", "gpu"])
+                .args(&blend)
+                .arg("--model")
+                .arg(&model)
+                .arg("--lattice")
+                .arg(&lattice_file)
+                .arg("--out")
+                .arg(&out)
+                .output()
+                .unwrap();
+            common::assert_clean_run(&output);
+            let gpu = read_obj_positions(&out);
+            let error = worst(&gpu, &case.deformed) / lattice.diagonal();
+            eprintln!("{}: gpu {} {error:.2e}", case.name, blend.join(" "));
+            assert!(
+                error <= TOLERANCE,
+                "{}: GPU {} off by {error:.2e} of the diagonal",
+                case.name,
+                blend.join(" ")
+            );
+        }
     }
 }
 
@@ -257,13 +260,6 @@ fn the_gpu_matches_pygem_from_its_prm_files() {
                 .arg(&out)
                 .output()
                 .unwrap();
-            if blend == "exact" {
-                // PyGeM's rule leaves outside points alone; the shader's own Bezier
-                // evaluation does not know it, and says so.
-                assert!(!output.status.success());
-                assert!(String::from_utf8_lossy(&output.stderr).contains("stored weights"));
-                continue;
-            }
             common::assert_clean_run(&output);
             let gpu = read_obj_positions(&out);
             let error = worst(&gpu, &case.deformed) / lattice.diagonal();

@@ -96,14 +96,6 @@ impl Renderer {
         let lattice = mesh.source.lattice;
         let vertex_count = mesh.vertex_count;
         let bone_count = mesh.source.rig.as_ref().map_or(0, |r| r.bone_count());
-        if plan.key.mode == BlendMode::Exact && !lattice.is_plain_bezier() {
-            return Err(Error::Invalid(format!(
-                "--blend exact evaluates the Bezier basis on the GPU; this lattice ({} basis, strength {}, outside {:?}) needs stored weights: use top4, top8, full64 or cpu",
-                lattice.bases.map(|b| b.name()).join("/"),
-                lattice.strength,
-                format!("{:?}", lattice.outside).to_lowercase()
-            )));
-        }
         let blend = mesh.blend(plan.key, &layouts)?;
         if plan.prepass && !blend.prepass_ready(vertex_count, lattice.cv_count()) {
             return Err(Error::Limit(format!(

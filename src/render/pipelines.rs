@@ -13,6 +13,7 @@ use ash::vk;
 
 use super::shaders;
 use crate::Result;
+use crate::ffd::basis::Basis;
 use crate::ffd::prune::{IndexFormat, WeightFormat};
 use crate::ffd::{Lattice, NormalMode, OutsidePolicy};
 use crate::gpu::{Context, GraphicsPipelineDesc, Pipeline, PipelineLayout, ShaderModule};
@@ -68,6 +69,10 @@ pub struct DeformSpec {
     pub top_k: usize,
     /// Skinning matrices after the CV block of the palette (0: not skinned).
     pub bone_count: usize,
+    /// The basis of each axis (`BASIS_*` in `shaders/deform.glsl`).
+    pub bases: [Basis; 3],
+    /// The lattice's strength, as f32 bits (a specialisation constant is 32 bits).
+    pub strength_bits: u32,
 }
 
 impl DeformSpec {
@@ -86,6 +91,8 @@ impl DeformSpec {
             implicit_last: true,
             top_k: 4,
             bone_count: 0,
+            bases: lattice.bases,
+            strength_bits: (lattice.strength as f32).to_bits(),
         }
     }
 
@@ -101,6 +108,8 @@ impl DeformSpec {
             implicit_last: true,
             top_k: 4,
             bone_count: 0,
+            bases: [Basis::Bezier; 3],
+            strength_bits: 1.0f32.to_bits(),
         }
     }
 
@@ -116,9 +125,17 @@ impl DeformSpec {
         let outside = match self.outside {
             // `fixed` lattices never reach the shader's own evaluation (`exact` refuses them);
             // the stored-weight modes carry the rule in their weights.
-            OutsidePolicy::Clamp | OutsidePolicy::Fixed => 0,
+            OutsidePolicy::Clamp => 0,
             OutsidePolicy::Extrapolate => 1,
             OutsidePolicy::Lander => 2,
+            OutsidePolicy::Fixed => 3,
+        };
+        let basis = |b: Basis| match b {
+            Basis::Bezier => 0,
+            Basis::Bspline => 1,
+            Basis::CatmullRom => 2,
+            Basis::Cardinal => 3,
+            Basis::Linear => 4,
         };
         let mut pairs: Vec<(u32, i32)> = vec![
             (0, normals),
@@ -132,6 +149,11 @@ impl DeformSpec {
             (8, int(self.top_k)),
             (11, int(self.dims.iter().copied().max().unwrap_or(4))),
             (13, int(self.bone_count)),
+            (14, basis(self.bases[0])),
+            (15, basis(self.bases[1])),
+            (16, basis(self.bases[2])),
+            // A float constant: the same 32 bits.
+            (17, self.strength_bits as i32),
         ];
         pairs.extend_from_slice(extra);
         let entries = pairs
