@@ -23,7 +23,7 @@ use crate::{Error, Result, assets};
 use file::SceneFile;
 
 /// The built-in scenes: (name, description, TOML).
-pub const BUILTIN: [(&str, &str, &str); 4] = [
+pub const BUILTIN: [(&str, &str, &str); 5] = [
     (
         "meteor-storm",
         "the taxicab in a meteor storm, the article's Figure 4",
@@ -38,6 +38,11 @@ pub const BUILTIN: [(&str, &str, &str); 4] = [
         "lander",
         "Lander's ToonTown demo reproduced: his car drops in his lattice and bounces",
         include_str!("../../assets/scenes/lander.toml"),
+    ),
+    (
+        "lander-bspline",
+        "Lander's car drops in a 10x6x16 B-spline lattice (960 CVs), Blender's basis",
+        include_str!("../../assets/scenes/lander-bspline.toml"),
     ),
     (
         "arm",
