@@ -28,7 +28,7 @@ uint invocation_vertex() {
     return gl_GlobalInvocationID.x + gl_GlobalInvocationID.y * (gl_NumWorkGroups.x * 64u);
 }
 
-#define FULL_WEIGHT(i) uintBitsToFloat(blend_data.words[invocation_vertex() * uint(CV_COUNT) + uint(i)])
+#define FULL_WEIGHT(i) uintBitsToFloat(blend_data.words[invocation_vertex() * uint(FULL_STRIDE) + uint(i)])
 #include "deform.glsl"
 
 #ifdef SKINNED

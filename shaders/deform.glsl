@@ -23,6 +23,10 @@ layout(constant_id = 14) const int BASIS_U = 0;
 layout(constant_id = 15) const int BASIS_V = 0;
 layout(constant_id = 16) const int BASIS_W = 0;
 layout(constant_id = 17) const float STRENGTH = 1.0;
+// full64 stored sparse: 64 (index, weight) pairs per vertex instead of every CV's weight (local
+// bases weight at most 4x4x4 CVs, so this is exact at any lattice size).
+layout(constant_id = 18) const bool FULL_SPARSE = false;
+const int FULL_STRIDE = FULL_SPARSE ? 128 : CV_COUNT;
 const int PALETTE_SIZE = CV_COUNT + BONE_COUNT;
 
 const int NORMALS_REST = 0;
@@ -178,12 +182,69 @@ void axis_basis(int basis, int points, float t, out float value[TERMS], out floa
     }
 }
 
+// One local axis at t: the four weights of the cell's points, their t-derivatives times the
+// axis's scale (d/ds), and the points' indices, clamped to the axis (repeats add up below).
+void local_axis(int basis, int points, float t, out vec4 w, out vec4 dw, out ivec4 index) {
+    float scale = float(points - 1);
+    float u = t * scale;
+    float cell = floor(u);
+    local_weights(basis, u - cell, w, dw);
+    dw *= scale;
+    index = clamp(ivec4(int(cell)) + ivec4(-1, 0, 1, 2), ivec4(0), ivec4(points - 1));
+}
+
+// The exact FFD of a lattice with local bases on every axis: only the 4x4x4 points around the
+// vertex's cell weigh it, so walk those instead of every CV (the same sums as the dense walk).
+Deformed blend_local(vec3 x, vec3 n, vec3 uvw) {
+    vec4 wu, dwu, wv, dwv, ww, dww;
+    ivec4 iu, iv, iw;
+    local_axis(BASIS_U, NX, uvw.x, wu, dwu, iu);
+    local_axis(BASIS_V, NY, uvw.y, wv, dwv, iv);
+    local_axis(BASIS_W, NZ, uvw.z, ww, dww, iw);
+    wu *= STRENGTH;
+    dwu *= STRENGTH;
+    bool blend_linear = MATRIX_PALETTE && NORMALS != NORMALS_REST;
+    vec3 p = x;
+    mat3 b = mat3(0.0);
+    mat3 g = mat3(0.0);
+    for (int c = 0; c < 4; ++c) {
+        for (int bb = 0; bb < 4; ++bb) {
+            float vw = wv[bb] * ww[c];
+            for (int a = 0; a < 4; ++a) {
+                float w = wu[a] * vw;
+                int index = iu[a] + NX * (iv[bb] + NY * iw[c]);
+                vec3 d = cv_displacement(index, x);
+                p += w * d;
+                if (blend_linear) {
+                    b += w * cv_linear_minus_identity(index);
+                }
+                if (NORMALS == NORMALS_JACOBIAN) {
+                    vec3 gradient = vec3(dwu[a] * vw, wu[a] * dwv[bb] * ww[c], wu[a] * wv[bb] * dww[c]);
+                    g += outerProduct(d, gradient);
+                }
+            }
+        }
+    }
+    vec3 normal = n;
+    mat3 linear = mat3(1.0) + b;
+    if (NORMALS == NORMALS_BLENDED && MATRIX_PALETTE) {
+        normal = unit_or(cofactor_times(linear, n), n);
+    } else if (NORMALS == NORMALS_JACOBIAN) {
+        linear += g * transpose(mat3(lattice.to_world_gradient));
+        normal = unit_or(cofactor_times(linear, n), n);
+    }
+    return Deformed(p, normal, linear);
+}
+
 // The exact FFD: all weights from the Bernstein basis, normals from its gradient.
 Deformed blend_exact(vec3 x, vec3 n) {
     vec3 uvw = (lattice.to_local * vec4(x, 1.0)).xyz;
     if (OUTSIDE == OUTSIDE_FIXED && (any(lessThan(uvw, vec3(0.0))) || any(greaterThan(uvw, vec3(1.0))))) {
         // PyGeM's rule: outside the box nothing moves.
         return Deformed(x, n, mat3(1.0));
+    }
+    if (BASIS_U != BASIS_BEZIER && BASIS_V != BASIS_BEZIER && BASIS_W != BASIS_BEZIER) {
+        return blend_local(x, n, uvw);
     }
     float bu[TERMS], dbu[TERMS], bv[TERMS], dbv[TERMS], bw[TERMS], dbw[TERMS];
     axis_basis(BASIS_U, NX, uvw.x, bu, dbu);
@@ -262,8 +323,10 @@ Deformed blend_full(vec3 x, vec3 n) {
     bool blend_linear = MATRIX_PALETTE && NORMALS == NORMALS_BLENDED;
     vec3 p = x;
     mat3 b = mat3(0.0);
-    for (int i = 0; i < CV_COUNT; ++i) {
-        float w = FULL_WEIGHT(i);
+    int count = FULL_SPARSE ? 64 : CV_COUNT;
+    for (int s = 0; s < count; ++s) {
+        int i = FULL_SPARSE ? int(floatBitsToUint(FULL_WEIGHT(2 * s))) : s;
+        float w = FULL_SPARSE ? FULL_WEIGHT(2 * s + 1) : FULL_WEIGHT(s);
         if (w == 0.0) {
             continue;
         }

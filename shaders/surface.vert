@@ -45,7 +45,7 @@ layout(location = 3) in vec4 in_full_weights[16];
 #endif
 #ifdef BLEND_FULL_SSBO
 layout(set = 1, binding = 4, std430) readonly buffer FullWeights { float w[]; } full_weights;
-#define FULL_WEIGHT(i) full_weights.w[gl_VertexIndex * CV_COUNT + (i)]
+#define FULL_WEIGHT(i) full_weights.w[gl_VertexIndex * FULL_STRIDE + (i)]
 #endif
 
 #include "deform.glsl"

@@ -4,7 +4,7 @@
 //! strength and Blender's "Outside" rule; and by PyGeM's own FFD from `.prm` files
 //! (`tests/data/peers/pygem/`, made by `tests/data/peers/pygem_ffd.py`). Each case must match on
 //! the CPU (the f64 reference and the `cpu` mode's deformer) and on the GPU (`full64` with all
-//! stored weights, and `exact`, which evaluates the basis per vertex in the vertex shader and
+//! stored weights, 64 with their indices past 64 CVs, with and without the pre-pass; and `exact`, which evaluates the basis per vertex in the vertex shader and
 //! in the compute pre-pass) to 1e-5 of the box diagonal.
 #![allow(
     clippy::unwrap_used,
@@ -179,6 +179,7 @@ fn the_gpu_matches_blenders_lattice_modifier_with_all_weights() {
         };
         for blend in [
             vec!["--blend", "full64", "--full64-path", path],
+            vec!["--blend", "full64", "--full64-path", path, "--prepass"],
             vec!["--blend", "exact"],
             vec!["--blend", "exact", "--prepass"],
         ] {

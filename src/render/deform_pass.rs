@@ -106,6 +106,7 @@ impl Renderer {
         let mut spec = DeformSpec::new(&lattice, draw.settings.normals, plan.matrix_palette);
         spec.top_k = blend.top_k;
         spec.implicit_last = blend.implicit_last;
+        spec.full_sparse = blend.full_sparse;
         spec.bone_count = bone_count;
         let (kind, set, vertex_blend, top, skinned) = (
             blend.compute_kind,

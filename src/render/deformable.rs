@@ -196,6 +196,8 @@ pub struct BlendData {
     pub compute_kind: ComputeKind,
     /// Weights per vertex of the top-K modes.
     pub top_k: usize,
+    /// full64 keeps 64 (index, weight) pairs per vertex (see `full_buffers`).
+    pub full_sparse: bool,
     /// The last top-K weight is 1 − Σ others (UNORM16 weights).
     pub implicit_last: bool,
     /// Whether the vertex shader runs the skin step (full and exact blends of skinned meshes;
@@ -212,6 +214,7 @@ struct BlendBuffers {
     compute_kind: ComputeKind,
     top_k: usize,
     implicit_last: bool,
+    full_sparse: bool,
 }
 
 impl BlendData {
@@ -220,6 +223,7 @@ impl BlendData {
     pub fn prepass_ready(&self, vertices: u32, cv_count: usize) -> bool {
         let needed = match self.compute_kind {
             ComputeKind::TopK => vertices as u64 * 2 * self.top_k as u64 * 4,
+            ComputeKind::Full if self.full_sparse => vertices as u64 * 128 * 4,
             ComputeKind::Full => vertices as u64 * cv_count as u64 * 4,
             ComputeKind::Copy | ComputeKind::Exact => 0,
         };
@@ -459,6 +463,7 @@ impl DeformableMesh {
                 },
                 top_k: 4,
                 implicit_last: true,
+                full_sparse: false,
             },
         };
         let layout = if self.palette_storage {
@@ -484,6 +489,7 @@ impl DeformableMesh {
             compute_kind: buffers.compute_kind,
             top_k: buffers.top_k,
             implicit_last: buffers.implicit_last,
+            full_sparse: buffers.full_sparse,
             skinned,
         })
     }
@@ -551,6 +557,7 @@ impl DeformableMesh {
             compute_kind: ComputeKind::TopK,
             top_k: k,
             implicit_last: packed.implicit_last,
+            full_sparse: false,
         })
     }
 
@@ -576,6 +583,21 @@ impl DeformableMesh {
             }
             FullPath::Storage => false,
         };
+        // A lattice whose every vertex has at most 64 weights (local bases) keeps those 64 with
+        // their CV indices when it has more CVs than that: exact, and small at any size.
+        let lattice = &self.source.lattice;
+        let support: usize = (0..3)
+            .map(|a| {
+                if lattice.bases[a].is_local() {
+                    lattice.dims[a].min(4)
+                } else {
+                    lattice.dims[a]
+                }
+            })
+            .product();
+        if !use_attributes && n > 64 && support <= 64 {
+            return self.sparse_full_buffers(&points);
+        }
         let mut weights = vec![0.0f64; n];
         let stride = if use_attributes { 64 } else { n };
         let mut all = vec![0.0f32; points.len() * stride];
@@ -593,6 +615,7 @@ impl DeformableMesh {
             compute_kind: ComputeKind::Full,
             top_k: 4,
             implicit_last: true,
+            full_sparse: false,
         };
         if !use_attributes {
             self.check_storage(all.len() as u64 * 4, "all weights")?;
@@ -619,6 +642,42 @@ impl DeformableMesh {
             &all,
         )?;
         Ok(full(VertexBlend::FullAttributes, vec![attributes], words))
+    }
+
+    /// full64 as 64 (CV index, weight) pairs per vertex, the index's bits in an f32 slot; the
+    /// unused pairs are (0, 0). Read by the storage path and the pre-pass (`FULL_SPARSE`).
+    fn sparse_full_buffers(&self, points: &[glam::DVec3]) -> Result<BlendBuffers> {
+        let lattice = &self.source.lattice;
+        let mut weights = vec![0.0f64; lattice.cv_count()];
+        let mut pairs = vec![0.0f32; points.len() * 128];
+        for (p, row) in points.iter().zip(pairs.chunks_exact_mut(128)) {
+            lattice.weights(*p, &mut weights);
+            let mut slot = 0;
+            for (index, &w) in weights.iter().enumerate() {
+                if w != 0.0 && slot < 64 {
+                    row[2 * slot] = f32::from_bits(index as u32);
+                    row[2 * slot + 1] = w as f32;
+                    slot += 1;
+                }
+            }
+        }
+        self.check_storage(pairs.len() as u64 * 4, "the 64 weights with their indices")?;
+        let words = Buffer::with_data(
+            &self.ctx,
+            "64 weights with their indices",
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            &pairs,
+        )?;
+        Ok(BlendBuffers {
+            blend: VertexBlend::FullStorage,
+            top: None,
+            attribute_buffers: Vec::new(),
+            words,
+            compute_kind: ComputeKind::Full,
+            top_k: 4,
+            implicit_last: true,
+            full_sparse: true,
+        })
     }
 
     fn write_set(&self, set: vk::DescriptorSet, words: &Buffer) {

@@ -73,6 +73,8 @@ pub struct DeformSpec {
     pub bases: [Basis; 3],
     /// The lattice's strength, as f32 bits (a specialisation constant is 32 bits).
     pub strength_bits: u32,
+    /// full64's weights are stored as 64 (index, weight) pairs per vertex.
+    pub full_sparse: bool,
 }
 
 impl DeformSpec {
@@ -93,6 +95,7 @@ impl DeformSpec {
             bone_count: 0,
             bases: lattice.bases,
             strength_bits: (lattice.strength as f32).to_bits(),
+            full_sparse: false,
         }
     }
 
@@ -110,6 +113,7 @@ impl DeformSpec {
             bone_count: 0,
             bases: [Basis::Bezier; 3],
             strength_bits: 1.0f32.to_bits(),
+            full_sparse: false,
         }
     }
 
@@ -154,6 +158,7 @@ impl DeformSpec {
             (16, basis(self.bases[2])),
             // A float constant: the same 32 bits.
             (17, self.strength_bits as i32),
+            (18, self.full_sparse as i32),
         ];
         pairs.extend_from_slice(extra);
         let entries = pairs
