@@ -9,6 +9,7 @@
 
 mod common;
 
+use crusher::ffd::basis::Basis;
 use crusher::ffd::{
     BlendMode, BoxFit, CvTransform, Lattice, NormalMode, OutsidePolicy, Palette, PruneMode,
 };
@@ -79,24 +80,45 @@ fn normal_modes(blend: BlendMode) -> Vec<NormalMode> {
 }
 
 fn check_mesh(name: &str, mesh: &Mesh, seeds: &[(u64, bool)], full: bool) {
+    check_mesh_in(name, mesh, seeds, full, [4, 4, 4], [Basis::Bezier; 3], 1.0);
+}
+
+/// As [`check_mesh`] in a lattice of `dims` with `bases` and `strength`.
+fn check_mesh_in(
+    name: &str,
+    mesh: &Mesh,
+    seeds: &[(u64, bool)],
+    full: bool,
+    dims: [usize; 3],
+    bases: [Basis; 3],
+    strength: f64,
+) {
     let Some(ctx) = common::gpu() else { return };
     {
         let points: Vec<DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
         let lattice = Lattice::around(
             &points,
-            [4, 4, 4],
+            dims,
             BoxFit {
                 padding: 0.02,
                 principal_axes: false,
             },
             OutsidePolicy::Clamp,
         )
+        .unwrap()
+        .with_bases(bases)
+        .unwrap()
+        .with_strength(strength)
         .unwrap();
         let mut renderer = capture_renderer(&ctx);
         let mut deformable = DeformableMesh::new(&ctx, mesh, &lattice).unwrap();
         for &(seed, rigid) in seeds {
             let palette = random_palette(&lattice, seed, rigid);
             for (blend, full_path) in modes() {
+                // Sixteen attributes hold 64 weights at most.
+                if full_path == FullPath::Attributes && lattice.cv_count() > 64 {
+                    continue;
+                }
                 let normals_list = if full {
                     normal_modes(blend)
                 } else if matches!(blend, BlendMode::Exact | BlendMode::Cpu) {
@@ -204,6 +226,33 @@ fn spot_matches_the_cpu_in_every_mode() {
     let path = common::test_model("spot.obj");
     let mesh = crusher::mesh::load_obj(&path).unwrap().mesh;
     check_mesh("spot", &mesh, &[(3, false)], true);
+}
+
+#[test]
+fn spot_in_blenders_local_bases_matches_the_cpu_in_every_mode() {
+    let mesh = crusher::mesh::load_obj(&common::test_model("spot.obj"))
+        .unwrap()
+        .mesh;
+    // 64 CVs (the attribute path too), mixed bases with a strength, every normal mode.
+    check_mesh_in(
+        "spot local 4x4x4",
+        &mesh,
+        &[(21, false)],
+        true,
+        [4, 4, 4],
+        [Basis::Bspline, Basis::CatmullRom, Basis::Linear],
+        0.7,
+    );
+    // Past 64 CVs: full64 keeps 64 weights with their indices; exact walks the support.
+    check_mesh_in(
+        "spot bspline 7x5x9",
+        &mesh,
+        &[(22, true)],
+        false,
+        [7, 5, 9],
+        [Basis::Bspline, Basis::Cardinal, Basis::Bspline],
+        1.0,
+    );
 }
 
 #[test]
