@@ -7,16 +7,19 @@
 //! Both an f64 evaluation (the reference) and an f32 one (run time) are provided; they share
 //! one generic implementation.
 
-/// The largest degree supported: lattices have 2 to 16 control vertices per axis.
+/// The largest Bézier degree supported: Bézier lattices have 2 to 16 control vertices per axis.
 pub const MAX_DEGREE: usize = 15;
-/// Basis functions per axis at most.
-pub const MAX_TERMS: usize = MAX_DEGREE + 1;
+/// Bernstein basis functions per axis at most.
+pub const BEZIER_TERMS: usize = MAX_DEGREE + 1;
+/// Basis functions per axis at most, any basis: the local bases take up to 64 points per axis
+/// (Blender's limit).
+pub const MAX_TERMS: usize = 64;
 
 /// Binomial coefficients C(n, k) for n ≤ 15, exact in f64.
-const fn binomial_table() -> [[f64; MAX_TERMS]; MAX_TERMS] {
-    let mut table = [[0.0; MAX_TERMS]; MAX_TERMS];
+const fn binomial_table() -> [[f64; BEZIER_TERMS]; BEZIER_TERMS] {
+    let mut table = [[0.0; BEZIER_TERMS]; BEZIER_TERMS];
     let mut n = 0;
-    while n < MAX_TERMS {
+    while n < BEZIER_TERMS {
         table[n][0] = 1.0;
         let mut k = 1;
         while k <= n {
@@ -28,7 +31,7 @@ const fn binomial_table() -> [[f64; MAX_TERMS]; MAX_TERMS] {
     table
 }
 
-const BINOMIAL: [[f64; MAX_TERMS]; MAX_TERMS] = binomial_table();
+const BINOMIAL: [[f64; BEZIER_TERMS]; BEZIER_TERMS] = binomial_table();
 
 /// C(n, k).
 #[must_use]

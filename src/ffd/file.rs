@@ -237,6 +237,7 @@ impl LatticeFile {
             OutsidePolicy::Clamp
         });
         let dims = self.dims.unwrap_or(lattice.dims);
+        let bases = self.basis.map_or([Basis::Bezier; 3], BasisSpec::axes);
         if let Some(b) = &self.bounds {
             check_bounded(source, "box.min", &b.min, MAX_TRANSLATE)?;
             check_bounded(source, "box.max", &b.max, MAX_TRANSLATE)?;
@@ -261,7 +262,7 @@ impl LatticeFile {
                 Some(q) => quaternion(source, "box.rotate", q)?,
                 None => DQuat::IDENTITY,
             };
-            lattice = Lattice::new(
+            lattice = Lattice::new_with_bases(
                 dims,
                 LatticeBox {
                     min: DVec3::from(b.min),
@@ -269,17 +270,19 @@ impl LatticeFile {
                     rotation,
                 },
                 outside,
+                bases,
             )
             .map_err(named)?;
         } else if self.preset.is_some() {
             let bounds = lattice.bounds();
-            lattice = Lattice::new(dims, bounds, outside).map_err(named)?;
+            lattice = Lattice::new_with_bases(dims, bounds, outside, bases).map_err(named)?;
         } else {
             let fit = BoxFit {
                 padding: self.padding.unwrap_or(0.0),
                 principal_axes: self.align == Some(Alignment::Principal),
             };
-            lattice = Lattice::around(points, dims, fit, outside).map_err(named)?;
+            lattice =
+                Lattice::around_with_bases(points, dims, fit, outside, bases).map_err(named)?;
         }
         if self.bounds.is_some() && (self.padding.is_some() || self.align.is_some()) {
             return Err(Error::field(
@@ -287,9 +290,6 @@ impl LatticeFile {
                 "padding/align",
                 "only apply when `box` is not given",
             ));
-        }
-        if let Some(basis) = self.basis {
-            lattice = lattice.with_bases(basis.axes()).map_err(named)?;
         }
         if let Some(strength) = self.strength {
             lattice = lattice.with_strength(strength).map_err(named)?;

@@ -11,8 +11,8 @@
 //! depends only on its vertex, in a fixed order, so output does not depend on batching or
 //! thread count (FMA and non-FMA builds may differ in the last bit; one machine always uses one).
 
-pub use super::basis::MAX_TERMS as GENERAL_TERMS;
-use super::basis::{MAX_DEGREE, MAX_TERMS, binomial};
+pub use super::basis::BEZIER_TERMS as GENERAL_TERMS;
+use super::basis::{BEZIER_TERMS as MAX_TERMS, MAX_DEGREE, binomial};
 use super::lattice::OutsidePolicy;
 
 pub const LANES: usize = 8;

@@ -1,13 +1,14 @@
-//! The Bézier lattice: its dimensions, its box (optionally rotated) and the mapping from world
-//! positions to local coordinates (u, v, w).
+//! The lattice: its dimensions, its box (optionally rotated), its basis per axis and the
+//! mapping from world positions to local coordinates (u, v, w).
 //!
 //! Control-vertex order: CV index = i + nx·(j + ny·k), with i along the box's x axis, j along y and
 //! k along z, each counted from the box's minimum side. The demo (lander-scene.md) numbers its 64
 //! CVs d = px + 4·pz + 16·py with px, py, pz counted from the *maximum* side and z before y;
 //! [`lander_cv_to_index`] converts. Both give CV (i, j, k) the weight Bᵢ(u)·Bⱼ(v)·Bₖ(w).
 //!
-//! Invariants: 2 ≤ dims ≤ 16 per axis (degree = dims − 1); every number is finite; every extent
-//! is at least [`min_extent`] of the largest, because a flat or tiny axis is widened symmetrically
+//! Invariants: 2 ≤ dims ≤ 16 per Bézier axis (degree = dims − 1), 1 ≤ dims ≤ 64 per local
+//! one, at most [`MAX_CVS`] in all; every number is finite; every extent is at least
+//! [`min_extent`] of the largest, because a flat or tiny axis is widened symmetrically
 //! to that size, so (u, v, w) never divide by zero and the lattice stays invertible.
 
 use glam::{DMat3, DQuat, DVec3};
@@ -20,6 +21,10 @@ use crate::{Error, Result};
 pub const MIN_DIM: usize = 2;
 /// The most CVs per axis of a Bézier lattice (degree 15).
 pub const MAX_DIM: usize = 16;
+/// The most points per axis with a local basis (Blender's limit; one point is allowed).
+pub const MAX_LOCAL_DIM: usize = 64;
+/// The most CVs in all: pruned weights index CVs with 16 bits.
+pub const MAX_CVS: usize = u16::MAX as usize;
 
 /// What weights vertices outside the box get.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
@@ -98,6 +103,16 @@ pub fn cv_ijk(dims: [usize; 3], index: usize) -> [usize; 3] {
     [index % nx, (index / nx) % ny, index / (nx * ny)]
 }
 
+/// Where point `i` of `n` sits along its axis, 0..1; a single point sits in the middle, as
+/// Blender puts it.
+fn grid_fraction(i: usize, n: usize) -> f64 {
+    if n > 1 {
+        i as f64 / (n - 1) as f64
+    } else {
+        0.5
+    }
+}
+
 /// The smallest extent an axis may have, given the largest one: a flatter axis is widened to
 /// this, symmetrically about its centre.
 #[must_use]
@@ -108,15 +123,60 @@ pub fn min_extent(largest: f64) -> f64 {
 impl Lattice {
     /// A lattice of `dims` over `bounds`. Errors name the offending value.
     pub fn new(dims: [usize; 3], bounds: LatticeBox, outside: OutsidePolicy) -> Result<Self> {
-        for (axis, &d) in ["x", "y", "z"].iter().zip(&dims) {
-            if !(MIN_DIM..=MAX_DIM).contains(&d) {
+        Self::with_dims_checked(dims, bounds, outside, [Basis::Bezier; 3])
+    }
+
+    /// Refuses `dims` that `bases` cannot take: 2..16 per Bézier axis, 1..64 per local one,
+    /// and at most [`MAX_CVS`] in all.
+    fn check_dims(dims: [usize; 3], bases: [Basis; 3]) -> Result<()> {
+        for ((axis, &d), basis) in ["x", "y", "z"].iter().zip(&dims).zip(bases) {
+            let (low, high) = if basis.is_local() {
+                (1, MAX_LOCAL_DIM)
+            } else {
+                (MIN_DIM, MAX_DIM)
+            };
+            if !(low..=high).contains(&d) {
+                let with = if basis.is_local() {
+                    format!(" with the {} basis", basis.name())
+                } else {
+                    String::new()
+                };
                 return Err(Error::field(
                     "lattice",
                     format!("dims.{axis}"),
-                    format!("{d} control vertices; each axis needs {MIN_DIM} to {MAX_DIM}"),
+                    format!("{d} control vertices; each axis needs {low} to {high}{with}"),
                 ));
             }
         }
+        let count: usize = dims.iter().product();
+        if count > MAX_CVS {
+            return Err(Error::field(
+                "lattice",
+                "dims",
+                format!("{count} control vertices in all; crusher takes at most {MAX_CVS}"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// A lattice of `dims` over `bounds` with `bases` along its axes (see
+    /// [`Lattice::with_bases`]).
+    pub fn new_with_bases(
+        dims: [usize; 3],
+        bounds: LatticeBox,
+        outside: OutsidePolicy,
+        bases: [Basis; 3],
+    ) -> Result<Self> {
+        Self::with_dims_checked(dims, bounds, outside, bases)?.with_bases(bases)
+    }
+
+    fn with_dims_checked(
+        dims: [usize; 3],
+        bounds: LatticeBox,
+        outside: OutsidePolicy,
+        bases: [Basis; 3],
+    ) -> Result<Self> {
+        Self::check_dims(dims, bases)?;
         if !(bounds.min.is_finite() && bounds.max.is_finite()) {
             return Err(Error::field("lattice", "box", "corners must be finite"));
         }
@@ -156,6 +216,7 @@ impl Lattice {
     /// outside the box (Blender's index clamp), so with any of them the outside policy must
     /// be `clamp` (meaning that) or `fixed`.
     pub fn with_bases(mut self, bases: [Basis; 3]) -> Result<Self> {
+        Self::check_dims(self.dims, bases)?;
         if bases.iter().any(|b| b.is_local())
             && matches!(
                 self.outside,
@@ -205,6 +266,17 @@ impl Lattice {
         fit: BoxFit,
         outside: OutsidePolicy,
     ) -> Result<Self> {
+        Self::around_with_bases(points, dims, fit, outside, [Basis::Bezier; 3])
+    }
+
+    /// A lattice with `bases` whose box is fitted around `points`.
+    pub fn around_with_bases(
+        points: &[DVec3],
+        dims: [usize; 3],
+        fit: BoxFit,
+        outside: OutsidePolicy,
+        bases: [Basis; 3],
+    ) -> Result<Self> {
         if points.is_empty() {
             return Err(Error::Invalid(
                 "cannot fit a lattice around no points".into(),
@@ -230,7 +302,7 @@ impl Lattice {
             hi = hi.max(q);
         }
         let pad = (hi - lo).length() * fit.padding;
-        Self::new(
+        Self::new_with_bases(
             dims,
             LatticeBox {
                 min: lo - DVec3::splat(pad),
@@ -238,6 +310,7 @@ impl Lattice {
                 rotation,
             },
             outside,
+            bases,
         )
     }
 
@@ -313,9 +386,9 @@ impl Lattice {
     pub fn rest_position(&self, index: usize) -> DVec3 {
         let [i, j, k] = self.ijk(index);
         let fraction = DVec3::new(
-            i as f64 / (self.dims[0] - 1) as f64,
-            j as f64 / (self.dims[1] - 1) as f64,
-            k as f64 / (self.dims[2] - 1) as f64,
+            grid_fraction(i, self.dims[0]),
+            grid_fraction(j, self.dims[1]),
+            grid_fraction(k, self.dims[2]),
         );
         self.rotation * (self.min + self.extent * fraction)
     }

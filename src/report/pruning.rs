@@ -112,7 +112,7 @@ pub fn standard_deformations(lattice: &Lattice) -> Vec<(String, Palette)> {
     });
     let long_axis = [axes.x_axis, axes.y_axis, axes.z_axis][long];
     let twist = move_to(&|i, p| {
-        let s = lattice.ijk(i)[long] as f64 / (lattice.dims[long] - 1) as f64;
+        let s = lattice.ijk(i)[long] as f64 / (lattice.dims[long].max(2) - 1) as f64;
         let q = DQuat::from_axis_angle(long_axis, (s - 0.5) * PI / 3.0);
         center + q * (p - center)
     });

@@ -38,6 +38,8 @@ CASES = [
     ("bspline-12x6x10", (12, 6, 10), ("bspline",) * 3, (0, 0, 0), (0, 0, 30), (6, 3, 5), 1.0, False, 6),
     ("bspline-strength-outside-4x5x4", (4, 5, 4), ("bspline",) * 3, (0, 0, 1), (20, 0, -10), (2, 3, 2), 0.6, True, 7),
     ("linear-2x2x2-rotated", (2, 2, 2), ("linear",) * 3, (3, 0, 0), (45, 45, 0), (1, 2, 1), 1.0, False, 8),
+    ("bspline-1x5x3-one-point", (1, 5, 3), ("bspline",) * 3, (0, 0, 0), (0, 25, 0), (2, 3, 1), 1.0, False, 9),
+    ("mixed-40x3x2-long", (40, 3, 2), ("catmull-rom", "bspline", "linear"), (1, 1, 0), (0, 0, -15), (20, 2, 1), 1.0, False, 10),
 ]
 
 POINTS = 300
