@@ -1,7 +1,8 @@
 //! Free-form deformation: the article's mathematics, exactly, with no Vulkan in sight.
 //!
 //! - [`lattice`]: the lattice of any l×m×n (2..=16 per Bézier axis, 1..=64 per local one), its
-//!   box, CV order and basis per axis (the article's Bézier, or Blender's B-spline, Catmull-Rom, cardinal and linear);
+//!   box, CV order and basis per axis (the article's Bézier, or Blender's B-spline,
+//!   Catmull-Rom, cardinal and linear);
 //! - [`basis`]: Bernstein polynomials and Blender's local bases, with their derivatives;
 //! - [`weights`]: per-vertex weights Bᵢ(u)Bⱼ(v)Bₖ(w) and their gradients;
 //! - [`palette`]: one affine transform per CV, M = T(p)·R·S·T(−p₀);
