@@ -134,30 +134,26 @@ fn local_weights(basis: Basis, t: f64) -> ([f64; 4], [f64; 4]) {
 pub fn evaluate_local<T: Real>(basis: Basis, points: usize, s: T) -> AxisBasis<T> {
     debug_assert!(basis.is_local() && (1..=MAX_TERMS).contains(&points));
     let points = points.clamp(1, MAX_TERMS);
-    let mut value = [T::ZERO; MAX_TERMS];
-    let mut derivative = [T::ZERO; MAX_TERMS];
+    let mut axis = AxisBasis::zero(points);
     if points == 1 {
-        value[0] = T::ONE;
-        return AxisBasis {
-            terms: 1,
-            value,
-            derivative,
-        };
+        axis.len = 1;
+        axis.value[0] = T::ONE;
+        return axis;
     }
     let scale = (points - 1) as f64;
     let u = s.to_f64() * scale;
     let cell = u.floor();
     let (weights, tangents) = local_weights(basis, u - cell);
+    let last = points as i64 - 1;
+    let index = |a: usize| (cell as i64 - 1 + a as i64).clamp(0, last) as usize;
+    axis.start = index(0);
+    axis.len = index(3) - axis.start + 1;
     for a in 0..4 {
-        let index = (cell as i64 - 1 + a as i64).clamp(0, points as i64 - 1) as usize;
-        value[index] += T::from_f64(weights[a]);
-        derivative[index] += T::from_f64(tangents[a] * scale);
+        let slot = index(a) - axis.start;
+        axis.value[slot] += T::from_f64(weights[a]);
+        axis.derivative[slot] += T::from_f64(tangents[a] * scale);
     }
-    AxisBasis {
-        terms: points,
-        value,
-        derivative,
-    }
+    axis
 }
 
 /// The float types the basis is evaluated in.
@@ -202,15 +198,67 @@ impl Real for f32 {
     }
 }
 
-/// The basis values and derivatives of one axis at one parameter.
+/// The basis values and derivatives of one axis at one parameter: every point's weight is zero
+/// outside the window `start..start + len`, whose values are stored (all of a Bézier axis; at
+/// most four points of a local one, so a 64-point axis costs what a cubic one does).
 #[derive(Debug, Clone, Copy)]
 pub struct AxisBasis<T> {
-    /// Number of terms (degree + 1).
+    /// Points along the axis.
     pub terms: usize,
-    /// Bᵢ(t) for each term.
-    pub value: [T; MAX_TERMS],
-    /// Bᵢ′(t) for each term.
-    pub derivative: [T; MAX_TERMS],
+    /// The first point of the window.
+    pub start: usize,
+    /// Points in the window.
+    pub len: usize,
+    /// The weight of point `start + i`.
+    pub value: [T; BEZIER_TERMS],
+    /// Its derivative with respect to the axis's box coordinate.
+    pub derivative: [T; BEZIER_TERMS],
+}
+
+impl<T: Real> AxisBasis<T> {
+    /// No weight anywhere on an axis of `terms` points.
+    #[must_use]
+    pub fn zero(terms: usize) -> Self {
+        Self {
+            terms,
+            start: 0,
+            len: 0,
+            value: [T::ZERO; BEZIER_TERMS],
+            derivative: [T::ZERO; BEZIER_TERMS],
+        }
+    }
+
+    /// The points with a weight (the window).
+    #[must_use]
+    pub fn window(&self) -> std::ops::Range<usize> {
+        self.start..self.start + self.len
+    }
+
+    /// The weight of point `i` (zero outside the window).
+    #[must_use]
+    pub fn value_at(&self, i: usize) -> T {
+        if self.window().contains(&i) {
+            self.value[i - self.start]
+        } else {
+            T::ZERO
+        }
+    }
+
+    /// The derivative of point `i`'s weight (zero outside the window).
+    #[must_use]
+    pub fn derivative_at(&self, i: usize) -> T {
+        if self.window().contains(&i) {
+            self.derivative[i - self.start]
+        } else {
+            T::ZERO
+        }
+    }
+
+    /// Every weight, dense over the axis's points (tests and reports).
+    #[must_use]
+    pub fn dense(&self) -> Vec<T> {
+        (0..self.terms).map(|i| self.value_at(i)).collect()
+    }
 }
 
 /// Evaluates the degree-`degree` Bernstein basis and its derivative at `t`.
@@ -223,13 +271,13 @@ pub fn evaluate<T: Real>(degree: usize, t: T) -> AxisBasis<T> {
     let degree = degree.clamp(1, MAX_DEGREE);
     let s = T::ONE - t;
     // Powers t^0..t^n and s^0..s^n.
-    let mut t_pow = [T::ONE; MAX_TERMS];
-    let mut s_pow = [T::ONE; MAX_TERMS];
+    let mut t_pow = [T::ONE; BEZIER_TERMS];
+    let mut s_pow = [T::ONE; BEZIER_TERMS];
     for k in 1..=degree {
         t_pow[k] = t_pow[k - 1] * t;
         s_pow[k] = s_pow[k - 1] * s;
     }
-    let mut value = [T::ZERO; MAX_TERMS];
+    let mut value = [T::ZERO; BEZIER_TERMS];
     for (i, slot) in value.iter_mut().enumerate().take(degree + 1) {
         *slot = T::from_f64(BINOMIAL[degree][i]) * t_pow[i] * s_pow[degree - i];
     }
@@ -243,13 +291,15 @@ pub fn evaluate<T: Real>(degree: usize, t: T) -> AxisBasis<T> {
         }
     };
     let n = T::from_f64(degree as f64);
-    let mut derivative = [T::ZERO; MAX_TERMS];
+    let mut derivative = [T::ZERO; BEZIER_TERMS];
     for (i, slot) in derivative.iter_mut().enumerate().take(degree + 1) {
         let left = if i == 0 { T::ZERO } else { lower_value(i - 1) };
         *slot = n * (left - lower_value(i));
     }
     AxisBasis {
         terms: degree + 1,
+        start: 0,
+        len: degree + 1,
         value,
         derivative,
     }
@@ -347,8 +397,8 @@ mod tests {
                     9.0,
                 ] {
                     let b = evaluate_local(basis, points, s);
-                    let sum: f64 = b.value[..b.terms].iter().sum();
-                    let dsum: f64 = b.derivative[..b.terms].iter().sum();
+                    let sum: f64 = b.value[..b.len].iter().sum();
+                    let dsum: f64 = b.derivative[..b.len].iter().sum();
                     assert!(
                         (sum - 1.0).abs() < 1e-12,
                         "{basis:?} n {points} s {s}: {sum}"
@@ -366,7 +416,7 @@ mod tests {
         ];
         for (point, weights) in expected.iter().enumerate() {
             let b = evaluate_local(Basis::Bspline, 4, point as f64 / 3.0);
-            for (value, expected) in b.value.iter().zip(weights) {
+            for (value, expected) in b.dense().iter().zip(weights) {
                 assert!((value - expected).abs() < 1e-12, "point {point}");
             }
         }

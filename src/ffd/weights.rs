@@ -30,11 +30,7 @@ impl Lattice {
             let t = uvw[axis];
             if self.outside == OutsidePolicy::Fixed && outside {
                 // PyGeM's rule: not moved at all, so no weight anywhere.
-                return AxisBasis {
-                    terms: self.dims[axis],
-                    value: [T::ZERO; basis::MAX_TERMS],
-                    derivative: [T::ZERO; basis::MAX_TERMS],
-                };
+                return AxisBasis::zero(self.dims[axis]);
             }
             if self.bases[axis].is_local() {
                 // The index clamp is the local bases' own outside behaviour.
@@ -53,7 +49,7 @@ impl Lattice {
                         Some(edge) => {
                             let mut b = basis::evaluate(degrees[axis], edge);
                             // The weights do not change as the vertex moves further out.
-                            b.derivative = [T::ZERO; basis::MAX_TERMS];
+                            b.derivative = [T::ZERO; basis::BEZIER_TERMS];
                             b
                         }
                         None => basis::evaluate(degrees[axis], t),
@@ -68,7 +64,7 @@ impl Lattice {
             // Every displacement scales, so every weight (and gradient) does.
             let strength = T::from_f64(self.strength);
             let first = &mut axes[0];
-            for i in 0..first.terms {
+            for i in 0..first.len {
                 first.value[i] = first.value[i] * strength;
                 first.derivative[i] = first.derivative[i] * strength;
             }
@@ -95,24 +91,24 @@ impl Lattice {
         let basis = self.basis_of(p);
         let axes = self.axes();
         let inverse_extent = self.extent.recip();
-        let [nx, ny, nz] = self.dims;
         let [bu, bv, bw] = &basis.axes;
-        for k in 0..nz {
-            for j in 0..ny {
-                for i in 0..nx {
+        // Only the windows carry weight; every other CV gets zero.
+        weights[..self.cv_count()].fill(0.0);
+        gradients[..self.cv_count()].fill(DVec3::ZERO);
+        for k in bw.window() {
+            let (wk, dk) = (bw.value_at(k), bw.derivative_at(k));
+            for j in bv.window() {
+                let (wj, dj) = (bv.value_at(j), bv.derivative_at(j));
+                for i in bu.window() {
+                    let (wi, di) = (bu.value_at(i), bu.derivative_at(i));
                     let index = self.index(i, j, k);
-                    let w = bu.value[i] * bv.value[j] * bw.value[k];
+                    let w = wi * wj * wk;
                     if basis.skip_negative && w < 0.0 {
-                        weights[index] = 0.0;
-                        gradients[index] = DVec3::ZERO;
                         continue;
                     }
                     weights[index] = w;
-                    let local_gradient = DVec3::new(
-                        bu.derivative[i] * bv.value[j] * bw.value[k],
-                        bu.value[i] * bv.derivative[j] * bw.value[k],
-                        bu.value[i] * bv.value[j] * bw.derivative[k],
-                    ) * inverse_extent;
+                    let local_gradient =
+                        DVec3::new(di * wj * wk, wi * dj * wk, wi * wj * dk) * inverse_extent;
                     gradients[index] = axes * local_gradient;
                 }
             }
@@ -123,20 +119,16 @@ impl Lattice {
 impl<T: Real> VertexBasis<T> {
     /// Writes the weight of every CV (index order) into `out` (length ≥ CV count).
     pub fn weights(&self, lattice: &Lattice, out: &mut [T]) {
-        let [nx, ny, nz] = lattice.dims;
         let [bu, bv, bw] = &self.axes;
-        let mut index = 0;
-        for k in 0..nz {
-            for j in 0..ny {
-                let vw = bv.value[j] * bw.value[k];
-                for i in 0..nx {
-                    let w = bu.value[i] * vw;
-                    out[index] = if self.skip_negative && w < T::ZERO {
-                        T::ZERO
-                    } else {
-                        w
-                    };
-                    index += 1;
+        out[..lattice.cv_count()].fill(T::ZERO);
+        for k in bw.window() {
+            for j in bv.window() {
+                let vw = bv.value_at(j) * bw.value_at(k);
+                for i in bu.window() {
+                    let w = bu.value_at(i) * vw;
+                    if !(self.skip_negative && w < T::ZERO) {
+                        out[lattice.index(i, j, k)] = w;
+                    }
                 }
             }
         }
