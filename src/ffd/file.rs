@@ -11,7 +11,10 @@
 //! axis) defaults to the mesh bounds, grown
 //! by `padding` (a fraction of the diagonal) and aligned with the mesh's principal axes when
 //! `"align": "principal"`; `box.rotate` (a quaternion x, y, z, w) rotates an explicit box's frame.
-//! `outside` is `clamp` (default), `extrapolate` or `lander`. `"preset": "lander"` starts from
+//! `outside` is `clamp` (default), `extrapolate`, `lander` or `fixed`; `basis` is `bezier`
+//! (default), `bspline`, `catmull-rom`, `cardinal` or `linear`, or an array of three; `strength`
+//! scales every move and `outside_rule` applies Blender's "Outside" option to the CVs (see
+//! [`super::basis`], [`super::lattice`]). `"preset": "lander"` starts from
 //! the demo's lattice. `cvs` lists transforms in CV index order (see [`super::lattice`]); a
 //! shorter list leaves the remaining CVs at rest, and every field of an entry is optional.
 //! Unknown fields are errors, and every error names the field (`cvs[3].rotate`).
@@ -32,7 +35,7 @@ pub struct LatticeFile {
     /// `lander`: the demo's lattice exactly.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub preset: Option<Preset>,
-    /// CVs per axis (2..16 each).
+    /// CVs per axis (2..16 each for Bézier, 1..64 for the local bases).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dims: Option<[usize; 3]>,
     /// An explicit box (JSON `box`).
