@@ -156,20 +156,32 @@ pub fn deform_reference(
     palette.validate()?;
     check_lengths(points.len(), normals.len())?;
     let affines = palette.affines(lattice);
-    let n = lattice.cv_count();
     let chunk = 1024;
     let results: Vec<(DVec3, DVec3)> = points
         .par_chunks(chunk)
         .zip(normals.par_chunks(chunk))
         .flat_map_iter(|(points, normals)| {
-            let mut weights = vec![0.0; n];
-            let mut gradients = vec![DVec3::ZERO; n];
             points
                 .iter()
                 .zip(normals)
                 .map(|(&x, &normal)| {
-                    lattice.weights_and_gradients(x, &mut weights, &mut gradients);
-                    let local = ffd_at(&affines, x, &weights, &gradients, true);
+                    // Only the CVs that weight x, in index order: what `ffd_at` sums over all
+                    // weights, skipping the zero ones, in the same order.
+                    let mut local = PointFfd {
+                        position: x,
+                        linear_minus_identity: DMat3::ZERO,
+                        gradient_term: DMat3::ZERO,
+                    };
+                    lattice.visit_weights(x, |index, w, g| {
+                        if w == 0.0 && g == DVec3::ZERO {
+                            return;
+                        }
+                        let affine = &affines[index];
+                        let d = affine.apply(x) - x;
+                        local.position += d * w;
+                        local.linear_minus_identity += (affine.linear - DMat3::IDENTITY) * w;
+                        local.gradient_term += DMat3::from_cols(d * g.x, d * g.y, d * g.z);
+                    });
                     let position = local.position;
                     let blended = DMat3::IDENTITY + local.linear_minus_identity;
                     let jacobian_extra = local.gradient_term;

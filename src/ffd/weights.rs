@@ -86,33 +86,42 @@ impl Lattice {
         self.basis_of(p).weights(self, out);
     }
 
-    /// All weights of `p` and their world-space gradients, in f64.
-    pub fn weights_and_gradients(&self, p: DVec3, weights: &mut [f64], gradients: &mut [DVec3]) {
+    /// Calls `visit(index, weight, world gradient)` for every CV that weights `p` (the
+    /// windows of its per-axis bases, in CV index order; the lander policy's negative weights
+    /// skipped), in f64. The same values [`Lattice::weights_and_gradients`] writes, without
+    /// touching the CVs that do not weight `p`.
+    pub fn visit_weights(&self, p: DVec3, mut visit: impl FnMut(usize, f64, DVec3)) {
         let basis = self.basis_of(p);
         let axes = self.axes();
         let inverse_extent = self.extent.recip();
         let [bu, bv, bw] = &basis.axes;
-        // Only the windows carry weight; every other CV gets zero.
-        weights[..self.cv_count()].fill(0.0);
-        gradients[..self.cv_count()].fill(DVec3::ZERO);
         for k in bw.window() {
             let (wk, dk) = (bw.value_at(k), bw.derivative_at(k));
             for j in bv.window() {
                 let (wj, dj) = (bv.value_at(j), bv.derivative_at(j));
                 for i in bu.window() {
                     let (wi, di) = (bu.value_at(i), bu.derivative_at(i));
-                    let index = self.index(i, j, k);
                     let w = wi * wj * wk;
                     if basis.skip_negative && w < 0.0 {
                         continue;
                     }
-                    weights[index] = w;
                     let local_gradient =
                         DVec3::new(di * wj * wk, wi * dj * wk, wi * wj * dk) * inverse_extent;
-                    gradients[index] = axes * local_gradient;
+                    visit(self.index(i, j, k), w, axes * local_gradient);
                 }
             }
         }
+    }
+
+    /// All weights of `p` and their world-space gradients, in f64.
+    pub fn weights_and_gradients(&self, p: DVec3, weights: &mut [f64], gradients: &mut [DVec3]) {
+        // Only the windows carry weight; every other CV gets zero.
+        weights[..self.cv_count()].fill(0.0);
+        gradients[..self.cv_count()].fill(DVec3::ZERO);
+        self.visit_weights(p, |index, w, gradient| {
+            weights[index] = w;
+            gradients[index] = gradient;
+        });
     }
 }
 
