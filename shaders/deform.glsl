@@ -182,6 +182,20 @@ void axis_basis(int basis, int points, float t, out float value[TERMS], out floa
     }
 }
 
+// The deformed vertex from its position p, the blended linear part minus the identity b and the
+// gradient term g = sum of displacement (x) d(w)/d(u,v,w): the normal as the normal mode says.
+Deformed with_normal(vec3 p, vec3 n, mat3 b, mat3 g) {
+    vec3 normal = n;
+    mat3 linear = mat3(1.0) + b;
+    if (NORMALS == NORMALS_BLENDED && MATRIX_PALETTE) {
+        normal = unit_or(cofactor_times(linear, n), n);
+    } else if (NORMALS == NORMALS_JACOBIAN) {
+        linear += g * transpose(mat3(lattice.to_world_gradient));
+        normal = unit_or(cofactor_times(linear, n), n);
+    }
+    return Deformed(p, normal, linear);
+}
+
 // One local axis at t: the four weights of the cell's points, their t-derivatives times the
 // axis's scale (d/ds), and the points' indices, clamped to the axis (repeats add up below).
 void local_axis(int basis, int points, float t, out vec4 w, out vec4 dw, out ivec4 index) {
@@ -225,15 +239,7 @@ Deformed blend_local(vec3 x, vec3 n, vec3 uvw) {
             }
         }
     }
-    vec3 normal = n;
-    mat3 linear = mat3(1.0) + b;
-    if (NORMALS == NORMALS_BLENDED && MATRIX_PALETTE) {
-        normal = unit_or(cofactor_times(linear, n), n);
-    } else if (NORMALS == NORMALS_JACOBIAN) {
-        linear += g * transpose(mat3(lattice.to_world_gradient));
-        normal = unit_or(cofactor_times(linear, n), n);
-    }
-    return Deformed(p, normal, linear);
+    return with_normal(p, n, b, g);
 }
 
 // The exact FFD: all weights from the Bernstein basis, normals from its gradient.
@@ -306,15 +312,7 @@ Deformed blend_exact(vec3 x, vec3 n) {
             }
         }
     }
-    vec3 normal = n;
-    mat3 linear = mat3(1.0) + b;
-    if (NORMALS == NORMALS_BLENDED && MATRIX_PALETTE) {
-        normal = unit_or(cofactor_times(linear, n), n);
-    } else if (NORMALS == NORMALS_JACOBIAN) {
-        linear += g * transpose(mat3(lattice.to_world_gradient));
-        normal = unit_or(cofactor_times(linear, n), n);
-    }
-    return Deformed(p, normal, linear);
+    return with_normal(p, n, b, g);
 }
 
 #ifdef FULL_WEIGHT
