@@ -8,7 +8,7 @@ use clap::Args;
 
 use super::render::{DebugView, show_debug_view};
 use super::{BlendArgs, Session, Size};
-use crate::player::{Player, PlayerOverrides};
+use crate::player::Player;
 use crate::scene::{self, Scene};
 use crate::{Error, Result, output};
 
@@ -71,15 +71,7 @@ pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
         scene.fps = fps;
     }
     scene.check_frame_count("--frames", scene.frames)?;
-    let overrides = PlayerOverrides {
-        size: args.size.map(|s| [s.width, s.height]),
-        settings: if args.blend.given() {
-            Some(args.blend.settings()?)
-        } else {
-            None
-        },
-        ..PlayerOverrides::default()
-    };
+    let overrides = super::player_overrides(args.size, &args.blend)?;
     output::create_dir(&args.out)?;
     let ctx = session.context()?;
     let frames = scene.frames;

@@ -433,6 +433,23 @@ pub(crate) fn parse_normal_mode(name: &str) -> std::result::Result<crate::ffd::N
     crate::ffd::NormalMode::parse(name).map_err(|e| e.to_string())
 }
 
+/// The player overrides a command's `--size` and blend options ask for (the scene's own
+/// settings where no blend option was given).
+pub(crate) fn player_overrides(
+    size: Option<Size>,
+    blend: &BlendArgs,
+) -> Result<crate::player::PlayerOverrides> {
+    Ok(crate::player::PlayerOverrides {
+        size: size.map(|s| [s.width, s.height]),
+        settings: if blend.given() {
+            Some(blend.settings()?)
+        } else {
+            None
+        },
+        ..crate::player::PlayerOverrides::default()
+    })
+}
+
 impl BlendArgs {
     /// Whether any blend option was given.
     #[must_use]

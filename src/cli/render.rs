@@ -10,7 +10,7 @@ use glam::Vec3;
 use super::{BlendArgs, CameraArgs, Session, Size, StyleArgs, check_png_path};
 use crate::ffd::file::LatticeFile;
 use crate::overlay::Overlay;
-use crate::player::{Player, PlayerOverrides};
+use crate::player::Player;
 use crate::render::{DeformDraw, DeformableMesh, Frame, GpuMesh, Renderer, TargetDesc};
 use crate::report::influence;
 use crate::scene::Scene;
@@ -191,15 +191,7 @@ fn render_scene(session: &Session, args: &RenderArgs, spec: &str, started: Insta
             scene.frames
         );
     }
-    let overrides = PlayerOverrides {
-        size: args.size.map(|s| [s.width, s.height]),
-        settings: if args.blend.given() {
-            Some(args.blend.settings()?)
-        } else {
-            None
-        },
-        ..PlayerOverrides::default()
-    };
+    let overrides = super::player_overrides(args.size, &args.blend)?;
     let name = scene.name.clone();
     let ctx = session.context()?;
     let mut player = Player::new(ctx, scene, overrides)?;

@@ -7,7 +7,6 @@ use clap::Args;
 use super::{BlendArgs, Session, Size};
 use crate::interact::Script;
 use crate::live::LiveOptions;
-use crate::player::PlayerOverrides;
 use crate::scene;
 use crate::{Error, Result, output};
 
@@ -80,15 +79,7 @@ pub fn run(session: &Session, args: &ViewArgs) -> Result<()> {
             args.out.display()
         )));
     }
-    let overrides = PlayerOverrides {
-        size: args.size.map(|s| [s.width, s.height]),
-        settings: if args.blend.given() {
-            Some(args.blend.settings()?)
-        } else {
-            None
-        },
-        ..PlayerOverrides::default()
-    };
+    let overrides = super::player_overrides(args.size, &args.blend)?;
     let live = LiveOptions {
         scene: args.scene.clone(),
         model: args.model.clone(),
