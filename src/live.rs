@@ -81,6 +81,11 @@ pub struct LiveSession {
     blend_index: usize,
     view_index: usize,
     scene_style: Style,
+    /// The scene's camera at the current size, before the user's orbit (fitting a camera to
+    /// the model walks its vertices, so this is made on a new scene or size, not per frame).
+    base_camera: Camera,
+    /// The model's centre, which the orbit turns about.
+    pivot: Vec3,
     scene_gravity: DVec3,
     scene_friction: Friction,
     frame: u64,
@@ -116,6 +121,8 @@ impl LiveSession {
             blend_index: 0,
             view_index: 0,
             scene_style: player.style,
+            base_camera: Camera::demo(),
+            pivot: Vec3::ZERO,
             scene_gravity: DVec3::ZERO,
             scene_friction: Friction::None,
             frame: 0,
@@ -149,6 +156,15 @@ impl LiveSession {
             self.scene_friction = sim.config.friction;
         }
         self.controls.grabs.clear();
+        let bounds = self.player.mesh().bounds();
+        self.pivot = (bounds.min + bounds.max) * 0.5;
+        self.fit_camera();
+    }
+
+    /// The scene's camera for the current size.
+    fn fit_camera(&mut self) {
+        let [width, height] = self.player.size();
+        self.base_camera = self.player.scene.camera(width as f32 / height as f32);
     }
 
     /// Draws in the window's byte order (see [`Player::set_blue_first`]); kept across reloads.
@@ -213,7 +229,7 @@ impl LiveSession {
         // The simulation works in the lattice's space, which a bone may carry.
         let to_lattice = self.player.lattice_carrier().inverse();
         let [x, y] = controls::view_axes(&camera);
-        let pivot_distance = -camera.view.transform_point3(self.pivot()).z;
+        let pivot_distance = -camera.view.transform_point3(self.pivot).z;
         let units_per_pixel =
             2.0 * pivot_distance.max(camera.near) * (camera.fov_y_degrees.to_radians() * 0.5).tan()
                 / height as f32;
@@ -232,17 +248,17 @@ impl LiveSession {
         }
     }
 
-    fn pivot(&self) -> Vec3 {
-        let bounds = self.player.mesh().bounds();
-        (bounds.min + bounds.max) * 0.5
-    }
-
     /// Applies one input of the current frame (recorded when recording).
     pub fn apply(&mut self, input: &Input) -> Result<()> {
         if let Some(script) = self.recording.as_mut() {
             script.push(self.frame, ScriptEvent::Input(*input));
         }
-        let context = self.pick_context();
+        // Only presses pick and only moves drag, orbit or pan.
+        let context = if matches!(input, Input::Press { .. } | Input::Move { .. }) {
+            self.pick_context()
+        } else {
+            PickContext::default()
+        };
         let Some(command) = self.controls.handle(input, &context) else {
             return Ok(());
         };
@@ -273,6 +289,7 @@ impl LiveSession {
             Command::Resize(width, height) => {
                 if width > 0 && height > 0 {
                     self.player.resize(width, height)?;
+                    self.fit_camera();
                 }
             }
             Command::Quit => self.quit = true,
@@ -361,9 +378,7 @@ impl LiveSession {
 
     /// The scene's camera at the current size, moved by the user's orbit.
     fn camera(&self) -> Camera {
-        let [width, height] = self.player.size();
-        let base = self.player.scene.camera(width as f32 / height as f32);
-        self.controls.orbit.apply(&base, self.pivot())
+        self.controls.orbit.apply(&self.base_camera, self.pivot)
     }
 
     /// Grabs, gravity, friction, lattice, outlines and view into the player and simulation.
