@@ -126,23 +126,37 @@ pub fn ffd_at(
     gradients: &[DVec3],
     with_gradients: bool,
 ) -> PointFfd {
-    let mut out = PointFfd {
-        position: x,
-        linear_minus_identity: DMat3::ZERO,
-        gradient_term: DMat3::ZERO,
-    };
+    let mut out = PointFfd::at_rest(x);
     for ((affine, &w), &g) in affines.iter().zip(weights).zip(gradients) {
-        if w == 0.0 && g == DVec3::ZERO {
-            continue;
-        }
-        let d = affine.apply(x) - x;
-        out.position += d * w;
-        out.linear_minus_identity += (affine.linear - DMat3::IDENTITY) * w;
-        if with_gradients {
-            out.gradient_term += DMat3::from_cols(d * g.x, d * g.y, d * g.z);
-        }
+        out.add(affine, x, w, g, with_gradients);
     }
     out
+}
+
+impl PointFfd {
+    /// The undeformed point `x`: no CV has added anything yet.
+    #[must_use]
+    pub fn at_rest(x: DVec3) -> Self {
+        Self {
+            position: x,
+            linear_minus_identity: DMat3::ZERO,
+            gradient_term: DMat3::ZERO,
+        }
+    }
+
+    /// Adds the CV mapped by `affine`, with weight `w` and weight gradient `g` at `x` (a CV
+    /// with neither adds nothing and is skipped).
+    pub fn add(&mut self, affine: &Affine, x: DVec3, w: f64, g: DVec3, with_gradients: bool) {
+        if w == 0.0 && g == DVec3::ZERO {
+            return;
+        }
+        let d = affine.apply(x) - x;
+        self.position += d * w;
+        self.linear_minus_identity += (affine.linear - DMat3::IDENTITY) * w;
+        if with_gradients {
+            self.gradient_term += DMat3::from_cols(d * g.x, d * g.y, d * g.z);
+        }
+    }
 }
 
 /// Exact f64 deformation with every weight: positions and normals of `points`.
@@ -167,20 +181,9 @@ pub fn deform_reference(
                 .map(|(&x, &normal)| {
                     // Only the CVs that weight x, in index order: what `ffd_at` sums over all
                     // weights, skipping the zero ones, in the same order.
-                    let mut local = PointFfd {
-                        position: x,
-                        linear_minus_identity: DMat3::ZERO,
-                        gradient_term: DMat3::ZERO,
-                    };
+                    let mut local = PointFfd::at_rest(x);
                     lattice.visit_weights(x, |index, w, g| {
-                        if w == 0.0 && g == DVec3::ZERO {
-                            return;
-                        }
-                        let affine = &affines[index];
-                        let d = affine.apply(x) - x;
-                        local.position += d * w;
-                        local.linear_minus_identity += (affine.linear - DMat3::IDENTITY) * w;
-                        local.gradient_term += DMat3::from_cols(d * g.x, d * g.y, d * g.z);
+                        local.add(&affines[index], x, w, g, true);
                     });
                     let position = local.position;
                     let blended = DMat3::IDENTITY + local.linear_minus_identity;
