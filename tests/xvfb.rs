@@ -78,6 +78,21 @@ impl Xvfb {
     }
 }
 
+impl Xvfb {
+    /// The viewer's window once it is up, focused (keys need focus, and there is no window
+    /// manager to give it).
+    fn focused_viewer(&self) -> String {
+        let mut found = String::new();
+        wait_for("the window", || {
+            found = self.xdotool(&["search", "--name", "^crusher"]);
+            !found.trim().is_empty()
+        });
+        let window = found.lines().next().unwrap().trim().to_string();
+        self.xdotool(&["windowfocus", "--sync", &window]);
+        window
+    }
+}
+
 impl Drop for Xvfb {
     fn drop(&mut self) {
         let _ = Command::new("kill")
@@ -200,13 +215,7 @@ fn the_window_pulls_a_cv_changes_mode_and_replays_exactly() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let mut window = String::new();
-    wait_for("the window", || {
-        window = x.xdotool(&["search", "--name", "^crusher"]);
-        !window.trim().is_empty()
-    });
-    let window = window.lines().next().unwrap().trim().to_string();
-    x.xdotool(&["windowfocus", "--sync", &window]);
+    let window = x.focused_viewer();
     let geometry = x.xdotool(&["getwindowgeometry", &window]);
     let origin: Vec<usize> = geometry
         .split("Position: ")
@@ -356,13 +365,7 @@ fn a_storm_of_resizes_hiding_and_destroying_the_window_end_cleanly() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let mut window = String::new();
-    wait_for("the window", || {
-        window = x.xdotool(&["search", "--name", "^crusher"]);
-        !window.trim().is_empty()
-    });
-    let window = window.lines().next().unwrap().trim().to_string();
-    x.xdotool(&["windowfocus", "--sync", &window]);
+    let window = x.focused_viewer();
     for (width, height) in [
         (800, 600),
         (320, 200),
