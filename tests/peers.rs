@@ -155,6 +155,24 @@ fn read_obj_positions(path: &Path) -> Vec<DVec3> {
         .collect()
 }
 
+/// `crusher deform --backend gpu` of `model` by `lattice` with `blend` options (a clean run),
+/// and the deformed positions it wrote to `out`.
+fn gpu_deform(model: &Path, lattice: &Path, blend: &[&str], out: &Path) -> Vec<DVec3> {
+    let output = common::crusher_command()
+        .args(["deform", "--backend", "gpu"])
+        .args(blend)
+        .arg("--model")
+        .arg(model)
+        .arg("--lattice")
+        .arg(lattice)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    common::assert_clean_run(&output);
+    read_obj_positions(out)
+}
+
 #[test]
 fn the_gpu_matches_blenders_lattice_modifier_with_all_weights() {
     if common::gpu().is_none() {
@@ -183,19 +201,7 @@ fn the_gpu_matches_blenders_lattice_modifier_with_all_weights() {
             vec!["--blend", "exact"],
             vec!["--blend", "exact", "--prepass"],
         ] {
-            let output = common::crusher_command()
-                .args(["deform", "--backend", "gpu"])
-                .args(&blend)
-                .arg("--model")
-                .arg(&model)
-                .arg("--lattice")
-                .arg(&lattice_file)
-                .arg("--out")
-                .arg(&out)
-                .output()
-                .unwrap();
-            common::assert_clean_run(&output);
-            let gpu = read_obj_positions(&out);
+            let gpu = gpu_deform(&model, &lattice_file, &blend, &out);
             let error = worst(&gpu, &case.deformed) / lattice.diagonal();
             eprintln!("{}: gpu {} {error:.2e}", case.name, blend.join(" "));
             assert!(
@@ -251,18 +257,7 @@ fn the_gpu_matches_pygem_from_its_prm_files() {
         let out = dir.join(format!("{}-gpu.obj", case.name));
         write_obj(&case.points, &model);
         for blend in ["full64", "exact"] {
-            let output = common::crusher_command()
-                .args(["deform", "--backend", "gpu", "--blend", blend])
-                .arg("--model")
-                .arg(&model)
-                .arg("--lattice")
-                .arg(&prm)
-                .arg("--out")
-                .arg(&out)
-                .output()
-                .unwrap();
-            common::assert_clean_run(&output);
-            let gpu = read_obj_positions(&out);
+            let gpu = gpu_deform(&model, &prm, &["--blend", blend], &out);
             let error = worst(&gpu, &case.deformed) / lattice.diagonal();
             eprintln!("{}: gpu {blend} {error:.2e}", case.name);
             assert!(
