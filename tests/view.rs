@@ -19,17 +19,7 @@ use crusher::scene::Scene;
 const SIZE: [u32; 2] = [200, 140];
 
 fn options(paused: bool, record: bool) -> LiveOptions {
-    LiveOptions {
-        scene: "lander".into(),
-        model: None,
-        overrides: PlayerOverrides {
-            size: Some(SIZE),
-            ..PlayerOverrides::default()
-        },
-        out_dir: std::env::temp_dir(),
-        record,
-        paused,
-    }
+    common::lander_live(SIZE, paused, record)
 }
 
 #[test]

@@ -21,7 +21,6 @@ use std::time::{Duration, Instant};
 
 use crusher::interact::{Button, Input, Script, ScriptEvent};
 use crusher::live::{LiveOptions, LiveSession, replay};
-use crusher::player::PlayerOverrides;
 
 const SIZE: [u32; 2] = [626, 428];
 
@@ -139,17 +138,7 @@ fn screenshot(x: &Xvfb) -> Screen {
 }
 
 fn options(paused: bool) -> LiveOptions {
-    LiveOptions {
-        scene: "lander".into(),
-        model: None,
-        overrides: PlayerOverrides {
-            size: Some(SIZE),
-            ..PlayerOverrides::default()
-        },
-        out_dir: std::env::temp_dir(),
-        record: false,
-        paused,
-    }
+    common::lander_live(SIZE, paused, false)
 }
 
 /// Polls `done` every 50 ms for up to 20 s.

@@ -237,3 +237,18 @@ pub fn run_cli(session: &crusher::cli::Session, args: &[&str]) -> crusher::Resul
     let cli = crusher::cli::Cli::try_parse_from(argv).expect("valid arguments");
     crusher::cli::run_in(session, cli.command)
 }
+
+/// A live session of the `lander` scene drawn at `size` (the viewer's tests).
+pub fn lander_live(size: [u32; 2], paused: bool, record: bool) -> crusher::live::LiveOptions {
+    crusher::live::LiveOptions {
+        scene: "lander".into(),
+        model: None,
+        overrides: crusher::player::PlayerOverrides {
+            size: Some(size),
+            ..crusher::player::PlayerOverrides::default()
+        },
+        out_dir: std::env::temp_dir(),
+        record,
+        paused,
+    }
+}
