@@ -361,6 +361,8 @@ impl Swapchain {
     /// Copies `source` (the renderer's finished single-sample colour image, last used as
     /// `source_access`) with `hud` over its top-left corner into a newly acquired swapchain
     /// image, to be shown by [`Swapchain::show`], which returns when the copy is done.
+    /// Returns `Shown` when an image is staged (then call `show`), `Skipped` when there is
+    /// nothing to show into, `SurfaceLost` when the window is gone.
     pub fn stage(
         &mut self,
         source: &Image,
