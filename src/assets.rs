@@ -8,10 +8,10 @@
 
 use std::path::{Path, PathBuf};
 
-use glam::DVec3;
+use glam::{DMat4, DVec3};
 
 use crate::mesh::{self, LoadedMesh};
-use crate::{Error, Result};
+use crate::{Error, Result, gltf_io};
 
 /// The project's cartoon taxicab (see `tests/taxi_asset.rs`, which generates it).
 pub const TAXI_OBJ: &str = include_str!("../assets/taxi/taxi.obj");
@@ -32,8 +32,18 @@ pub const LANDER_CAR_NAME: &str = "builtin:lander-car";
 /// The generated cartoon arm of the `arm` scene (`--model builtin:arm`).
 pub const ARM_NAME: &str = "builtin:arm";
 
+/// Cesium's walking man, a rigged, animated glTF sample (`--model builtin:cesium-man`; see
+/// `assets/models/gltf/README.md` for its source and licence).
+pub const CESIUM_MAN_NAME: &str = "builtin:cesium-man";
+
+/// The file the built-in Cesium man is (a plain `CesiumMan.gltf` names it too).
+pub const CESIUM_MAN_FILE: &str = "CesiumMan.gltf";
+
+/// The Cesium man's glTF file, compiled in.
+pub const CESIUM_MAN_GLTF: &[u8] = include_bytes!("../assets/models/gltf/CesiumMan.gltf");
+
 /// Every built-in model name.
-pub const BUILTIN_MODELS: [&str; 3] = [TAXI_NAME, LANDER_CAR_NAME, ARM_NAME];
+pub const BUILTIN_MODELS: [&str; 4] = [TAXI_NAME, LANDER_CAR_NAME, ARM_NAME, CESIUM_MAN_NAME];
 
 /// The environment variable of extra model folders (`:`-separated, like `PATH`).
 pub const MODEL_PATH_VARIABLE: &str = "CRUSHER_MODEL_PATH";
@@ -54,7 +64,7 @@ pub enum ModelSource {
 /// from `base` (a scene file's folder; `None` means the working directory), then from each
 /// folder of `CRUSHER_MODEL_PATH` in order; a plain file name that none of them holds may
 /// name a built-in by its file name (`lander-car.obj` is `builtin:lander-car`). The error lists
-/// every place it tried. Files must be Wavefront OBJ (`.obj`).
+/// every place it tried. Files must be Wavefront OBJ (`.obj`) or glTF (`.gltf`, `.glb`).
 pub fn find_model(spec: &Path, base: Option<&Path>) -> Result<ModelSource> {
     if let Some(name) = spec.to_str().filter(|s| s.starts_with("builtin:")) {
         return BUILTIN_MODELS
@@ -83,7 +93,7 @@ pub fn find_model(spec: &Path, base: Option<&Path>) -> Result<ModelSource> {
     }
     if let Some(directory) = tried.first().filter(|p| p.is_dir()) {
         return Err(Error::Invalid(format!(
-            "model `{}` is a directory, not an OBJ file",
+            "model `{}` is a directory, not a model file",
             directory.display()
         )));
     }
@@ -107,6 +117,9 @@ pub fn find_model(spec: &Path, base: Option<&Path>) -> Result<ModelSource> {
 
 /// The built-in a plain file name stands for (`taxi.obj`, `lander-car.obj`, `arm.obj`).
 fn builtin_named_by_file(spec: &Path) -> Option<&'static str> {
+    if spec.as_os_str() == CESIUM_MAN_FILE {
+        return Some(CESIUM_MAN_NAME);
+    }
     let is_obj = spec
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("obj"));
@@ -117,19 +130,47 @@ fn builtin_named_by_file(spec: &Path) -> Option<&'static str> {
         .copied()
 }
 
-/// Refuses a model file that is not OBJ, by its name, before it is parsed as one.
+/// Refuses a model file that is neither OBJ nor glTF, by its name, before it is parsed.
 fn check_obj_extension(path: &Path) -> Result<()> {
     if path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("obj"))
+        || gltf_io::is_gltf_path(path)
     {
         Ok(())
     } else {
         Err(Error::Invalid(format!(
-            "model `{}` is not a Wavefront OBJ file: crusher reads .obj models (with their .mtl)",
+            "model `{}` is neither Wavefront OBJ nor glTF: crusher reads .obj (with their .mtl), .gltf and .glb models",
             path.display()
         )))
     }
+}
+
+/// Loads a glTF model as a [`LoadedMesh`]: its rest positions in glTF order stand in for an
+/// OBJ's `v` lines, and the model itself rides along.
+pub fn load_gltf(path: &Path) -> Result<LoadedMesh> {
+    gltf_loaded(gltf_io::GltfFile::read(path)?)
+}
+
+fn gltf_loaded(file: gltf_io::GltfFile) -> Result<LoadedMesh> {
+    // A backstop, as for tobj: the gltf crate's accessors unwrap indices its validation is
+    // trusted to have checked.
+    let model =
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| gltf_io::model::load(&file)))
+            .map_err(|_| Error::Parse {
+            path: file.path.clone(),
+            line: 0,
+            reason: "glTF: the reader panicked on this file".into(),
+        })??;
+    Ok(LoadedMesh {
+        mesh: model.mesh.clone(),
+        scan: mesh::obj_text::ObjScan {
+            positions: model.points.iter().map(|p| p.to_array()).collect(),
+            ..Default::default()
+        },
+        warnings: model.warnings.clone(),
+        gltf: Some(Box::new(model)),
+    })
 }
 
 /// A built-in model's OBJ text, its MTL's name and the MTL text. The arm is generated, then
@@ -155,6 +196,13 @@ fn builtin_source(name: &str) -> (String, &'static str, String) {
 /// text).
 pub fn load_model_text(spec: &Path, base: Option<&Path>) -> Result<(String, LoadedMesh)> {
     let loaded = match find_model(spec, base)? {
+        ModelSource::Builtin(CESIUM_MAN_NAME) => (
+            String::new(),
+            gltf_loaded(gltf_io::GltfFile::from_bytes(
+                Path::new(CESIUM_MAN_NAME),
+                CESIUM_MAN_GLTF,
+            )?)?,
+        ),
         ModelSource::Builtin(name) => {
             let (obj, mtl_name, mtl) = builtin_source(name);
             let mtl_path = PathBuf::from(format!("builtin:{mtl_name}"));
@@ -162,6 +210,9 @@ pub fn load_model_text(spec: &Path, base: Option<&Path>) -> Result<(String, Load
                 Ok((file == mtl_name).then(|| (mtl_path.clone(), mtl.clone())))
             })?;
             (obj, loaded)
+        }
+        ModelSource::File(path) if gltf_io::is_gltf_path(&path) => {
+            (String::new(), load_gltf(&path)?)
         }
         ModelSource::File(path) => {
             let text = mesh::read_text(&path)?;
@@ -252,6 +303,9 @@ pub fn fit_into_place(model: &mut LoadedMesh, place: &[DVec3]) -> Result<Placeme
     }
     for p in &mut model.mesh.positions {
         *p = place_point(p.as_dvec3()).as_vec3();
+    }
+    if let Some(gltf) = &mut model.gltf {
+        gltf.place(DMat4::from_translation(offset) * DMat4::from_scale(DVec3::splat(scale)));
     }
     Ok(Placement { scale, offset })
 }

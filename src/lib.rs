@@ -16,6 +16,7 @@ pub mod cli;
 pub mod deformable;
 pub mod error;
 pub mod ffd;
+pub mod gltf_io;
 pub mod gpu;
 pub mod interact;
 pub mod live;

@@ -96,8 +96,11 @@ impl Player {
     /// Prepares `scene` for playing on `ctx`: reorders its mesh for the vertex cache (unless
     /// told not to), uploads it and its moving objects, and builds the renderer.
     pub fn new(ctx: &Arc<Context>, mut scene: Scene, overrides: PlayerOverrides) -> Result<Self> {
-        if !overrides.keep_vertex_order {
-            scene.mesh.optimize_vertex_order();
+        if !overrides.keep_vertex_order
+            && let Some(remap) = scene.mesh.optimize_vertex_order()
+            && let Some(skin) = scene.skeleton.as_mut().and_then(|s| s.skin.as_mut())
+        {
+            skin.vertices = mesh::permute(&skin.vertices, &remap);
         }
         let [width, height] = overrides.size.unwrap_or(scene.size);
         // Both were checked where they entered: the scene file, the command line.

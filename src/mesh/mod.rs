@@ -35,6 +35,16 @@ pub struct Material {
     pub color: [f32; 3],
 }
 
+/// `values` renumbered by `remap` (old index -> new, as [`Mesh::optimize_vertex_order`] gives).
+#[must_use]
+pub fn permute<T: Copy + Default>(values: &[T], remap: &[u32]) -> Vec<T> {
+    let mut out = vec![T::default(); values.len()];
+    for (old, &new) in remap.iter().enumerate() {
+        out[new as usize] = values[old];
+    }
+    out
+}
+
 /// An axis-aligned bounding box.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Bounds {
@@ -158,27 +168,22 @@ impl Mesh {
     /// Reorders triangles for the post-transform vertex cache and then vertices for fetch
     /// locality (meshopt). lavapipe's cache is direct-mapped on index mod 256, so indices that
     /// rise with the triangle order keep hits high. The surface is unchanged: only the order
-    /// of triangles and vertices (and with it the vertex numbering) is.
-    pub fn optimize_vertex_order(&mut self) {
+    /// of triangles and vertices (and with it the vertex numbering) is. Returns the new index
+    /// of each old vertex (`None`: the numbering is kept), for data that rides on the vertices.
+    pub fn optimize_vertex_order(&mut self) -> Option<Vec<u32>> {
         let n = self.vertex_count();
         let indices = meshopt::optimize_vertex_cache(&self.indices, n);
         let remap = meshopt::optimize_vertex_fetch_remap(&indices, n);
         if remap.len() != n || remap.iter().any(|&r| r as usize >= n) {
             // Unreferenced vertices: keep the vertex numbering, use the better triangle order.
             self.indices = indices;
-            return;
-        }
-        fn permute<T: Copy + Default>(values: &[T], remap: &[u32]) -> Vec<T> {
-            let mut out = vec![T::default(); values.len()];
-            for (old, &new) in remap.iter().enumerate() {
-                out[new as usize] = values[old];
-            }
-            out
+            return None;
         }
         self.positions = permute(&self.positions, &remap);
         self.normals = permute(&self.normals, &remap);
         self.vertex_materials = permute(&self.vertex_materials, &remap);
         self.indices = indices.iter().map(|&i| remap[i as usize]).collect();
+        Some(remap)
     }
 
     /// Whether the surface is closed and consistently wound: with vertices within

@@ -23,6 +23,9 @@ pub struct LoadedMesh {
     pub scan: obj_text::ObjScan,
     /// Every warning raised (each also logged).
     pub warnings: Vec<String>,
+    /// For a glTF model: its primitives, skeleton, skin and animations (`scan.positions` then
+    /// holds its rest positions in glTF order).
+    pub gltf: Option<Box<crate::gltf_io::model::GltfModel>>,
 }
 
 impl LoadedMesh {
@@ -149,6 +152,7 @@ pub fn load_obj_text(
         mesh,
         scan,
         warnings,
+        gltf: None,
     })
 }
 

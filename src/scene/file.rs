@@ -393,8 +393,11 @@ pub enum Axis {
 #[serde(deny_unknown_fields)]
 pub struct SkeletonSection {
     /// The bone the lattice rides; its box is fitted around that bone's vertices unless
-    /// `[lattice] box` gives one.
-    pub lattice_bone: String,
+    /// `[lattice] box` gives one. Required with `bone`s; for a glTF model's own skeleton, a
+    /// joint's name (`nodeN` for an unnamed one), by default the joint that owns most vertices.
+    pub lattice_bone: Option<String>,
+    /// For a glTF model: the animation that plays, by name or index (default the first).
+    pub animation: Option<AnimationChoice>,
     /// The skin's blend distance across joints, in model units (default: a tenth of the
     /// longest bone).
     pub blend: Option<f64>,
@@ -404,10 +407,31 @@ pub struct SkeletonSection {
     /// Draw the bones as lines.
     #[serde(default = "default_true")]
     pub draw: bool,
-    #[serde(rename = "bone")]
+    /// The bones (none for a glTF model, whose skeleton is its own).
+    #[serde(default, rename = "bone")]
     pub bones: Vec<BoneSection>,
     #[serde(default, rename = "key")]
     pub keys: Vec<KeySection>,
+}
+
+/// An animation named or numbered.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum AnimationChoice {
+    /// By its index in the file.
+    Index(usize),
+    /// By its name.
+    Name(String),
+}
+
+impl AnimationChoice {
+    /// As the glTF loader takes it.
+    pub fn as_text(&self) -> String {
+        match self {
+            Self::Index(i) => i.to_string(),
+            Self::Name(n) => n.clone(),
+        }
+    }
 }
 
 fn default_joints() -> usize {

@@ -23,7 +23,7 @@ use crate::{Error, Result, assets};
 use file::SceneFile;
 
 /// The built-in scenes: (name, description, TOML).
-pub const BUILTIN: [(&str, &str, &str); 5] = [
+pub const BUILTIN: [(&str, &str, &str); 6] = [
     (
         "meteor-storm",
         "the taxicab in a meteor storm, the article's Figure 4",
@@ -48,6 +48,11 @@ pub const BUILTIN: [(&str, &str, &str); 5] = [
         "arm",
         "a cartoon arm curls; a lattice on its upper arm bulges the biceps",
         include_str!("../../assets/scenes/arm.toml"),
+    ),
+    (
+        "cesium-walk",
+        "Cesium's glTF man walks; a lattice on his head squashes with his stride",
+        include_str!("../../assets/scenes/cesium-walk.toml"),
     ),
 ];
 
@@ -149,13 +154,30 @@ pub struct SkeletonSpec {
     pub joints: usize,
     /// Draw the bones.
     pub draw: bool,
+    /// The model's own skin weights (a glTF skin), in the scene mesh's vertex order; `None`:
+    /// fitted to the bone segments (a scene file's skeleton).
+    pub skin: Option<SkinWeights>,
 }
 
 impl SkeletonSpec {
-    /// The rig of `mesh` (skin weights fitted to its vertices, in its vertex order).
+    /// The skin of `points` (the model's vertices in the scene mesh's order): the model's own,
+    /// or fitted to the bones.
+    pub fn skin_of(&self, points: &[DVec3]) -> Result<SkinWeights> {
+        match &self.skin {
+            Some(skin) if skin.vertices.len() == points.len() => Ok(skin.clone()),
+            Some(skin) => Err(Error::Invalid(format!(
+                "a skin of {} vertices for a mesh of {}",
+                skin.vertices.len(),
+                points.len()
+            ))),
+            None => SkinWeights::from_segments(&self.skeleton, points, self.blend),
+        }
+    }
+
+    /// The rig of `mesh` (skin weights in its vertex order).
     pub fn rig_for(&self, mesh: &Mesh) -> Result<LayeredRig> {
         let points: Vec<DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
-        let skin = SkinWeights::from_segments(&self.skeleton, &points, self.blend)?;
+        let skin = self.skin_of(&points)?;
         LayeredRig::new(self.skeleton.clone(), skin, self.lattice_bone, self.joints)
     }
 }
@@ -223,9 +245,12 @@ impl Scene {
             loaded = replace_model(&loaded, replacement)?;
         }
         let points = loaded.lattice_points();
-        let skeleton = match &file.skeleton {
-            Some(section) => Some(sections::skeleton_of(section).map_err(&named)?),
-            None => None,
+        let skeleton = match (&file.skeleton, loaded.gltf.as_deref()) {
+            (section, Some(model)) if model.skeleton.is_some() => {
+                sections::gltf_skeleton_of(section.as_ref(), model).map_err(&named)?
+            }
+            (Some(section), _) => Some(sections::skeleton_of(section).map_err(&named)?),
+            (None, _) => None,
         };
         let (lattice, palette) = sections::lattice_of(&file, source, &points, skeleton.as_ref())?;
         let simulation = if file.simulation.enabled {

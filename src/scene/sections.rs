@@ -11,6 +11,7 @@ use super::file::{self, SceneFile};
 use super::{CameraSpec, Floor, SkeletonSpec, check_frame_time};
 use crate::ffd::file::{BoxSpec, LatticeFile};
 use crate::ffd::{BlendMode, DeformSettings, FullPath, Lattice, NormalMode, Palette};
+use crate::gltf_io::model::GltfModel;
 use crate::shade::ShadeTable;
 use crate::skeleton::layer;
 use crate::skeleton::{Bone, BoneKey, Skeleton, SkinWeights, euler_degrees};
@@ -50,8 +51,7 @@ pub(super) fn lattice_of(
         skeleton.is_some() && file.lattice.bounds.is_none() && file.lattice.preset.is_none();
     let bounds = match (skeleton, &file.lattice.bounds, file.lattice.preset) {
         (Some(spec), None, None) => {
-            let skin =
-                SkinWeights::from_segments(&spec.skeleton, points, spec.blend).map_err(&named)?;
+            let skin = spec.skin_of(points).map_err(&named)?;
             let b = layer::bone_box(
                 &skin,
                 spec.lattice_bone,
@@ -289,11 +289,25 @@ pub(super) fn skeleton_of(section: &file::SkeletonSection) -> Result<SkeletonSpe
             },
         )?;
     }
-    let lattice_bone = skeleton.find(&section.lattice_bone).ok_or_else(|| {
+    if section.animation.is_some() {
+        return Err(Error::field(
+            "scene",
+            "skeleton.animation",
+            "picks a glTF model's animation; this skeleton is the scene's own (its `key`s)",
+        ));
+    }
+    let name = section.lattice_bone.as_deref().ok_or_else(|| {
         Error::field(
             "scene",
             "skeleton.lattice_bone",
-            format!("no bone `{}`", section.lattice_bone),
+            "a skeleton of `bone`s needs the bone its lattice rides",
+        )
+    })?;
+    let lattice_bone = skeleton.find(name).ok_or_else(|| {
+        Error::field(
+            "scene",
+            "skeleton.lattice_bone",
+            format!("no bone `{name}`"),
         )
     })?;
     if !(2..=layer::MAX_JOINTS).contains(&section.joints) {
@@ -322,5 +336,72 @@ pub(super) fn skeleton_of(section: &file::SkeletonSection) -> Result<SkeletonSpe
         blend,
         joints: section.joints,
         draw: section.draw,
+        skin: None,
     })
+}
+
+/// A glTF model's own skeleton, skin and animation, with the `[skeleton]` section's choices
+/// (it may give `lattice_bone`, `animation`, `joints` and `draw`, but no bones or keys).
+pub(super) fn gltf_skeleton_of(
+    section: Option<&file::SkeletonSection>,
+    model: &GltfModel,
+) -> Result<Option<SkeletonSpec>> {
+    if let Some(s) = section
+        && !(s.bones.is_empty() && s.keys.is_empty())
+    {
+        return Err(Error::field(
+            "scene",
+            "skeleton.bone",
+            "the model is a rigged glTF file, whose skeleton is its own: give no `bone` or `key`",
+        ));
+    }
+    let choice = section
+        .and_then(|s| s.animation.as_ref())
+        .map(file::AnimationChoice::as_text);
+    let (Some(skeleton), Some(skin)) = (model.skeleton_playing(choice.as_deref())?, &model.skin)
+    else {
+        return Ok(None);
+    };
+    let lattice_bone = match section.and_then(|s| s.lattice_bone.as_deref()) {
+        Some(name) => skeleton.find(name).ok_or_else(|| {
+            let names: Vec<&str> = skeleton.bones.iter().map(|b| b.name.as_str()).collect();
+            Error::field(
+                "scene",
+                "skeleton.lattice_bone",
+                format!("no joint `{name}`: the model's are {}", names.join(", ")),
+            )
+        })?,
+        None => busiest_bone(skin, skeleton.bones.len()),
+    };
+    let joints = section.map_or(8, |s| s.joints);
+    if !(2..=layer::MAX_JOINTS).contains(&joints) {
+        return Err(Error::field(
+            "scene",
+            "skeleton.joints",
+            format!("{joints}: use 2 to {} joints", layer::MAX_JOINTS),
+        ));
+    }
+    Ok(Some(SkeletonSpec {
+        skeleton,
+        lattice_bone,
+        blend: 1.0,
+        joints,
+        draw: section.is_some_and(|s| s.draw),
+        skin: Some(skin.clone()),
+    }))
+}
+
+/// The bone that owns (weight above one half) the most vertices.
+fn busiest_bone(skin: &SkinWeights, bones: usize) -> usize {
+    let mut owned = vec![0usize; bones];
+    for v in &skin.vertices {
+        for (&b, &w) in v.bones.iter().zip(&v.weights) {
+            if w > 0.5 && (b as usize) < bones {
+                owned[b as usize] += 1;
+            }
+        }
+    }
+    (0..bones)
+        .max_by_key(|&b| (owned[b], std::cmp::Reverse(b)))
+        .unwrap_or(0)
 }

@@ -1,19 +1,25 @@
 //! Skeletal animation: a bone hierarchy posed by keyframes, and linear-blend skin weights.
 //!
-//! Owns: [`Skeleton`] (bones with parents, rest joints in model space, keyframed rotations),
-//! [`SkinWeights`] (up to [`MAX_INFLUENCES`] bones per vertex) and their automatic fit.
-//! The layered deformation that puts an FFD lattice on a bone is in [`layer`].
+//! Owns: [`Skeleton`] (bones with parents, rest transforms, inverse bind matrices, eased
+//! rotation keys from scene files and sampled channels from glTF animations), [`SkinWeights`]
+//! (up to [`MAX_INFLUENCES`] bones per vertex) and their automatic fit. Poses are in [`pose`];
+//! the layered deformation that puts an FFD lattice on a bone is in [`layer`].
 //!
-//! Conventions: a bone's rest frame is its head joint in model space, unrotated. Its pose is a
-//! rotation about that joint, relative to its parent, so a child inherits its parent's motion:
-//! `world(b) = world(parent) · T(head_b − head_parent) · R_b`, and the skinning matrix that takes a
-//! rest vertex to the posed one is `S_b = world(b) · T(−head_b)` (the identity at rest).
-//! Invariants: parents come before their children; names are unique; every vertex's weights
-//! are finite, non-negative and sum to one.
+//! Conventions: each bone has a rest transform relative to its parent ([`Trs`]) and an inverse
+//! bind matrix that takes rest model space into its frame. At time t its local transform is the
+//! rest one with the animated parts replaced, `world(b) = world(parent) · local_b(t)`, and the
+//! skinning matrix that takes a rest vertex to the posed one is `S_b = world(b) · inverse_bind_b`.
+//! A scene file's bone is its head joint, unrotated: rest = T(head_b − head_parent), inverse
+//! bind = T(−head_b), so S_b is the identity at rest. A glTF joint keeps the file's node
+//! transform and inverse bind matrix (see `crate::gltf_io`).
+//! Invariants: parents come before their children; names are unique; every matrix is finite;
+//! every vertex's weights are finite, non-negative and sum to one.
 
 pub mod layer;
+pub mod pose;
 
 use glam::{DMat4, DQuat, DVec3};
+pub use pose::{Channel, ChannelTarget, Interpolation, Trs};
 
 use crate::{Error, Result};
 
@@ -47,13 +53,79 @@ pub struct BoneKey {
 pub struct Skeleton {
     /// Parents before children.
     pub bones: Vec<Bone>,
-    /// Per bone, its keys in time order (none: it stays at rest).
+    /// Per bone, its eased rotation keys in time order (scene files; none: the rest rotation).
     pub keys: Vec<Vec<BoneKey>>,
+    /// Per bone, its transform relative to its parent at rest.
+    pub rest: Vec<Trs>,
+    /// Per bone, the matrix from rest model space into its frame.
+    pub inverse_binds: Vec<DMat4>,
+    /// Sampled channels (glTF animations), applied before `keys`.
+    pub channels: Vec<Channel>,
+    /// Whether the animation repeats over [0, [`Skeleton::duration`]].
+    pub looping: bool,
 }
 
 impl Skeleton {
-    /// Checks the hierarchy and sorts nothing: `bones` must list parents before children.
+    /// A scene file's skeleton: each bone rotates about its head. Checks the hierarchy and
+    /// sorts nothing: `bones` must list parents before children.
     pub fn new(bones: Vec<Bone>) -> Result<Self> {
+        let rest = bones
+            .iter()
+            .map(|b| {
+                let parent_head = b
+                    .parent
+                    .and_then(|p| bones.get(p))
+                    .map_or(DVec3::ZERO, |p| p.head);
+                Trs::translate(b.head - parent_head)
+            })
+            .collect();
+        let inverse_binds = bones
+            .iter()
+            .map(|b| DMat4::from_translation(-b.head))
+            .collect();
+        Self::with_rest(bones, rest, inverse_binds)
+    }
+
+    /// A skeleton with its own rest transforms and inverse bind matrices (a glTF skin's).
+    pub fn with_rest(bones: Vec<Bone>, rest: Vec<Trs>, inverse_binds: Vec<DMat4>) -> Result<Self> {
+        Self::check_bones(&bones)?;
+        if rest.len() != bones.len() || inverse_binds.len() != bones.len() {
+            return Err(Error::field(
+                "skeleton",
+                "bone",
+                format!(
+                    "{} bones with {} rest transforms and {} inverse bind matrices",
+                    bones.len(),
+                    rest.len(),
+                    inverse_binds.len()
+                ),
+            ));
+        }
+        for (bone, (trs, bind)) in bones.iter().zip(rest.iter().zip(&inverse_binds)) {
+            let finite = trs.translation.is_finite()
+                && trs.rotation.is_finite()
+                && trs.scale.is_finite()
+                && bind.is_finite();
+            if !finite {
+                return Err(Error::field(
+                    "skeleton",
+                    format!("bone.{}", bone.name),
+                    "its rest transform or inverse bind matrix is not finite",
+                ));
+            }
+        }
+        let keys = vec![Vec::new(); bones.len()];
+        Ok(Self {
+            bones,
+            keys,
+            rest,
+            inverse_binds,
+            channels: Vec::new(),
+            looping: false,
+        })
+    }
+
+    fn check_bones(bones: &[Bone]) -> Result<()> {
         if bones.is_empty() {
             return Err(Error::field("skeleton", "bone", "a skeleton needs a bone"));
         }
@@ -93,8 +165,17 @@ impl Skeleton {
                 ));
             }
         }
-        let keys = vec![Vec::new(); bones.len()];
-        Ok(Self { bones, keys })
+        Ok(())
+    }
+
+    /// Adds a sampled channel (checked).
+    pub fn add_channel(&mut self, channel: Channel, field: &str) -> Result<()> {
+        if channel.bone >= self.bones.len() {
+            return Err(Error::field("animation", field, "targets no bone"));
+        }
+        channel.validate(field)?;
+        self.channels.push(channel);
+        Ok(())
     }
 
     /// The bone called `name`.
@@ -139,25 +220,42 @@ impl Skeleton {
         Ok(())
     }
 
-    /// Each bone's rotation relative to its parent at time `t`: held before the first key and
-    /// after the last, spherically interpolated between keys.
+    /// The time the animation is sampled at for scene time `t`: `t` itself, or wrapped into
+    /// [0, duration) when the animation loops.
     #[must_use]
-    pub fn local_rotations(&self, t: f64) -> Vec<DQuat> {
-        self.keys.iter().map(|keys| sample(keys, t)).collect()
+    pub fn animation_time(&self, t: f64) -> f64 {
+        let duration = self.duration();
+        if self.looping && duration > 0.0 {
+            t.rem_euclid(duration)
+        } else {
+            t
+        }
     }
 
-    /// Each bone's world matrix (its head joint's frame) for `rotations`.
+    /// Each bone's transform relative to its parent at time `t`: the rest transform, with the
+    /// channels' parts, then the eased rotation keys (held before the first key and after the
+    /// last, spherically interpolated between keys).
     #[must_use]
-    pub fn world_matrices(&self, rotations: &[DQuat]) -> Vec<DMat4> {
+    pub fn local_poses(&self, t: f64) -> Vec<Trs> {
+        let t = self.animation_time(t);
+        let mut poses = self.rest.clone();
+        for channel in &self.channels {
+            channel.apply(t, &mut poses[channel.bone]);
+        }
+        for (pose, keys) in poses.iter_mut().zip(&self.keys) {
+            if !keys.is_empty() {
+                pose.rotation = sample(keys, t);
+            }
+        }
+        poses
+    }
+
+    /// Each bone's world matrix (its frame in model space) for `poses`.
+    #[must_use]
+    pub fn world_matrices(&self, poses: &[Trs]) -> Vec<DMat4> {
         let mut world: Vec<DMat4> = Vec::with_capacity(self.bones.len());
-        for (bone, rotation) in self.bones.iter().zip(rotations) {
-            let local = match bone.parent {
-                Some(p) => {
-                    DMat4::from_translation(bone.head - self.bones[p].head)
-                        * DMat4::from_quat(*rotation)
-                }
-                None => DMat4::from_translation(bone.head) * DMat4::from_quat(*rotation),
-            };
+        for (bone, pose) in self.bones.iter().zip(poses) {
+            let local = pose.matrix();
             let matrix = match bone.parent {
                 Some(p) => world[p] * local,
                 None => local,
@@ -170,11 +268,63 @@ impl Skeleton {
     /// Each bone's skinning matrix at time `t`: rest model space to posed model space.
     #[must_use]
     pub fn skinning_matrices(&self, t: f64) -> Vec<DMat4> {
-        self.world_matrices(&self.local_rotations(t))
+        self.world_matrices(&self.local_poses(t))
             .iter()
-            .zip(&self.bones)
-            .map(|(world, bone)| *world * DMat4::from_translation(-bone.head))
+            .zip(&self.inverse_binds)
+            .map(|(world, bind)| *world * *bind)
             .collect()
+    }
+
+    /// Every skinning matrix conjugated by `placement`, a uniform scale and a translation (a
+    /// model moved by it keeps its motion): the roots' rest transforms and channels are placed,
+    /// the inverse binds un-placed, the heads and tails moved.
+    pub fn place(&mut self, placement: DMat4) {
+        let inverse = placement.inverse();
+        for (bone, rest) in self.bones.iter_mut().zip(&mut self.rest) {
+            bone.head = placement.transform_point3(bone.head);
+            bone.tail = placement.transform_point3(bone.tail);
+            if bone.parent.is_none() {
+                let (scale, rotation, translation) =
+                    (placement * rest.matrix()).to_scale_rotation_translation();
+                *rest = Trs {
+                    translation,
+                    rotation,
+                    scale,
+                };
+            }
+        }
+        for bind in &mut self.inverse_binds {
+            *bind *= inverse;
+        }
+        let mut channels = std::mem::take(&mut self.channels);
+        self.place_root_channels(&mut channels, placement);
+        self.channels = channels;
+    }
+
+    /// Places the values of `channels` (this skeleton's) that drive a root bone, as
+    /// [`Skeleton::place`] does for the rest transforms.
+    pub fn place_root_channels(&self, channels: &mut [Channel], placement: DMat4) {
+        let (scale, rotation, _) = placement.to_scale_rotation_translation();
+        for channel in channels {
+            if self
+                .bones
+                .get(channel.bone)
+                .is_none_or(|b| b.parent.is_some())
+            {
+                continue;
+            }
+            for value in &mut channel.values {
+                match channel.target {
+                    ChannelTarget::Translation => {
+                        *value = placement.transform_point3(value.truncate()).extend(0.0);
+                    }
+                    ChannelTarget::Rotation => {
+                        *value = glam::DVec4::from(rotation * DQuat::from_vec4(*value));
+                    }
+                    ChannelTarget::Scale => *value = (value.truncate() * scale).extend(0.0),
+                }
+            }
+        }
     }
 
     /// The posed head and tail of every bone at time `t` (for drawing the skeleton).
@@ -187,24 +337,28 @@ impl Skeleton {
             .collect()
     }
 
-    /// The angle in radians of `bone`'s rotation relative to its parent at time `t`.
+    /// The angle in radians of `bone`'s rotation at time `t` relative to its rest rotation.
     #[must_use]
     pub fn bend(&self, bone: usize, t: f64) -> f64 {
-        let q = sample(&self.keys[bone], t);
+        let posed = self.local_poses(t)[bone].rotation;
+        let q = self.rest[bone].rotation.inverse() * posed;
         2.0 * q.w.abs().clamp(0.0, 1.0).acos()
     }
 
-    /// The time of the last key of any bone (0 without keys).
+    /// The time of the last key of any bone or channel (0 without keys).
+    #[must_use]
     pub fn duration(&self) -> f64 {
         self.keys
             .iter()
             .filter_map(|k| k.last().map(|k| k.time))
+            .chain(self.channels.iter().map(Channel::end))
             .fold(0.0, f64::max)
     }
 }
 
-/// The most bones a skeleton may have (its matrices share the palette with 64 or more CVs).
-pub const MAX_BONES: usize = 64;
+/// The most bones a skeleton may have (its matrices share the palette with the CVs; a glTF
+/// skin with more joints is refused).
+pub const MAX_BONES: usize = 256;
 
 fn sample(keys: &[BoneKey], t: f64) -> DQuat {
     match keys {

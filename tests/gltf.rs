@@ -1,0 +1,329 @@
+//! glTF models: loading, skinning against an independent f64 reference, scenes, and bad files.
+#![allow(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on the first unexpected error"
+)]
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use base64::Engine;
+use glam::{DMat4, DQuat, DVec3};
+use serde_json::Value;
+
+fn sample(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("assets/models/gltf/{name}.gltf"))
+}
+
+/// A second, deliberately plain reading of a glTF file: serde_json and base64 only, floats
+/// and u8/u16 components, straight from the accessors.
+struct Reference {
+    json: Value,
+    buffers: Vec<Vec<u8>>,
+}
+
+impl Reference {
+    fn read(path: &Path) -> Self {
+        let json: Value = serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap();
+        let buffers = json["buffers"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|b| {
+                let uri = b["uri"].as_str().unwrap();
+                let data = uri.split_once(";base64,").unwrap().1;
+                base64::engine::general_purpose::STANDARD
+                    .decode(data)
+                    .unwrap()
+            })
+            .collect();
+        Self { json, buffers }
+    }
+
+    /// Accessor `index` as rows of f64 (normalised integers are not used by the samples).
+    fn accessor(&self, index: usize) -> Vec<Vec<f64>> {
+        let a = &self.json["accessors"][index];
+        let view = &self.json["bufferViews"][a["bufferView"].as_u64().unwrap() as usize];
+        let buffer = &self.buffers[view["buffer"].as_u64().unwrap() as usize];
+        let width = match a["type"].as_str().unwrap() {
+            "SCALAR" => 1,
+            "VEC2" => 2,
+            "VEC3" => 3,
+            "VEC4" => 4,
+            "MAT4" => 16,
+            other => panic!("{other}"),
+        };
+        let size = match a["componentType"].as_u64().unwrap() {
+            5121 => 1,
+            5123 => 2,
+            5125 | 5126 => 4,
+            other => panic!("{other}"),
+        };
+        let stride = view["byteStride"]
+            .as_u64()
+            .map_or(width * size, |s| s as usize);
+        let start = view["byteOffset"].as_u64().unwrap_or(0) as usize
+            + a["byteOffset"].as_u64().unwrap_or(0) as usize;
+        (0..a["count"].as_u64().unwrap() as usize)
+            .map(|i| {
+                (0..width)
+                    .map(|c| {
+                        let at = start + i * stride + c * size;
+                        let b = &buffer[at..at + size];
+                        match (a["componentType"].as_u64().unwrap(), size) {
+                            (5126, _) => f64::from(f32::from_le_bytes(b.try_into().unwrap())),
+                            (5125, _) => f64::from(u32::from_le_bytes(b.try_into().unwrap())),
+                            (_, 2) => f64::from(u16::from_le_bytes(b.try_into().unwrap())),
+                            _ => f64::from(b[0]),
+                        }
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// Node `n`'s local matrix at time `t` with animation 0 applied (linear keys, slerp).
+    fn local(&self, n: usize, t: f64) -> DMat4 {
+        let node = &self.json["nodes"][n];
+        if let Some(m) = node["matrix"].as_array() {
+            let m: Vec<f64> = m.iter().map(|v| v.as_f64().unwrap()).collect();
+            return DMat4::from_cols_slice(&m);
+        }
+        let get = |key: &str, default: Vec<f64>| {
+            node[key]
+                .as_array()
+                .map_or(default, |a| a.iter().map(|v| v.as_f64().unwrap()).collect())
+        };
+        let mut translation = get("translation", vec![0.0; 3]);
+        let mut rotation = get("rotation", vec![0.0, 0.0, 0.0, 1.0]);
+        let mut scale = get("scale", vec![1.0; 3]);
+        if let Some(animation) = self.json["animations"].get(0) {
+            for channel in animation["channels"].as_array().unwrap() {
+                if channel["target"]["node"].as_u64() != Some(n as u64) {
+                    continue;
+                }
+                let sampler = &animation["samplers"][channel["sampler"].as_u64().unwrap() as usize];
+                let times: Vec<f64> = self
+                    .accessor(sampler["input"].as_u64().unwrap() as usize)
+                    .into_iter()
+                    .map(|r| r[0])
+                    .collect();
+                let values = self.accessor(sampler["output"].as_u64().unwrap() as usize);
+                let k = times.iter().filter(|&&k| k <= t).count();
+                let value = if k == 0 {
+                    values[0].clone()
+                } else if k == times.len() {
+                    values[k - 1].clone()
+                } else {
+                    let s = (t - times[k - 1]) / (times[k] - times[k - 1]);
+                    let (a, b) = (&values[k - 1], &values[k]);
+                    if a.len() == 4 {
+                        let qa = DQuat::from_xyzw(a[0], a[1], a[2], a[3]);
+                        let qb = DQuat::from_xyzw(b[0], b[1], b[2], b[3]);
+                        qa.slerp(qb, s).to_array().to_vec()
+                    } else {
+                        a.iter().zip(b).map(|(x, y)| x + (y - x) * s).collect()
+                    }
+                };
+                match channel["target"]["path"].as_str().unwrap() {
+                    "translation" => translation = value,
+                    "rotation" => rotation = value,
+                    "scale" => scale = value,
+                    _ => {}
+                }
+            }
+        }
+        DMat4::from_scale_rotation_translation(
+            DVec3::from_slice(&scale),
+            DQuat::from_slice(&rotation).normalize(),
+            DVec3::from_slice(&translation),
+        )
+    }
+
+    /// Node `n`'s global matrix at `t`.
+    fn global(&self, n: usize, t: f64) -> DMat4 {
+        let parent = self.json["nodes"].as_array().unwrap().iter().position(|p| {
+            p["children"]
+                .as_array()
+                .is_some_and(|c| c.iter().any(|c| c.as_u64() == Some(n as u64)))
+        });
+        let local = self.local(n, t);
+        parent.map_or(local, |p| self.global(p, t) * local)
+    }
+
+    /// The skinned positions of the (one) skinned mesh at `t`, in scene space: Σ w·G_j·IBM_j·v
+    /// with the weights divided by their sum.
+    fn skinned(&self, t: f64) -> Vec<DVec3> {
+        let nodes = self.json["nodes"].as_array().unwrap();
+        let node = nodes.iter().position(|n| n.get("skin").is_some()).unwrap();
+        let skin = &self.json["skins"][nodes[node]["skin"].as_u64().unwrap() as usize];
+        let joints: Vec<usize> = skin["joints"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|j| j.as_u64().unwrap() as usize)
+            .collect();
+        let binds = self.accessor(skin["inverseBindMatrices"].as_u64().unwrap() as usize);
+        let matrices: Vec<DMat4> = joints
+            .iter()
+            .zip(&binds)
+            .map(|(&j, b)| self.global(j, t) * DMat4::from_cols_slice(b))
+            .collect();
+        let mesh = &self.json["meshes"][nodes[node]["mesh"].as_u64().unwrap() as usize];
+        let mut out = Vec::new();
+        for primitive in mesh["primitives"].as_array().unwrap() {
+            let attr = &primitive["attributes"];
+            let at = |k: &str| self.accessor(attr[k].as_u64().unwrap() as usize);
+            let (positions, joint_rows, weight_rows) =
+                (at("POSITION"), at("JOINTS_0"), at("WEIGHTS_0"));
+            for ((p, j), w) in positions.iter().zip(&joint_rows).zip(&weight_rows) {
+                let v = DVec3::from_slice(p);
+                let total: f64 = w.iter().sum();
+                let mut x = DVec3::ZERO;
+                for (joint, weight) in j.iter().zip(w) {
+                    x += matrices[*joint as usize].transform_point3(v) * (weight / total);
+                }
+                out.push(x);
+            }
+        }
+        out
+    }
+}
+
+/// Crusher's skinning of a loaded sample at `t`: Σ w·S_b·x over its own skin.
+fn crusher_skinned(loaded: &crusher::mesh::LoadedMesh, t: f64) -> Vec<DVec3> {
+    let model = loaded.gltf.as_ref().unwrap();
+    let skeleton = model.skeleton_playing(None).unwrap().unwrap();
+    let skinning = skeleton.skinning_matrices(t);
+    let skin = model.skin.as_ref().unwrap();
+    model
+        .points
+        .iter()
+        .zip(&skin.vertices)
+        .map(|(x, inf)| {
+            inf.bones
+                .iter()
+                .zip(&inf.weights)
+                .map(|(&b, &w)| skinning[b as usize].transform_point3(*x) * w)
+                .sum()
+        })
+        .collect()
+}
+
+#[test]
+fn skinning_matches_an_independent_reference_at_several_times() {
+    for name in ["SimpleSkin", "RiggedSimple", "RiggedFigure", "CesiumMan"] {
+        let path = sample(name);
+        let loaded = crusher::assets::load_model(&path).unwrap();
+        let reference = Reference::read(&path);
+        let diagonal = {
+            let b = loaded.mesh.bounds();
+            f64::from(b.diagonal())
+        };
+        let duration = loaded
+            .gltf
+            .as_ref()
+            .unwrap()
+            .skeleton_playing(None)
+            .unwrap()
+            .unwrap()
+            .duration();
+        let mut worst: f64 = 0.0;
+        for step in 0..5 {
+            // Inside the clip (the reference does not loop).
+            let t = duration * f64::from(step) / 4.0 * 0.999;
+            let expected = reference.skinned(t);
+            let got = crusher_skinned(&loaded, t);
+            assert_eq!(got.len(), expected.len(), "{name}");
+            for (g, e) in got.iter().zip(&expected) {
+                worst = worst.max((*g - *e).length() / diagonal);
+            }
+        }
+        println!("{name}: worst skinning difference {worst:.2e} of the diagonal");
+        assert!(worst <= 1e-5, "{name}: {worst:e}");
+    }
+}
+
+#[test]
+fn cesium_man_weights_are_normalised_with_one_warning() {
+    let loaded = crusher::assets::load_model(&sample("CesiumMan")).unwrap();
+    let warnings: Vec<&String> = loaded
+        .warnings
+        .iter()
+        .filter(|w| w.contains("do not sum to 1"))
+        .collect();
+    assert_eq!(warnings.len(), 1, "{:?}", loaded.warnings);
+    assert!(warnings[0].contains("210 vertices"), "{}", warnings[0]);
+    let skin = loaded.gltf.as_ref().unwrap().skin.as_ref().unwrap();
+    for v in &skin.vertices {
+        assert!((v.weights.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    }
+    assert_eq!(loaded.mesh.vertex_count(), 3273);
+    assert_eq!(loaded.mesh.triangle_count(), 4672);
+}
+
+#[test]
+fn gpu_matches_the_layered_cpu_reference_on_a_gltf_rig() {
+    use crusher::ffd::{BlendMode, DeformSettings, FullPath, NormalMode, PruneMode};
+    use crusher::player::{Player, PlayerOverrides};
+    let Some(ctx) = common::gpu() else { return };
+    {
+        let scene = crusher::scene::Scene::load("cesium-walk").unwrap();
+        assert!(
+            scene.skeleton.as_ref().unwrap().skin.is_some(),
+            "the file's own skin"
+        );
+        let diagonal = scene.lattice.diagonal();
+        let overrides = PlayerOverrides {
+            size: Some([96, 72]),
+            ..PlayerOverrides::default()
+        };
+        let mut player = Player::new(&ctx, scene, overrides).unwrap();
+        // Mid-stride, the head squashed by its muscles.
+        player.advance(13).unwrap();
+        let rest = player.deformable().source.rest.clone();
+        let top = |k| BlendMode::Top {
+            k,
+            mode: PruneMode::Renormalized,
+        };
+        let cases = [
+            (top(4), NormalMode::Blended, false),
+            (top(8), NormalMode::Rest, true),
+            (BlendMode::Joints, NormalMode::Blended, false),
+            (BlendMode::Full64, NormalMode::Blended, false),
+            (BlendMode::Exact, NormalMode::Jacobian, false),
+            (BlendMode::Exact, NormalMode::Jacobian, true),
+            (BlendMode::Cpu, NormalMode::Jacobian, false),
+        ];
+        for (blend, normals, prepass) in cases {
+            let settings = DeformSettings {
+                blend,
+                normals,
+                prepass,
+                full_path: FullPath::Auto,
+                capture: true,
+            };
+            let context = format!("{blend} {} prepass {prepass}", normals.name());
+            let style = player.style;
+            let gpu = player
+                .render_with(settings, &style, true)
+                .unwrap_or_else(|e| panic!("{context}: {e}"))
+                .captured
+                .unwrap();
+            let cpu = player.cpu_surface(&settings).unwrap();
+            let (moved, _) = common::max_vertex_error(&gpu, &rest, diagonal);
+            assert!(
+                moved > 0.1,
+                "{context}: the walk did not move him ({moved})"
+            );
+            let (position, angle) = common::max_vertex_error(&gpu, &cpu, diagonal);
+            assert!(
+                position < 1e-5,
+                "{context}: position error {position:e} of the diagonal"
+            );
+            assert!(angle < 2e-3, "{context}: normal error {angle:e} rad");
+        }
+    }
+    common::finish_clean(ctx);
+}
