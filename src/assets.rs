@@ -146,6 +146,20 @@ fn check_obj_extension(path: &Path) -> Result<()> {
     }
 }
 
+/// The glTF file `spec` names (see [`find_model`]): what `deform` writes a changed copy of.
+pub fn gltf_file(spec: &Path) -> Result<gltf_io::GltfFile> {
+    match find_model(spec, None)? {
+        ModelSource::Builtin(CESIUM_MAN_NAME) => {
+            gltf_io::GltfFile::from_bytes(Path::new(CESIUM_MAN_NAME), CESIUM_MAN_GLTF)
+        }
+        ModelSource::File(path) if gltf_io::is_gltf_path(&path) => gltf_io::GltfFile::read(&path),
+        _ => Err(Error::Invalid(format!(
+            "model `{}` is not a glTF file",
+            spec.display()
+        ))),
+    }
+}
+
 /// Loads a glTF model as a [`LoadedMesh`]: its rest positions in glTF order stand in for an
 /// OBJ's `v` lines, and the model itself rides along.
 pub fn load_gltf(path: &Path) -> Result<LoadedMesh> {

@@ -327,3 +327,171 @@ fn gpu_matches_the_layered_cpu_reference_on_a_gltf_rig() {
     }
     common::finish_clean(ctx);
 }
+
+/// Runs crusher with `args`, asserting success.
+fn crusher(args: &[&str]) {
+    let out = common::crusher_command().args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "crusher {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// A lattice file that squashes the top of whatever it is fitted around and bulges its sides.
+fn squash_lattice(dir: &Path) -> PathBuf {
+    let mut cvs = Vec::new();
+    for i in 0..4 {
+        for j in 0..4 {
+            for _k in 0..4 {
+                let mut t = [0.0, 0.0, 0.0];
+                if j == 3 {
+                    t[1] = -0.25;
+                }
+                if (j == 1 || j == 2) && (i == 0 || i == 3) {
+                    t[0] = if i == 0 { -0.08 } else { 0.08 };
+                }
+                cvs.push(serde_json::json!({ "translate": t }));
+            }
+        }
+    }
+    let path = dir.join("squash.json");
+    let lattice = serde_json::json!({ "dims": [4, 4, 4], "padding": 0.02, "cvs": cvs });
+    std::fs::write(&path, lattice.to_string()).unwrap();
+    path
+}
+
+fn obj_positions(path: &Path) -> Vec<DVec3> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .filter_map(|l| l.strip_prefix("v "))
+        .map(|l| {
+            let c: Vec<f64> = l.split_whitespace().map(|v| v.parse().unwrap()).collect();
+            DVec3::new(c[0], c[1], c[2])
+        })
+        .collect()
+}
+
+#[test]
+fn deform_writes_the_same_file_back_posed_and_squashed() {
+    let dir = common::temp_dir("gltf", "deform");
+    let lattice = squash_lattice(&dir);
+    let model = sample("RiggedFigure");
+    let (model, lattice) = (model.to_str().unwrap(), lattice.to_str().unwrap());
+    let out = |name: &str| dir.join(name).to_str().unwrap().to_owned();
+    crusher(&[
+        "deform",
+        "--model",
+        model,
+        "--lattice",
+        lattice,
+        "--time",
+        "0.6",
+        "--normals",
+        "blended",
+        "--out",
+        &out("posed.gltf"),
+    ]);
+    crusher(&[
+        "deform",
+        "--model",
+        model,
+        "--lattice",
+        lattice,
+        "--time",
+        "0.6",
+        "--normals",
+        "blended",
+        "--out",
+        &out("posed.obj"),
+    ]);
+    crusher(&[
+        "deform",
+        "--model",
+        model,
+        "--lattice",
+        lattice,
+        "--blend",
+        "top4",
+        "--out",
+        &out("rest.glb"),
+    ]);
+    crusher(&[
+        "deform",
+        "--model",
+        "builtin:cesium-man",
+        "--lattice",
+        lattice,
+        "--backend",
+        "gpu",
+        "--blend",
+        "full64",
+        "--out",
+        &out("cesium.glb"),
+    ]);
+
+    // The written file, skinned at --time, is the posed and squashed figure the OBJ holds.
+    let written = crusher::assets::load_model(Path::new(&out("posed.gltf"))).unwrap();
+    let posed = obj_positions(Path::new(&out("posed.obj")));
+    let original = crusher::assets::load_model(Path::new(model)).unwrap();
+    let diagonal = f64::from(original.mesh.bounds().diagonal());
+    let replayed = crusher_skinned(&written, 0.6);
+    assert_eq!(replayed.len(), posed.len());
+    let worst = replayed
+        .iter()
+        .zip(&posed)
+        .map(|(a, b)| (*a - *b).length() / diagonal)
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-5, "replayed vs OBJ: {worst:e}");
+    // And it really is squashed: the pose alone is not what the OBJ holds.
+    let unsquashed = crusher_skinned(&original, 0.6);
+    let moved = unsquashed
+        .iter()
+        .zip(&posed)
+        .map(|(a, b)| (*a - *b).length() / diagonal)
+        .fold(0.0, f64::max);
+    assert!(moved > 0.02, "the lattice moved nothing ({moved})");
+    // Everything but positions, normals (and normalised weights) is kept.
+    let before: Value = serde_json::from_slice(&std::fs::read(model).unwrap()).unwrap();
+    let after: Value = serde_json::from_slice(&std::fs::read(out("posed.gltf")).unwrap()).unwrap();
+    for key in [
+        "nodes",
+        "skins",
+        "animations",
+        "materials",
+        "meshes",
+        "scenes",
+        "scene",
+    ] {
+        assert_eq!(before[key], after[key], "{key} changed");
+    }
+    assert_eq!(
+        written.mesh.triangle_count(),
+        original.mesh.triangle_count()
+    );
+
+    // Every file crusher wrote passes the Khronos validator with no errors.
+    let validator = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/gltf-validator");
+    if !validator.join("node_modules/gltf-validator").is_dir() {
+        assert!(
+            !common::in_ci(),
+            "CI must install tools/gltf-validator (npm ci)"
+        );
+        eprintln!("skipping the glTF validator: run `npm ci` in tools/gltf-validator");
+        return;
+    }
+    let report = std::process::Command::new("node")
+        .arg(validator.join("validate.js"))
+        .args([out("posed.gltf"), out("rest.glb"), out("cesium.glb")])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&report.stdout);
+    println!("{text}");
+    assert!(
+        report.status.success(),
+        "validator: {text} {}",
+        String::from_utf8_lossy(&report.stderr)
+    );
+    assert_eq!(text.matches("\"errors\":0").count(), 3, "{text}");
+}

@@ -31,7 +31,8 @@ pub enum Backend {
 /// `crusher deform`.
 #[derive(Debug, Clone, Args)]
 pub struct DeformArgs {
-    /// OBJ model to deform, or a built-in (`builtin:taxi`, `builtin:lander-car`, `builtin:arm`).
+    /// OBJ or glTF model to deform, or a built-in (`builtin:taxi`, `builtin:lander-car`,
+    /// `builtin:arm`, `builtin:cesium-man`).
     #[arg(long)]
     pub model: PathBuf,
     /// Lattice JSON file (see the docs of the format), or `lander` for the demo's lattice at rest.
@@ -61,7 +62,13 @@ pub struct DeformArgs {
     /// GPU backend: where full64 keeps its weights.
     #[arg(long, value_name = "PATH", default_value_t = crate::ffd::FullPath::Auto)]
     pub full64_path: crate::ffd::FullPath,
-    /// OBJ file to write.
+    /// glTF model: pose its rig by its animation at this time first (seconds).
+    #[arg(long, value_name = "SECONDS")]
+    pub time: Option<f64>,
+    /// glTF model: the animation `--time` poses by, by name or index (default the first).
+    #[arg(long, value_name = "NAME|INDEX", requires = "time")]
+    pub animation: Option<String>,
+    /// File to write: .obj for an OBJ model; .gltf, .glb or .obj for a glTF model.
     #[arg(long)]
     pub out: PathBuf,
 }
@@ -81,25 +88,28 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
     let started = Instant::now();
     // Start rayon's workers now, while the file is read, not inside the timed deformation.
     rayon::spawn(|| {});
-    check_obj_path(&args.out)?;
     if args.repeat == 0 {
         return Err(Error::Invalid("--repeat 0: deform at least once".into()));
     }
     let (text, loaded) = crate::assets::load_model_text(&args.model, None)?;
+    if let Some(model) = &loaded.gltf {
+        return super::deform_gltf::run(session, args, &loaded, model, started);
+    }
+    if args.time.is_some() {
+        return Err(Error::Invalid(format!(
+            "--time poses a glTF model's rig; {} is an OBJ model",
+            args.model.display()
+        )));
+    }
+    check_obj_path(&args.out)?;
     let scan = &loaded.scan;
     let source = args.lattice.display().to_string();
     let (lattice, palette) =
         LatticeFile::load(&args.lattice)?.resolve(&source, &loaded.lattice_points())?;
 
-    // One vertex per `v` line, then one per paired `vn` line (at the position it is paired with).
-    let mut vertices: Vec<SurfaceVertex> = scan
-        .positions
-        .iter()
-        .map(|p| SurfaceVertex {
-            position: DVec3::from(*p).as_vec3().to_array(),
-            normal: [0.0, 0.0, 1.0],
-        })
-        .collect();
+    // One point per `v` line, then one per paired `vn` line (at the position it is paired with).
+    let mut points: Vec<DVec3> = scan.positions.iter().map(|&p| DVec3::from(p)).collect();
+    let mut rest_normals = vec![DVec3::Z; points.len()];
     let rewrite_normals = args.normals != NormalMode::Rest;
     let mut paired_normals = Vec::new();
     if rewrite_normals {
@@ -112,20 +122,80 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
         }
         for (k, first) in scan.normal_first_position.iter().enumerate() {
             if let Some(p) = first {
-                let n = DVec3::from(scan.normals[k]).normalize_or(DVec3::Z);
                 paired_normals.push(k);
-                vertices.push(SurfaceVertex {
-                    position: DVec3::from(scan.positions[*p]).as_vec3().to_array(),
-                    normal: n.as_vec3().to_array(),
-                });
+                points.push(DVec3::from(scan.positions[*p]));
+                rest_normals.push(DVec3::from(scan.normals[k]).normalize_or(DVec3::Z));
             }
         }
     }
+    let (positions, normals, deform_seconds) =
+        deform_points(session, args, &lattice, &palette, &points, &rest_normals)?;
 
-    // The time of the deformation itself (the CPU deformer's setup and run; for the GPU the
-    // whole capture), without file reading, conversions or writing.
+    // The inputs are bounded so this cannot happen; if it ever does, say so rather than write
+    // `inf` or `NaN` into a file other tools will read.
+    if let Some(k) = positions
+        .iter()
+        .zip(&normals)
+        .position(|(p, n)| !(p.is_finite() && n.is_finite()))
+    {
+        return Err(Error::Invalid(format!(
+            "the lattice moves vertex {k} of {} to a non-finite position or normal; nothing was written",
+            args.model.display()
+        )));
+    }
+    let v_count = scan.positions.len();
+    let new_positions: Vec<[f64; 3]> = positions[..v_count].iter().map(|p| p.to_array()).collect();
+    let new_normals: Option<Vec<[f64; 3]>> = rewrite_normals.then(|| {
+        let mut all: Vec<[f64; 3]> = scan.normals.clone();
+        for (slot, &k) in paired_normals.iter().enumerate() {
+            all[k] = normals[v_count + slot].to_array();
+        }
+        all
+    });
+    let rewritten = obj_text::rewrite_vertices(&text, &new_positions, new_normals.as_deref());
+    output::write_bytes(&args.out, rewritten.as_bytes())?;
+    log::info!(
+        "deformed {} vertices ({} with {} normals, {} backend{}) in {:.3} ms{} ({:.1} M vertices/s); total {:.0} ms -> {}",
+        points.len(),
+        args.blend,
+        args.normals.name(),
+        match args.backend {
+            Backend::Cpu => "cpu",
+            Backend::Gpu => "gpu",
+        },
+        if args.reference {
+            ", f64 reference"
+        } else {
+            ""
+        },
+        deform_seconds * 1e3,
+        if args.repeat > 1 {
+            format!(" (median of {})", args.repeat)
+        } else {
+            String::new()
+        },
+        points.len() as f64 / deform_seconds.max(1e-9) / 1e6,
+        started.elapsed().as_secs_f64() * 1e3,
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// Deforms `points` with `rest_normals` (one per point) as `args` asks: returns the deformed
+/// positions and normals and the time of the deformation itself (the CPU deformer's setup and
+/// run; for the GPU the whole capture), without file reading, conversions or writing.
+pub(super) fn deform_points(
+    session: &Session,
+    args: &DeformArgs,
+    lattice: &crate::ffd::Lattice,
+    palette: &crate::ffd::Palette,
+    points: &[DVec3],
+    rest_normals: &[DVec3],
+) -> Result<(Vec<DVec3>, Vec<DVec3>, f64)> {
+    let (lattice, palette) = (lattice, palette);
+    let vertices = SurfaceVertex::from_f64(points, rest_normals);
     let deform_seconds: f64;
-    let (positions, normals) = match args.backend {
+    let (positions, normals): (Vec<DVec3>, Vec<DVec3>) = match args.backend {
         Backend::Gpu => {
             if args.reference {
                 return Err(Error::Invalid(
@@ -155,8 +225,7 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
             let ctx = session.context()?;
             let mesh = crate::mesh::generate::point_cloud(&vertices);
             let started = Instant::now();
-            let captured =
-                crate::render::capture_deformed(ctx, &mesh, &lattice, &palette, settings)?;
+            let captured = crate::render::capture_deformed(ctx, &mesh, lattice, palette, settings)?;
             deform_seconds = started.elapsed().as_secs_f64();
             captured
                 .iter()
@@ -175,23 +244,17 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
                 ));
             }
             // The reference reads the file's values at full precision.
-            let mut points: Vec<DVec3> = scan.positions.iter().map(|&p| DVec3::from(p)).collect();
-            let mut rest_normals = vec![DVec3::Z; points.len()];
-            for &k in &paired_normals {
-                let p = scan.normal_first_position[k].unwrap_or(0);
-                points.push(DVec3::from(scan.positions[p]));
-                rest_normals.push(DVec3::from(scan.normals[k]).normalize_or(DVec3::Z));
-            }
+            let (points, rest_normals) = (points.to_vec(), rest_normals.to_vec());
             let started = Instant::now();
             let deformed =
-                deform_reference(&lattice, &palette, &points, &rest_normals, args.normals)?;
+                deform_reference(lattice, palette, &points, &rest_normals, args.normals)?;
             deform_seconds = started.elapsed().as_secs_f64();
             deformed
         }
         Backend::Cpu => {
             // A copy, so the output's pages are touched here rather than inside the timing.
             let mut out = vertices.clone();
-            let source = Deformable::points(vertices.clone(), &lattice);
+            let source = Deformable::points(vertices.clone(), lattice);
             match args.blend {
                 BlendMode::Joints => {
                     return Err(Error::Invalid(
@@ -206,13 +269,13 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
                         normals: args.normals,
                         ..DeformSettings::default()
                     };
-                    out = source.surface(&palette, &[], &settings)?;
+                    out = source.surface(palette, &[], &settings)?;
                     deform_seconds = started.elapsed().as_secs_f64();
                 }
                 BlendMode::Exact | BlendMode::Full64 | BlendMode::Cpu => {
                     let mut times = Vec::with_capacity(args.repeat.max(1));
                     let deform = |out: &mut [SurfaceVertex]| {
-                        source.deform_into(&palette, &[], args.normals, out)
+                        source.deform_into(palette, &[], args.normals, out)
                     };
                     if args.repeat > 1 {
                         let warm_started = Instant::now();
@@ -240,58 +303,10 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
                 .unzip()
         }
     };
-
-    // The inputs are bounded so this cannot happen; if it ever does, say so rather than write
-    // `inf` or `NaN` into a file other tools will read.
-    if let Some(k) = positions
-        .iter()
-        .zip(&normals)
-        .position(|(p, n)| !(p.is_finite() && n.is_finite()))
-    {
-        return Err(Error::Invalid(format!(
-            "the lattice moves vertex {k} of {} to a non-finite position or normal; nothing was written",
-            args.model.display()
-        )));
-    }
-    let v_count = scan.positions.len();
-    let new_positions: Vec<[f64; 3]> = positions[..v_count].iter().map(|p| p.to_array()).collect();
-    let new_normals: Option<Vec<[f64; 3]>> = rewrite_normals.then(|| {
-        let mut all: Vec<[f64; 3]> = scan.normals.clone();
-        for (slot, &k) in paired_normals.iter().enumerate() {
-            all[k] = normals[v_count + slot].to_array();
-        }
-        all
-    });
-    let rewritten = obj_text::rewrite_vertices(&text, &new_positions, new_normals.as_deref());
-    output::write_bytes(&args.out, rewritten.as_bytes())?;
-    log::info!(
-        "deformed {} vertices ({} with {} normals, {} backend{}) in {:.3} ms{} ({:.1} M vertices/s); total {:.0} ms -> {}",
-        vertices.len(),
-        args.blend,
-        args.normals.name(),
-        match args.backend {
-            Backend::Cpu => "cpu",
-            Backend::Gpu => "gpu",
-        },
-        if args.reference {
-            ", f64 reference"
-        } else {
-            ""
-        },
-        deform_seconds * 1e3,
-        if args.repeat > 1 {
-            format!(" (median of {})", args.repeat)
-        } else {
-            String::new()
-        },
-        vertices.len() as f64 / deform_seconds.max(1e-9) / 1e6,
-        started.elapsed().as_secs_f64() * 1e3,
-        args.out.display()
-    );
-    Ok(())
+    Ok((positions, normals, deform_seconds))
 }
 
-fn check_obj_path(path: &Path) -> Result<()> {
+pub(super) fn check_obj_path(path: &Path) -> Result<()> {
     let is_obj = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("obj"));

@@ -7,6 +7,7 @@ mod analyze;
 mod animate;
 mod compare;
 mod deform;
+mod deform_gltf;
 mod generate;
 mod profile;
 mod render;

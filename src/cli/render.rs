@@ -42,8 +42,9 @@ pub struct RenderArgs {
     /// Render a frame of this scene instead (built-in name or file; see `crusher scenes`).
     #[arg(long, conflicts_with_all = ["lattice", "camera", "eye", "target"])]
     pub scene: Option<String>,
-    /// The scene frame to render.
-    #[arg(long, default_value_t = 0, requires = "scene")]
+    /// The scene frame to render (with --scene, or an animated glTF --model: its own scene at
+    /// 30 frames a second).
+    #[arg(long, default_value_t = 0)]
     pub frame: usize,
     /// Deform the model with this lattice file (or `lander`, the demo's lattice at rest).
     #[arg(long)]
@@ -88,6 +89,23 @@ pub fn run(session: &Session, args: &RenderArgs) -> Result<()> {
         .clone()
         .unwrap_or_else(|| PathBuf::from(assets::TAXI_NAME));
     let loaded = assets::load_model(&model)?;
+    let animated = loaded
+        .gltf
+        .as_ref()
+        .and_then(|g| g.skeleton_playing(None).ok().flatten());
+    match (&animated, args.lattice.is_some()) {
+        (Some(skeleton), false) => {
+            let scene = Scene::for_model(&model, skeleton.duration())?;
+            return render_player(session, args, scene, started);
+        }
+        _ if args.frame > 0 => {
+            return Err(Error::Invalid(format!(
+                "--frame {}: a frame needs --scene, or an animated glTF model without --lattice",
+                args.frame
+            )));
+        }
+        _ => {}
+    }
     let mesh = &loaded.mesh;
     let aspect = size.width as f32 / size.height as f32;
     let view = args.camera.view(&mesh.positions, aspect)?;
@@ -183,6 +201,16 @@ pub fn run(session: &Session, args: &RenderArgs) -> Result<()> {
 /// options are given.
 fn render_scene(session: &Session, args: &RenderArgs, spec: &str, started: Instant) -> Result<()> {
     let scene = Scene::load_with_model(spec, args.model.as_deref())?;
+    render_player(session, args, scene, started)
+}
+
+/// Renders `args.frame` of `scene`.
+fn render_player(
+    session: &Session,
+    args: &RenderArgs,
+    scene: Scene,
+    started: Instant,
+) -> Result<()> {
     scene.check_frame("--frame", args.frame)?;
     if args.frame >= scene.frames {
         log::warn!(

@@ -12,6 +12,7 @@
 pub mod accessor;
 pub mod model;
 mod rig;
+pub mod write;
 
 use std::path::{Component, Path, PathBuf};
 
@@ -33,6 +34,9 @@ pub struct GltfFile {
     pub buffers: Vec<Vec<u8>>,
     /// Whether the file was binary (GLB).
     pub binary: bool,
+    /// The document's JSON text as the file holds it (what [`write`] edits, so that nothing
+    /// crusher does not touch is lost).
+    pub json: Vec<u8>,
 }
 
 /// Whether `path` names a glTF file by its extension.
@@ -63,11 +67,20 @@ impl GltfFile {
         let parsed = gltf::Gltf::from_slice(bytes).map_err(|e| parse_error(&name, e))?;
         let gltf::Gltf { document, blob } = parsed;
         check_channel_targets(&name, &document)?;
+        let json = if binary {
+            gltf::binary::Glb::from_slice(bytes)
+                .map_err(|e| parse_error(&name, e))?
+                .json
+                .into_owned()
+        } else {
+            bytes.to_vec()
+        };
         let mut file = Self {
             path: path.to_path_buf(),
             document,
             buffers: Vec::new(),
             binary,
+            json,
         };
         let folder = path.parent().map(Path::to_path_buf).unwrap_or_default();
         let mut blob = blob;

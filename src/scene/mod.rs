@@ -224,6 +224,25 @@ impl Scene {
         Self::from_text_with_model(&path.display().to_string(), path.parent(), &text, model)
     }
 
+    /// The model's own scene: an animated glTF model (`render --model Figure.gltf --frame 30`)
+    /// plays its first animation, looping, with a 4×4×4 lattice at rest on the joint that owns
+    /// most vertices, no simulation, and a camera fitted to it; 30 frames a second, as many as
+    /// one pass of the animation takes.
+    pub fn for_model(model: &Path, duration: f64) -> Result<Self> {
+        let frames = ((duration * 30.0).ceil() as usize).clamp(1, 100_000);
+        let name = model.file_name().map_or_else(
+            || model.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        );
+        let quoted = |t: &str| t.replace('\\', "\\\\").replace('"', "\\\"");
+        let text = format!(
+            "name = \"{}\"\nmodel = \"{}\"\n[lattice]\ndims = [4, 4, 4]\n[simulation]\nenabled = false\n[animation]\nframes = {frames}\nfps = 30.0\n",
+            quoted(&name),
+            quoted(&model.display().to_string())
+        );
+        Self::from_text(&format!("model {}", model.display()), None, &text)
+    }
+
     /// Resolves scene `text` named `source`; relative paths are taken from `directory`.
     pub fn from_text(source: &str, directory: Option<&Path>, text: &str) -> Result<Self> {
         Self::from_text_with_model(source, directory, text, None)

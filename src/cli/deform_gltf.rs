@@ -1,0 +1,189 @@
+//! `crusher deform` on a glTF model: pose its rig (`--time`), deform the posed vertices
+//! through the lattice, and write the same file back (`.gltf`, `.glb`) with only positions (and
+//! normals, when asked) changed, or the posed, deformed vertices as OBJ in glTF order.
+//!
+//! Back into the file: a vertex v of a node with matrix M sits at x = M·v at rest; posed by
+//! the skin it is p = B·x with B = Σ wᵦ·Sᵦ its blended skinning matrix at `--time`. The
+//! deformed p′ goes back as v′ = M⁻¹·B⁻¹·p′ (normals by the transposes), so the written file,
+//! played at `--time`, shows exactly the deformed pose, and at other times the deformation
+//! carried by the skin.
+
+use std::path::Path;
+use std::time::Instant;
+
+use glam::{DMat3, DMat4, DVec3};
+
+use super::Session;
+use super::deform::{DeformArgs, deform_points};
+use crate::ffd::NormalMode;
+use crate::ffd::file::LatticeFile;
+use crate::gltf_io::model::GltfModel;
+use crate::mesh::{LoadedMesh, obj_text};
+use crate::{Error, Result, output};
+
+/// What `--out` asks for.
+enum OutKind {
+    Gltf,
+    Obj,
+}
+
+fn out_kind(path: &Path) -> Result<OutKind> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    let kind = match ext.as_deref() {
+        Some("gltf" | "glb") => OutKind::Gltf,
+        Some("obj") => OutKind::Obj,
+        _ => {
+            return Err(Error::Invalid(format!(
+                "output `{}` must end in .gltf, .glb or .obj for a glTF model",
+                path.display()
+            )));
+        }
+    };
+    output::ensure_parent(path)?;
+    Ok(kind)
+}
+
+/// Each vertex's blended skinning matrix at `time` (identity without `--time`).
+fn posing(args: &DeformArgs, model: &GltfModel) -> Result<Option<Vec<DMat4>>> {
+    let Some(time) = args.time else {
+        return Ok(None);
+    };
+    if !(time.is_finite() && time >= 0.0) {
+        return Err(Error::Invalid(format!(
+            "--time {time}: give a time in seconds, 0 or more"
+        )));
+    }
+    let (Some(skeleton), Some(skin)) = (
+        model.skeleton_playing(args.animation.as_deref())?,
+        model.skin.as_ref(),
+    ) else {
+        return Err(Error::Invalid(format!(
+            "--time poses a rig; {} has no skin and no animation",
+            model.mesh.name
+        )));
+    };
+    let skinning = skeleton.skinning_matrices(time);
+    Ok(Some(
+        skin.vertices
+            .iter()
+            .map(|inf| {
+                inf.bones
+                    .iter()
+                    .zip(&inf.weights)
+                    .filter(|(_, w)| **w > 0.0)
+                    .fold(DMat4::ZERO, |sum, (&b, &w)| sum + skinning[b as usize] * w)
+            })
+            .collect(),
+    ))
+}
+
+/// Runs `crusher deform` for a glTF `model`.
+pub(super) fn run(
+    session: &Session,
+    args: &DeformArgs,
+    loaded: &LoadedMesh,
+    model: &GltfModel,
+    started: Instant,
+) -> Result<()> {
+    let kind = out_kind(&args.out)?;
+    let blends = posing(args, model)?;
+    let rest_normals: Vec<DVec3> = loaded.mesh.normals.iter().map(|n| n.as_dvec3()).collect();
+    let (points, normals): (Vec<DVec3>, Vec<DVec3>) = match &blends {
+        Some(blends) => model
+            .points
+            .iter()
+            .zip(&rest_normals)
+            .zip(blends)
+            .map(|((x, n), b)| {
+                let linear = DMat3::from_mat4(*b);
+                let normal = (linear.inverse().transpose() * *n).normalize_or(*n);
+                (b.transform_point3(*x), normal)
+            })
+            .unzip(),
+        None => (model.points.clone(), rest_normals),
+    };
+    let source = args.lattice.display().to_string();
+    let (lattice, palette) = LatticeFile::load(&args.lattice)?.resolve(&source, &points)?;
+    let (positions, new_normals, seconds) =
+        deform_points(session, args, &lattice, &palette, &points, &normals)?;
+    if let Some(k) = positions
+        .iter()
+        .zip(&new_normals)
+        .position(|(p, n)| !(p.is_finite() && n.is_finite()))
+    {
+        return Err(Error::Invalid(format!(
+            "the lattice moves vertex {k} of {} to a non-finite position or normal; nothing was written",
+            args.model.display()
+        )));
+    }
+    let rewrite_normals = args.normals != NormalMode::Rest;
+    match kind {
+        OutKind::Obj => {
+            let mut mesh = loaded.mesh.clone();
+            mesh.positions = positions.iter().map(|p| p.as_vec3()).collect();
+            let shown = if rewrite_normals {
+                &new_normals
+            } else {
+                &normals
+            };
+            mesh.normals = shown.iter().map(|n| n.as_vec3()).collect();
+            let mtl_path = args.out.with_extension("mtl");
+            let mtl_name = mtl_path
+                .file_name()
+                .and_then(|n| n.to_str())
+                .unwrap_or("deformed.mtl");
+            let (obj, mtl) = obj_text::write_obj(&mesh, mtl_name);
+            output::write_bytes(&mtl_path, mtl.as_bytes())?;
+            output::write_bytes(&args.out, obj.as_bytes())?;
+        }
+        OutKind::Gltf => {
+            let mut file_positions = Vec::with_capacity(positions.len());
+            let mut file_normals = Vec::with_capacity(positions.len());
+            for primitive in &model.primitives {
+                let unplace = primitive.node_matrix.inverse();
+                let range = primitive.first_vertex..primitive.first_vertex + primitive.vertex_count;
+                for v in range {
+                    let unpose = match &blends {
+                        Some(b) => b[v].inverse(),
+                        None => DMat4::IDENTITY,
+                    };
+                    let back = unplace * unpose;
+                    if !back.is_finite() {
+                        return Err(Error::Invalid(format!(
+                            "vertex {v}'s skinning at --time cannot be undone (a singular blend of its bones); nothing was written"
+                        )));
+                    }
+                    file_positions.push(back.transform_point3(positions[v]));
+                    let linear = DMat3::from_mat4(back);
+                    file_normals.push(
+                        (linear.inverse().transpose() * new_normals[v]).normalize_or(DVec3::Z),
+                    );
+                }
+            }
+            let file = crate::assets::gltf_file(&args.model)?;
+            crate::gltf_io::write::write_deformed(
+                &file,
+                model,
+                &file_positions,
+                rewrite_normals.then_some(file_normals.as_slice()),
+                &args.out,
+            )?;
+        }
+    }
+    log::info!(
+        "deformed {} glTF vertices ({} with {} normals{}) in {:.3} ms; total {:.0} ms -> {}",
+        points.len(),
+        args.blend,
+        args.normals.name(),
+        args.time
+            .map(|t| format!(", posed at {t} s"))
+            .unwrap_or_default(),
+        seconds * 1e3,
+        started.elapsed().as_secs_f64() * 1e3,
+        args.out.display()
+    );
+    Ok(())
+}
