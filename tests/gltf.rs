@@ -495,3 +495,92 @@ fn deform_writes_the_same_file_back_posed_and_squashed() {
     );
     assert_eq!(text.matches("\"errors\":0").count(), 3, "{text}");
 }
+
+#[test]
+fn animate_export_plays_the_captured_frames_back() {
+    use crusher::ffd::DeformSettings;
+    use crusher::player::{Player, PlayerOverrides};
+    let Some(ctx) = common::gpu() else { return };
+    let dir = common::temp_dir("gltf", "export");
+    let path = dir.join("walk.gltf");
+    {
+        let scene = crusher::scene::Scene::load("cesium-walk").unwrap();
+        let overrides = PlayerOverrides {
+            size: Some([64, 48]),
+            ..PlayerOverrides::default()
+        };
+        let mut player = Player::new(&ctx, scene, overrides).unwrap();
+        let mut frames = Vec::new();
+        for k in 0..6 {
+            player.advance(k * 4).unwrap();
+            let settings = DeformSettings {
+                capture: true,
+                ..player.settings
+            };
+            let style = player.style;
+            frames.push(
+                player
+                    .render_with(settings, &style, true)
+                    .unwrap()
+                    .captured
+                    .unwrap(),
+            );
+        }
+        crusher::gltf_io::export::write_animation(player.mesh(), &frames, 7.5, "walk", &path)
+            .unwrap();
+        // Read back plainly: base + target k is frame k + 1, and the STEP weights animation
+        // turns on target k - 1 alone at frame k's time.
+        let file = Reference::read(&path);
+        let primitive = &file.json["meshes"][0]["primitives"][0];
+        let base = file.accessor(primitive["attributes"]["POSITION"].as_u64().unwrap() as usize);
+        for (k, frame) in frames.iter().enumerate() {
+            let delta = match k {
+                0 => vec![vec![0.0; 3]; base.len()],
+                _ => file
+                    .accessor(primitive["targets"][k - 1]["POSITION"].as_u64().unwrap() as usize),
+            };
+            for ((b, d), v) in base.iter().zip(&delta).zip(frame) {
+                for c in 0..3 {
+                    let played = (b[c] + d[c]) as f32;
+                    assert!(
+                        (played - v.position[c]).abs() <= 1e-6,
+                        "frame {k}: {played} vs {}",
+                        v.position[c]
+                    );
+                }
+            }
+        }
+        let sampler = &file.json["animations"][0]["samplers"][0];
+        assert_eq!(sampler["interpolation"], "STEP");
+        let times = file.accessor(sampler["input"].as_u64().unwrap() as usize);
+        let weights = file.accessor(sampler["output"].as_u64().unwrap() as usize);
+        assert_eq!(times.len(), 6);
+        assert!((times[2][0] - 2.0 / 7.5).abs() < 1e-6);
+        for k in 0..6 {
+            let row: Vec<f64> = weights[k * 5..(k + 1) * 5].iter().map(|w| w[0]).collect();
+            let expected: Vec<f64> = (0..5)
+                .map(|t| f64::from(u8::from(k > 0 && t == k - 1)))
+                .collect();
+            assert_eq!(row, expected, "weights at frame {k}");
+        }
+    }
+    common::finish_clean(ctx);
+    let validator = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/gltf-validator");
+    if validator.join("node_modules/gltf-validator").is_dir() {
+        let report = std::process::Command::new("node")
+            .arg(validator.join("validate.js"))
+            .arg(&path)
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&report.stdout);
+        assert!(
+            report.status.success() && text.contains("\"errors\":0"),
+            "validator: {text}"
+        );
+    } else {
+        assert!(
+            !common::in_ci(),
+            "CI must install tools/gltf-validator (npm ci)"
+        );
+    }
+}

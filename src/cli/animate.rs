@@ -8,6 +8,7 @@ use clap::Args;
 
 use super::render::{DebugView, show_debug_view};
 use super::{BlendArgs, Session, Size};
+use crate::ffd::DeformSettings;
 use crate::player::Player;
 use crate::scene::{self, Scene};
 use crate::{Error, Result, output};
@@ -45,6 +46,10 @@ pub struct AnimateArgs {
     /// Skip the animated GIF (PNG frames only).
     #[arg(long)]
     pub no_gif: bool,
+    /// Also write the deformed model's animation as glTF (`.gltf` or `.glb`): one mesh, a morph
+    /// target per frame played by a STEP weights animation, the toon colours as materials.
+    #[arg(long, value_name = "FILE")]
+    pub export: Option<PathBuf>,
     /// Directory for frame_NNNN.png, animation.gif and (with --dump-lattice) lattice_NNNN.json.
     #[arg(long)]
     pub out: PathBuf,
@@ -71,6 +76,22 @@ pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
         scene.fps = fps;
     }
     scene.check_frame_count("--frames", scene.frames)?;
+    if let Some(export) = &args.export {
+        if !crate::gltf_io::is_gltf_path(export) {
+            return Err(Error::Invalid(format!(
+                "--export `{}` must end in .gltf or .glb",
+                export.display()
+            )));
+        }
+        if scene.frames > crate::gltf_io::export::MAX_EXPORT_FRAMES {
+            return Err(Error::Invalid(format!(
+                "--export of {} frames: crusher exports at most {}",
+                scene.frames,
+                crate::gltf_io::export::MAX_EXPORT_FRAMES
+            )));
+        }
+        output::ensure_parent(export)?;
+    }
     let overrides = super::player_overrides(args.size, &args.blend)?;
     output::create_dir(&args.out)?;
     let ctx = session.context()?;
@@ -100,6 +121,7 @@ pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
         Some(output::AtomicFile::create(&args.out.join("animation.gif"))?)
     };
     let out = args.out.as_path();
+    let mut exported: Vec<Vec<crate::mesh::SurfaceVertex>> = Vec::new();
     // Frames are written (PNG, and GIF in frame order) on a worker thread while the next one
     // renders; a bounded queue keeps at most a few frames in memory. The same encoders see
     // the same frames in the same order, so the files are the same bytes as written inline.
@@ -111,7 +133,19 @@ pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
         let rendered = (|| -> Result<()> {
             for k in 0..frames {
                 player.advance(k)?;
-                let image = player.render(false)?.image;
+                let image = if args.export.is_some() {
+                    // The surface the GPU drew, captured from its vertex stage.
+                    let settings = DeformSettings {
+                        capture: true,
+                        ..player.settings
+                    };
+                    let style = player.style;
+                    let drawn = player.render_with(settings, &style, false)?;
+                    exported.push(drawn.captured.unwrap_or_default());
+                    drawn.image
+                } else {
+                    player.render(false)?.image
+                };
                 if args.dump_lattice {
                     output::write_bytes(
                         &out.join(format!("lattice_{k:04}.json")),
@@ -135,6 +169,14 @@ pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
     progress.finish_and_clear();
     if let Some(file) = gif {
         file.commit()?;
+    }
+    if let Some(export) = &args.export {
+        crate::gltf_io::export::write_animation(player.mesh(), &exported, fps, &name, export)?;
+        log::info!(
+            "{name}: {} frames of the deformed model -> {}",
+            exported.len(),
+            export.display()
+        );
     }
     let stats = player.simulation().map(|s| s.stats).unwrap_or_default();
     log::info!(

@@ -10,6 +10,7 @@
 //! `byteLength` bytes. Nothing here panics on bad input.
 
 pub mod accessor;
+pub mod export;
 pub mod model;
 mod rig;
 pub mod write;

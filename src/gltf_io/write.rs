@@ -76,7 +76,7 @@ fn normalised_weights(
         .collect())
 }
 
-fn pad_to(data: &mut Vec<u8>, alignment: usize) {
+pub(super) fn pad_to(data: &mut Vec<u8>, alignment: usize) {
     while !data.len().is_multiple_of(alignment) {
         data.push(0);
     }
@@ -265,7 +265,7 @@ fn embed_images(file: &GltfFile, doc: &mut Value, data: &mut Vec<u8>) -> Result<
 
 /// A GLB container of `json` and `bin` (glTF 2.0 §4.4: chunks padded to 4 bytes, JSON with
 /// spaces, BIN with zeros).
-fn glb(mut json: Vec<u8>, mut bin: Vec<u8>) -> Vec<u8> {
+pub(super) fn glb(mut json: Vec<u8>, mut bin: Vec<u8>) -> Vec<u8> {
     while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }

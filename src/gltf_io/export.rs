@@ -1,0 +1,215 @@
+//! An animation as a glTF file that plays in other tools (`crusher animate --export`).
+//!
+//! Owns: [`write_animation`]. The choice: one mesh whose first frame is the base and every later
+//! frame a morph target (POSITION and NORMAL deltas), played by a `weights` animation with
+//! `STEP` keys at each frame's time that turn exactly one target fully on. One mesh keeps the
+//! model one object (in Blender, one mesh with a shape key per frame), its triangles and
+//! materials stored once; per-frame meshes shown by animated scales would store the triangles
+//! once per frame and make as many objects. The model's materials become glTF materials with the
+//! toon colours as `baseColorFactor` (one primitive per material, sharing the vertex data).
+//! Invariants: every accessor that needs `min`/`max` has them; frames are the model's vertices
+//! in its vertex order, scene space; nothing is written unless the whole file is ready.
+
+use std::path::Path;
+
+use base64::Engine;
+use serde_json::{Value, json};
+
+use super::write::{glb, pad_to};
+use crate::mesh::{Mesh, SurfaceVertex};
+use crate::{Error, Result, output};
+
+/// The most frames one export takes (each frame is a morph target, and the weights animation
+/// grows with the square of the count).
+pub const MAX_EXPORT_FRAMES: usize = 2000;
+
+struct Builder {
+    data: Vec<u8>,
+    views: Vec<Value>,
+    accessors: Vec<Value>,
+}
+
+impl Builder {
+    /// Appends `values` (floats) as an accessor of `kind` (`VEC3`, `SCALAR`), with min/max.
+    fn floats(&mut self, values: &[f32], width: usize, kind: &str, target: Option<u32>) -> usize {
+        pad_to(&mut self.data, 16);
+        let offset = self.data.len();
+        for v in values {
+            self.data.extend_from_slice(&v.to_le_bytes());
+        }
+        let (mut min, mut max) = (vec![f32::INFINITY; width], vec![f32::NEG_INFINITY; width]);
+        for row in values.chunks_exact(width) {
+            for c in 0..width {
+                min[c] = min[c].min(row[c]);
+                max[c] = max[c].max(row[c]);
+            }
+        }
+        let mut view = json!({ "buffer": 0, "byteOffset": offset, "byteLength": values.len() * 4 });
+        if let Some(target) = target {
+            view["target"] = json!(target);
+        }
+        self.views.push(view);
+        self.accessors.push(json!({
+            "bufferView": self.views.len() - 1,
+            "componentType": 5126,
+            "count": values.len() / width,
+            "type": kind,
+            "min": min,
+            "max": max,
+        }));
+        self.accessors.len() - 1
+    }
+
+    fn indices(&mut self, indices: &[u32]) -> usize {
+        pad_to(&mut self.data, 16);
+        let offset = self.data.len();
+        for i in indices {
+            self.data.extend_from_slice(&i.to_le_bytes());
+        }
+        self.views.push(json!({
+            "buffer": 0, "byteOffset": offset, "byteLength": indices.len() * 4, "target": 34963
+        }));
+        self.accessors.push(json!({
+            "bufferView": self.views.len() - 1,
+            "componentType": 5125,
+            "count": indices.len(),
+            "type": "SCALAR",
+        }));
+        self.accessors.len() - 1
+    }
+}
+
+fn flat(vertices: &[SurfaceVertex], normal: bool) -> Vec<f32> {
+    vertices
+        .iter()
+        .flat_map(|v| if normal { v.normal } else { v.position })
+        .collect()
+}
+
+fn delta(frame: &[SurfaceVertex], base: &[SurfaceVertex], normal: bool) -> Vec<f32> {
+    flat(frame, normal)
+        .iter()
+        .zip(flat(base, normal))
+        .map(|(a, b)| a - b)
+        .collect()
+}
+
+/// Writes `frames` (each the model's deformed vertices, in `mesh`'s vertex order) played at
+/// `fps` to `out` (`.gltf` or `.glb`); `name` names the node, mesh and animation.
+pub fn write_animation(
+    mesh: &Mesh,
+    frames: &[Vec<SurfaceVertex>],
+    fps: f64,
+    name: &str,
+    out: &Path,
+) -> Result<()> {
+    let Some(base) = frames.first() else {
+        return Err(Error::Invalid("an export needs at least one frame".into()));
+    };
+    if frames.len() > MAX_EXPORT_FRAMES {
+        return Err(Error::Invalid(format!(
+            "--export of {} frames: crusher exports at most {MAX_EXPORT_FRAMES}",
+            frames.len()
+        )));
+    }
+    if frames.iter().any(|f| f.len() != mesh.vertex_count()) {
+        return Err(Error::Invalid(
+            "every exported frame must have the model's vertices".into(),
+        ));
+    }
+    let mut b = Builder {
+        data: Vec::new(),
+        views: Vec::new(),
+        accessors: Vec::new(),
+    };
+    let position = b.floats(&flat(base, false), 3, "VEC3", Some(34962));
+    let normal = b.floats(&flat(base, true), 3, "VEC3", Some(34962));
+    let targets: Vec<Value> = frames[1..]
+        .iter()
+        .map(|frame| {
+            let p = b.floats(&delta(frame, base, false), 3, "VEC3", Some(34962));
+            let n = b.floats(&delta(frame, base, true), 3, "VEC3", Some(34962));
+            json!({ "POSITION": p, "NORMAL": n })
+        })
+        .collect();
+    let mut primitives = Vec::new();
+    for (m, _) in mesh.materials.iter().enumerate() {
+        let indices: Vec<u32> = mesh
+            .indices
+            .chunks_exact(3)
+            .filter(|t| mesh.vertex_materials[t[0] as usize] as usize == m)
+            .flatten()
+            .copied()
+            .collect();
+        if indices.is_empty() {
+            continue;
+        }
+        let accessor = b.indices(&indices);
+        let mut primitive = json!({
+            "attributes": { "POSITION": position, "NORMAL": normal },
+            "indices": accessor,
+            "material": m,
+        });
+        if !targets.is_empty() {
+            primitive["targets"] = json!(targets);
+        }
+        primitives.push(primitive);
+    }
+    let materials: Vec<Value> = mesh
+        .materials
+        .iter()
+        .map(|m| {
+            json!({
+                "name": m.name,
+                "pbrMetallicRoughness": {
+                    "baseColorFactor": [m.color[0], m.color[1], m.color[2], 1.0],
+                    "metallicFactor": 0.0,
+                    "roughnessFactor": 1.0,
+                },
+                "doubleSided": true,
+            })
+        })
+        .collect();
+    let mut mesh_json = json!({ "name": name, "primitives": primitives });
+    let mut doc = json!({
+        "asset": { "version": "2.0", "generator": concat!("crusher ", env!("CARGO_PKG_VERSION")) },
+        "scene": 0,
+        "scenes": [{ "nodes": [0] }],
+        "nodes": [{ "name": name, "mesh": 0 }],
+        "materials": materials,
+    });
+    if !targets.is_empty() {
+        let count = targets.len();
+        mesh_json["weights"] = json!(vec![0.0; count]);
+        let times: Vec<f32> = (0..frames.len()).map(|k| (k as f64 / fps) as f32).collect();
+        let mut weights = vec![0.0f32; frames.len() * count];
+        for k in 1..frames.len() {
+            weights[k * count + (k - 1)] = 1.0;
+        }
+        let input = b.floats(&times, 1, "SCALAR", None);
+        let output = b.floats(&weights, 1, "SCALAR", None);
+        doc["animations"] = json!([{
+            "name": name,
+            "samplers": [{ "input": input, "output": output, "interpolation": "STEP" }],
+            "channels": [{ "sampler": 0, "target": { "node": 0, "path": "weights" } }],
+        }]);
+    }
+    doc["meshes"] = json!([mesh_json]);
+    doc["bufferViews"] = json!(b.views);
+    doc["accessors"] = json!(b.accessors);
+    pad_to(&mut b.data, 4);
+    let binary = out
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("glb"));
+    let mut buffer = json!({ "byteLength": b.data.len() });
+    if !binary {
+        buffer["uri"] = json!(format!(
+            "data:application/octet-stream;base64,{}",
+            base64::engine::general_purpose::STANDARD.encode(&b.data)
+        ));
+    }
+    doc["buffers"] = json!([buffer]);
+    let text = serde_json::to_vec(&doc)
+        .map_err(|e| Error::Invalid(format!("cannot write {}: {e}", out.display())))?;
+    output::write_bytes(out, &if binary { glb(text, b.data) } else { text })
+}
