@@ -13,6 +13,10 @@ layout(set = 0, binding = 0, std140) uniform Frame {
 // The 32-texel toon shade table: R32_SFLOAT, nearest, clamped to edge.
 layout(set = 0, binding = 1) uniform sampler1D shade_table;
 
+// The model's base-colour texture (RGBA8, linear filtering, repeating; 1x1 white when it has
+// none), sampled where a vertex's colour alpha is 0.
+layout(set = 0, binding = 2) uniform sampler2D base_color;
+
 // What the surface shows. A specialisation constant, not a uniform: lavapipe (Mesa 22.3)
 // inlines uniforms that steer control flow and recompiles such a shader on every descriptor
 // bind, which cost a full LLVM compile (or a shader-cache load) per draw.

@@ -6,6 +6,8 @@
 layout(location = 0) in vec3 in_color;
 layout(location = 1) in float in_shade;
 layout(location = 2) in float in_shade_back;
+layout(location = 3) in vec2 in_uv;
+layout(location = 4) in float in_textured;
 
 layout(location = 0) out vec4 out_color;
 

@@ -67,6 +67,22 @@ layout(location = SKIN_LOCATION + 1) in vec4 in_bone_weights;
 #define skin(x, n, lattice_part) (lattice_part)
 #endif
 
+// The texture coordinate, after every other attribute (`uv_location` in src/render/pipelines.rs).
+#if defined(BLEND_TOP4)
+const int UV_LOCATION = 5;
+#elif defined(BLEND_TOP8)
+const int UV_LOCATION = 7;
+#elif defined(BLEND_FULL_ATTR) && defined(SKINNED)
+const int UV_LOCATION = 21;
+#elif defined(BLEND_FULL_ATTR)
+const int UV_LOCATION = 19;
+#elif defined(SKINNED)
+const int UV_LOCATION = 5;
+#else
+const int UV_LOCATION = 3;
+#endif
+layout(location = UV_LOCATION) in vec2 in_uv;
+
 #ifdef CAPTURE
 // The deformed surface, six floats per vertex (position, normal): SurfaceVertex on the CPU.
 layout(set = 1, binding = 3, std430) writeonly buffer Captured { float v[]; } captured;
@@ -76,6 +92,9 @@ layout(location = 0) out vec3 out_color;
 layout(location = 1) out float out_shade;
 // The shade of the back side (the flipped normal), for open meshes drawn two-sided.
 layout(location = 2) out float out_shade_back;
+// Where the vertex samples the base-colour texture, and whether it does (1) or not (0).
+layout(location = 3) out vec2 out_uv;
+layout(location = 4) out float out_textured;
 
 Deformed deform(vec3 x, vec3 n) {
 #if defined(BLEND_TOP4) || defined(BLEND_TOP8)
@@ -132,6 +151,8 @@ void main() {
         direction = len > 1e-12 ? direction / len : vec2(0.0);
         clip.xy += direction * frame.viewport.z * 2.0 / frame.viewport.xy * clip.w;
     }
+    out_uv = in_uv;
+    out_textured = (VIEW_MODE == VIEW_TOON && in_color.a < 0.5) ? 1.0 : 0.0;
     if (VIEW_MODE == VIEW_NORMALS) {
         out_color = normal_eye * 0.5 + 0.5;
         out_shade = -1.0;

@@ -113,6 +113,10 @@ impl Player {
                 samples: overrides.samples.unwrap_or(scene.samples),
             },
         )?;
+        let mut renderer = renderer;
+        if let Some(texture) = &scene.mesh.texture {
+            renderer.set_base_texture(texture.width, texture.height, &texture.rgba)?;
+        }
         // Skin weights follow the mesh's final vertex order.
         let rig: Option<LayeredRig> = match &scene.skeleton {
             Some(spec) => Some(spec.rig_for(&scene.mesh)?),
@@ -490,19 +494,8 @@ impl Player {
 
     /// Replaces the model's vertex colours (heatmap renders); `None` restores the materials.
     pub fn set_colors(&mut self, colors: Option<&[[u8; 4]]>) -> Result<()> {
-        match colors {
-            Some(colors) => self.deformable.set_colors(colors),
-            None => {
-                let original: Vec<[u8; 4]> = self
-                    .scene
-                    .mesh
-                    .vertex_colors()
-                    .into_iter()
-                    .map(crate::view::rgba8)
-                    .collect();
-                self.deformable.set_colors(&original)
-            }
-        }
+        let stream = crate::render::color_stream(&self.scene.mesh, colors);
+        self.deformable.set_colors(&stream)
     }
 
     /// Colours the model by each vertex's weight for `cv` (the influence debug view; the most
@@ -518,7 +511,8 @@ impl Player {
         let points = self.deformable.source.rest_points();
         let cv = cv.unwrap_or_else(|| influence::most_influential_cv(lattice, &points));
         let colors = influence::influence_colors(lattice, &points, cv);
-        self.deformable.set_colors(&colors)?;
+        let stream = crate::render::color_stream(&self.scene.mesh, Some(&colors));
+        self.deformable.set_colors(&stream)?;
         self.style.view_mode = ViewMode::Color;
         Ok(cv)
     }

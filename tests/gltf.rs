@@ -584,3 +584,39 @@ fn animate_export_plays_the_captured_frames_back() {
         );
     }
 }
+
+#[test]
+fn golden_frames_of_the_samples_in_their_own_scenes() {
+    use crusher::player::{Player, PlayerOverrides};
+    let Some(ctx) = common::gpu() else { return };
+    {
+        for (name, picks) in [("RiggedFigure", [0, 15, 30]), ("RiggedSimple", [0, 20, 45])] {
+            let path = sample(name);
+            let duration = crusher::assets::load_model(&path)
+                .unwrap()
+                .gltf
+                .unwrap()
+                .skeleton_playing(None)
+                .unwrap()
+                .unwrap()
+                .duration();
+            let scene = crusher::scene::Scene::for_model(&path, duration).unwrap();
+            let overrides = PlayerOverrides {
+                size: Some([160, 120]),
+                ..PlayerOverrides::default()
+            };
+            let mut player = Player::new(&ctx, scene, overrides).unwrap();
+            for k in picks {
+                player.advance(k).unwrap();
+                let image = player.render(false).unwrap().image;
+                let rgb = image::DynamicImage::ImageRgba8(image).into_rgb8();
+                common::assert_golden(
+                    &format!("gltf-{name}-{k:04}-160x120"),
+                    &rgb,
+                    common::Tolerance::new(24, 0.005),
+                );
+            }
+        }
+    }
+    common::finish_clean(ctx);
+}

@@ -42,6 +42,8 @@ fn golden_frames_of_every_builtin_scene() {
             ("taxi-anvil", &[50, 119]),
             ("meteor-storm", &[45, 149]),
             ("arm", &[0, 55, 130]),
+            // The glTF walk: textured, skinned, the head lattice squashing.
+            ("cesium-walk", &[0, 14, 40]),
         ];
         for (name, picks) in frames {
             let scene = Scene::load(name).unwrap();

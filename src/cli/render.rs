@@ -138,6 +138,9 @@ pub fn run(session: &Session, args: &RenderArgs) -> Result<()> {
             samples: args.style.samples,
         },
     )?;
+    if let Some(texture) = &mesh.texture {
+        renderer.set_base_texture(texture.width, texture.height, &texture.rgba)?;
+    }
     let image = if deforming {
         let mut deformable = DeformableMesh::new(ctx, mesh, &lattice)?;
         if args.view == DebugView::Influence {
@@ -146,7 +149,7 @@ pub fn run(session: &Session, args: &RenderArgs) -> Result<()> {
                 .cv
                 .unwrap_or_else(|| influence::most_influential_cv(&lattice, &points));
             let colors = influence::influence_colors(&lattice, &points, cv);
-            deformable.set_colors(&colors)?;
+            deformable.set_colors(&crate::render::color_stream(mesh, Some(&colors)))?;
             log::info!("influence of CV {cv} {:?}", lattice.ijk(cv));
         }
         let mut overlay = Overlay::default();

@@ -13,6 +13,7 @@ pub mod accessor;
 pub mod export;
 pub mod model;
 mod rig;
+mod texture;
 pub mod write;
 
 use std::path::{Component, Path, PathBuf};
@@ -189,7 +190,7 @@ fn read_limited(path: &Path) -> Result<Vec<u8>> {
 }
 
 /// A buffer's bytes from a `data:` URI or a relative file in `folder`.
-fn load_uri(file: &GltfFile, folder: &Path, uri: &str, field: &str) -> Result<Vec<u8>> {
+pub(super) fn load_uri(file: &GltfFile, folder: &Path, uri: &str, field: &str) -> Result<Vec<u8>> {
     let field = format!("{field}.uri");
     if let Some(rest) = uri.strip_prefix("data:") {
         let (_, data) = rest

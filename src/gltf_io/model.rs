@@ -19,8 +19,8 @@ use glam::{DMat4, DQuat, DVec3, Vec3};
 use gltf::mesh::{Mode, Semantic};
 
 use super::accessor::{Elements, read};
-use super::{GltfFile, rig};
-use crate::mesh::{Material, Mesh, smooth_normals};
+use super::{GltfFile, rig, texture};
+use crate::mesh::{Material, Mesh, MeshTexture, smooth_normals};
 use crate::skeleton::{Channel, Skeleton, SkinWeights, Trs};
 use crate::{Error, Result};
 
@@ -312,6 +312,11 @@ pub fn load(file: &GltfFile) -> Result<GltfModel> {
     let mut vertex_materials: Vec<u32> = Vec::new();
     let mut materials: Vec<Material> = Vec::new();
     let mut material_slots: Vec<(Option<usize>, u32)> = Vec::new();
+    // The one base-colour texture (the first textured material's image), which materials use
+    // it, and every vertex's coordinate in it.
+    let mut texture: Option<(usize, texture::Decoded)> = None;
+    let mut textured: Vec<bool> = Vec::new();
+    let mut texcoords: Vec<[f32; 2]> = Vec::new();
     let mut primitives = Vec::new();
     // Per vertex: (bone, weight) pairs as the file gives them, in bone indices.
     let mut influences: Vec<Vec<(usize, f64)>> = Vec::new();
@@ -391,10 +396,59 @@ pub fn load(file: &GltfFile) -> Result<GltfModel> {
                         },
                     });
                     material_slots.push((material_index, slot));
+                    let image = material
+                        .pbr_metallic_roughness()
+                        .base_color_texture()
+                        .map(|t| t.texture().source().index());
+                    let uses = match (image, &texture) {
+                        (None, _) => false,
+                        (Some(i), Some((chosen, _))) => {
+                            if i != *chosen {
+                                warnings.push(format!(
+                                    "{}: materials[{}] has its own texture; crusher draws one texture per model, so it keeps its base colour",
+                                    file.path.display(),
+                                    material_index.unwrap_or(0)
+                                ));
+                            }
+                            i == *chosen
+                        }
+                        (Some(i), None) => match texture::decode(file, &material)? {
+                            Some((decoded, _)) => {
+                                texture = Some((i, decoded));
+                                true
+                            }
+                            None => false,
+                        },
+                    };
+                    textured.push(uses);
                     slot
                 }
             };
             vertex_materials.extend(std::iter::repeat_n(slot, count));
+            let set = primitive
+                .material()
+                .pbr_metallic_roughness()
+                .base_color_texture()
+                .map_or(0, |t| t.tex_coord());
+            match primitive.get(&Semantic::TexCoords(set)) {
+                Some(a) => {
+                    let f = format!("{attributes}.TEXCOORD_{set}");
+                    let uv = read(file, a.index(), &f)?;
+                    if uv.width != 2 || uv.count() != count {
+                        return Err(file
+                            .error(&f, format!("needs a VEC2 per each of the {count} vertices")));
+                    }
+                    if uv.values.iter().any(|v| !v.is_finite()) {
+                        return Err(file.error(&f, "a coordinate is not finite"));
+                    }
+                    texcoords.extend(
+                        uv.values
+                            .chunks_exact(2)
+                            .map(|c| [c[0] as f32, c[1] as f32]),
+                    );
+                }
+                None => texcoords.extend(std::iter::repeat_n([0.0, 0.0], count)),
+            }
             let mut vertex_bones = vec![Vec::new(); count];
             match &skin {
                 Some(skin) => {
@@ -469,7 +523,16 @@ pub fn load(file: &GltfFile) -> Result<GltfModel> {
     if positions.is_empty() || indices.is_empty() {
         return Err(file.error("meshes", "the scene draws no triangles"));
     }
-    let mesh = build_mesh(
+    let texture = texture.map(|(_, (width, height, rgba))| {
+        Box::new(MeshTexture {
+            width,
+            height,
+            rgba,
+            texcoords,
+            textured,
+        })
+    });
+    let mut mesh = build_mesh(
         file,
         &positions,
         &normals,
@@ -477,6 +540,7 @@ pub fn load(file: &GltfFile) -> Result<GltfModel> {
         vertex_materials,
         materials,
     )?;
+    mesh.texture = texture;
     let animated = file.document.animations().next().is_some();
     let (skeleton, clips) = if skin_index.is_some() || animated {
         let skeleton = rig::skeleton_of(file, &walked, skin_index)?;
@@ -540,5 +604,6 @@ fn build_mesh(
         vertex_materials,
         indices,
         materials,
+        texture: None,
     })
 }

@@ -398,6 +398,27 @@ impl Sampler {
     }
 }
 
+impl Sampler {
+    /// Linear filtering, repeating in u and v (glTF's default sampler), one mip level.
+    pub fn linear_repeat(ctx: &Arc<Context>) -> Result<Self> {
+        let info = vk::SamplerCreateInfo::default()
+            .mag_filter(vk::Filter::LINEAR)
+            .min_filter(vk::Filter::LINEAR)
+            .mipmap_mode(vk::SamplerMipmapMode::NEAREST)
+            .address_mode_u(vk::SamplerAddressMode::REPEAT)
+            .address_mode_v(vk::SamplerAddressMode::REPEAT)
+            .address_mode_w(vk::SamplerAddressMode::REPEAT)
+            .max_lod(0.0);
+        // SAFETY: a valid create info on a live device.
+        let raw = unsafe { ctx.device.create_sampler(&info, None) }
+            .map_err(Error::vk("vkCreateSampler"))?;
+        Ok(Self {
+            raw,
+            ctx: ctx.clone(),
+        })
+    }
+}
+
 impl Drop for Sampler {
     fn drop(&mut self) {
         // SAFETY: owners drop samplers after the GPU is done with descriptor sets using them.

@@ -82,6 +82,7 @@ fn subdivide_while(mesh: &Mesh, go_on: impl Fn(usize, usize) -> bool) -> Mesh {
     let mut positions = mesh.positions.clone();
     let mut materials = mesh.vertex_materials.clone();
     let mut indices = mesh.indices.clone();
+    let mut texcoords = mesh.texture.as_ref().map(|t| t.texcoords.clone());
     let mut levels = 0;
     while go_on(levels, positions.len()) {
         let mut midpoint: HashMap<(u32, u32), u32> = HashMap::new();
@@ -92,6 +93,10 @@ fn subdivide_while(mesh: &Mesh, go_on: impl Fn(usize, usize) -> bool) -> Mesh {
                 *midpoint.entry(key).or_insert_with(|| {
                     positions.push((positions[a as usize] + positions[b as usize]) * 0.5);
                     materials.push(materials[a as usize]);
+                    if let Some(uv) = texcoords.as_mut() {
+                        let (p, q) = (uv[a as usize], uv[b as usize]);
+                        uv.push([(p[0] + q[0]) * 0.5, (p[1] + q[1]) * 0.5]);
+                    }
                     (positions.len() - 1) as u32
                 })
             };
@@ -110,6 +115,12 @@ fn subdivide_while(mesh: &Mesh, go_on: impl Fn(usize, usize) -> bool) -> Mesh {
         vertex_materials: materials,
         indices,
         materials: mesh.materials.clone(),
+        texture: mesh.texture.as_ref().zip(texcoords).map(|(t, texcoords)| {
+            Box::new(super::MeshTexture {
+                texcoords,
+                ..(**t).clone()
+            })
+        }),
     }
 }
 
@@ -164,6 +175,7 @@ pub fn anvil(center: Vec3, half: Vec3) -> Mesh {
         })
         .collect();
     Mesh {
+        texture: None,
         name: "generated anvil".into(),
         vertex_materials: vec![0; flat_positions.len()],
         positions: flat_positions,
@@ -313,6 +325,7 @@ pub fn arm(upper: f32, fore: f32) -> Mesh {
     }
     let normals = smooth_normals(&positions, &indices);
     Mesh {
+        texture: None,
         name: "builtin:arm".into(),
         positions,
         normals,
@@ -338,6 +351,7 @@ pub fn arm(upper: f32, fore: f32) -> Mesh {
 fn finish(name: &str, positions: Vec<Vec3>, indices: Vec<u32>, color: [f32; 3]) -> Mesh {
     let normals = smooth_normals(&positions, &indices);
     Mesh {
+        texture: None,
         name: name.into(),
         vertex_materials: vec![0; positions.len()],
         positions,
@@ -355,6 +369,7 @@ fn finish(name: &str, positions: Vec<Vec3>, indices: Vec<u32>, color: [f32; 3]) 
 #[must_use]
 pub fn point_cloud(vertices: &[SurfaceVertex]) -> Mesh {
     Mesh {
+        texture: None,
         name: "points".into(),
         positions: vertices
             .iter()

@@ -128,6 +128,25 @@ pub struct Mesh {
     pub indices: Vec<u32>,
     /// Materials; always at least one.
     pub materials: Vec<Material>,
+    /// A base-colour texture and each vertex's coordinate in it (a glTF model's), if any.
+    pub texture: Option<Box<MeshTexture>>,
+}
+
+/// A base-colour texture over a mesh: the image, where each vertex samples it, and which
+/// materials use it (the others keep their plain colour). Texels are shown as stored, as the
+/// material colours are.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeshTexture {
+    /// Width in texels.
+    pub width: u32,
+    /// Height in texels.
+    pub height: u32,
+    /// RGBA8 texels, row by row from the top.
+    pub rgba: Vec<u8>,
+    /// Each vertex's texture coordinate (glTF's: u right, v down, repeating).
+    pub texcoords: Vec<[f32; 2]>,
+    /// Per material, whether it is textured.
+    pub textured: Vec<bool>,
 }
 
 impl Mesh {
@@ -182,6 +201,9 @@ impl Mesh {
         self.positions = permute(&self.positions, &remap);
         self.normals = permute(&self.normals, &remap);
         self.vertex_materials = permute(&self.vertex_materials, &remap);
+        if let Some(texture) = &mut self.texture {
+            texture.texcoords = permute(&texture.texcoords, &remap);
+        }
         self.indices = indices.iter().map(|&i| remap[i as usize]).collect();
         Some(remap)
     }

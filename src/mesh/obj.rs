@@ -298,6 +298,7 @@ fn assemble(
         ));
     }
     Ok(Mesh {
+        texture: None,
         name: path.display().to_string(),
         positions,
         normals,

@@ -12,11 +12,56 @@ use crate::mesh::{Mesh, SurfaceVertex};
 use crate::view::rgba8;
 use crate::{Error, Result};
 
+/// One vertex's colour stream (binding 1): its material colour (RGBA8) and where it samples
+/// the base-colour texture. Alpha 0 marks a textured vertex (colour = texel × colour × shade);
+/// 255 a plain one.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct ColorVertex {
+    /// The material colour; alpha 0 when textured.
+    pub rgba: [u8; 4],
+    /// The texture coordinate.
+    pub uv: [f32; 2],
+}
+
+/// The colour stream of `mesh`: each vertex's material colour (or `colors[v]`, plain, when
+/// given: heatmaps) and its texture coordinate.
+#[must_use]
+pub fn color_stream(mesh: &Mesh, colors: Option<&[[u8; 4]]>) -> Vec<ColorVertex> {
+    let material_colors = mesh.vertex_colors();
+    (0..mesh.vertex_count())
+        .map(|v| {
+            let texture = mesh.texture.as_deref();
+            let uv = texture
+                .and_then(|t| t.texcoords.get(v))
+                .copied()
+                .unwrap_or_default();
+            let rgba = match colors {
+                Some(colors) => colors.get(v).copied().unwrap_or([255; 4]),
+                None => {
+                    let mut rgba = rgba8(material_colors[v]);
+                    let textured = texture.is_some_and(|t| {
+                        t.textured
+                            .get(mesh.vertex_materials[v] as usize)
+                            .copied()
+                            .unwrap_or(false)
+                    });
+                    if textured {
+                        rgba[3] = 0;
+                    }
+                    rgba
+                }
+            };
+            ColorVertex { rgba, uv }
+        })
+        .collect()
+}
+
 /// A static mesh's vertex and index buffers on the GPU.
 pub struct GpuMesh {
     /// Positions and normals (binding 0).
     pub surface: Buffer,
-    /// Vertex colours (binding 1).
+    /// Vertex colours and texture coordinates (binding 1, [`ColorVertex`]).
     pub colors: Buffer,
     /// Triangle indices.
     pub indices: Buffer,
@@ -33,7 +78,7 @@ impl GpuMesh {
     pub fn upload(ctx: &Arc<Context>, mesh: &Mesh) -> Result<Self> {
         check_index_range(mesh, &ctx.info.limits)?;
         let surface = mesh.surface();
-        let colors: Vec<[u8; 4]> = mesh.vertex_colors().into_iter().map(rgba8).collect();
+        let colors = color_stream(mesh, None);
         Ok(Self {
             surface: Buffer::with_data(
                 ctx,

@@ -41,7 +41,7 @@ use crate::mesh::SurfaceVertex;
 use crate::overlay::Overlay;
 pub use capture::{capture_deformed, capture_with};
 pub use deformable::{BlendKey, DeformableMesh, MeshLayouts};
-pub use gpu_mesh::GpuMesh;
+pub use gpu_mesh::{ColorVertex, GpuMesh, color_stream};
 pub use renderer::Renderer;
 pub use target::{OffscreenTarget, RenderTarget, TargetDesc};
 

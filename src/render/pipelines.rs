@@ -11,6 +11,7 @@ use std::sync::Arc;
 
 use ash::vk;
 
+use super::gpu_mesh::ColorVertex;
 use super::shaders;
 use crate::Result;
 use crate::ffd::basis::Basis;
@@ -461,12 +462,20 @@ fn surface_spirv(
 /// Vertex attributes the surface shader of `blend` reads (two more when skinned).
 #[must_use]
 pub fn attribute_count(blend: VertexBlend) -> u32 {
-    match blend {
+    // Position, normal, colour, the blend's own, and the texture coordinate.
+    1 + match blend {
         VertexBlend::None | VertexBlend::FullStorage | VertexBlend::Exact => 3,
         VertexBlend::Top4 => 5,
         VertexBlend::Top8 => 7,
         VertexBlend::FullAttributes => 3 + 16,
     }
+}
+
+/// The location of the texture coordinate (`UV_LOCATION` in `shaders/surface.vert`): after
+/// every other attribute.
+#[must_use]
+pub fn uv_location(blend: VertexBlend, skinned: bool) -> u32 {
+    attribute_count(blend) - 1 + if skinned { 2 } else { 0 }
 }
 
 /// The first location of the skin attributes (`SKIN_LOCATION` in `shaders/surface.vert`).
@@ -502,12 +511,13 @@ fn vertex_inputs(
     };
     let mut bindings = vec![
         binding(0, std::mem::size_of::<SurfaceVertex>() as u32),
-        binding(1, 4),
+        binding(1, std::mem::size_of::<ColorVertex>() as u32),
     ];
     let mut attributes = vec![
         attribute(0, 0, vk::Format::R32G32B32_SFLOAT, 0),
         attribute(1, 0, vk::Format::R32G32B32_SFLOAT, 12),
         attribute(2, 1, vk::Format::R8G8B8A8_UNORM, 0),
+        attribute(uv_location(blend, skinned), 1, vk::Format::R32G32_SFLOAT, 4),
     ];
     match blend {
         VertexBlend::Top4 | VertexBlend::Top8 => {

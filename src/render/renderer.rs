@@ -53,6 +53,11 @@ impl Layouts {
                     vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
                     vk::ShaderStageFlags::FRAGMENT,
                 ),
+                binding(
+                    2,
+                    vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+                    vk::ShaderStageFlags::FRAGMENT,
+                ),
             ],
         )?;
         let mesh_set_uniform = DescriptorSetLayout::new(
@@ -108,16 +113,49 @@ impl Layouts {
     }
 }
 
-/// Set 0: the frame uniforms and the shade table, with the table's upload staging.
+/// Set 0: the frame uniforms, the shade table and the model's base-colour texture, with their
+/// upload staging.
 pub(super) struct FrameResources {
     pub set: vk::DescriptorSet,
     _pool: DescriptorPool,
     pub uniforms: Buffer,
     pub shade_staging: Buffer,
     pub shade_image: Image,
-    _sampler: Sampler,
+    sampler: Sampler,
     /// The table in `shade_image`, once uploaded.
     pub uploaded_shade: Option<ShadeTable>,
+    pub base_staging: Buffer,
+    pub base_image: Image,
+    base_sampler: Sampler,
+    /// Whether `base_image` holds `base_staging`'s texels yet.
+    pub base_uploaded: bool,
+}
+
+/// The base-colour texture's image and staging buffer holding `rgba` (`width`×`height`).
+fn base_texture(
+    ctx: &Arc<Context>,
+    width: u32,
+    height: u32,
+    rgba: &[u8],
+) -> Result<(Image, Buffer)> {
+    let image = Image::new(
+        ctx,
+        "base-colour texture",
+        ImageDesc::new_2d(
+            width,
+            height,
+            vk::Format::R8G8B8A8_UNORM,
+            vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
+            vk::ImageAspectFlags::COLOR,
+        ),
+    )?;
+    let staging = Buffer::with_data(
+        ctx,
+        "base-colour texture staging",
+        vk::BufferUsageFlags::TRANSFER_SRC,
+        rgba,
+    )?;
+    Ok((image, staging))
 }
 
 impl FrameResources {
@@ -132,7 +170,7 @@ impl FrameResources {
                 },
                 vk::DescriptorPoolSize {
                     ty: vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
-                    descriptor_count: 1,
+                    descriptor_count: 2,
                 },
             ],
         )?;
@@ -163,16 +201,34 @@ impl FrameResources {
             ),
         )?;
         let sampler = Sampler::nearest_clamped(ctx)?;
-        write_frame_descriptors(ctx, set, &uniforms, &shade_image, &sampler);
-        Ok(Self {
+        // No texture: one white texel.
+        let (base_image, base_staging) = base_texture(ctx, 1, 1, &[255; 4])?;
+        let base_sampler = Sampler::linear_repeat(ctx)?;
+        let resources = Self {
             set,
             _pool: pool,
             uniforms,
             shade_staging,
             shade_image,
-            _sampler: sampler,
+            sampler,
             uploaded_shade: None,
-        })
+            base_staging,
+            base_image,
+            base_sampler,
+            base_uploaded: false,
+        };
+        resources.write_descriptors(ctx);
+        Ok(resources)
+    }
+
+    fn write_descriptors(&self, ctx: &Context) {
+        write_frame_descriptors(
+            ctx,
+            self.set,
+            &self.uniforms,
+            (&self.shade_image, &self.sampler),
+            (&self.base_image, &self.base_sampler),
+        );
     }
 }
 
@@ -253,6 +309,31 @@ impl Renderer {
             vertex_invocations: self.statistics.is_some(),
             timestamps: self.timestamps.is_some(),
         })
+    }
+
+    /// Sets the base-colour texture that textured vertices sample (`rgba`, `width`×`height`
+    /// RGBA8 texels), uploaded with the next frame. Waits for the device first: the frame's
+    /// descriptor set changes.
+    pub fn set_base_texture(&mut self, width: u32, height: u32, rgba: &[u8]) -> Result<()> {
+        let limit = self.ctx.info.limits.max_image_dimension_2d;
+        if width == 0 || height == 0 || width > limit || height > limit {
+            return Err(Error::Limit(format!(
+                "a {width}x{height} texture: the device takes 1 to {limit} texels a side (maxImageDimension2D)"
+            )));
+        }
+        if rgba.len() != width as usize * height as usize * 4 {
+            return Err(Error::Invalid(format!(
+                "{} bytes for a {width}x{height} RGBA8 texture",
+                rgba.len()
+            )));
+        }
+        self.ctx.wait_idle()?;
+        let (image, staging) = base_texture(&self.ctx, width, height, rgba)?;
+        self.frame.base_image = image;
+        self.frame.base_staging = staging;
+        self.frame.base_uploaded = false;
+        self.frame.write_descriptors(&self.ctx);
+        Ok(())
     }
 
     /// The target's size and samples.
@@ -445,8 +526,14 @@ impl Renderer {
             } else {
                 Access::Nothing
             };
-            self.record_shade_upload(cmd, from);
+            let (image, staging) = (&self.frame.shade_image, &self.frame.shade_staging);
+            self.record_image_upload(cmd, image, staging, from);
             self.frame.uploaded_shade = Some(style.shade);
+        }
+        if !self.frame.base_uploaded {
+            let (image, staging) = (&self.frame.base_image, &self.frame.base_staging);
+            self.record_image_upload(cmd, image, staging, Access::Nothing);
+            self.frame.base_uploaded = true;
         }
         let prepared = match frame.deform.as_mut() {
             Some(draw) => Some(self.record_deformation(cmd, draw)?),
@@ -543,8 +630,8 @@ fn write_frame_descriptors(
     ctx: &Context,
     set: vk::DescriptorSet,
     uniforms: &Buffer,
-    shade: &Image,
-    sampler: &Sampler,
+    (shade, sampler): (&Image, &Sampler),
+    (base, base_sampler): (&Image, &Sampler),
 ) {
     let buffer_info = [vk::DescriptorBufferInfo {
         buffer: uniforms.raw,
@@ -554,6 +641,11 @@ fn write_frame_descriptors(
     let image_info = [vk::DescriptorImageInfo {
         sampler: sampler.raw,
         image_view: shade.view,
+        image_layout: vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+    }];
+    let base_info = [vk::DescriptorImageInfo {
+        sampler: base_sampler.raw,
+        image_view: base.view,
         image_layout: vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
     }];
     let writes = [
@@ -567,7 +659,13 @@ fn write_frame_descriptors(
             .dst_binding(1)
             .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
             .image_info(&image_info),
+        vk::WriteDescriptorSet::default()
+            .dst_set(set)
+            .dst_binding(2)
+            .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
+            .image_info(&base_info),
     ];
-    // SAFETY: the set is not in use by any pending command buffer (none exist yet).
+    // SAFETY: the set is not in use by any pending command buffer (none exist yet, or the
+    // caller waited for the device to go idle).
     unsafe { ctx.device().update_descriptor_sets(&writes, &[]) };
 }

@@ -30,9 +30,16 @@ struct PassPipelines {
 type OverlayDraw = (vk::Pipeline, vk::Buffer, u32, u32);
 
 impl Renderer {
-    pub(super) fn record_shade_upload(&self, cmd: vk::CommandBuffer, from: Access) {
+    /// Copies `staging` into the whole of `image` (last accessed as `from`) and makes it
+    /// readable by fragment shaders: the shade table's and the base texture's upload.
+    pub(super) fn record_image_upload(
+        &self,
+        cmd: vk::CommandBuffer,
+        image: &gpu::Image,
+        staging: &Buffer,
+        from: Access,
+    ) {
         let device = self.ctx.device();
-        let image = &self.frame.shade_image;
         gpu::sync::record(
             device,
             cmd,
@@ -58,7 +65,7 @@ impl Renderer {
         unsafe {
             device.cmd_copy_buffer_to_image(
                 cmd,
-                self.frame.shade_staging.raw,
+                staging.raw,
                 image.raw,
                 vk::ImageLayout::TRANSFER_DST_OPTIMAL,
                 &region,

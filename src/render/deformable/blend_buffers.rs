@@ -107,7 +107,8 @@ impl DeformableMesh {
             FullPath::Attributes if fits_attributes => true,
             FullPath::Attributes => {
                 return Err(Error::Limit(format!(
-                    "full64 as vertex attributes needs at most 64 CVs (this lattice has {n}) and 19 vertex attributes (the device has {})",
+                    "full64 as vertex attributes needs at most 64 CVs (this lattice has {n}) and {} vertex attributes (the device has {})",
+                    super::super::pipelines::attribute_count(VertexBlend::FullAttributes),
                     limits.max_vertex_input_attributes
                 )));
             }

@@ -304,11 +304,7 @@ impl DeformableMesh {
         } else {
             vk::BufferUsageFlags::UNIFORM_BUFFER
         };
-        let colors: Vec<[u8; 4]> = mesh
-            .vertex_colors()
-            .into_iter()
-            .map(crate::view::rgba8)
-            .collect();
+        let colors = super::gpu_mesh::color_stream(mesh, None);
         let surface = Buffer::with_data(ctx, "rest surface", storage_vertex, rest)?;
         let skin_attributes = match rig {
             Some(rig) => skin_attribute_buffers(ctx, rig, mesh.vertex_count(), cv_count)?,
@@ -414,8 +410,9 @@ impl DeformableMesh {
         Ok(())
     }
 
-    /// Replaces the vertex colours (for heatmap views). The GPU must not be using them.
-    pub fn set_colors(&mut self, colors: &[[u8; 4]]) -> Result<()> {
+    /// Replaces the colour stream (heatmap views, or `mesh`'s own again; see
+    /// [`super::gpu_mesh::color_stream`]). The GPU must not be using it.
+    pub fn set_colors(&mut self, colors: &[super::gpu_mesh::ColorVertex]) -> Result<()> {
         if colors.len() != self.vertex_count as usize {
             return Err(Error::Invalid(format!(
                 "{} colours for {} vertices",
