@@ -83,6 +83,21 @@ impl Deformable {
         self.rest.len()
     }
 
+    /// Replaces the shape being deformed (a morphed one, same vertices): weights are made from
+    /// it again on next use, so every mode deforms the shape it is given.
+    pub fn set_shape(&mut self, rest: Vec<SurfaceVertex>) -> Result<()> {
+        if rest.len() != self.rest.len() {
+            return Err(Error::Invalid(format!(
+                "a shape of {} vertices for a mesh of {}",
+                rest.len(),
+                self.rest.len()
+            )));
+        }
+        self.rest = rest;
+        self.pruned.clear();
+        Ok(())
+    }
+
     /// The rest positions in f64 (what weights are computed from).
     #[must_use]
     pub fn rest_points(&self) -> Vec<DVec3> {

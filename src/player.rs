@@ -83,6 +83,8 @@ pub struct Player {
     palette: Palette,
     /// The skeleton's skinning matrices at the current frame (empty without a skeleton).
     skinning: Vec<DMat4>,
+    /// The morph weights the deformable's shape was made with (empty: the base shape).
+    morph_weights: Vec<f64>,
     furniture: Overlay,
     objects: Vec<MovingObject>,
     /// The undeformed mesh for pass-through renders (built on first use).
@@ -98,9 +100,13 @@ impl Player {
     pub fn new(ctx: &Arc<Context>, mut scene: Scene, overrides: PlayerOverrides) -> Result<Self> {
         if !overrides.keep_vertex_order
             && let Some(remap) = scene.mesh.optimize_vertex_order()
-            && let Some(skin) = scene.skeleton.as_mut().and_then(|s| s.skin.as_mut())
         {
-            skin.vertices = mesh::permute(&skin.vertices, &remap);
+            if let Some(skin) = scene.skeleton.as_mut().and_then(|s| s.skin.as_mut()) {
+                skin.vertices = mesh::permute(&skin.vertices, &remap);
+            }
+            if let Some(morph) = scene.morph.as_mut() {
+                morph.targets.permute(&remap);
+            }
         }
         let [width, height] = overrides.size.unwrap_or(scene.size);
         // Both were checked where they entered: the scene file, the command line.
@@ -162,7 +168,7 @@ impl Player {
             camera: scene.camera(aspect),
             light: scene.light,
         };
-        Ok(Self {
+        let mut player = Self {
             settings,
             style: scene.style,
             furniture: scene.furniture(),
@@ -178,7 +184,43 @@ impl Player {
             renderer,
             view,
             scene,
-        })
+            morph_weights: Vec::new(),
+        };
+        player.pose(0.0)?;
+        Ok(player)
+    }
+
+    /// Poses the model at `t` seconds: the skeleton's skinning matrices and, when the model
+    /// has morph targets, its morphed shape (set only when the weights changed).
+    fn pose(&mut self, t: f64) -> Result<()> {
+        let Some(spec) = &self.scene.skeleton else {
+            return self.morph_to(t);
+        };
+        self.skinning = spec.skeleton.skinning_matrices(t);
+        self.morph_to(t)
+    }
+
+    fn morph_to(&mut self, t: f64) -> Result<()> {
+        let Some(morph) = &self.scene.morph else {
+            return Ok(());
+        };
+        let t = self
+            .scene
+            .skeleton
+            .as_ref()
+            .map_or(t, |s| s.skeleton.animation_time(t));
+        let weights = morph.targets.weights(morph.clip, t);
+        if weights == self.morph_weights {
+            return Ok(());
+        }
+        let mesh = &self.scene.mesh;
+        let points: Vec<glam::DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
+        let normals: Vec<glam::DVec3> = mesh.normals.iter().map(|n| n.as_dvec3()).collect();
+        let (p, n) = morph.targets.apply(&weights, &points, &normals);
+        self.deformable
+            .set_shape(&SurfaceVertex::from_f64(&p, &n))?;
+        self.morph_weights = weights;
+        Ok(())
     }
 
     /// Seconds at frame `k`.
@@ -209,9 +251,7 @@ impl Player {
             self.palette = sim.palette()?;
             played.palette = started.elapsed();
         }
-        if let Some(spec) = &self.scene.skeleton {
-            self.skinning = spec.skeleton.skinning_matrices(k as f64 / fps);
-        }
+        self.pose(k as f64 / fps)?;
         self.frame = Some(k);
         self.time = k as f64 / fps;
         Ok(played)
@@ -232,9 +272,7 @@ impl Player {
             played.palette = started.elapsed();
         }
         self.time = self.time.max(t);
-        if let Some(spec) = &self.scene.skeleton {
-            self.skinning = spec.skeleton.skinning_matrices(self.time);
-        }
+        self.pose(self.time)?;
         Ok(played)
     }
 
@@ -244,10 +282,7 @@ impl Player {
         self.frame = None;
         self.time = 0.0;
         self.palette = self.scene.palette.clone();
-        if let Some(spec) = &self.scene.skeleton {
-            self.skinning = spec.skeleton.skinning_matrices(0.0);
-        }
-        Ok(())
+        self.pose(0.0)
     }
 
     /// Simulated seconds of the current frame.

@@ -12,8 +12,15 @@ use base64::Engine;
 use glam::{DMat4, DQuat, DVec3};
 use serde_json::Value;
 
+/// A sample from `assets/models/gltf/`, or one of the test's own in `tests/data/gltf/`.
 fn sample(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("assets/models/gltf/{name}.gltf"))
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let own = root.join(format!("tests/data/gltf/{name}.gltf"));
+    if own.is_file() {
+        own
+    } else {
+        root.join(format!("assets/models/gltf/{name}.gltf"))
+    }
 }
 
 /// A second, deliberately plain reading of a glTF file: serde_json and base64 only, floats
@@ -152,6 +159,59 @@ impl Reference {
         parent.map_or(local, |p| self.global(p, t) * local)
     }
 
+    /// Each vertex's morph offset Σ wₖ·Δₖ of `primitive` (drawn by `node`) at `t`: the mesh's
+    /// default weights, or animation 0's LINEAR `weights` channel on the node.
+    fn morph_offsets(&self, node: usize, primitive: &Value, t: f64, count: usize) -> Vec<DVec3> {
+        let mut out = vec![DVec3::ZERO; count];
+        let Some(targets) = primitive["targets"].as_array() else {
+            return out;
+        };
+        let mesh =
+            &self.json["meshes"][self.json["nodes"][node]["mesh"].as_u64().unwrap() as usize];
+        let n = targets.len();
+        let mut weights: Vec<f64> = (0..n)
+            .map(|k| mesh["weights"][k].as_f64().unwrap_or(0.0))
+            .collect();
+        if let Some(animation) = self.json["animations"].get(0) {
+            for channel in animation["channels"].as_array().unwrap() {
+                if channel["target"]["node"].as_u64() != Some(node as u64)
+                    || channel["target"]["path"] != "weights"
+                {
+                    continue;
+                }
+                let sampler = &animation["samplers"][channel["sampler"].as_u64().unwrap() as usize];
+                let times: Vec<f64> = self
+                    .accessor(sampler["input"].as_u64().unwrap() as usize)
+                    .into_iter()
+                    .map(|r| r[0])
+                    .collect();
+                let values: Vec<f64> = self
+                    .accessor(sampler["output"].as_u64().unwrap() as usize)
+                    .into_iter()
+                    .map(|r| r[0])
+                    .collect();
+                let k = times.iter().filter(|&&k| k <= t).count();
+                for (j, w) in weights.iter_mut().enumerate() {
+                    *w = if k == 0 {
+                        values[j]
+                    } else if k == times.len() {
+                        values[(k - 1) * n + j]
+                    } else {
+                        let s = (t - times[k - 1]) / (times[k] - times[k - 1]);
+                        values[(k - 1) * n + j] * (1.0 - s) + values[k * n + j] * s
+                    };
+                }
+            }
+        }
+        for (k, target) in targets.iter().enumerate() {
+            let deltas = self.accessor(target["POSITION"].as_u64().unwrap() as usize);
+            for (o, d) in out.iter_mut().zip(&deltas) {
+                *o += DVec3::from_slice(d) * weights[k];
+            }
+        }
+        out
+    }
+
     /// The skinned positions of the (one) skinned mesh at `t`, in scene space: Σ w·G_j·IBM_j·v
     /// with the weights divided by their sum.
     fn skinned(&self, t: f64) -> Vec<DVec3> {
@@ -177,8 +237,14 @@ impl Reference {
             let at = |k: &str| self.accessor(attr[k].as_u64().unwrap() as usize);
             let (positions, joint_rows, weight_rows) =
                 (at("POSITION"), at("JOINTS_0"), at("WEIGHTS_0"));
-            for ((p, j), w) in positions.iter().zip(&joint_rows).zip(&weight_rows) {
-                let v = DVec3::from_slice(p);
+            let offsets = self.morph_offsets(node, primitive, t, positions.len());
+            for (((p, j), w), offset) in positions
+                .iter()
+                .zip(&joint_rows)
+                .zip(&weight_rows)
+                .zip(&offsets)
+            {
+                let v = DVec3::from_slice(p) + *offset;
                 let total: f64 = w.iter().sum();
                 let mut x = DVec3::ZERO;
                 for (joint, weight) in j.iter().zip(w) {
@@ -191,14 +257,21 @@ impl Reference {
     }
 }
 
-/// Crusher's skinning of a loaded sample at `t`: Σ w·S_b·x over its own skin.
+/// Crusher's skinning of a loaded sample at `t`: Σ w·S_b·x over its own skin, after its
+/// morph targets (animation 0's weights).
 fn crusher_skinned(loaded: &crusher::mesh::LoadedMesh, t: f64) -> Vec<DVec3> {
     let model = loaded.gltf.as_ref().unwrap();
     let skeleton = model.skeleton_playing(None).unwrap().unwrap();
     let skinning = skeleton.skinning_matrices(t);
     let skin = model.skin.as_ref().unwrap();
-    model
-        .points
+    let points = match &model.morph {
+        Some(morph) => {
+            let weights = morph.weights(Some(0), skeleton.animation_time(t));
+            morph.apply(&weights, &model.points, &model.points).0
+        }
+        None => model.points.clone(),
+    };
+    points
         .iter()
         .zip(&skin.vertices)
         .map(|(x, inf)| {
@@ -213,7 +286,13 @@ fn crusher_skinned(loaded: &crusher::mesh::LoadedMesh, t: f64) -> Vec<DVec3> {
 
 #[test]
 fn skinning_matches_an_independent_reference_at_several_times() {
-    for name in ["SimpleSkin", "RiggedSimple", "RiggedFigure", "CesiumMan"] {
+    for name in [
+        "SimpleSkin",
+        "RiggedSimple",
+        "RiggedFigure",
+        "CesiumMan",
+        "morph-cylinder",
+    ] {
         let path = sample(name);
         let loaded = crusher::assets::load_model(&path).unwrap();
         let reference = Reference::read(&path);
@@ -471,6 +550,42 @@ fn deform_writes_the_same_file_back_posed_and_squashed() {
         original.mesh.triangle_count()
     );
 
+    // The same round trip through the morph layer: the written file's base shape has the
+    // offsets taken off again, so morph + skin at --time give the OBJ.
+    let morphed = sample("morph-cylinder");
+    let morphed = morphed.to_str().unwrap();
+    crusher(&[
+        "deform",
+        "--model",
+        morphed,
+        "--lattice",
+        lattice,
+        "--time",
+        "0.8",
+        "--out",
+        &out("morph.gltf"),
+    ]);
+    crusher(&[
+        "deform",
+        "--model",
+        morphed,
+        "--lattice",
+        lattice,
+        "--time",
+        "0.8",
+        "--out",
+        &out("morph.obj"),
+    ]);
+    let written = crusher::assets::load_model(Path::new(&out("morph.gltf"))).unwrap();
+    let posed = obj_positions(Path::new(&out("morph.obj")));
+    let diagonal = f64::from(written.mesh.bounds().diagonal());
+    let worst = crusher_skinned(&written, 0.8)
+        .iter()
+        .zip(&posed)
+        .map(|(a, b)| (*a - *b).length() / diagonal)
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-5, "morph round trip: {worst:e}");
+
     // Every file crusher wrote passes the Khronos validator with no errors.
     let validator = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/gltf-validator");
     if !validator.join("node_modules/gltf-validator").is_dir() {
@@ -483,7 +598,12 @@ fn deform_writes_the_same_file_back_posed_and_squashed() {
     }
     let report = std::process::Command::new("node")
         .arg(validator.join("validate.js"))
-        .args([out("posed.gltf"), out("rest.glb"), out("cesium.glb")])
+        .args([
+            out("posed.gltf"),
+            out("rest.glb"),
+            out("cesium.glb"),
+            out("morph.gltf"),
+        ])
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&report.stdout);
@@ -493,7 +613,7 @@ fn deform_writes_the_same_file_back_posed_and_squashed() {
         "validator: {text} {}",
         String::from_utf8_lossy(&report.stderr)
     );
-    assert_eq!(text.matches("\"errors\":0").count(), 3, "{text}");
+    assert_eq!(text.matches("\"errors\":0").count(), 4, "{text}");
 }
 
 #[test]
@@ -617,6 +737,105 @@ fn golden_frames_of_the_samples_in_their_own_scenes() {
                 );
             }
         }
+    }
+    common::finish_clean(ctx);
+}
+
+#[test]
+fn morph_targets_come_first_then_the_skin_then_the_lattice_on_the_gpu_too() {
+    use crusher::ffd::{BlendMode, DeformSettings, FullPath, NormalMode, PruneMode};
+    use crusher::player::{Player, PlayerOverrides};
+    let path = sample("morph-cylinder");
+    let loaded = crusher::assets::load_model(&path).unwrap();
+    let morph = loaded.gltf.as_ref().unwrap().morph.as_ref().unwrap();
+    assert_eq!(morph.default_weights, vec![0.25, 0.0]);
+    let w = morph.weights(Some(0), 0.8);
+    assert!(
+        (w[0] - 1.0).abs() < 1e-6 && (w[1] - 0.3).abs() < 1e-6,
+        "{w:?}"
+    );
+    let diagonal = f64::from(loaded.mesh.bounds().diagonal());
+    let reach = morph.targets[0]
+        .positions
+        .iter()
+        .map(|d| d.length())
+        .fold(0.0, f64::max);
+    assert!(
+        reach > 0.01 * diagonal,
+        "target 0 bulges by {reach} of {diagonal}"
+    );
+
+    let Some(ctx) = common::gpu() else { return };
+    {
+        let dir = common::temp_dir("gltf", "morph");
+        let scene_path = dir.join("morph.toml");
+        let text = format!(
+            "model = {:?}\n[lattice]\ndims = [4, 4, 4]\n[skeleton]\nlattice_bone = \"Bone.001\"\n\
+             [simulation]\nenabled = true\ngravity = [0.0, -4.0, 0.0]\n[animation]\nframes = 40\nfps = 30.0\n",
+            path.display().to_string()
+        );
+        std::fs::write(&scene_path, text).unwrap();
+        let scene = crusher::scene::Scene::load(scene_path.to_str().unwrap()).unwrap();
+        assert!(scene.morph.is_some());
+        let overrides = PlayerOverrides {
+            size: Some([96, 72]),
+            keep_vertex_order: true,
+            ..PlayerOverrides::default()
+        };
+        let mut player = Player::new(&ctx, scene, overrides).unwrap();
+        player.advance(24).unwrap();
+        let base = player.mesh().surface();
+        let top = |k| BlendMode::Top {
+            k,
+            mode: PruneMode::Renormalized,
+        };
+        for (blend, normals, prepass) in [
+            (top(4), NormalMode::Blended, false),
+            (BlendMode::Full64, NormalMode::Blended, true),
+            (BlendMode::Exact, NormalMode::Jacobian, false),
+            (BlendMode::Exact, NormalMode::Jacobian, true),
+            (BlendMode::Cpu, NormalMode::Blended, false),
+        ] {
+            let settings = DeformSettings {
+                blend,
+                normals,
+                prepass,
+                full_path: FullPath::Auto,
+                capture: true,
+            };
+            let context = format!("{blend} {} prepass {prepass}", normals.name());
+            let style = player.style;
+            let gpu = player
+                .render_with(settings, &style, true)
+                .unwrap_or_else(|e| panic!("{context}: {e}"))
+                .captured
+                .unwrap();
+            let cpu = player.cpu_surface(&settings).unwrap();
+            let (moved, _) = common::max_vertex_error(&gpu, &base, diagonal);
+            assert!(moved > 0.05, "{context}: nothing moved ({moved})");
+            let (position, angle) = common::max_vertex_error(&gpu, &cpu, diagonal);
+            assert!(
+                position < 1e-5,
+                "{context}: position error {position:e} of the diagonal"
+            );
+            assert!(angle < 2e-3, "{context}: normal error {angle:e} rad");
+        }
+        // The shape the deformers were given is the file's base plus its offsets at the frame's
+        // weights (the player keeps glTF's vertex order here).
+        let t = 24.0 / 30.0;
+        let weights = morph.weights(Some(0), t);
+        let (expected, _) = morph.apply(
+            &weights,
+            &loaded.gltf.as_ref().unwrap().points,
+            &loaded.gltf.as_ref().unwrap().points,
+        );
+        let shape = player.deformable().source.rest_points();
+        let worst = shape
+            .iter()
+            .zip(&expected)
+            .map(|(a, b)| (*a - *b).length() / diagonal)
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-6, "the morphed shape: {worst:e}");
     }
     common::finish_clean(ctx);
 }

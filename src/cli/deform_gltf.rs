@@ -2,11 +2,11 @@
 //! through the lattice, and write the same file back (`.gltf`, `.glb`) with only positions (and
 //! normals, when asked) changed, or the posed, deformed vertices as OBJ in glTF order.
 //!
-//! Back into the file: a vertex v of a node with matrix M sits at x = M·v at rest; posed by
-//! the skin it is p = B·x with B = Σ wᵦ·Sᵦ its blended skinning matrix at `--time`. The
-//! deformed p′ goes back as v′ = M⁻¹·B⁻¹·p′ (normals by the transposes), so the written file,
-//! played at `--time`, shows exactly the deformed pose, and at other times the deformation
-//! carried by the skin.
+//! Back into the file: a vertex v of a node with matrix M sits at x = M·v at rest, morphed to
+//! x + Σ wₖ·Δₖ; posed by the skin it is p = B·(x + Σ wₖ·Δₖ) with B = Σ wᵦ·Sᵦ its blended
+//! skinning matrix at `--time`. The deformed p′ goes back as v′ = M⁻¹·(B⁻¹·p′ − Σ wₖ·Δₖ)
+//! (normals by the transposes), so the written file, played at `--time`, shows exactly the
+//! deformed pose, and at other times the deformation carried by the skin.
 
 use std::path::Path;
 use std::time::Instant;
@@ -90,10 +90,31 @@ pub(super) fn run(
 ) -> Result<()> {
     let kind = out_kind(&args.out)?;
     let blends = posing(args, model)?;
-    let rest_normals: Vec<DVec3> = loaded.mesh.normals.iter().map(|n| n.as_dvec3()).collect();
+    let file_normals: Vec<DVec3> = loaded.mesh.normals.iter().map(|n| n.as_dvec3()).collect();
+    // Morph targets first (the weights at --time, or the defaults), then the skin.
+    let morph_weights = match &model.morph {
+        Some(morph) => {
+            let clip = match args.time {
+                Some(_) => model.pick_animation(args.animation.as_deref())?,
+                None => None,
+            };
+            let t = match (
+                args.time,
+                model.skeleton_playing(args.animation.as_deref())?,
+            ) {
+                (Some(t), Some(skeleton)) => skeleton.animation_time(t),
+                (t, _) => t.unwrap_or(0.0),
+            };
+            Some(morph.weights(clip, t))
+        }
+        None => None,
+    };
+    let (morphed, rest_normals) = match (&model.morph, &morph_weights) {
+        (Some(morph), Some(w)) => morph.apply(w, &model.points, &file_normals),
+        _ => (model.points.clone(), file_normals),
+    };
     let (points, normals): (Vec<DVec3>, Vec<DVec3>) = match &blends {
-        Some(blends) => model
-            .points
+        Some(blends) => morphed
             .iter()
             .zip(&rest_normals)
             .zip(blends)
@@ -103,7 +124,7 @@ pub(super) fn run(
                 (b.transform_point3(*x), normal)
             })
             .unzip(),
-        None => (model.points.clone(), rest_normals),
+        None => (morphed, rest_normals),
     };
     let source = args.lattice.display().to_string();
     let (lattice, palette) = LatticeFile::load(&args.lattice)?.resolve(&source, &points)?;
@@ -150,13 +171,23 @@ pub(super) fn run(
                         Some(b) => b[v].inverse(),
                         None => DMat4::IDENTITY,
                     };
-                    let back = unplace * unpose;
-                    if !back.is_finite() {
+                    if !unpose.is_finite() {
                         return Err(Error::Invalid(format!(
                             "vertex {v}'s skinning at --time cannot be undone (a singular blend of its bones); nothing was written"
                         )));
                     }
-                    file_positions.push(back.transform_point3(positions[v]));
+                    let back = unplace * unpose;
+                    // The file adds its morph offsets again when it plays: take them off.
+                    let offset = match (&model.morph, &morph_weights) {
+                        (Some(morph), Some(w)) => morph
+                            .targets
+                            .iter()
+                            .map(|t| t.positions[v] * w.get(t.slot).copied().unwrap_or(0.0))
+                            .sum(),
+                        _ => DVec3::ZERO,
+                    };
+                    let unposed = unpose.transform_point3(positions[v]) - offset;
+                    file_positions.push(unplace.transform_point3(unposed));
                     let linear = DMat3::from_mat4(back);
                     file_normals.push(
                         (linear.inverse().transpose() * new_normals[v]).normalize_or(DVec3::Z),

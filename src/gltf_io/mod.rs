@@ -12,6 +12,7 @@
 pub mod accessor;
 pub mod export;
 pub mod model;
+mod morph;
 mod rig;
 mod texture;
 pub mod write;

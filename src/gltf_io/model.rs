@@ -19,7 +19,8 @@ use glam::{DMat4, DQuat, DVec3, Vec3};
 use gltf::mesh::{Mode, Semantic};
 
 use super::accessor::{Elements, read};
-use super::{GltfFile, rig, texture};
+use super::{GltfFile, morph, rig, texture};
+use crate::mesh::morph::MorphTargets;
 use crate::mesh::{Material, Mesh, MeshTexture, smooth_normals};
 use crate::skeleton::{Channel, Skeleton, SkinWeights, Trs};
 use crate::{Error, Result};
@@ -64,6 +65,8 @@ pub struct GltfModel {
     pub skin: Option<SkinWeights>,
     /// Every animation: its name (or `animations[i]`) and channels, in file order.
     pub clips: Vec<(String, Vec<Channel>)>,
+    /// The morph targets (applied before the skin), if any primitive has some.
+    pub morph: Option<MorphTargets>,
     /// Warnings raised while loading (each also logged).
     pub warnings: Vec<String>,
 }
@@ -128,6 +131,10 @@ impl GltfModel {
             *p = placement.transform_point3(*p);
         }
         self.mesh.positions = self.points.iter().map(|p| p.as_vec3()).collect();
+        if let Some(morph) = &mut self.morph {
+            // A uniform scale (and a translation, which offsets do not see).
+            morph.scale(placement.x_axis.length());
+        }
         for primitive in &mut self.primitives {
             primitive.node_matrix = placement * primitive.node_matrix;
         }
@@ -317,6 +324,7 @@ pub fn load(file: &GltfFile) -> Result<GltfModel> {
     let mut texture: Option<(usize, texture::Decoded)> = None;
     let mut textured: Vec<bool> = Vec::new();
     let mut texcoords: Vec<[f32; 2]> = Vec::new();
+    let mut morphs = morph::Collector::default();
     let mut primitives = Vec::new();
     // Per vertex: (bone, weight) pairs as the file gives them, in bone indices.
     let mut influences: Vec<Vec<(usize, f64)>> = Vec::new();
@@ -508,6 +516,7 @@ pub fn load(file: &GltfFile) -> Result<GltfModel> {
                 }
             }
             influences.extend(vertex_bones);
+            morphs.primitive(file, node, w.global, &primitive, &field, (first, count))?;
             primitives.push(PrimitiveInstance {
                 node: w.node,
                 mesh: mesh.index(),
@@ -541,6 +550,7 @@ pub fn load(file: &GltfFile) -> Result<GltfModel> {
         materials,
     )?;
     mesh.texture = texture;
+    let morph = morphs.finish(file, positions.len())?;
     let animated = file.document.animations().next().is_some();
     let (skeleton, clips) = if skin_index.is_some() || animated {
         let skeleton = rig::skeleton_of(file, &walked, skin_index)?;
@@ -568,6 +578,7 @@ pub fn load(file: &GltfFile) -> Result<GltfModel> {
         skeleton,
         skin,
         clips,
+        morph,
         warnings,
     })
 }

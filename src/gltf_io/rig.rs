@@ -151,7 +151,6 @@ pub(super) fn clips_of(
     let mut clips = Vec::new();
     for a in file.document.animations() {
         let mut checked = skeleton.clone();
-        let mut morph_channels = 0;
         for channel in a.channels() {
             let field = format!("animations[{}].channels[{}]", a.index(), channel.index());
             let node = channel.target().node().index();
@@ -167,10 +166,8 @@ pub(super) fn clips_of(
                 Property::Translation => ChannelTarget::Translation,
                 Property::Rotation => ChannelTarget::Rotation,
                 Property::Scale => ChannelTarget::Scale,
-                Property::MorphTargetWeights => {
-                    morph_channels += 1;
-                    continue;
-                }
+                // Morph weights are the morph layer's (`super::morph`).
+                Property::MorphTargetWeights => continue,
             };
             let sampler = channel.sampler();
             let sampler_field = format!("animations[{}].samplers[{}]", a.index(), sampler.index());
@@ -225,13 +222,6 @@ pub(super) fn clips_of(
                     Error::Field { reason, .. } => file.error(&sampler_field, reason),
                     other => other,
                 })?;
-        }
-        if morph_channels > 0 {
-            warnings.push(format!(
-                "{}: {morph_channels} morph-weight channel(s) of animations[{}] are not played (crusher does not apply morph targets yet)",
-                file.path.display(),
-                a.index()
-            ));
         }
         clips.push((names[a.index()].clone(), checked.channels));
     }

@@ -100,6 +100,17 @@ impl DescriptorPool {
     }
 
     /// Allocates one set of `layout`.
+    /// Frees every set allocated from the pool. No pending command buffer may use them.
+    pub fn reset(&self) -> Result<()> {
+        // SAFETY: the caller guarantees no set of this pool is in use by the GPU.
+        unsafe {
+            self.ctx
+                .device
+                .reset_descriptor_pool(self.raw, vk::DescriptorPoolResetFlags::empty())
+        }
+        .map_err(Error::vk("vkResetDescriptorPool"))
+    }
+
     pub fn allocate(&self, layout: &DescriptorSetLayout) -> Result<vk::DescriptorSet> {
         let layouts = [layout.raw];
         let info = vk::DescriptorSetAllocateInfo::default()

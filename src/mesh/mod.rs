@@ -8,6 +8,7 @@
 //! (tobj 4.0.5 panics on `Ka 1 0`), and tobj itself runs under `catch_unwind` as a backstop.
 
 pub mod generate;
+pub mod morph;
 pub mod normals;
 pub mod obj;
 pub mod obj_text;

@@ -139,6 +139,18 @@ pub struct Scene {
     pub fps: f64,
     /// The skeleton whose bone the lattice rides, if any.
     pub skeleton: Option<SkeletonSpec>,
+    /// The model's morph targets (applied before the skin and the lattice) and the animation
+    /// that weighs them, if it has any.
+    pub morph: Option<SceneMorph>,
+}
+
+/// A scene model's morph targets and the animation (index in the file) that drives them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneMorph {
+    /// The targets, in the scene mesh's vertex order.
+    pub targets: crate::mesh::morph::MorphTargets,
+    /// The animation whose `weights` channels play (`None`: the default weights).
+    pub clip: Option<usize>,
 }
 
 /// A scene's skeleton and how its lattice rides it.
@@ -271,6 +283,23 @@ impl Scene {
             (Some(section), _) => Some(sections::skeleton_of(section).map_err(&named)?),
             (None, _) => None,
         };
+        let morph = match loaded.gltf.as_deref() {
+            Some(model) => match &model.morph {
+                Some(targets) => {
+                    let choice = file
+                        .skeleton
+                        .as_ref()
+                        .and_then(|s| s.animation.as_ref())
+                        .map(file::AnimationChoice::as_text);
+                    Some(SceneMorph {
+                        targets: targets.clone(),
+                        clip: model.pick_animation(choice.as_deref()).map_err(&named)?,
+                    })
+                }
+                None => None,
+            },
+            None => None,
+        };
         let (lattice, palette) = sections::lattice_of(&file, source, &points, skeleton.as_ref())?;
         let simulation = if file.simulation.enabled {
             let duration = a_duration(&file);
@@ -305,6 +334,7 @@ impl Scene {
             frames,
             fps,
             skeleton,
+            morph,
         })
     }
 

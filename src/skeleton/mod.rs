@@ -170,6 +170,13 @@ impl Skeleton {
 
     /// Adds a sampled channel (checked).
     pub fn add_channel(&mut self, channel: Channel, field: &str) -> Result<()> {
+        if channel.target == ChannelTarget::MorphWeight {
+            return Err(Error::field(
+                "animation",
+                field,
+                "morph weights are not a bone's",
+            ));
+        }
         if channel.bone >= self.bones.len() {
             return Err(Error::field("animation", field, "targets no bone"));
         }
@@ -322,6 +329,7 @@ impl Skeleton {
                         *value = glam::DVec4::from(rotation * DQuat::from_vec4(*value));
                     }
                     ChannelTarget::Scale => *value = (value.truncate() * scale).extend(0.0),
+                    ChannelTarget::MorphWeight => {}
                 }
             }
         }

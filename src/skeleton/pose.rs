@@ -48,6 +48,9 @@ pub enum ChannelTarget {
     Rotation,
     /// Its scale.
     Scale,
+    /// A morph target's weight (the value's x; `bone` is then the weight's slot, see
+    /// `crate::mesh::morph`). Never part of a skeleton's channels.
+    MorphWeight,
 }
 
 /// How a channel interpolates between its keys (glTF's `sampler.interpolation`).
@@ -169,6 +172,7 @@ impl Channel {
             ChannelTarget::Translation => trs.translation = v.truncate(),
             ChannelTarget::Rotation => trs.rotation = DQuat::from_vec4(v),
             ChannelTarget::Scale => trs.scale = v.truncate(),
+            ChannelTarget::MorphWeight => {}
         }
     }
 }

@@ -410,6 +410,17 @@ impl DeformableMesh {
         Ok(())
     }
 
+    /// Replaces the shape being deformed (a morphed one: same vertices, new rest positions and
+    /// normals). Every blend's weights are rebuilt from it on next use, so each mode deforms
+    /// the new shape as it would have from the start. The GPU must not be using the mesh.
+    pub fn set_shape(&mut self, rest: &[SurfaceVertex]) -> Result<()> {
+        self.source.set_shape(rest.to_vec())?;
+        self.surface.write(0, bytemuck::cast_slice(rest))?;
+        self.blends.clear();
+        self.normals_set = None;
+        self.pool.reset()
+    }
+
     /// Replaces the colour stream (heatmap views, or `mesh`'s own again; see
     /// [`super::gpu_mesh::color_stream`]). The GPU must not be using it.
     pub fn set_colors(&mut self, colors: &[super::gpu_mesh::ColorVertex]) -> Result<()> {
