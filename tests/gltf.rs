@@ -839,3 +839,90 @@ fn morph_targets_come_first_then_the_skin_then_the_lattice_on_the_gpu_too() {
     }
     common::finish_clean(ctx);
 }
+
+#[test]
+fn bin_files_glb_strips_and_fans_load_like_the_embedded_file() {
+    let dir = common::temp_dir("gltf", "forms");
+    let embedded = crusher::assets::load_model(&sample("SimpleSkin")).unwrap();
+    // The same file with its buffers as .bin files beside it (one with a %-escaped name).
+    let mut doc: Value =
+        serde_json::from_slice(&std::fs::read(sample("SimpleSkin")).unwrap()).unwrap();
+    for (i, buffer) in doc["buffers"]
+        .as_array_mut()
+        .unwrap()
+        .iter_mut()
+        .enumerate()
+    {
+        let uri = buffer["uri"].as_str().unwrap().to_owned();
+        let data = base64::engine::general_purpose::STANDARD
+            .decode(uri.split_once(";base64,").unwrap().1)
+            .unwrap();
+        let name = format!("buffer {i}.bin");
+        std::fs::write(dir.join(&name), data).unwrap();
+        buffer["uri"] = Value::from(name.replace(' ', "%20"));
+    }
+    let external = dir.join("external.gltf");
+    std::fs::write(&external, doc.to_string()).unwrap();
+    let loaded = crusher::assets::load_model(&external).unwrap();
+    assert_eq!(loaded.mesh.positions, embedded.mesh.positions);
+    assert_eq!(loaded.mesh.indices, embedded.mesh.indices);
+
+    // A GLB crusher wrote loads back with the same triangles.
+    let out = dir.join("rest.glb");
+    crusher(&[
+        "deform",
+        "--model",
+        sample("SimpleSkin").to_str().unwrap(),
+        "--lattice",
+        "lander",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let glb = crusher::assets::load_model(&out).unwrap();
+    assert_eq!(glb.mesh.indices, embedded.mesh.indices);
+    assert_eq!(glb.mesh.vertex_count(), embedded.mesh.vertex_count());
+
+    // A strip and a fan over the same five points, without indices: three triangles each,
+    // wound as glTF says (strip: every other one flipped; fan: around the first vertex).
+    let points: Vec<f32> = [
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [1.0, 1.0, 0.0],
+        [0.0, 2.0, 0.0],
+    ]
+    .iter()
+    .flatten()
+    .copied()
+    .collect();
+    let bytes: Vec<u8> = points.iter().flat_map(|f| f.to_le_bytes()).collect();
+    let strips = serde_json::json!({
+        "asset": { "version": "2.0" },
+        "scene": 0,
+        "scenes": [{ "nodes": [0, 1] }],
+        "nodes": [{ "mesh": 0 }, { "mesh": 1, "translation": [5.0, 0.0, 0.0] }],
+        "meshes": [
+            { "primitives": [{ "attributes": { "POSITION": 0 }, "mode": 5 }] },
+            { "primitives": [{ "attributes": { "POSITION": 0 }, "mode": 6 }] }
+        ],
+        "accessors": [{ "bufferView": 0, "componentType": 5126, "count": 5, "type": "VEC3",
+                        "min": [0.0, 0.0, 0.0], "max": [1.0, 2.0, 0.0] }],
+        "bufferViews": [{ "buffer": 0, "byteLength": bytes.len() }],
+        "buffers": [{ "byteLength": bytes.len(), "uri": format!(
+            "data:application/octet-stream;base64,{}",
+            base64::engine::general_purpose::STANDARD.encode(&bytes)) }]
+    });
+    let strips_path = dir.join("strips.gltf");
+    std::fs::write(&strips_path, strips.to_string()).unwrap();
+    let loaded = crusher::assets::load_model(&strips_path).unwrap();
+    assert_eq!(
+        loaded.mesh.indices,
+        vec![0, 1, 2, 2, 1, 3, 2, 3, 4, 5, 6, 7, 5, 7, 8, 5, 8, 9],
+        "strip then fan (the second node's vertices from 5)"
+    );
+    assert_eq!(
+        loaded.mesh.positions[5],
+        glam::Vec3::new(5.0, 0.0, 0.0),
+        "node transforms apply"
+    );
+}

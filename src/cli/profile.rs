@@ -226,6 +226,13 @@ fn with_vertices(
             "--vertices {vertices}: crusher profiles at most {MAX_VERTICES} vertices"
         )));
     }
+    let file_skinned = scene.skeleton.as_ref().is_some_and(|s| s.skin.is_some());
+    if file_skinned || scene.morph.is_some() {
+        return Err(Error::Invalid(format!(
+            "--vertices remakes the model; {}'s own skin weights and morph targets are per vertex of its file and cannot follow",
+            scene.name
+        )));
+    }
     let before = scene.mesh.vertex_count();
     scene.mesh = match shape {
         super::generate::Shape::Subdivide => generate::subdivide_to(&scene.mesh, vertices),
