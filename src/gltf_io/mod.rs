@@ -67,9 +67,13 @@ impl GltfFile {
     pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Self> {
         let name = path.display().to_string();
         let binary = bytes.starts_with(b"glTF");
+        // Indices the gltf crate's validation (1.4.1) itself or its readers would follow
+        // unchecked are checked on the unvalidated document first.
+        let unchecked =
+            gltf::Gltf::from_slice_without_validation(bytes).map_err(|e| parse_error(&name, e))?;
+        check_unvalidated_indices(&name, unchecked.document.as_json())?;
         let parsed = gltf::Gltf::from_slice(bytes).map_err(|e| parse_error(&name, e))?;
         let gltf::Gltf { document, blob } = parsed;
-        check_channel_targets(&name, &document)?;
         let json = if binary {
             gltf::binary::Glb::from_slice(bytes)
                 .map_err(|e| parse_error(&name, e))?
@@ -125,10 +129,28 @@ impl GltfFile {
     }
 }
 
-/// Refuses an animation channel whose target node does not exist: the gltf crate's validation
-/// (1.4.1) does not check it, and its reader would panic.
-fn check_channel_targets(name: &str, document: &gltf::Document) -> Result<()> {
-    let root = document.as_json();
+/// Refuses the indices the gltf crate (1.4.1) follows without a check: a primitive's POSITION
+/// accessor (its validation reads it) and an animation channel's target node (its validation
+/// skips it, and its reader would panic).
+fn check_unvalidated_indices(name: &str, root: &gltf::json::Root) -> Result<()> {
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, primitive) in mesh.primitives.iter().enumerate() {
+            let position = gltf::json::validation::Checked::Valid(gltf::Semantic::Positions);
+            if let Some(index) = primitive.attributes.get(&position)
+                && index.value() >= root.accessors.len()
+            {
+                return Err(Error::field(
+                    name,
+                    format!("meshes[{m}].primitives[{p}].attributes.POSITION"),
+                    format!(
+                        "accessor {} does not exist (the file has {})",
+                        index.value(),
+                        root.accessors.len()
+                    ),
+                ));
+            }
+        }
+    }
     for (a, animation) in root.animations.iter().enumerate() {
         for (c, channel) in animation.channels.iter().enumerate() {
             let node = channel.target.node.value();
