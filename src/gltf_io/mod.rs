@@ -67,6 +67,9 @@ impl GltfFile {
     pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Self> {
         let name = path.display().to_string();
         let binary = bytes.starts_with(b"glTF");
+        if binary {
+            check_glb_header(&name, bytes)?;
+        }
         // Indices the gltf crate's validation (1.4.1) itself or its readers would follow
         // unchecked are checked on the unvalidated document first.
         let unchecked =
@@ -126,6 +129,32 @@ impl GltfFile {
             .and_then(|n| n.name().map(str::to_owned))
             .filter(|n| !n.is_empty())
             .unwrap_or_else(|| format!("node{index}"))
+    }
+}
+
+/// Refuses a GLB whose header is cut short or gives a total length shorter than the header:
+/// the gltf crate (1.4.1) subtracts the header's size from that length unchecked.
+fn check_glb_header(name: &str, bytes: &[u8]) -> Result<()> {
+    let length = bytes
+        .get(8..12)
+        .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize);
+    match length {
+        Some(length) if length >= 12 => Ok(()),
+        Some(length) => Err(Error::Parse {
+            path: name.into(),
+            line: 0,
+            reason: format!(
+                "not a valid GLB file: its header gives a length of {length} bytes, less than the header's 12"
+            ),
+        }),
+        None => Err(Error::Parse {
+            path: name.into(),
+            line: 0,
+            reason: format!(
+                "not a valid GLB file: {} bytes, less than the 12-byte header",
+                bytes.len()
+            ),
+        }),
     }
 }
 
