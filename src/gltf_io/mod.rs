@@ -158,9 +158,9 @@ fn check_glb_header(name: &str, bytes: &[u8]) -> Result<()> {
     }
 }
 
-/// Refuses the indices the gltf crate (1.4.1) follows without a check: a primitive's POSITION
-/// accessor (its validation reads it) and an animation channel's target node (its validation
-/// skips it, and its reader would panic).
+/// Refuses what the gltf crate (1.4.1) follows without a check: a primitive's POSITION
+/// accessor (its validation reads it), and an animation channel's target node and path (its
+/// validation skips channels, and its reader would panic).
 fn check_unvalidated_indices(name: &str, root: &gltf::json::Root) -> Result<()> {
     for (m, mesh) in root.meshes.iter().enumerate() {
         for (p, primitive) in mesh.primitives.iter().enumerate() {
@@ -191,6 +191,16 @@ fn check_unvalidated_indices(name: &str, root: &gltf::json::Root) -> Result<()> 
                         "node {node} does not exist (the file has {})",
                         root.nodes.len()
                     ),
+                ));
+            }
+            if !matches!(
+                channel.target.path,
+                gltf::json::validation::Checked::Valid(_)
+            ) {
+                return Err(Error::field(
+                    name,
+                    format!("animations[{a}].channels[{c}].target.path"),
+                    "must be translation, rotation, scale or weights",
                 ));
             }
         }
