@@ -32,14 +32,18 @@ uint invocation_vertex() {
 #include "deform.glsl"
 
 #ifdef SKINNED
-// Per vertex: four u8 palette indices packed in one word, and four float weights.
+// Per vertex: eight u8 palette indices packed in two words, and eight float weights.
 layout(set = 1, binding = 6, std430) readonly buffer SkinBones { uint packed[]; } skin_bones;
 layout(set = 1, binding = 7, std430) readonly buffer SkinWeights { vec4 w[]; } skin_weights;
 
+uvec4 unpack_bones(uint word) {
+    return uvec4(word & 0xffu, (word >> 8) & 0xffu, (word >> 16) & 0xffu, word >> 24);
+}
+
 Deformed skin(uint vertex, vec3 x, vec3 n, Deformed lattice_part) {
-    uint word = skin_bones.packed[vertex];
-    uvec4 bones = uvec4(word & 0xffu, (word >> 8) & 0xffu, (word >> 16) & 0xffu, word >> 24);
-    return skin_step(x, n, lattice_part, bones, skin_weights.w[vertex]);
+    return skin_step(x, n, lattice_part,
+                     unpack_bones(skin_bones.packed[2u * vertex]), skin_weights.w[2u * vertex],
+                     unpack_bones(skin_bones.packed[2u * vertex + 1u]), skin_weights.w[2u * vertex + 1u]);
 }
 #else
 #define skin(vertex, x, n, lattice_part) (lattice_part)

@@ -342,14 +342,15 @@ Deformed blend_full(vec3 x, vec3 n) {
 // by its bone through the composed CV matrices, scaled by the lattice bone's share 1 − Σ, plus
 // the other bones' linear-blend skinning (palette entries CV_COUNT + bone, see
 // src/skeleton/layer.rs). Pruned modes need none: their weights already include the bones.
-Deformed skin_step(vec3 x, vec3 n, Deformed lattice_part, uvec4 bones, vec4 bone_weights) {
-    float share = 1.0 - (bone_weights.x + bone_weights.y + bone_weights.z + bone_weights.w);
+Deformed skin_step(vec3 x, vec3 n, Deformed lattice_part, uvec4 bones0, vec4 weights0,
+                   uvec4 bones1, vec4 weights1) {
+    float share = 1.0 - dot(weights0, vec4(1.0)) - dot(weights1, vec4(1.0));
     vec3 p = x + share * (lattice_part.position - x);
     mat3 m = share * lattice_part.linear;
-    for (int s = 0; s < 4; ++s) {
-        float w = bone_weights[s];
+    for (int s = 0; s < 8; ++s) {
+        float w = s < 4 ? weights0[s] : weights1[s - 4];
         if (w > 0.0) {
-            mat4 bone = palette.cv[bones[s]];
+            mat4 bone = palette.cv[s < 4 ? bones0[s] : bones1[s - 4]];
             p += w * ((bone * vec4(x, 1.0)).xyz - x);
             m += w * mat3(bone);
         }

@@ -51,18 +51,20 @@ layout(set = 1, binding = 4, std430) readonly buffer FullWeights { float w[]; } 
 #include "deform.glsl"
 
 #ifdef SKINNED
-// The bones other than the lattice's (palette indices CV_COUNT + bone) and their skin weights;
-// the lattice bone's share is the rest, 1 − Σ. After the 16 full-weight attributes when those
+// The bones other than the lattice's (palette indices CV_COUNT + bone) and their skin weights,
+// up to eight in two sets of four; the lattice bone's share is the rest, 1 − Σ. After the 16 full-weight attributes when those
 // are present, else straight after the colour.
 #ifdef BLEND_FULL_ATTR
 const int SKIN_LOCATION = 19;
 #else
 const int SKIN_LOCATION = 3;
 #endif
-layout(location = SKIN_LOCATION) in uvec4 in_bone_indices;
-layout(location = SKIN_LOCATION + 1) in vec4 in_bone_weights;
+layout(location = SKIN_LOCATION) in uvec4 in_bone_indices0;
+layout(location = SKIN_LOCATION + 1) in vec4 in_bone_weights0;
+layout(location = SKIN_LOCATION + 2) in uvec4 in_bone_indices1;
+layout(location = SKIN_LOCATION + 3) in vec4 in_bone_weights1;
 
-#define skin(x, n, lattice_part) skin_step(x, n, lattice_part, in_bone_indices, in_bone_weights)
+#define skin(x, n, lattice_part) skin_step(x, n, lattice_part, in_bone_indices0, in_bone_weights0, in_bone_indices1, in_bone_weights1)
 #else
 #define skin(x, n, lattice_part) (lattice_part)
 #endif
@@ -73,11 +75,11 @@ const int UV_LOCATION = 5;
 #elif defined(BLEND_TOP8)
 const int UV_LOCATION = 7;
 #elif defined(BLEND_FULL_ATTR) && defined(SKINNED)
-const int UV_LOCATION = 21;
+const int UV_LOCATION = 23;
 #elif defined(BLEND_FULL_ATTR)
 const int UV_LOCATION = 19;
 #elif defined(SKINNED)
-const int UV_LOCATION = 5;
+const int UV_LOCATION = 7;
 #else
 const int UV_LOCATION = 3;
 #endif

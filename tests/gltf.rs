@@ -235,8 +235,16 @@ impl Reference {
         for primitive in mesh["primitives"].as_array().unwrap() {
             let attr = &primitive["attributes"];
             let at = |k: &str| self.accessor(attr[k].as_u64().unwrap() as usize);
-            let (positions, joint_rows, weight_rows) =
+            let (positions, mut joint_rows, mut weight_rows) =
                 (at("POSITION"), at("JOINTS_0"), at("WEIGHTS_0"));
+            if attr.get("JOINTS_1").is_some() {
+                for (row, more) in joint_rows.iter_mut().zip(at("JOINTS_1")) {
+                    row.extend(more);
+                }
+                for (row, more) in weight_rows.iter_mut().zip(at("WEIGHTS_1")) {
+                    row.extend(more);
+                }
+            }
             let offsets = self.morph_offsets(node, primitive, t, positions.len());
             for (((p, j), w), offset) in positions
                 .iter()
@@ -292,6 +300,7 @@ fn skinning_matches_an_independent_reference_at_several_times() {
         "RiggedFigure",
         "CesiumMan",
         "morph-cylinder",
+        "figure-6-influences",
     ] {
         let path = sample(name);
         let loaded = crusher::assets::load_model(&path).unwrap();
@@ -348,60 +357,74 @@ fn gpu_matches_the_layered_cpu_reference_on_a_gltf_rig() {
     use crusher::player::{Player, PlayerOverrides};
     let Some(ctx) = common::gpu() else { return };
     {
-        let scene = crusher::scene::Scene::load("cesium-walk").unwrap();
-        assert!(
-            scene.skeleton.as_ref().unwrap().skin.is_some(),
-            "the file's own skin"
+        // Six joints a vertex: more than a top-4 palette row holds, all eight skin slots.
+        let dir = common::temp_dir("gltf", "influences");
+        let figure = dir.join("figure.toml");
+        let text = format!(
+            "model = {:?}\n[lattice]\ndims = [4, 4, 4]\n[skeleton]\njoints = 8\n\
+             [simulation]\nenabled = true\ngravity = [0.0, -3.0, 0.0]\n[animation]\nframes = 40\nfps = 30.0\n",
+            sample("figure-6-influences").display().to_string()
         );
-        let diagonal = scene.lattice.diagonal();
-        let overrides = PlayerOverrides {
-            size: Some([96, 72]),
-            ..PlayerOverrides::default()
-        };
-        let mut player = Player::new(&ctx, scene, overrides).unwrap();
-        // Mid-stride, the head squashed by its muscles.
-        player.advance(13).unwrap();
-        let rest = player.deformable().source.rest.clone();
-        let top = |k| BlendMode::Top {
-            k,
-            mode: PruneMode::Renormalized,
-        };
-        let cases = [
-            (top(4), NormalMode::Blended, false),
-            (top(8), NormalMode::Rest, true),
-            (BlendMode::Joints, NormalMode::Blended, false),
-            (BlendMode::Full64, NormalMode::Blended, false),
-            (BlendMode::Exact, NormalMode::Jacobian, false),
-            (BlendMode::Exact, NormalMode::Jacobian, true),
-            (BlendMode::Cpu, NormalMode::Jacobian, false),
-        ];
-        for (blend, normals, prepass) in cases {
-            let settings = DeformSettings {
-                blend,
-                normals,
-                prepass,
-                full_path: FullPath::Auto,
-                capture: true,
+        std::fs::write(&figure, text).unwrap();
+        let figure = figure.to_str().unwrap().to_owned();
+        // Mid-stride, the head squashed by its muscles; mid-swing, the lattice on the joint that
+        // owns most vertices sagging.
+        for (spec, frame) in [("cesium-walk", 13), (figure.as_str(), 20)] {
+            let scene = crusher::scene::Scene::load(spec).unwrap();
+            assert!(
+                scene.skeleton.as_ref().unwrap().skin.is_some(),
+                "the file's own skin"
+            );
+            let diagonal = scene.lattice.diagonal();
+            let overrides = PlayerOverrides {
+                size: Some([96, 72]),
+                ..PlayerOverrides::default()
             };
-            let context = format!("{blend} {} prepass {prepass}", normals.name());
-            let style = player.style;
-            let gpu = player
-                .render_with(settings, &style, true)
-                .unwrap_or_else(|e| panic!("{context}: {e}"))
-                .captured
-                .unwrap();
-            let cpu = player.cpu_surface(&settings).unwrap();
-            let (moved, _) = common::max_vertex_error(&gpu, &rest, diagonal);
-            assert!(
-                moved > 0.1,
-                "{context}: the walk did not move him ({moved})"
-            );
-            let (position, angle) = common::max_vertex_error(&gpu, &cpu, diagonal);
-            assert!(
-                position < 1e-5,
-                "{context}: position error {position:e} of the diagonal"
-            );
-            assert!(angle < 2e-3, "{context}: normal error {angle:e} rad");
+            let mut player = Player::new(&ctx, scene, overrides).unwrap();
+            player.advance(frame).unwrap();
+            let rest = player.deformable().source.rest.clone();
+            let top = |k| BlendMode::Top {
+                k,
+                mode: PruneMode::Renormalized,
+            };
+            let cases = [
+                (top(4), NormalMode::Blended, false),
+                (top(8), NormalMode::Rest, true),
+                (BlendMode::Joints, NormalMode::Blended, false),
+                (BlendMode::Full64, NormalMode::Blended, false),
+                (BlendMode::Full64, NormalMode::Blended, true),
+                (BlendMode::Exact, NormalMode::Jacobian, false),
+                (BlendMode::Exact, NormalMode::Jacobian, true),
+                (BlendMode::Cpu, NormalMode::Jacobian, false),
+            ];
+            for (blend, normals, prepass) in cases {
+                let settings = DeformSettings {
+                    blend,
+                    normals,
+                    prepass,
+                    full_path: FullPath::Auto,
+                    capture: true,
+                };
+                let context = format!("{spec} {blend} {} prepass {prepass}", normals.name());
+                let style = player.style;
+                let gpu = player
+                    .render_with(settings, &style, true)
+                    .unwrap_or_else(|e| panic!("{context}: {e}"))
+                    .captured
+                    .unwrap();
+                let cpu = player.cpu_surface(&settings).unwrap();
+                let (moved, _) = common::max_vertex_error(&gpu, &rest, diagonal);
+                assert!(
+                    moved > 0.1,
+                    "{context}: the animation did not move it ({moved})"
+                );
+                let (position, angle) = common::max_vertex_error(&gpu, &cpu, diagonal);
+                assert!(
+                    position < 1e-5,
+                    "{context}: position error {position:e} of the diagonal"
+                );
+                assert!(angle < 2e-3, "{context}: normal error {angle:e} rad");
+            }
         }
     }
     common::finish_clean(ctx);

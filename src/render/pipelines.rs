@@ -475,8 +475,11 @@ pub fn attribute_count(blend: VertexBlend) -> u32 {
 /// every other attribute.
 #[must_use]
 pub fn uv_location(blend: VertexBlend, skinned: bool) -> u32 {
-    attribute_count(blend) - 1 + if skinned { 2 } else { 0 }
+    attribute_count(blend) - 1 + if skinned { SKIN_ATTRIBUTES } else { 0 }
 }
+
+/// The skin step's attributes: two sets of four bone indices and four weights.
+pub const SKIN_ATTRIBUTES: u32 = 4;
 
 /// The first location of the skin attributes (`SKIN_LOCATION` in `shaders/surface.vert`).
 #[must_use]
@@ -551,18 +554,26 @@ fn vertex_inputs(
     }
     if skinned {
         // The next two bindings (after the blend's own): the other bones' palette indices
-        // (u8) and weights (f32), bound in that order after the blend's attribute buffers.
+        // (8 × u8) and weights (8 × f32), bound in that order after the blend's attribute
+        // buffers; each is read as two four-wide attributes.
         let location = skin_location(blend);
         let first = bindings.len() as u32;
-        bindings.push(binding(first, 4));
-        bindings.push(binding(first + 1, 16));
-        attributes.push(attribute(location, first, vk::Format::R8G8B8A8_UINT, 0));
-        attributes.push(attribute(
-            location + 1,
-            first + 1,
-            vk::Format::R32G32B32A32_SFLOAT,
-            0,
-        ));
+        bindings.push(binding(first, 8));
+        bindings.push(binding(first + 1, 32));
+        for set in 0..2 {
+            attributes.push(attribute(
+                location + 2 * set,
+                first,
+                vk::Format::R8G8B8A8_UINT,
+                4 * set,
+            ));
+            attributes.push(attribute(
+                location + 2 * set + 1,
+                first + 1,
+                vk::Format::R32G32B32A32_SFLOAT,
+                16 * set,
+            ));
+        }
     }
     (bindings, attributes)
 }

@@ -34,7 +34,7 @@
 use glam::{DMat3, DMat4, DVec3};
 use rayon::prelude::*;
 
-use super::{Skeleton, SkinWeights};
+use super::{MAX_INFLUENCES, Skeleton, SkinWeights};
 use crate::ffd::deform::{cofactor_times, ffd_at, unit_or};
 use crate::ffd::palette::Affine;
 use crate::ffd::prune::{PruneMode, select};
@@ -120,10 +120,14 @@ impl LayeredRig {
     /// The other bones (palette index offset by `block`) and weights of a vertex: what the
     /// shaders' skin attributes hold. The lattice bone's slot is zeroed.
     #[must_use]
-    pub fn other_bones(&self, vertex: usize, block: usize) -> ([u32; 4], [f32; 4]) {
+    pub fn other_bones(
+        &self,
+        vertex: usize,
+        block: usize,
+    ) -> ([u32; MAX_INFLUENCES], [f32; MAX_INFLUENCES]) {
         let influences = &self.skin.vertices[vertex];
-        let mut indices = [block as u32; 4];
-        let mut weights = [0.0f32; 4];
+        let mut indices = [block as u32; MAX_INFLUENCES];
+        let mut weights = [0.0f32; MAX_INFLUENCES];
         for (slot, (&b, &w)) in influences.bones.iter().zip(&influences.weights).enumerate() {
             if b as usize != self.lattice_bone && w > 0.0 {
                 indices[slot] = block as u32 + b as u32;
@@ -211,7 +215,20 @@ impl LayeredRig {
                         }
                     }
                     let share = self.lattice_share(v);
-                    // At most MAX_INFLUENCES − 1 other bones, so the lattice keeps a slot.
+                    // More other bones than the slots leave (the lattice keeps one when it
+                    // has a share): the largest stay, scaled to the skin's share of them.
+                    let room = if share > 0.0 { k - 1 } else { k };
+                    if indices.len() > room {
+                        let mut order: Vec<usize> = (0..indices.len()).collect();
+                        order.sort_by(|&a, &b| kept[b].total_cmp(&kept[a]).then(a.cmp(&b)));
+                        order.truncate(room);
+                        order.sort_unstable();
+                        let total: f64 = kept.iter().sum();
+                        let left: f64 = order.iter().map(|&i| kept[i]).sum();
+                        let scale = if left > 0.0 { total / left } else { 1.0 };
+                        indices = order.iter().map(|&i| indices[i]).collect();
+                        kept = order.iter().map(|&i| kept[i] * scale).collect();
+                    }
                     let slots = k.saturating_sub(indices.len()).max(1);
                     if share > 0.0 {
                         let part = match target {

@@ -23,8 +23,9 @@ pub use pose::{Channel, ChannelTarget, Interpolation, Trs};
 
 use crate::{Error, Result};
 
-/// The most bones one vertex follows (DX7-class hardware blended four).
-pub const MAX_INFLUENCES: usize = 4;
+/// The most bones one vertex follows: glTF's `JOINTS_0` and `JOINTS_1`. (DX7-class hardware
+/// blended four; the pruned modes fit the bones and the lattice into their K slots.)
+pub const MAX_INFLUENCES: usize = 8;
 
 /// One bone: a segment from its head joint to its tail at rest.
 #[derive(Debug, Clone, PartialEq)]
@@ -393,7 +394,7 @@ fn sample(keys: &[BoneKey], t: f64) -> DQuat {
 /// zero.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Influences {
-    /// Up to four bones per vertex.
+    /// Up to [`MAX_INFLUENCES`] bones per vertex.
     pub bones: [u16; MAX_INFLUENCES],
     /// Their weights (summing to one).
     pub weights: [f64; MAX_INFLUENCES],

@@ -99,17 +99,20 @@ impl DeformableMesh {
         let n = self.source.lattice.cv_count();
         let points = self.source.rest_points();
         let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
-        let fits_attributes = n <= 64
-            && limits.max_vertex_input_attributes
-                >= super::super::pipelines::attribute_count(VertexBlend::FullAttributes);
+        let attributes = super::super::pipelines::attribute_count(VertexBlend::FullAttributes)
+            + if self.source.rig.is_some() {
+                super::super::pipelines::SKIN_ATTRIBUTES
+            } else {
+                0
+            };
+        let fits_attributes = n <= 64 && limits.max_vertex_input_attributes >= attributes;
         let use_attributes = match path {
             FullPath::Auto => fits_attributes,
             FullPath::Attributes if fits_attributes => true,
             FullPath::Attributes => {
                 return Err(Error::Limit(format!(
                     "full64 as vertex attributes needs at most 64 CVs (this lattice has {n}) and {} vertex attributes (the device has {})",
-                    super::super::pipelines::attribute_count(VertexBlend::FullAttributes),
-                    limits.max_vertex_input_attributes
+                    attributes, limits.max_vertex_input_attributes
                 )));
             }
             FullPath::Storage => false,

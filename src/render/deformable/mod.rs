@@ -26,6 +26,7 @@ use crate::deformable::Deformable;
 use crate::ffd::{BlendMode, FullPath, Lattice, Palette};
 use crate::gpu::{self, Buffer, BufferDesc, Context, DescriptorPool, DescriptorSetLayout};
 use crate::mesh::{Mesh, SurfaceVertex};
+use crate::skeleton::MAX_INFLUENCES;
 use crate::skeleton::layer::LayeredRig;
 use crate::{Error, Result};
 
@@ -161,7 +162,8 @@ fn skin_attribute_buffers(
     vertex_count: usize,
     cv_count: usize,
 ) -> Result<Vec<Buffer>> {
-    let (indices, weights): (Vec<[u8; 4]>, Vec<[f32; 4]>) = (0..vertex_count)
+    let (indices, weights): (Vec<[u8; MAX_INFLUENCES]>, Vec<[f32; MAX_INFLUENCES]>) = (0
+        ..vertex_count)
         .map(|v| {
             let (i, w) = rig.other_bones(v, cv_count);
             (i.map(|i| i as u8), w)
@@ -245,7 +247,7 @@ pub struct DeformableMesh {
     pub palette_storage: bool,
     /// Drawn with both sides visible: the mesh is not closed (see [`Mesh::is_closed`]).
     pub two_sided: bool,
-    /// Skin attributes: the other bones' palette indices (u8 × 4) and weights (f32 × 4).
+    /// Skin attributes: the other bones' palette indices (u8 × 8) and weights (f32 × 8).
     pub skin_attributes: Vec<Buffer>,
     blends: HashMap<BlendKey, BlendData>,
     normals_set: Option<(vk::DescriptorSet, Vec<Buffer>)>,
