@@ -735,15 +735,8 @@ fn golden_frames_of_the_samples_in_their_own_scenes() {
     {
         for (name, picks) in [("RiggedFigure", [0, 15, 30]), ("RiggedSimple", [0, 20, 45])] {
             let path = sample(name);
-            let duration = crusher::assets::load_model(&path)
-                .unwrap()
-                .gltf
-                .unwrap()
-                .skeleton_playing(None)
-                .unwrap()
-                .unwrap()
-                .duration();
-            let scene = crusher::scene::Scene::for_model(&path, duration).unwrap();
+            let loaded = crusher::assets::load_model(&path).unwrap();
+            let scene = crusher::scene::Scene::for_model(&path, loaded).unwrap();
             let overrides = PlayerOverrides {
                 size: Some([160, 120]),
                 ..PlayerOverrides::default()

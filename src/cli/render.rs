@@ -89,13 +89,10 @@ pub fn run(session: &Session, args: &RenderArgs) -> Result<()> {
         .clone()
         .unwrap_or_else(|| PathBuf::from(assets::TAXI_NAME));
     let loaded = assets::load_model(&model)?;
-    let animated = loaded
-        .gltf
-        .as_ref()
-        .and_then(|g| g.skeleton_playing(None).ok().flatten());
-    match (&animated, args.lattice.is_some()) {
-        (Some(skeleton), false) => {
-            let scene = Scene::for_model(&model, skeleton.duration())?;
+    let animated = loaded.gltf.as_ref().is_some_and(|g| g.skeleton.is_some());
+    match (animated, args.lattice.is_some()) {
+        (true, false) => {
+            let scene = Scene::for_model(&model, loaded)?;
             return render_player(session, args, scene, started);
         }
         _ if args.frame > 0 => {

@@ -236,11 +236,16 @@ impl Scene {
         Self::from_text_with_model(&path.display().to_string(), path.parent(), &text, model)
     }
 
-    /// The model's own scene: an animated glTF model (`render --model Figure.gltf --frame 30`)
-    /// plays its first animation, looping, with a 4×4×4 lattice at rest on the joint that owns
-    /// most vertices, no simulation, and a camera fitted to it; 30 frames a second, as many as
-    /// one pass of the animation takes.
-    pub fn for_model(model: &Path, duration: f64) -> Result<Self> {
+    /// The own scene of `model`, already `loaded`: an animated glTF model (`render --model
+    /// Figure.gltf --frame 30`) plays its first animation, looping, with a 4×4×4 lattice at rest
+    /// on the joint that owns most vertices, no simulation, and a camera fitted to it; 30 frames
+    /// a second, as many as one pass of the animation takes.
+    pub fn for_model(model: &Path, loaded: crate::mesh::LoadedMesh) -> Result<Self> {
+        let duration = loaded
+            .gltf
+            .as_ref()
+            .and_then(|g| g.skeleton_playing(None).ok().flatten())
+            .map_or(0.0, |s| s.duration());
         let frames = ((duration * 30.0).ceil() as usize).clamp(1, 100_000);
         let name = model.file_name().map_or_else(
             || model.display().to_string(),
@@ -252,7 +257,8 @@ impl Scene {
             quoted(&name),
             quoted(&model.display().to_string())
         );
-        Self::from_text(&format!("model {}", model.display()), None, &text)
+        let source = format!("model {}", model.display());
+        Self::from_file(&source, None, SceneFile::parse(&source, &text)?, loaded)
     }
 
     /// Resolves scene `text` named `source`; relative paths are taken from `directory`.
@@ -269,12 +275,22 @@ impl Scene {
         model: Option<&Path>,
     ) -> Result<Self> {
         let file = SceneFile::parse(source, text)?;
-        let named = sections::named(source);
         let mut loaded = assets::load_model_from(Path::new(&file.model), directory)
             .map_err(|e| Error::field(source, "model", e.to_string()))?;
         if let Some(replacement) = model {
             loaded = replace_model(&loaded, replacement)?;
         }
+        Self::from_file(source, directory, file, loaded)
+    }
+
+    /// Resolves the parsed scene `file` with its model `loaded`.
+    fn from_file(
+        source: &str,
+        directory: Option<&Path>,
+        file: SceneFile,
+        loaded: crate::mesh::LoadedMesh,
+    ) -> Result<Self> {
+        let named = sections::named(source);
         let points = loaded.lattice_points();
         let skeleton = match (&file.skeleton, loaded.gltf.as_deref()) {
             (section, Some(model)) if model.skeleton.is_some() => {
