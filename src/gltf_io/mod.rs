@@ -3,7 +3,7 @@
 //! Owns: [`GltfFile`] (the validated document and its resolved buffers), accessor reading
 //! ([`accessor`]), the model it holds as crusher's domain objects ([`model`]: the default
 //! scene's triangles, materials, skeleton, skin and animations) and writing deformed copies
-//! back ([`write`]). The document's JSON and validation come from the `gltf` crate; buffers and
+//! back ([`mod@write`]). The document's JSON and validation come from the `gltf` crate; buffers and
 //! accessors are read here, so every byte range is checked and every error names the file and
 //! the glTF path (`meshes[0].primitives[1].attributes.POSITION`). Invariants: a buffer's URI
 //! may only name a file in the glTF file's folder or below it; every buffer holds at least its
@@ -37,7 +37,7 @@ pub struct GltfFile {
     pub buffers: Vec<Vec<u8>>,
     /// Whether the file was binary (GLB).
     pub binary: bool,
-    /// The document's JSON text as the file holds it (what [`write`] edits, so that nothing
+    /// The document's JSON text as the file holds it (what [`mod@write`] edits, so that nothing
     /// crusher does not touch is lost).
     pub json: Vec<u8>,
 }
