@@ -693,6 +693,27 @@ fn animate_export_plays_the_captured_frames_back() {
                 }
             }
         }
+        // The texture and its coordinates come along.
+        assert_eq!(file.json["images"][0]["mimeType"], "image/png");
+        assert_eq!(
+            file.json["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]["index"],
+            0
+        );
+        let uv = file.accessor(primitive["attributes"]["TEXCOORD_0"].as_u64().unwrap() as usize);
+        assert_eq!(uv.len(), base.len());
+        // crusher's own morph layer plays the export back: frame k at its time.
+        let played = crusher::assets::load_model(&path).unwrap();
+        let model = played.gltf.as_ref().unwrap();
+        let morph = model.morph.as_ref().unwrap();
+        assert!(played.mesh.texture.is_some());
+        for (k, frame) in frames.iter().enumerate() {
+            let weights = morph.weights(Some(0), k as f64 / 7.5);
+            let (p, _) = morph.apply(&weights, &model.points, &model.points);
+            for (a, v) in p.iter().zip(frame) {
+                let v = glam::Vec3::from(v.position).as_dvec3();
+                assert!((*a - v).length() < 1e-5, "played frame {k}: {a} vs {v}");
+            }
+        }
         let sampler = &file.json["animations"][0]["samplers"][0];
         assert_eq!(sampler["interpolation"], "STEP");
         let times = file.accessor(sampler["input"].as_u64().unwrap() as usize);

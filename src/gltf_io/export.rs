@@ -6,7 +6,8 @@
 //! model one object (in Blender, one mesh with a shape key per frame), its triangles and
 //! materials stored once; per-frame meshes shown by animated scales would store the triangles
 //! once per frame and make as many objects. The model's materials become glTF materials with the
-//! toon colours as `baseColorFactor` (one primitive per material, sharing the vertex data).
+//! toon colours as `baseColorFactor` (one primitive per material, sharing the vertex data), and a
+//! textured model keeps its texture (as PNG) and texture coordinates.
 //! Invariants: every accessor that needs `min`/`max` has them; frames are the model's vertices
 //! in its vertex order, scene space; nothing is written unless the whole file is ready.
 
@@ -58,6 +59,23 @@ impl Builder {
             "max": max,
         }));
         self.accessors.len() - 1
+    }
+
+    /// Appends `texture` as a PNG; returns its buffer view.
+    fn png(&mut self, texture: &crate::mesh::MeshTexture) -> Result<usize> {
+        let image = image::RgbaImage::from_raw(texture.width, texture.height, texture.rgba.clone())
+            .ok_or_else(|| Error::Invalid("a texture's texels do not fill its size".into()))?;
+        let mut png = std::io::Cursor::new(Vec::new());
+        image
+            .write_to(&mut png, image::ImageFormat::Png)
+            .map_err(|e| Error::Invalid(format!("cannot encode the texture as PNG: {e}")))?;
+        pad_to(&mut self.data, 16);
+        let offset = self.data.len();
+        self.data.extend_from_slice(png.get_ref());
+        self.views.push(json!({
+            "buffer": 0, "byteOffset": offset, "byteLength": png.get_ref().len()
+        }));
+        Ok(self.views.len() - 1)
     }
 
     fn indices(&mut self, indices: &[u32]) -> usize {
@@ -132,6 +150,18 @@ pub fn write_animation(
             json!({ "POSITION": p, "NORMAL": n })
         })
         .collect();
+    // The base-colour texture, re-encoded as PNG, and every vertex's coordinate in it.
+    let texcoord = match &mesh.texture {
+        Some(texture) => {
+            let uv: Vec<f32> = texture.texcoords.iter().flatten().copied().collect();
+            Some(b.floats(&uv, 2, "VEC2", Some(34962)))
+        }
+        None => None,
+    };
+    let image_view = match &mesh.texture {
+        Some(texture) => Some(b.png(texture)?),
+        None => None,
+    };
     let mut primitives = Vec::new();
     for (m, _) in mesh.materials.iter().enumerate() {
         let indices: Vec<u32> = mesh
@@ -150,6 +180,9 @@ pub fn write_animation(
             "indices": accessor,
             "material": m,
         });
+        if let Some(uv) = texcoord {
+            primitive["attributes"]["TEXCOORD_0"] = json!(uv);
+        }
         if !targets.is_empty() {
             primitive["targets"] = json!(targets);
         }
@@ -158,8 +191,9 @@ pub fn write_animation(
     let materials: Vec<Value> = mesh
         .materials
         .iter()
-        .map(|m| {
-            json!({
+        .enumerate()
+        .map(|(i, m)| {
+            let mut material = json!({
                 "name": m.name,
                 "pbrMetallicRoughness": {
                     "baseColorFactor": [m.color[0], m.color[1], m.color[2], 1.0],
@@ -167,7 +201,15 @@ pub fn write_animation(
                     "roughnessFactor": 1.0,
                 },
                 "doubleSided": true,
-            })
+            });
+            let textured = mesh
+                .texture
+                .as_ref()
+                .is_some_and(|t| t.textured.get(i).copied().unwrap_or(false));
+            if textured {
+                material["pbrMetallicRoughness"]["baseColorTexture"] = json!({ "index": 0 });
+            }
+            material
         })
         .collect();
     let mut mesh_json = json!({ "name": name, "primitives": primitives });
@@ -181,7 +223,19 @@ pub fn write_animation(
     if !targets.is_empty() {
         let count = targets.len();
         mesh_json["weights"] = json!(vec![0.0; count]);
-        let times: Vec<f32> = (0..frames.len()).map(|k| (k as f64 / fps) as f32).collect();
+        // Each key at or just before its frame's time in f32, so that a player sampling at the
+        // frame's time in f64 is already on it.
+        let times: Vec<f32> = (0..frames.len())
+            .map(|k| {
+                let t = k as f64 / fps;
+                let t32 = t as f32;
+                if f64::from(t32) > t {
+                    t32.next_down()
+                } else {
+                    t32
+                }
+            })
+            .collect();
         let mut weights = vec![0.0f32; frames.len() * count];
         for k in 1..frames.len() {
             weights[k * count + (k - 1)] = 1.0;
@@ -193,6 +247,12 @@ pub fn write_animation(
             "samplers": [{ "input": input, "output": output, "interpolation": "STEP" }],
             "channels": [{ "sampler": 0, "target": { "node": 0, "path": "weights" } }],
         }]);
+    }
+    if let Some(view) = image_view {
+        doc["images"] = json!([{ "bufferView": view, "mimeType": "image/png" }]);
+        doc["samplers"] =
+            json!([{ "magFilter": 9729, "minFilter": 9729, "wrapS": 10497, "wrapT": 10497 }]);
+        doc["textures"] = json!([{ "source": 0, "sampler": 0 }]);
     }
     doc["meshes"] = json!([mesh_json]);
     doc["bufferViews"] = json!(b.views);
