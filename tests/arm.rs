@@ -113,21 +113,14 @@ fn gpu_matches_the_layered_cpu_reference_in_every_mode() {
                     };
                     let context =
                         format!("{blend} {full_path:?} {} prepass {prepass}", normals.name());
-                    let style = player.style;
-                    let gpu = player
-                        .render_with(settings, &style, true)
-                        .unwrap_or_else(|e| panic!("{context}: {e}"))
-                        .captured
-                        .unwrap();
-                    let cpu = player.cpu_surface(&settings).unwrap();
-                    let (moved, _) = common::max_vertex_error(&gpu, &rest, diagonal);
-                    assert!(moved > 0.1, "{context}: the arm did not move ({moved})");
-                    let (position, angle) = common::max_vertex_error(&gpu, &cpu, diagonal);
-                    assert!(
-                        position < 1e-5,
-                        "{context}: position error {position:e} of the diagonal"
+                    common::assert_gpu_equals_cpu(
+                        &mut player,
+                        settings,
+                        &rest,
+                        diagonal,
+                        0.1,
+                        &context,
                     );
-                    assert!(angle < 2e-3, "{context}: normal error {angle:e} rad");
                 }
             }
         }

@@ -406,24 +406,14 @@ fn gpu_matches_the_layered_cpu_reference_on_a_gltf_rig() {
                     capture: true,
                 };
                 let context = format!("{spec} {blend} {} prepass {prepass}", normals.name());
-                let style = player.style;
-                let gpu = player
-                    .render_with(settings, &style, true)
-                    .unwrap_or_else(|e| panic!("{context}: {e}"))
-                    .captured
-                    .unwrap();
-                let cpu = player.cpu_surface(&settings).unwrap();
-                let (moved, _) = common::max_vertex_error(&gpu, &rest, diagonal);
-                assert!(
-                    moved > 0.1,
-                    "{context}: the animation did not move it ({moved})"
+                common::assert_gpu_equals_cpu(
+                    &mut player,
+                    settings,
+                    &rest,
+                    diagonal,
+                    0.1,
+                    &context,
                 );
-                let (position, angle) = common::max_vertex_error(&gpu, &cpu, diagonal);
-                assert!(
-                    position < 1e-5,
-                    "{context}: position error {position:e} of the diagonal"
-                );
-                assert!(angle < 2e-3, "{context}: normal error {angle:e} rad");
             }
         }
     }
@@ -841,21 +831,7 @@ fn morph_targets_come_first_then_the_skin_then_the_lattice_on_the_gpu_too() {
                 capture: true,
             };
             let context = format!("{blend} {} prepass {prepass}", normals.name());
-            let style = player.style;
-            let gpu = player
-                .render_with(settings, &style, true)
-                .unwrap_or_else(|e| panic!("{context}: {e}"))
-                .captured
-                .unwrap();
-            let cpu = player.cpu_surface(&settings).unwrap();
-            let (moved, _) = common::max_vertex_error(&gpu, &base, diagonal);
-            assert!(moved > 0.05, "{context}: nothing moved ({moved})");
-            let (position, angle) = common::max_vertex_error(&gpu, &cpu, diagonal);
-            assert!(
-                position < 1e-5,
-                "{context}: position error {position:e} of the diagonal"
-            );
-            assert!(angle < 2e-3, "{context}: normal error {angle:e} rad");
+            common::assert_gpu_equals_cpu(&mut player, settings, &base, diagonal, 0.05, &context);
         }
         // The shape the deformers were given is the file's base plus its offsets at the frame's
         // weights (the player keeps glTF's vertex order here).

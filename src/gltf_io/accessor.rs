@@ -75,7 +75,10 @@ fn component(bytes: &[u8], data_type: DataType, normalized: bool) -> f64 {
 }
 
 /// The bytes of buffer view `view`, checked against its buffer.
-fn view_bytes<'f>(file: &'f GltfFile, view: &gltf::buffer::View<'_>) -> Result<&'f [u8]> {
+pub(super) fn view_bytes<'f>(
+    file: &'f GltfFile,
+    view: &gltf::buffer::View<'_>,
+) -> Result<&'f [u8]> {
     let buffer = &file.buffers[view.buffer().index()];
     let (start, length) = (view.offset(), view.length());
     start

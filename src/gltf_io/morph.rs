@@ -167,11 +167,7 @@ impl Collector {
                 );
                 let times = read(file, sampler.input().index(), &format!("{field}.input"))?;
                 let values = read(file, sampler.output().index(), &format!("{field}.output"))?;
-                let interpolation = match sampler.interpolation() {
-                    gltf::animation::Interpolation::Step => Interpolation::Step,
-                    gltf::animation::Interpolation::Linear => Interpolation::Linear,
-                    gltf::animation::Interpolation::CubicSpline => Interpolation::CubicSpline,
-                };
+                let interpolation = super::rig::interpolation_of(&sampler);
                 let per_key = if interpolation == Interpolation::CubicSpline {
                     3
                 } else {

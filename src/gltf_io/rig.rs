@@ -181,11 +181,7 @@ pub(super) fn clips_of(
                 sampler.output().index(),
                 &format!("{sampler_field}.output"),
             )?;
-            let interpolation = match sampler.interpolation() {
-                gltf::animation::Interpolation::Step => Interpolation::Step,
-                gltf::animation::Interpolation::Linear => Interpolation::Linear,
-                gltf::animation::Interpolation::CubicSpline => Interpolation::CubicSpline,
-            };
+            let interpolation = interpolation_of(&sampler);
             let expected_width = if target == ChannelTarget::Rotation {
                 4
             } else {
@@ -284,4 +280,13 @@ pub(super) fn skin_weights(
         ));
     }
     Ok(SkinWeights { vertices })
+}
+
+/// A glTF sampler's interpolation as crusher's.
+pub(super) fn interpolation_of(sampler: &gltf::animation::Sampler<'_>) -> Interpolation {
+    match sampler.interpolation() {
+        gltf::animation::Interpolation::Step => Interpolation::Step,
+        gltf::animation::Interpolation::Linear => Interpolation::Linear,
+        gltf::animation::Interpolation::CubicSpline => Interpolation::CubicSpline,
+    }
 }

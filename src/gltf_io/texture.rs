@@ -22,18 +22,7 @@ pub fn decode(file: &GltfFile, material: &gltf::Material<'_>) -> Result<Option<(
     let field = format!("images[{}]", image.index());
     let bytes = match image.source() {
         gltf::image::Source::View { view, .. } => {
-            let buffer = &file.buffers[view.buffer().index()];
-            let (start, length) = (view.offset(), view.length());
-            start
-                .checked_add(length)
-                .and_then(|end| buffer.get(start..end))
-                .ok_or_else(|| {
-                    file.error(
-                        &format!("bufferViews[{}]", view.index()),
-                        "runs past its buffer",
-                    )
-                })?
-                .to_vec()
+            super::accessor::view_bytes(file, &view)?.to_vec()
         }
         gltf::image::Source::Uri { uri, .. } => {
             let folder = file

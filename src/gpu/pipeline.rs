@@ -391,34 +391,30 @@ pub struct Sampler {
 impl Sampler {
     /// Nearest filtering, clamped to edge: the shade-table lookup.
     pub fn nearest_clamped(ctx: &Arc<Context>) -> Result<Self> {
-        let info = vk::SamplerCreateInfo::default()
-            .mag_filter(vk::Filter::NEAREST)
-            .min_filter(vk::Filter::NEAREST)
-            .mipmap_mode(vk::SamplerMipmapMode::NEAREST)
-            .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-            .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-            .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-            .max_lod(0.0);
-        // SAFETY: a valid create info on a live device.
-        let raw = unsafe { ctx.device.create_sampler(&info, None) }
-            .map_err(Error::vk("vkCreateSampler"))?;
-        Ok(Self {
-            raw,
-            ctx: ctx.clone(),
-        })
+        Self::new(
+            ctx,
+            vk::Filter::NEAREST,
+            vk::SamplerAddressMode::CLAMP_TO_EDGE,
+        )
     }
-}
 
-impl Sampler {
     /// Linear filtering, repeating in u and v (glTF's default sampler), one mip level.
     pub fn linear_repeat(ctx: &Arc<Context>) -> Result<Self> {
+        Self::new(ctx, vk::Filter::LINEAR, vk::SamplerAddressMode::REPEAT)
+    }
+
+    fn new(
+        ctx: &Arc<Context>,
+        filter: vk::Filter,
+        address: vk::SamplerAddressMode,
+    ) -> Result<Self> {
         let info = vk::SamplerCreateInfo::default()
-            .mag_filter(vk::Filter::LINEAR)
-            .min_filter(vk::Filter::LINEAR)
+            .mag_filter(filter)
+            .min_filter(filter)
             .mipmap_mode(vk::SamplerMipmapMode::NEAREST)
-            .address_mode_u(vk::SamplerAddressMode::REPEAT)
-            .address_mode_v(vk::SamplerAddressMode::REPEAT)
-            .address_mode_w(vk::SamplerAddressMode::REPEAT)
+            .address_mode_u(address)
+            .address_mode_v(address)
+            .address_mode_w(address)
             .max_lod(0.0);
         // SAFETY: a valid create info on a live device.
         let raw = unsafe { ctx.device.create_sampler(&info, None) }

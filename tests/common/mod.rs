@@ -229,6 +229,39 @@ pub fn max_vertex_error(
     (position, angle)
 }
 
+/// Draws `player`'s current frame on the GPU with `settings` (capture on) and checks the drawn
+/// surface against the CPU's for the same settings: positions within 1e-5 of `diagonal`,
+/// normals within 2e-3 rad, and the surface moved more than `min_moved` of `diagonal` from
+/// `rest` (so the check cannot pass on a frame where nothing happens). `context` names the case.
+pub fn assert_gpu_equals_cpu(
+    player: &mut crusher::player::Player,
+    settings: crusher::ffd::DeformSettings,
+    rest: &[crusher::mesh::SurfaceVertex],
+    diagonal: f64,
+    min_moved: f64,
+    context: &str,
+) {
+    let settings = crusher::ffd::DeformSettings {
+        capture: true,
+        ..settings
+    };
+    let style = player.style;
+    let gpu = player
+        .render_with(settings, &style, true)
+        .unwrap_or_else(|e| panic!("{context}: {e}"))
+        .captured
+        .unwrap();
+    let cpu = player.cpu_surface(&settings).unwrap();
+    let (moved, _) = max_vertex_error(&gpu, rest, diagonal);
+    assert!(moved > min_moved, "{context}: nothing moved ({moved})");
+    let (position, angle) = max_vertex_error(&gpu, &cpu, diagonal);
+    assert!(
+        position < 1e-5,
+        "{context}: position error {position:e} of the diagonal"
+    );
+    assert!(angle < 2e-3, "{context}: normal error {angle:e} rad");
+}
+
 /// Runs `crusher ARGS...` in this process on `session`.
 pub fn run_cli(session: &crusher::cli::Session, args: &[&str]) -> crusher::Result<()> {
     use clap::Parser as _;
