@@ -296,6 +296,16 @@ impl Scene {
             (section, Some(model)) if model.skeleton.is_some() => {
                 sections::gltf_skeleton_of(section.as_ref(), model).map_err(&named)?
             }
+            (Some(section), _) if section.bones.is_empty() => {
+                return Err(Error::field(
+                    source,
+                    "skeleton.bone",
+                    format!(
+                        "none: this scene's skeleton is its model's own, and `{}` is not a rigged or animated glTF model",
+                        loaded.mesh.name
+                    ),
+                ));
+            }
             (Some(section), _) => Some(sections::skeleton_of(section).map_err(&named)?),
             (None, _) => None,
         };
