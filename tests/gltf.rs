@@ -895,8 +895,9 @@ fn bin_files_glb_strips_and_fans_load_like_the_embedded_file() {
     assert_eq!(glb.mesh.indices, embedded.mesh.indices);
     assert_eq!(glb.mesh.vertex_count(), embedded.mesh.vertex_count());
 
-    // A strip and a fan over the same five points, without indices: three triangles each,
-    // wound as glTF says (strip: every other one flipped; fan: around the first vertex).
+    // A strip and a fan over the same five points, indexed by u8 and by u32 (the samples use
+    // u16): three triangles each, wound as glTF says (strip: every other one flipped; fan:
+    // around the first vertex).
     let points: Vec<f32> = [
         [0.0, 0.0, 0.0],
         [1.0, 0.0, 0.0],
@@ -908,19 +909,29 @@ fn bin_files_glb_strips_and_fans_load_like_the_embedded_file() {
     .flatten()
     .copied()
     .collect();
-    let bytes: Vec<u8> = points.iter().flat_map(|f| f.to_le_bytes()).collect();
+    let mut bytes: Vec<u8> = points.iter().flat_map(|f| f.to_le_bytes()).collect();
+    bytes.extend([0u8, 1, 2, 3, 4, 0, 0, 0]);
+    bytes.extend((0u32..5).flat_map(u32::to_le_bytes));
     let strips = serde_json::json!({
         "asset": { "version": "2.0" },
         "scene": 0,
         "scenes": [{ "nodes": [0, 1] }],
         "nodes": [{ "mesh": 0 }, { "mesh": 1, "translation": [5.0, 0.0, 0.0] }],
         "meshes": [
-            { "primitives": [{ "attributes": { "POSITION": 0 }, "mode": 5 }] },
-            { "primitives": [{ "attributes": { "POSITION": 0 }, "mode": 6 }] }
+            { "primitives": [{ "attributes": { "POSITION": 0 }, "indices": 1, "mode": 5 }] },
+            { "primitives": [{ "attributes": { "POSITION": 0 }, "indices": 2, "mode": 6 }] }
         ],
-        "accessors": [{ "bufferView": 0, "componentType": 5126, "count": 5, "type": "VEC3",
-                        "min": [0.0, 0.0, 0.0], "max": [1.0, 2.0, 0.0] }],
-        "bufferViews": [{ "buffer": 0, "byteLength": bytes.len() }],
+        "accessors": [
+            { "bufferView": 0, "componentType": 5126, "count": 5, "type": "VEC3",
+              "min": [0.0, 0.0, 0.0], "max": [1.0, 2.0, 0.0] },
+            { "bufferView": 1, "componentType": 5121, "count": 5, "type": "SCALAR" },
+            { "bufferView": 2, "componentType": 5125, "count": 5, "type": "SCALAR" }
+        ],
+        "bufferViews": [
+            { "buffer": 0, "byteLength": 60 },
+            { "buffer": 0, "byteOffset": 60, "byteLength": 5 },
+            { "buffer": 0, "byteOffset": 68, "byteLength": 20 }
+        ],
         "buffers": [{ "byteLength": bytes.len(), "uri": format!(
             "data:application/octet-stream;base64,{}",
             base64::engine::general_purpose::STANDARD.encode(&bytes)) }]
