@@ -563,6 +563,11 @@ fn deform_writes_the_same_file_back_posed_and_squashed() {
         original.mesh.triangle_count()
     );
 
+    // The GLB keeps CesiumMan's texture, moved from a data URI into its binary chunk.
+    let cesium = crusher::assets::load_model(Path::new(&out("cesium.glb"))).unwrap();
+    let texture = cesium.mesh.texture.as_ref().unwrap();
+    assert_eq!((texture.width, texture.height), (1024, 1024));
+
     // The same round trip through the morph layer: the written file's base shape has the
     // offsets taken off again, so morph + skin at --time give the OBJ.
     let morphed = sample("morph-cylinder");

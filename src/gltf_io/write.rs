@@ -5,7 +5,8 @@
 //! keeps its alignment), every rewritten POSITION or NORMAL accessor reads a new tightly packed
 //! float VEC3 view appended to it (min/max recomputed, any sparse part dropped; WEIGHTS that do
 //! not sum to one are written normalised, as they were loaded), and images that
-//! were files beside the input are embedded, so the output stands alone wherever it is written.
+//! were files beside the input are embedded, so the output stands alone wherever it is written
+//! (in a GLB, data-URI images move into the binary chunk too).
 //! `.gltf` output holds the buffer as a base64 data URI; `.glb` output in its BIN chunk.
 //! Invariants: nothing is written unless the whole file is ready; an accessor shared by several
 //! drawn primitives is written once (the first instance's values).
@@ -200,11 +201,11 @@ pub fn write_deformed(
         object.insert("min".into(), json!(min));
         object.insert("max".into(), json!(max));
     }
-    embed_images(file, &mut doc, &mut data)?;
-    pad_to(&mut data, 4);
     let binary = out
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("glb"));
+    embed_images(file, &mut doc, &mut data, binary)?;
+    pad_to(&mut data, 4);
     let mut buffer = json!({ "byteLength": data.len() });
     if !binary {
         buffer["uri"] = json!(format!(
@@ -219,8 +220,9 @@ pub fn write_deformed(
     output::write_bytes(out, &bytes)
 }
 
-/// Images that are files beside the input become views of the one buffer.
-fn embed_images(file: &GltfFile, doc: &mut Value, data: &mut Vec<u8>) -> Result<()> {
+/// Images that are files beside the input become views of the one buffer, and so do data-URI
+/// images in a GLB (which should hold its data in its binary chunk).
+fn embed_images(file: &GltfFile, doc: &mut Value, data: &mut Vec<u8>, binary: bool) -> Result<()> {
     let folder = file
         .path
         .parent()
@@ -231,21 +233,26 @@ fn embed_images(file: &GltfFile, doc: &mut Value, data: &mut Vec<u8>) -> Result<
         let Some(uri) = doc["images"][i]["uri"].as_str().map(str::to_owned) else {
             continue;
         };
-        if uri.starts_with("data:") {
-            continue;
-        }
-        if uri.contains(':') || uri.contains("..") || uri.starts_with('/') {
-            return Err(file.error(
-                &format!("images[{i}].uri"),
-                format!("`{uri}`: crusher embeds only images beside the glTF file"),
-            ));
-        }
-        let path = folder.join(&uri);
-        let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
-        let mime = if uri.to_ascii_lowercase().ends_with(".png") {
-            "image/png"
+        let field = format!("images[{i}]");
+        let (bytes, mime) = if let Some(rest) = uri.strip_prefix("data:") {
+            if !binary {
+                continue;
+            }
+            let mime = rest
+                .split([';', ','])
+                .next()
+                .unwrap_or("image/png")
+                .to_owned();
+            (super::load_uri(file, &folder, &uri, &field)?, mime)
         } else {
-            "image/jpeg"
+            // The buffers' rules: a file in the glTF file's folder or below it.
+            let bytes = super::load_uri(file, &folder, &uri, &field)?;
+            let mime = if uri.to_ascii_lowercase().ends_with(".png") {
+                "image/png"
+            } else {
+                "image/jpeg"
+            };
+            (bytes, mime.to_owned())
         };
         pad_to(data, 16);
         let offset = data.len();
