@@ -54,6 +54,7 @@ fn the_domain_knows_nothing_of_vulkan_or_the_renderer() {
         "scene",
         "view",
         "interact",
+        "gltf_io",
         "overlay.rs",
         "deformable.rs",
         "shade.rs",
