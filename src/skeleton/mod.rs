@@ -228,12 +228,13 @@ impl Skeleton {
         Ok(())
     }
 
-    /// The time the animation is sampled at for scene time `t`: `t` itself, or wrapped into
-    /// [0, duration) when the animation loops.
+    /// The time the animation is sampled at for scene time `t`: `t` itself up to the end of the
+    /// animation (so `deform --time` at the last key poses the last key, as other tools do),
+    /// and past it wrapped into [0, duration) when the animation loops.
     #[must_use]
     pub fn animation_time(&self, t: f64) -> f64 {
         let duration = self.duration();
-        if self.looping && duration > 0.0 {
+        if self.looping && duration > 0.0 && t > duration {
             t.rem_euclid(duration)
         } else {
             t
@@ -621,6 +622,28 @@ pub(crate) mod tests {
                 .is_err()
         );
         assert_eq!(skeleton.duration(), 2.0);
+    }
+
+    #[test]
+    fn a_looping_animation_reaches_its_last_key_then_wraps() {
+        let mut skeleton = arm();
+        for (time, angle) in [(0.0, 0.0), (2.0, 1.0)] {
+            skeleton
+                .add_key(
+                    1,
+                    BoneKey {
+                        time,
+                        rotation: DQuat::from_rotation_z(angle),
+                    },
+                )
+                .unwrap();
+        }
+        skeleton.looping = true;
+        assert_eq!(skeleton.animation_time(2.0), 2.0, "the last key itself");
+        assert!((skeleton.animation_time(2.5) - 0.5).abs() < 1e-12);
+        assert!((skeleton.bend(1, 2.0) - 1.0).abs() < 1e-9);
+        skeleton.looping = false;
+        assert_eq!(skeleton.animation_time(2.5), 2.5, "held after the end");
     }
 
     #[test]
