@@ -254,7 +254,7 @@ pub struct DeformableMesh {
     // GPU buffers; the pool goes last so sets never outlive it in any drop order.
     /// The rest surface (binding 0 of the vertex-shader paths).
     pub surface: Buffer,
-    /// Vertex colours (binding 1).
+    /// Vertex colours and texture coordinates (binding 1, [`super::ColorVertex`]).
     pub colors: Buffer,
     /// The triangle indices (also read by the normals pass).
     pub index_buffer: Buffer,
