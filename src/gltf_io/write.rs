@@ -9,7 +9,8 @@
 //! (in a GLB, data-URI images move into the binary chunk too).
 //! `.gltf` output holds the buffer as a base64 data URI; `.glb` output in its BIN chunk.
 //! Invariants: nothing is written unless the whole file is ready; an accessor shared by several
-//! drawn primitives is written once (the first instance's values).
+//! drawn primitives is written once (the first instance's values, with a warning when another
+//! instance deformed differently).
 
 use std::path::Path;
 
@@ -101,14 +102,19 @@ pub fn write_deformed(
     for p in &model.primitives {
         let range = p.first_vertex..p.first_vertex + p.vertex_count;
         let mut add = |accessor: usize, values: &[DVec3]| {
-            if rewrites.iter().any(|r| r.accessor == accessor) {
-                shared += 1;
+            let values: Vec<f32> = values.iter().flat_map(|v| v.as_vec3().to_array()).collect();
+            if let Some(first) = rewrites.iter().find(|r| r.accessor == accessor) {
+                // Two primitives of one node may share an accessor and agree; two instances of a
+                // mesh under different nodes or poses need not.
+                if first.values != values {
+                    shared += 1;
+                }
                 return;
             }
             rewrites.push(Rewrite {
                 accessor,
                 width: 3,
-                values: values.iter().flat_map(|v| v.as_vec3().to_array()).collect(),
+                values,
             });
         };
         add(p.position_accessor, &positions[range.clone()]);
@@ -137,7 +143,7 @@ pub fn write_deformed(
     }
     if shared > 0 {
         log::warn!(
-            "{name}: {shared} accessor(s) are drawn by more than one primitive or node; each keeps its first instance's deformation"
+            "{name}: {shared} accessor(s) are drawn by more than one node, deformed differently; each keeps its first instance's deformation"
         );
     }
     // One buffer: the originals, then the new views.
