@@ -146,43 +146,53 @@ fn check_obj_extension(path: &Path) -> Result<()> {
     }
 }
 
-/// The glTF file `spec` names (see [`find_model`]): what `deform` writes a changed copy of.
-pub fn gltf_file(spec: &Path) -> Result<gltf_io::GltfFile> {
+/// The glTF file `spec` names (see [`find_model`]), if it names one (`None`: an OBJ model).
+fn gltf_source(spec: &Path) -> Result<Option<gltf_io::GltfFile>> {
     match find_model(spec, None)? {
         ModelSource::Builtin(CESIUM_MAN_NAME) => {
-            gltf_io::GltfFile::from_bytes(Path::new(CESIUM_MAN_NAME), CESIUM_MAN_GLTF)
+            gltf_io::GltfFile::from_bytes(Path::new(CESIUM_MAN_NAME), CESIUM_MAN_GLTF).map(Some)
         }
-        ModelSource::File(path) if gltf_io::is_gltf_path(&path) => gltf_io::GltfFile::read(&path),
-        _ => Err(Error::Invalid(format!(
-            "model `{}` is not a glTF file",
-            spec.display()
-        ))),
+        ModelSource::File(path) if gltf_io::is_gltf_path(&path) => {
+            gltf_io::GltfFile::read(&path).map(Some)
+        }
+        _ => Ok(None),
     }
+}
+
+/// The glTF file `spec` names and its model, read once (`deform` writes a changed copy of the
+/// file), or `None` when `spec` names an OBJ model.
+pub fn load_gltf_model(spec: &Path) -> Result<Option<(gltf_io::GltfFile, LoadedMesh)>> {
+    let Some(file) = gltf_source(spec)? else {
+        return Ok(None);
+    };
+    let loaded = gltf_loaded(&file)?;
+    check_extent(&loaded)?;
+    Ok(Some((file, loaded)))
 }
 
 /// Loads a glTF model as a [`LoadedMesh`]: its rest positions in glTF order stand in for an
 /// OBJ's `v` lines, and the model itself rides along.
 pub fn load_gltf(path: &Path) -> Result<LoadedMesh> {
-    gltf_loaded(gltf_io::GltfFile::read(path)?)
+    gltf_loaded(&gltf_io::GltfFile::read(path)?)
 }
 
-fn gltf_loaded(file: gltf_io::GltfFile) -> Result<LoadedMesh> {
+fn gltf_loaded(file: &gltf_io::GltfFile) -> Result<LoadedMesh> {
     // A backstop, as for tobj: the gltf crate's accessors unwrap indices its validation is
     // trusted to have checked.
-    let model =
-        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| gltf_io::model::load(&file)))
+    let (mesh, model, warnings) =
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| gltf_io::model::load(file)))
             .map_err(|_| Error::Parse {
-            path: file.path.clone(),
-            line: 0,
-            reason: "glTF: the reader panicked on this file".into(),
-        })??;
+                path: file.path.clone(),
+                line: 0,
+                reason: "glTF: the reader panicked on this file".into(),
+            })??;
     Ok(LoadedMesh {
-        mesh: model.mesh.clone(),
+        mesh,
         scan: mesh::obj_text::ObjScan {
             positions: model.points.iter().map(|p| p.to_array()).collect(),
             ..Default::default()
         },
-        warnings: model.warnings.clone(),
+        warnings,
         gltf: Some(Box::new(model)),
     })
 }
@@ -212,7 +222,7 @@ pub fn load_model_text(spec: &Path, base: Option<&Path>) -> Result<(String, Load
     let loaded = match find_model(spec, base)? {
         ModelSource::Builtin(CESIUM_MAN_NAME) => (
             String::new(),
-            gltf_loaded(gltf_io::GltfFile::from_bytes(
+            gltf_loaded(&gltf_io::GltfFile::from_bytes(
                 Path::new(CESIUM_MAN_NAME),
                 CESIUM_MAN_GLTF,
             )?)?,

@@ -132,10 +132,6 @@ impl Player {
             Some(rig) => DeformableMesh::layered(ctx, &scene.mesh, &scene.lattice, rig)?,
             None => DeformableMesh::new(ctx, &scene.mesh, &scene.lattice)?,
         };
-        let skinning = match &scene.skeleton {
-            Some(spec) => spec.skeleton.skinning_matrices(0.0),
-            None => Vec::new(),
-        };
         let simulation = scene.new_simulation()?;
         let mut objects = Vec::new();
         if let Some((_, world)) = &scene.simulation {
@@ -173,7 +169,8 @@ impl Player {
             style: scene.style,
             furniture: scene.furniture(),
             palette: scene.palette.clone(),
-            skinning,
+            // Set, with the morphed shape, by `pose` below.
+            skinning: Vec::new(),
             simulation,
             frame: None,
             time: 0.0,

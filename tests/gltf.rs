@@ -430,6 +430,14 @@ fn crusher(args: &[&str]) {
     );
 }
 
+/// Runs `crusher deform --model MODEL --lattice LATTICE EXTRA... --out OUT`, asserting success.
+fn deform(model: &str, lattice: &str, extra: &[&str], out: &str) {
+    let mut args = vec!["deform", "--model", model, "--lattice", lattice];
+    args.extend_from_slice(extra);
+    args.extend(["--out", out]);
+    crusher(&args);
+}
+
 /// A lattice file that squashes the top of whatever it is fitted around and bulges its sides.
 fn squash_lattice(dir: &Path) -> PathBuf {
     let mut cvs = Vec::new();
@@ -472,56 +480,25 @@ fn deform_writes_the_same_file_back_posed_and_squashed() {
     let model = sample("RiggedFigure");
     let (model, lattice) = (model.to_str().unwrap(), lattice.to_str().unwrap());
     let out = |name: &str| dir.join(name).to_str().unwrap().to_owned();
-    crusher(&[
-        "deform",
-        "--model",
+    deform(
         model,
-        "--lattice",
         lattice,
-        "--time",
-        "0.6",
-        "--normals",
-        "blended",
-        "--out",
+        &["--time", "0.6", "--normals", "blended"],
         &out("posed.gltf"),
-    ]);
-    crusher(&[
-        "deform",
-        "--model",
+    );
+    deform(
         model,
-        "--lattice",
         lattice,
-        "--time",
-        "0.6",
-        "--normals",
-        "blended",
-        "--out",
+        &["--time", "0.6", "--normals", "blended"],
         &out("posed.obj"),
-    ]);
-    crusher(&[
-        "deform",
-        "--model",
-        model,
-        "--lattice",
-        lattice,
-        "--blend",
-        "top4",
-        "--out",
-        &out("rest.glb"),
-    ]);
-    crusher(&[
-        "deform",
-        "--model",
+    );
+    deform(model, lattice, &["--blend", "top4"], &out("rest.glb"));
+    deform(
         "builtin:cesium-man",
-        "--lattice",
         lattice,
-        "--backend",
-        "gpu",
-        "--blend",
-        "full64",
-        "--out",
+        &["--backend", "gpu", "--blend", "full64"],
         &out("cesium.glb"),
-    ]);
+    );
 
     // The written file, skinned at --time, is the posed and squashed figure the OBJ holds.
     let written = crusher::assets::load_model(Path::new(&out("posed.gltf"))).unwrap();
@@ -572,28 +549,8 @@ fn deform_writes_the_same_file_back_posed_and_squashed() {
     // offsets taken off again, so morph + skin at --time give the OBJ.
     let morphed = sample("morph-cylinder");
     let morphed = morphed.to_str().unwrap();
-    crusher(&[
-        "deform",
-        "--model",
-        morphed,
-        "--lattice",
-        lattice,
-        "--time",
-        "0.8",
-        "--out",
-        &out("morph.gltf"),
-    ]);
-    crusher(&[
-        "deform",
-        "--model",
-        morphed,
-        "--lattice",
-        lattice,
-        "--time",
-        "0.8",
-        "--out",
-        &out("morph.obj"),
-    ]);
+    deform(morphed, lattice, &["--time", "0.8"], &out("morph.gltf"));
+    deform(morphed, lattice, &["--time", "0.8"], &out("morph.obj"));
     let written = crusher::assets::load_model(Path::new(&out("morph.gltf"))).unwrap();
     let posed = obj_positions(Path::new(&out("morph.obj")));
     let diagonal = f64::from(written.mesh.bounds().diagonal());
@@ -887,15 +844,12 @@ fn bin_files_glb_strips_and_fans_load_like_the_embedded_file() {
 
     // A GLB crusher wrote loads back with the same triangles.
     let out = dir.join("rest.glb");
-    crusher(&[
-        "deform",
-        "--model",
+    deform(
         sample("SimpleSkin").to_str().unwrap(),
-        "--lattice",
         "lander",
-        "--out",
+        &[],
         out.to_str().unwrap(),
-    ]);
+    );
     let glb = crusher::assets::load_model(&out).unwrap();
     assert_eq!(glb.mesh.indices, embedded.mesh.indices);
     assert_eq!(glb.mesh.vertex_count(), embedded.mesh.vertex_count());

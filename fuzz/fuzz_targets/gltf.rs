@@ -11,10 +11,9 @@ fuzz_target!(|data: &[u8]| {
     let Ok(file) = crusher::gltf_io::GltfFile::from_bytes(Path::new("fuzz/fuzz.gltf"), data) else {
         return;
     };
-    let Ok(model) = crusher::gltf_io::model::load(&file) else {
+    let Ok((mesh, model, _)) = crusher::gltf_io::model::load(&file) else {
         return;
     };
-    let mesh = &model.mesh;
     let count = mesh.vertex_count();
     assert!(count > 0 && mesh.triangle_count() > 0, "an empty mesh loaded");
     assert_eq!(mesh.normals.len(), count);

@@ -91,10 +91,10 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
     if args.repeat == 0 {
         return Err(Error::Invalid("--repeat 0: deform at least once".into()));
     }
-    let (text, loaded) = crate::assets::load_model_text(&args.model, None)?;
-    if let Some(model) = &loaded.gltf {
-        return super::deform_gltf::run(session, args, &loaded, model, started);
+    if let Some((file, loaded)) = crate::assets::load_gltf_model(&args.model)? {
+        return super::deform_gltf::run(session, args, &file, &loaded, started);
     }
+    let (text, loaded) = crate::assets::load_model_text(&args.model, None)?;
     if args.time.is_some() {
         return Err(Error::Invalid(format!(
             "--time poses a glTF model's rig; {} is an OBJ model",

@@ -17,8 +17,10 @@ use super::Session;
 use super::deform::{DeformArgs, deform_points};
 use crate::ffd::NormalMode;
 use crate::ffd::file::LatticeFile;
+use crate::gltf_io::GltfFile;
 use crate::gltf_io::model::GltfModel;
 use crate::mesh::{LoadedMesh, obj_text};
+use crate::skeleton::Skeleton;
 use crate::{Error, Result, output};
 
 /// What `--out` asks for.
@@ -47,7 +49,11 @@ fn out_kind(path: &Path) -> Result<OutKind> {
 }
 
 /// Each vertex's blended skinning matrix at `time` (identity without `--time`).
-fn posing(args: &DeformArgs, model: &GltfModel) -> Result<Option<Vec<DMat4>>> {
+fn posing(
+    args: &DeformArgs,
+    model: &GltfModel,
+    skeleton: Option<&Skeleton>,
+) -> Result<Option<Vec<DMat4>>> {
     let Some(time) = args.time else {
         return Ok(None);
     };
@@ -56,13 +62,10 @@ fn posing(args: &DeformArgs, model: &GltfModel) -> Result<Option<Vec<DMat4>>> {
             "--time {time}: give a time in seconds, 0 or more"
         )));
     }
-    let (Some(skeleton), Some(skin)) = (
-        model.skeleton_playing(args.animation.as_deref())?,
-        model.skin.as_ref(),
-    ) else {
+    let (Some(skeleton), Some(skin)) = (skeleton, model.skin.as_ref()) else {
         return Err(Error::Invalid(format!(
             "--time poses a rig; {} has no skin and no animation",
-            model.mesh.name
+            model.name
         )));
     };
     let skinning = skeleton.skinning_matrices(time);
@@ -80,16 +83,21 @@ fn posing(args: &DeformArgs, model: &GltfModel) -> Result<Option<Vec<DMat4>>> {
     ))
 }
 
-/// Runs `crusher deform` for a glTF `model`.
+/// Runs `crusher deform` for glTF `file`, loaded as `loaded`.
 pub(super) fn run(
     session: &Session,
     args: &DeformArgs,
+    file: &GltfFile,
     loaded: &LoadedMesh,
-    model: &GltfModel,
     started: Instant,
 ) -> Result<()> {
+    let model = loaded
+        .gltf
+        .as_deref()
+        .ok_or_else(|| Error::Invalid(format!("{} holds no glTF model", file.path.display())))?;
     let kind = out_kind(&args.out)?;
-    let blends = posing(args, model)?;
+    let skeleton = model.skeleton_playing(args.animation.as_deref())?;
+    let blends = posing(args, model, skeleton.as_ref())?;
     let file_normals: Vec<DVec3> = loaded.mesh.normals.iter().map(|n| n.as_dvec3()).collect();
     // Morph targets first (the weights at --time, or the defaults), then the skin.
     let morph_weights = match &model.morph {
@@ -98,10 +106,7 @@ pub(super) fn run(
                 Some(_) => model.pick_animation(args.animation.as_deref())?,
                 None => None,
             };
-            let t = match (
-                args.time,
-                model.skeleton_playing(args.animation.as_deref())?,
-            ) {
+            let t = match (args.time, &skeleton) {
                 (Some(t), Some(skeleton)) => skeleton.animation_time(t),
                 (t, _) => t.unwrap_or(0.0),
             };
@@ -194,9 +199,8 @@ pub(super) fn run(
                     );
                 }
             }
-            let file = crate::assets::gltf_file(&args.model)?;
             crate::gltf_io::write::write_deformed(
-                &file,
+                file,
                 model,
                 &file_positions,
                 rewrite_normals.then_some(file_normals.as_slice()),

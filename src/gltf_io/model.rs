@@ -52,8 +52,8 @@ pub struct PrimitiveInstance {
 /// A loaded glTF model.
 #[derive(Debug, Clone)]
 pub struct GltfModel {
-    /// The triangles, in scene space at rest.
-    pub mesh: Mesh,
+    /// The file's name in messages.
+    pub name: String,
     /// The rest positions in f64 (the file's values through the node matrices).
     pub points: Vec<DVec3>,
     /// The primitives in the order their vertices are concatenated.
@@ -67,9 +67,11 @@ pub struct GltfModel {
     pub clips: Vec<(String, Vec<Channel>)>,
     /// The morph targets (applied before the skin), if any primitive has some.
     pub morph: Option<MorphTargets>,
-    /// Warnings raised while loading (each also logged).
-    pub warnings: Vec<String>,
 }
+
+/// What [`load`] gives: the triangles (in scene space at rest), the rest of the model, and the
+/// warnings raised (each also logged).
+pub type Loaded = (Mesh, GltfModel, Vec<String>);
 
 impl GltfModel {
     /// The skeleton playing animation `choice` (a name or an index; `None`: the first, if
@@ -78,7 +80,7 @@ impl GltfModel {
         let Some(skeleton) = &self.skeleton else {
             return match choice {
                 Some(c) => Err(Error::field(
-                    &self.mesh.name,
+                    &self.name,
                     "animations",
                     format!("no animation `{c}`: the file has no skin and no animation"),
                 )),
@@ -107,7 +109,7 @@ impl GltfModel {
             return Ok(Some(i));
         }
         Err(Error::field(
-            &self.mesh.name,
+            &self.name,
             "animations",
             format!(
                 "no animation `{choice}`: the file has {}",
@@ -125,12 +127,12 @@ impl GltfModel {
         ))
     }
 
-    /// Moves the model by `placement` (a uniform scale and a translation), its skeleton too.
+    /// Moves the model by `placement` (a uniform scale and a translation), its skeleton too
+    /// (the caller moves the mesh).
     pub fn place(&mut self, placement: DMat4) {
         for p in &mut self.points {
             *p = placement.transform_point3(*p);
         }
-        self.mesh.positions = self.points.iter().map(|p| p.as_vec3()).collect();
         if let Some(morph) = &mut self.morph {
             // A uniform scale (and a translation, which offsets do not see).
             morph.scale(placement.x_axis.length());
@@ -308,7 +310,7 @@ fn vec3s(elements: &Elements, file: &GltfFile, field: &str) -> Result<Vec<DVec3>
 }
 
 /// Loads the default scene of `file`, with every animation as a clip.
-pub fn load(file: &GltfFile) -> Result<GltfModel> {
+pub fn load(file: &GltfFile) -> Result<Loaded> {
     let walked = walk_scene(file)?;
     let bone_of_node = bone_index_of_nodes(file, &walked);
     let nodes: Vec<gltf::Node<'_>> = file.document.nodes().collect();
@@ -421,7 +423,7 @@ pub fn load(file: &GltfFile) -> Result<GltfModel> {
                             i == *chosen
                         }
                         (Some(i), None) => match texture::decode(file, &material)? {
-                            Some((decoded, _)) => {
+                            Some(decoded) => {
                                 texture = Some((i, decoded));
                                 true
                             }
@@ -554,7 +556,7 @@ pub fn load(file: &GltfFile) -> Result<GltfModel> {
     let animated = file.document.animations().next().is_some();
     let (skeleton, clips) = if skin_index.is_some() || animated {
         let skeleton = rig::skeleton_of(file, &walked, skin_index)?;
-        let clips = rig::clips_of(file, &skeleton, &bone_of_node, &mut warnings)?;
+        let clips = rig::clips_of(file, &bone_of_node, &mut warnings)?;
         (Some(skeleton), clips)
     } else {
         (None, Vec::new())
@@ -571,16 +573,16 @@ pub fn load(file: &GltfFile) -> Result<GltfModel> {
     for warning in &warnings {
         log::warn!("{warning}");
     }
-    Ok(GltfModel {
-        mesh,
+    let model = GltfModel {
+        name: file.path.display().to_string(),
         points: positions,
         primitives,
         skeleton,
         skin,
         clips,
         morph,
-        warnings,
-    })
+    };
+    Ok((mesh, model, warnings))
 }
 
 fn build_mesh(

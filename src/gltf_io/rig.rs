@@ -140,17 +140,16 @@ pub(super) fn skeleton_of(
     Ok(skeleton)
 }
 
-/// Every animation's name and channels (checked on `skeleton`, which they drive).
+/// Every animation's name and channels (driving `skeleton`'s bones).
 pub(super) fn clips_of(
     file: &GltfFile,
-    skeleton: &Skeleton,
     bone_of_node: &[usize],
     warnings: &mut Vec<String>,
 ) -> Result<Vec<(String, Vec<Channel>)>> {
     let names = animation_names(file);
     let mut clips = Vec::new();
     for a in file.document.animations() {
-        let mut checked = skeleton.clone();
+        let mut channels = Vec::new();
         for channel in a.channels() {
             let field = format!("animations[{}].channels[{}]", a.index(), channel.index());
             let node = channel.target().node().index();
@@ -203,23 +202,21 @@ pub(super) fn clips_of(
                     }
                 })
                 .collect();
-            checked
-                .add_channel(
-                    Channel {
-                        bone,
-                        target,
-                        interpolation,
-                        times: times.values,
-                        values,
-                    },
-                    &sampler_field,
-                )
-                .map_err(|e| match e {
-                    Error::Field { reason, .. } => file.error(&sampler_field, reason),
-                    other => other,
-                })?;
+            // `bone` came from the walk of the scene, so only the keys need checking.
+            let channel = Channel {
+                bone,
+                target,
+                interpolation,
+                times: times.values,
+                values,
+            };
+            channel.validate(&sampler_field).map_err(|e| match e {
+                Error::Field { reason, .. } => file.error(&sampler_field, reason),
+                other => other,
+            })?;
+            channels.push(channel);
         }
-        clips.push((names[a.index()].clone(), checked.channels));
+        clips.push((names[a.index()].clone(), channels));
     }
     Ok(clips)
 }

@@ -14,7 +14,7 @@ pub const MAX_TEXTURE_SIDE: u32 = 8192;
 pub type Decoded = (u32, u32, Vec<u8>);
 
 /// The base-colour texture of `material`, if it has one.
-pub fn decode(file: &GltfFile, material: &gltf::Material<'_>) -> Result<Option<(Decoded, u32)>> {
+pub fn decode(file: &GltfFile, material: &gltf::Material<'_>) -> Result<Option<Decoded>> {
     let Some(info) = material.pbr_metallic_roughness().base_color_texture() else {
         return Ok(None);
     };
@@ -46,8 +46,5 @@ pub fn decode(file: &GltfFile, material: &gltf::Material<'_>) -> Result<Option<(
         ));
     }
     let rgba = decoded.to_rgba8();
-    Ok(Some((
-        (rgba.width(), rgba.height(), rgba.into_raw()),
-        info.tex_coord(),
-    )))
+    Ok(Some((rgba.width(), rgba.height(), rgba.into_raw())))
 }
