@@ -124,6 +124,7 @@ pub fn run(
         sim_ms: 0.0,
         vertex_error: None,
         last_frame_at: None,
+        last_draw_at: None,
         frame_started_at: None,
         first_frame_at: None,
         last_image: None,
@@ -197,6 +198,10 @@ struct WindowApp {
     sim_ms: f64,
     vertex_error: Option<[f64; 2]>,
     last_frame_at: Option<Instant>,
+    /// When the previous frame's draw began: the simulation advances by the wall time from
+    /// one draw's start to the next, drawing and presenting included (measured from the end
+    /// of the previous present it froze whenever frames took longer than the cap's interval).
+    last_draw_at: Option<Instant>,
     /// When the frame cap let the current frame start.
     frame_started_at: Option<Instant>,
     first_frame_at: Option<Instant>,
@@ -290,8 +295,9 @@ impl WindowApp {
         }
         let now = Instant::now();
         let elapsed = self
-            .last_frame_at
+            .last_draw_at
             .map(|at| (now - at).as_secs_f64().min(MAX_FRAME_SECONDS));
+        self.last_draw_at = Some(now);
         let last =
             self.live.quit_requested() || self.options.exit_after.is_some_and(|n| frame + 1 >= n);
         let draw_started = Instant::now();
