@@ -2,6 +2,13 @@
 // of src/ffd/deform.rs, with the same formula x' = x + sum w_i (M_i x - x) and the same normal
 // rules (cofactor of the blended linear part, or of the Jacobian). Mirrors: LatticeUniforms in
 // src/render/uniforms.rs; the specialisation constant ids in src/render/pipelines.rs.
+//
+// Every loop has a trip count fixed by specialisation constants and is unrolled ([[unroll]];
+// the loops over all CVs only up to 64 CVs, see UNROLL_CVS), and no branch on per-vertex data
+// encloses a uniform read: llvmpipe (Mesa 22.3)
+// turns every uniform-buffer read inside open control flow into a gather of eight lanes, and
+// that cost more than the arithmetic (docs/PERFORMANCE.md, "Vertex-bound"). Weights that a
+// rule drops are zeroed rather than skipped, which gives the same sums.
 
 layout(constant_id = 0) const int NORMALS = 0;          // 0 rest, 1 blended, 2 jacobian
 layout(constant_id = 1) const bool MATRIX_PALETTE = false; // false: vec4 displacements only
@@ -54,6 +61,36 @@ layout(set = 1, binding = 2, std140) uniform LatticeBlock {
     mat4 to_world_gradient; // upper 3x3: d/d(u,v,w) -> d/dx, the frame rotation times 1/extent
 } lattice;
 
+// The lattice frame and, where every palette index is a compile-time constant (dense Bezier
+// bases, displacements only, at most 64 CVs), the displacements: the compute pre-pass loads
+// them once per invocation (load_palette_cache) for all the vertices it deforms; the vertex
+// shader reads the buffers.
+//
+// Loops over every CV unroll up to this many CVs (a 4x4x4 lattice); past it, unrolling made
+// the shader compile for minutes (an 8x8x8 lattice: 294 s), so larger ones keep the loops.
+const bool UNROLL_CVS = CV_COUNT <= 64;
+const bool CACHED_PALETTE = UNROLL_CVS && !MATRIX_PALETTE && !FULL_SPARSE;
+const int CACHE_SIZE = CACHED_PALETTE ? CV_COUNT : 1;
+#ifdef PALETTE_CACHE
+vec3 palette_cache[CACHE_SIZE];
+mat4 to_local_cache;
+mat4 to_world_gradient_cache;
+void load_palette_cache() {
+    to_local_cache = lattice.to_local;
+    to_world_gradient_cache = lattice.to_world_gradient;
+    if (CACHED_PALETTE) {
+        [[unroll]] for (int i = 0; i < CACHE_SIZE; ++i) {
+            palette_cache[i] = displacement.d[i].xyz;
+        }
+    }
+}
+#define LATTICE_TO_LOCAL to_local_cache
+#define LATTICE_TO_WORLD_GRADIENT to_world_gradient_cache
+#else
+#define LATTICE_TO_LOCAL lattice.to_local
+#define LATTICE_TO_WORLD_GRADIENT lattice.to_world_gradient
+#endif
+
 struct Deformed {
     vec3 position;
     vec3 normal;
@@ -67,6 +104,17 @@ vec3 cv_displacement(int i, vec3 x) {
         return (palette.cv[i] * vec4(x, 1.0)).xyz - x;
     }
     return displacement.d[i].xyz;
+}
+
+// cv_displacement for an index that is a compile-time constant once the loops are unrolled:
+// from the invocation's cached palette where there is one.
+vec3 cv_displacement_fixed(int i, vec3 x) {
+#ifdef PALETTE_CACHE
+    if (CACHED_PALETTE) {
+        return palette_cache[min(i, CACHE_SIZE - 1)];
+    }
+#endif
+    return cv_displacement(i, x);
 }
 
 mat3 cv_linear_minus_identity(int i) {
@@ -88,7 +136,7 @@ Deformed blend_pruned(vec3 x, vec3 n, uint indices[8], float weights[8], int cou
     bool blend_linear = MATRIX_PALETTE && NORMALS == NORMALS_BLENDED;
     vec3 p = x;
     mat3 b = mat3(0.0);
-    for (int s = 0; s < count; ++s) {
+    [[unroll]] for (int s = 0; s < count; ++s) {
         int i = int(indices[s]);
         p += weights[s] * cv_displacement(i, x);
         if (blend_linear) {
@@ -106,7 +154,7 @@ void bernstein(int degree, float t, out float value[TERMS], out float slope[TERM
     float sp[TERMS];
     tp[0] = 1.0;
     sp[0] = 1.0;
-    for (int i = 1; i <= degree; ++i) {
+    [[unroll]] for (int i = 1; i <= degree; ++i) {
         tp[i] = tp[i - 1] * t;
         sp[i] = sp[i - 1] * s;
     }
@@ -115,7 +163,7 @@ void bernstein(int degree, float t, out float value[TERMS], out float slope[TERM
     float c_lower = 1.0;
     int lower = degree - 1;
     float previous_lower = 0.0;
-    for (int i = 0; i <= degree; ++i) {
+    [[unroll]] for (int i = 0; i <= degree; ++i) {
         value[i] = c * tp[i] * sp[degree - i];
         c = c * float(degree - i) / float(i + 1);
         float lower_i = i <= lower ? c_lower * tp[i] * sp[lower - i] : 0.0;
@@ -156,7 +204,7 @@ void local_weights(int basis, float t, out vec4 w, out vec4 dw) {
 // weights on one index summed; src/ffd/basis.rs has the same).
 void axis_basis(int basis, int points, float t, out float value[TERMS], out float slope[TERMS]) {
     if (basis != BASIS_BEZIER) {
-        for (int i = 0; i < TERMS; ++i) {
+        [[unroll]] for (int i = 0; i < TERMS; ++i) {
             value[i] = 0.0;
             slope[i] = 0.0;
         }
@@ -165,7 +213,7 @@ void axis_basis(int basis, int points, float t, out float value[TERMS], out floa
         float cell = floor(u);
         vec4 w, dw;
         local_weights(basis, u - cell, w, dw);
-        for (int a = 0; a < 4; ++a) {
+        [[unroll]] for (int a = 0; a < 4; ++a) {
             int index = clamp(int(cell) - 1 + a, 0, points - 1);
             value[index] += w[a];
             slope[index] += dw[a] * scale;
@@ -176,7 +224,7 @@ void axis_basis(int basis, int points, float t, out float value[TERMS], out floa
     bool clamped = (OUTSIDE == OUTSIDE_CLAMP || OUTSIDE == OUTSIDE_FIXED) && (t < 0.0 || t > 1.0);
     bernstein(degree, clamped ? clamp(t, 0.0, 1.0) : t, value, slope);
     if (clamped) {
-        for (int i = 0; i <= degree; ++i) {
+        [[unroll]] for (int i = 0; i <= degree; ++i) {
             slope[i] = 0.0;
         }
     }
@@ -190,7 +238,7 @@ Deformed with_normal(vec3 p, vec3 n, mat3 b, mat3 g) {
     if (NORMALS == NORMALS_BLENDED && MATRIX_PALETTE) {
         normal = unit_or(cofactor_times(linear, n), n);
     } else if (NORMALS == NORMALS_JACOBIAN) {
-        linear += g * transpose(mat3(lattice.to_world_gradient));
+        linear += g * transpose(mat3(LATTICE_TO_WORLD_GRADIENT));
         normal = unit_or(cofactor_times(linear, n), n);
     }
     return Deformed(p, normal, linear);
@@ -221,10 +269,10 @@ Deformed blend_local(vec3 x, vec3 n, vec3 uvw) {
     vec3 p = x;
     mat3 b = mat3(0.0);
     mat3 g = mat3(0.0);
-    for (int c = 0; c < 4; ++c) {
-        for (int bb = 0; bb < 4; ++bb) {
+    [[unroll]] for (int c = 0; c < 4; ++c) {
+        [[unroll]] for (int bb = 0; bb < 4; ++bb) {
             float vw = wv[bb] * ww[c];
-            for (int a = 0; a < 4; ++a) {
+            [[unroll]] for (int a = 0; a < 4; ++a) {
                 float w = wu[a] * vw;
                 int index = iu[a] + NX * (iv[bb] + NY * iw[c]);
                 vec3 d = cv_displacement(index, x);
@@ -242,9 +290,48 @@ Deformed blend_local(vec3 x, vec3 n, vec3 uvw) {
     return with_normal(p, n, b, g);
 }
 
+// Row (j, k) of the displacement-only contraction: the row's u-sum of displacements times its
+// v-w weight. The demo's rule (skip negative weights) keeps the u terms whose sign matches the
+// row's v-w weight.
+vec3 contracted_row(int j, int k, vec3 x, float bu[TERMS], float pos[TERMS], float neg[TERMS],
+                    float bv[TERMS], float bw[TERMS]) {
+    float vw = bv[j] * bw[k];
+    vec3 row = vec3(0.0);
+    int base = NX * (j + NY * k);
+    [[unroll]] for (int i = 0; i < NX; ++i) {
+        float u = OUTSIDE == OUTSIDE_LANDER ? (vw > 0.0 ? pos[i] : neg[i]) : bu[i];
+        row += u * cv_displacement_fixed(base + i, x);
+    }
+    return vw * row;
+}
+
+// Row (j, k) of the per-CV sums: position, blended linear part and Jacobian gradient term.
+void add_exact_row(int j, int k, vec3 x, float bu[TERMS], float dbu[TERMS], float bv[TERMS],
+                   float dbv[TERMS], float bw[TERMS], float dbw[TERMS],
+                   inout vec3 p, inout mat3 b, inout mat3 g) {
+    bool blend_linear = MATRIX_PALETTE && NORMALS != NORMALS_REST;
+    float vw = bv[j] * bw[k];
+    [[unroll]] for (int i = 0; i < NX; ++i) {
+        float w = bu[i] * vw;
+        // The demo's rule drops negative weights (and their gradient terms).
+        float keep = OUTSIDE == OUTSIDE_LANDER && w < 0.0 ? 0.0 : 1.0;
+        w *= keep;
+        int index = i + NX * (j + NY * k);
+        vec3 d = cv_displacement_fixed(index, x);
+        p += w * d;
+        if (blend_linear) {
+            b += w * cv_linear_minus_identity(index);
+        }
+        if (NORMALS == NORMALS_JACOBIAN) {
+            vec3 gradient = keep * vec3(dbu[i] * vw, bu[i] * dbv[j] * bw[k], bu[i] * bv[j] * dbw[k]);
+            g += outerProduct(d, gradient);
+        }
+    }
+}
+
 // The exact FFD: all weights from the Bernstein basis, normals from its gradient.
 Deformed blend_exact(vec3 x, vec3 n) {
-    vec3 uvw = (lattice.to_local * vec4(x, 1.0)).xyz;
+    vec3 uvw = (LATTICE_TO_LOCAL * vec4(x, 1.0)).xyz;
     if (OUTSIDE == OUTSIDE_FIXED && (any(lessThan(uvw, vec3(0.0))) || any(greaterThan(uvw, vec3(1.0))))) {
         // PyGeM's rule: outside the box nothing moves.
         return Deformed(x, n, mat3(1.0));
@@ -258,57 +345,48 @@ Deformed blend_exact(vec3 x, vec3 n) {
     axis_basis(BASIS_W, NZ, uvw.z, bw, dbw);
     if (STRENGTH != 1.0) {
         // Every displacement scales, so every weight and gradient does.
-        for (int i = 0; i < NX; ++i) {
+        [[unroll]] for (int i = 0; i < NX; ++i) {
             bu[i] *= STRENGTH;
             dbu[i] *= STRENGTH;
         }
     }
-    bool blend_linear = MATRIX_PALETTE && NORMALS != NORMALS_REST;
     vec3 p = x;
     if (!MATRIX_PALETTE && NORMALS != NORMALS_JACOBIAN) {
         // Displacements only and no gradient: contract the tensor product axis by axis, as the
-        // CPU kernel does, p = x + sum_k sum_j bv[j] bw[k] sum_i bu[i] d[i,j,k]. The demo's rule
-        // (skip negative weights) keeps, in each row, the u terms whose sign matches the row's
-        // v-w weight. Measured on lavapipe: half the cost of the per-CV loop below.
+        // CPU kernel does, p = x + sum_k sum_j bv[j] bw[k] sum_i bu[i] d[i,j,k]. Measured on
+        // lavapipe: half the cost of the per-CV sums below.
         float pos[TERMS], neg[TERMS];
-        for (int i = 0; i < NX; ++i) {
+        [[unroll]] for (int i = 0; i < NX; ++i) {
             pos[i] = max(bu[i], 0.0);
             neg[i] = min(bu[i], 0.0);
         }
-        for (int k = 0; k < NZ; ++k) {
-            for (int j = 0; j < NY; ++j) {
-                float vw = bv[j] * bw[k];
-                vec3 row = vec3(0.0);
-                int base = NX * (j + NY * k);
-                for (int i = 0; i < NX; ++i) {
-                    float u = OUTSIDE == OUTSIDE_LANDER ? (vw > 0.0 ? pos[i] : neg[i]) : bu[i];
-                    row += u * displacement.d[base + i].xyz;
+        if (UNROLL_CVS) {
+            [[unroll]] for (int k = 0; k < NZ; ++k) {
+                [[unroll]] for (int j = 0; j < NY; ++j) {
+                    p += contracted_row(j, k, x, bu, pos, neg, bv, bw);
                 }
-                p += vw * row;
+            }
+        } else {
+            for (int k = 0; k < NZ; ++k) {
+                for (int j = 0; j < NY; ++j) {
+                    p += contracted_row(j, k, x, bu, pos, neg, bv, bw);
+                }
             }
         }
         return Deformed(p, n, mat3(1.0));
     }
     mat3 b = mat3(0.0);
     mat3 g = mat3(0.0); // sum of displacement (x) d(w)/d(u,v,w)
-    for (int k = 0; k < NZ; ++k) {
-        for (int j = 0; j < NY; ++j) {
-            float vw = bv[j] * bw[k];
-            for (int i = 0; i < NX; ++i) {
-                float w = bu[i] * vw;
-                if (OUTSIDE == OUTSIDE_LANDER && w < 0.0) {
-                    continue;
-                }
-                int index = i + NX * (j + NY * k);
-                vec3 d = cv_displacement(index, x);
-                p += w * d;
-                if (blend_linear) {
-                    b += w * cv_linear_minus_identity(index);
-                }
-                if (NORMALS == NORMALS_JACOBIAN) {
-                    vec3 gradient = vec3(dbu[i] * vw, bu[i] * dbv[j] * bw[k], bu[i] * bv[j] * dbw[k]);
-                    g += outerProduct(d, gradient);
-                }
+    if (UNROLL_CVS) {
+        [[unroll]] for (int k = 0; k < NZ; ++k) {
+            [[unroll]] for (int j = 0; j < NY; ++j) {
+                add_exact_row(j, k, x, bu, dbu, bv, dbv, bw, dbw, p, b, g);
+            }
+        }
+    } else {
+        for (int k = 0; k < NZ; ++k) {
+            for (int j = 0; j < NY; ++j) {
+                add_exact_row(j, k, x, bu, dbu, bv, dbv, bw, dbw, p, b, g);
             }
         }
     }
@@ -322,13 +400,10 @@ Deformed blend_full(vec3 x, vec3 n) {
     vec3 p = x;
     mat3 b = mat3(0.0);
     int count = FULL_SPARSE ? 64 : CV_COUNT;
-    for (int s = 0; s < count; ++s) {
+    [[unroll]] for (int s = 0; s < count; ++s) {
         int i = FULL_SPARSE ? int(floatBitsToUint(FULL_WEIGHT(2 * s))) : s;
         float w = FULL_SPARSE ? FULL_WEIGHT(2 * s + 1) : FULL_WEIGHT(s);
-        if (w == 0.0) {
-            continue;
-        }
-        p += w * cv_displacement(i, x);
+        p += w * (FULL_SPARSE ? cv_displacement(i, x) : cv_displacement_fixed(i, x));
         if (blend_linear) {
             b += w * cv_linear_minus_identity(i);
         }
@@ -347,7 +422,7 @@ Deformed skin_step(vec3 x, vec3 n, Deformed lattice_part, uvec4 bones0, vec4 wei
     float share = 1.0 - dot(weights0, vec4(1.0)) - dot(weights1, vec4(1.0));
     vec3 p = x + share * (lattice_part.position - x);
     mat3 m = share * lattice_part.linear;
-    for (int s = 0; s < 8; ++s) {
+    [[unroll]] for (int s = 0; s < 8; ++s) {
         float w = s < 4 ? weights0[s] : weights1[s - 4];
         if (w > 0.0) {
             mat4 bone = palette.cv[s < 4 ? bones0[s] : bones1[s - 4]];

@@ -1,4 +1,5 @@
 #version 450
+#extension GL_EXT_control_flow_attributes : require
 // The surface vertex shader of every pass: reads the rest (or already deformed) vertex,
 // deforms it with the blend mode of its variant, then either shades it for the toon pass or
 // pushes it out for the outline pass. With CAPTURE it also stores the deformed vertex, so the

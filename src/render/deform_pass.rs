@@ -19,6 +19,10 @@ use crate::gpu::{self, Access, PipelineLayout};
 use crate::mesh::SurfaceVertex;
 use crate::{Error, Result};
 
+/// How many vertices one pre-pass invocation deforms (`VERTICES_PER_INVOCATION` in
+/// `shaders/deform.comp`): it loads the palette once for all of them, 64 vertices apart.
+pub const PREPASS_VERTICES_PER_INVOCATION: u32 = 4;
+
 /// What one frame's deformation needs, decided once from its settings and mesh.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct BlendPlan {
@@ -125,15 +129,18 @@ impl Renderer {
         } else {
             None
         };
-        let dispatch = Dispatch::over(vertex_count, &self.ctx.info.limits)?;
+        let limits = &self.ctx.info.limits;
+        let dispatch = Dispatch::over(vertex_count, 1, limits)?;
         if plan.prepass {
+            let prepass_dispatch =
+                Dispatch::over(vertex_count, PREPASS_VERTICES_PER_INVOCATION, limits)?;
             let key = ComputeKey {
                 kind,
                 palette_storage,
                 skinned,
                 spec,
             };
-            self.record_prepass(cmd, key, set, &dispatch)?;
+            self.record_prepass(cmd, key, set, &prepass_dispatch)?;
         }
         if let Some(normals_set) = normals_set {
             self.record_normals_pass(cmd, plan.prepass, normals_set, &dispatch)?;
@@ -230,16 +237,17 @@ impl Renderer {
     }
 }
 
-/// One invocation per vertex: the push constants and the group grid.
+/// A grid of 64-invocation groups over every vertex: the push constants and the group grid.
 struct Dispatch {
     push: ComputePush,
     groups: [u32; 2],
 }
 
 impl Dispatch {
-    fn over(vertex_count: u32, limits: &gpu::Limits) -> Result<Self> {
+    /// Each invocation deforms `per_invocation` vertices.
+    fn over(vertex_count: u32, per_invocation: u32, limits: &gpu::Limits) -> Result<Self> {
         let groups = dispatch_grid(
-            vertex_count,
+            vertex_count.div_ceil(per_invocation),
             [
                 limits.max_compute_work_group_count_x,
                 limits.max_compute_work_group_count_y,
@@ -286,16 +294,16 @@ fn record_dispatch(
     }
 }
 
-/// The compute grid for one invocation per vertex in groups of 64: a row of up to
+/// The compute grid for `invocations` in groups of 64: a row of up to
 /// `maxComputeWorkGroupCount[0]` groups, and as many rows as needed (the shaders index
 /// `x + y · row`), so meshes past 4 million vertices stay within the limit.
-fn dispatch_grid(vertex_count: u32, max_groups: [u32; 2]) -> Result<[u32; 2]> {
-    let groups = vertex_count.div_ceil(64).max(1);
+fn dispatch_grid(invocations: u32, max_groups: [u32; 2]) -> Result<[u32; 2]> {
+    let groups = invocations.div_ceil(64).max(1);
     let row = max_groups[0].max(1);
     let rows = groups.div_ceil(row);
     if rows > max_groups[1] {
         return Err(Error::Limit(format!(
-            "{vertex_count} vertices need {rows} rows of {row} compute groups, more than the \
+            "{invocations} compute invocations need {rows} rows of {row} groups, more than the \
              device's maxComputeWorkGroupCount[1] of {}",
             max_groups[1]
         )));

@@ -11,6 +11,7 @@ use std::sync::Arc;
 
 use ash::vk;
 
+use super::deform_pass::PREPASS_VERTICES_PER_INVOCATION;
 use super::gpu_mesh::ColorVertex;
 use super::shaders;
 use crate::Result;
@@ -303,7 +304,10 @@ impl PipelineCache {
             (true, true) => shaders::DEFORM_COMP__PALETTE_SSBO__SKINNED,
         };
         let module = ShaderModule::new(&self.ctx, "deform.comp", spirv)?;
-        let (entries, data) = key.spec.values(&[(9, key.kind as i32)]);
+        let (entries, data) = key.spec.values(&[
+            (9, key.kind as i32),
+            (19, PREPASS_VERTICES_PER_INVOCATION as i32),
+        ]);
         let specialization = vk::SpecializationInfo::default()
             .map_entries(&entries)
             .data(&data);
