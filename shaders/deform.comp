@@ -84,6 +84,7 @@ void main() {
     // Dispatches are 2-D past maxComputeWorkGroupCount[0] groups: rows of gl_NumWorkGroups.x.
     uint group = gl_WorkGroupID.x + gl_WorkGroupID.y * gl_NumWorkGroups.x;
     uint first = group * uint(64 * VERTICES_PER_INVOCATION) + gl_LocalInvocationID.x;
+    // A validated mesh is never empty, so `last` is a vertex.
     uint last = push.vertex_count - 1u;
     [[unroll]] for (int k = 0; k < VERTICES_PER_INVOCATION; ++k) {
         uint vertex = first + uint(k) * 64u;
