@@ -5,10 +5,10 @@
 //
 // Every loop has a trip count fixed by specialisation constants and is unrolled ([[unroll]];
 // the loops over all CVs only up to 64 CVs, see UNROLL_CVS), and no branch on per-vertex data
-// encloses a uniform read: llvmpipe (Mesa 22.3)
-// turns every uniform-buffer read inside open control flow into a gather of eight lanes, and
-// that cost more than the arithmetic (docs/PERFORMANCE.md, "Vertex-bound"). Weights that a
-// rule drops are zeroed rather than skipped, which gives the same sums.
+// encloses a uniform read: llvmpipe (Mesa 22.3) turns every uniform-buffer read inside open
+// control flow into a gather of eight lanes, and that cost more than the arithmetic
+// (docs/PERFORMANCE.md, "Vertex-bound"). Weights that a rule drops are zeroed rather than
+// skipped, which gives the same sums.
 
 layout(constant_id = 0) const int NORMALS = 0;          // 0 rest, 1 blended, 2 jacobian
 layout(constant_id = 1) const bool MATRIX_PALETTE = false; // false: vec4 displacements only
@@ -67,7 +67,7 @@ layout(set = 1, binding = 2, std140) uniform LatticeBlock {
 // shader reads the buffers.
 //
 // Loops over every CV unroll up to this many CVs (a 4x4x4 lattice); past it, unrolling made
-// the shader compile for minutes (an 8x8x8 lattice: 294 s), so larger ones keep the loops.
+// its pipelines compile for minutes (an 8x8x8 lattice: 294 s), so larger ones keep the loops.
 const bool UNROLL_CVS = CV_COUNT <= 64;
 const bool CACHED_PALETTE = UNROLL_CVS && !MATRIX_PALETTE && !FULL_SPARSE;
 const int CACHE_SIZE = CACHED_PALETTE ? CV_COUNT : 1;
