@@ -84,45 +84,58 @@ impl Basis {
 }
 
 /// Blender's `key_curve_position_weights` and `key_curve_tangent_weights` at `t` in 0..1: the
-/// weights of points i−1, i, i+1, i+2 of the cell [i, i+1], and their t-derivatives.
-fn local_weights(basis: Basis, t: f64) -> ([f64; 4], [f64; 4]) {
+/// weights of points i−1, i, i+1, i+2 of the cell [i, i+1], and their t-derivatives. Generic so
+/// the f64 reference and the fast kernel (`super::support`, eight f32 lanes at a time) share
+/// one formula; `c` makes a constant of `T`.
+#[inline(always)]
+pub(super) fn local_weights<T>(basis: Basis, t: T, c: impl Fn(f64) -> T) -> ([T; 4], [T; 4])
+where
+    T: Copy + std::ops::Add<Output = T> + std::ops::Sub<Output = T> + std::ops::Mul<Output = T>,
+{
+    let (zero, one) = (c(0.0), c(1.0));
     let (t2, t3) = (t * t, t * t * t);
     let cardinal = |fc: f64| {
+        let f = c(fc);
         (
             [
-                -fc * t3 + 2.0 * fc * t2 - fc * t,
-                (2.0 - fc) * t3 + (fc - 3.0) * t2 + 1.0,
-                (fc - 2.0) * t3 + (3.0 - 2.0 * fc) * t2 + fc * t,
-                fc * t3 - fc * t2,
+                c(-fc) * t3 + c(2.0 * fc) * t2 - f * t,
+                c(2.0 - fc) * t3 + c(fc - 3.0) * t2 + one,
+                c(fc - 2.0) * t3 + c(3.0 - 2.0 * fc) * t2 + f * t,
+                f * t3 - f * t2,
             ],
             [
-                -3.0 * fc * t2 + 4.0 * fc * t - fc,
-                3.0 * (2.0 - fc) * t2 + 2.0 * (fc - 3.0) * t,
-                3.0 * (fc - 2.0) * t2 + 2.0 * (3.0 - 2.0 * fc) * t + fc,
-                3.0 * fc * t2 - 2.0 * fc * t,
+                c(-3.0 * fc) * t2 + c(4.0 * fc) * t - f,
+                c(3.0 * (2.0 - fc)) * t2 + c(2.0 * (fc - 3.0)) * t,
+                c(3.0 * (fc - 2.0)) * t2 + c(2.0 * (3.0 - 2.0 * fc)) * t + f,
+                c(3.0 * fc) * t2 - c(2.0 * fc) * t,
             ],
         )
     };
     match basis {
-        Basis::Linear => ([0.0, 1.0 - t, t, 0.0], [0.0, -1.0, 1.0, 0.0]),
-        Basis::Bspline => (
-            [
-                (1.0 - t).powi(3) / 6.0,
-                (3.0 * t3 - 6.0 * t2 + 4.0) / 6.0,
-                (-3.0 * t3 + 3.0 * t2 + 3.0 * t + 1.0) / 6.0,
-                t3 / 6.0,
-            ],
-            [
-                -0.5 * (1.0 - t) * (1.0 - t),
-                1.5 * t2 - 2.0 * t,
-                -1.5 * t2 + t + 0.5,
-                0.5 * t2,
-            ],
-        ),
+        Basis::Linear => ([zero, one - t, t, zero], [zero, c(-1.0), one, zero]),
+        // Blender's power form (its constants are 1/6 and 2/3 rounded to f32; these are exact).
+        Basis::Bspline => {
+            let sixth = c(1.0 / 6.0);
+            let half = c(0.5);
+            (
+                [
+                    c(-1.0 / 6.0) * t3 + half * t2 - half * t + sixth,
+                    half * t3 - t2 + c(2.0 / 3.0),
+                    c(-0.5) * t3 + half * t2 + half * t + sixth,
+                    sixth * t3,
+                ],
+                [
+                    c(-0.5) * t2 + t - half,
+                    c(1.5) * t2 - t * c(2.0),
+                    c(-1.5) * t2 + t + half,
+                    half * t2,
+                ],
+            )
+        }
         Basis::CatmullRom => cardinal(0.5),
         // Blender's KEY_CARDINAL tangent scale.
         Basis::Cardinal => cardinal(0.71),
-        Basis::Bezier => ([0.0, 1.0, 0.0, 0.0], [0.0; 4]),
+        Basis::Bezier => ([zero, one, zero, zero], [zero, zero, zero, zero]),
     }
 }
 
@@ -143,7 +156,7 @@ pub fn evaluate_local<T: Real>(basis: Basis, points: usize, s: T) -> AxisBasis<T
     let scale = (points - 1) as f64;
     let u = s.to_f64() * scale;
     let cell = u.floor();
-    let (weights, tangents) = local_weights(basis, u - cell);
+    let (weights, tangents) = local_weights(basis, u - cell, |c| c);
     let last = points as i64 - 1;
     let index = |a: usize| (cell as i64 - 1 + a as i64).clamp(0, last) as usize;
     axis.start = index(0);

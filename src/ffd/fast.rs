@@ -1,15 +1,18 @@
 //! The fast CPU deformer: all weights, f32, on every thread, with an AVX2/FMA kernel that
-//! contracts the tensor product axis by axis where the CPU has one (see `super::kernel`).
-//! Deterministic and independent of thread count: each vertex is computed alone, with a fixed
-//! summation order. Same semantics as [`super::deform::deform_reference`], in f32.
+//! contracts the tensor product axis by axis where the CPU has one. Every lattice runs on a
+//! kernel: the article's plain Bézier volume on `super::kernel`, every other (local bases, mixed
+//! axes, a strength, the `fixed` rule) on `super::support`, which visits only each vertex's
+//! window of CVs. Deterministic and independent of thread count: each vertex is computed alone,
+//! with a fixed summation order. Same semantics as [`super::deform::deform_reference`], in f32.
 
-use glam::{DMat3, DMat4, DVec3, Mat3, Vec3};
+use glam::{DMat3, DMat4, Mat3, Vec3};
 use rayon::prelude::*;
 
 use super::deform::NormalMode;
 use super::kernel::{Batch, GENERAL_TERMS, KernelLattice, KernelNormals, LANES, deform_batch};
 use super::lattice::Lattice;
 use super::palette::Palette;
+use super::support::{self, SupportLattice};
 use crate::mesh::SurfaceVertex;
 use crate::{Error, Result};
 
@@ -67,7 +70,7 @@ impl FastPalette {
 /// (see `super::kernel`), rayon-parallel over chunks of vertices.
 #[derive(Debug, Clone)]
 pub struct FastDeformer {
-    kernel: KernelLattice,
+    kernel: Kernel,
     /// Per CV: the translation (translation-only palettes).
     translations: Vec<[f32; 3]>,
     /// Per CV: A − I column-major, then b (affine palettes).
@@ -75,12 +78,17 @@ pub struct FastDeformer {
     translation_only: bool,
     /// Whether the AVX2 + FMA build of the kernel runs on this CPU.
     pub(super) wide: bool,
-    /// A lattice the kernel does not evaluate (local bases, a strength, the `fixed` rule) and
-    /// its pose: deformed by the f64 reference instead, correct and slower.
-    general: Option<Box<(Lattice, Palette)>>,
 }
 
-/// Vertices per rayon task.
+/// The kernel a lattice runs on.
+#[derive(Debug, Clone)]
+enum Kernel {
+    /// The article's plain Bézier volume: every CV weights every vertex.
+    Bezier(KernelLattice),
+    /// Any other lattice: each vertex's window of CVs.
+    Windowed(SupportLattice),
+}
+
 /// Vertices per parallel task.
 pub(super) const CHUNK: usize = 4096;
 
@@ -100,13 +108,17 @@ impl FastDeformer {
                 c
             })
             .collect();
+        let kernel = if lattice.is_plain_bezier() {
+            Kernel::Bezier(KernelLattice::new(lattice))
+        } else {
+            Kernel::Windowed(SupportLattice::new(lattice))
+        };
         Ok(Self {
-            kernel: KernelLattice::new(lattice),
+            kernel,
             translations,
             affines,
             translation_only: fast.translation_only,
             wide: wide_kernel_available(),
-            general: (!lattice.is_plain_bezier()).then(|| Box::new((*lattice, palette.clone()))),
         })
     }
 
@@ -123,30 +135,6 @@ impl FastDeformer {
                 rest.len(),
                 out.len()
             )));
-        }
-        if let Some(general) = &self.general {
-            let (lattice, palette) = &**general;
-            let points: Vec<DVec3> = rest
-                .iter()
-                .map(|v| Vec3::from(v.position).as_dvec3())
-                .collect();
-            let normals: Vec<DVec3> = rest
-                .iter()
-                .map(|v| Vec3::from(v.normal).as_dvec3())
-                .collect();
-            let mode = match mode {
-                NormalMode::Recompute => NormalMode::Rest,
-                other => other,
-            };
-            let (positions, normals) =
-                super::deform::deform_reference(lattice, palette, &points, &normals, mode)?;
-            for ((o, p), n) in out.iter_mut().zip(positions).zip(normals) {
-                *o = SurfaceVertex {
-                    position: p.as_vec3().to_array(),
-                    normal: n.as_vec3().to_array(),
-                };
-            }
-            return Ok(());
         }
         let normals = match mode {
             NormalMode::Rest | NormalMode::Recompute => KernelNormals::Keep,
@@ -198,28 +186,10 @@ impl FastDeformer {
                     batch.normal[axis][l] = v.normal[axis];
                 }
             }
-            let cubic = self.kernel.dims.iter().all(|&d| d <= 4);
-            let result = match (self.translation_only, cubic) {
-                (true, true) => {
-                    deform_batch::<3, 4>(&self.kernel, &self.translations, normals, &batch, wide)
-                }
-                (true, false) => deform_batch::<3, GENERAL_TERMS>(
-                    &self.kernel,
-                    &self.translations,
-                    normals,
-                    &batch,
-                    wide,
-                ),
-                (false, true) => {
-                    deform_batch::<12, 4>(&self.kernel, &self.affines, normals, &batch, wide)
-                }
-                (false, false) => deform_batch::<12, GENERAL_TERMS>(
-                    &self.kernel,
-                    &self.affines,
-                    normals,
-                    &batch,
-                    wide,
-                ),
+            let result = if self.translation_only {
+                self.batch(&self.translations, normals, &batch, wide)
+            } else {
+                self.batch(&self.affines, normals, &batch, wide)
             };
             for (l, o) in out.iter_mut().enumerate() {
                 o.position = [
@@ -233,6 +203,38 @@ impl FastDeformer {
                     result.normal[2][l],
                 ];
             }
+        }
+    }
+}
+
+impl FastDeformer {
+    /// One batch on the lattice's kernel, with `TERMS` as small as its widest axis allows (4
+    /// for the common cubic windows).
+    #[inline(always)]
+    fn batch<const PLANES: usize>(
+        &self,
+        coefficients: &[[f32; PLANES]],
+        normals: KernelNormals,
+        batch: &Batch,
+        wide: bool,
+    ) -> Batch {
+        match &self.kernel {
+            Kernel::Bezier(lattice) if lattice.dims.iter().all(|&d| d <= 4) => {
+                deform_batch::<PLANES, 4>(lattice, coefficients, normals, batch, wide)
+            }
+            Kernel::Bezier(lattice) => {
+                deform_batch::<PLANES, GENERAL_TERMS>(lattice, coefficients, normals, batch, wide)
+            }
+            Kernel::Windowed(lattice) if lattice.widest <= 4 => {
+                support::deform_batch::<PLANES, 4>(lattice, coefficients, normals, batch, wide)
+            }
+            Kernel::Windowed(lattice) => support::deform_batch::<PLANES, GENERAL_TERMS>(
+                lattice,
+                coefficients,
+                normals,
+                batch,
+                wide,
+            ),
         }
     }
 }

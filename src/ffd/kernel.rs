@@ -16,7 +16,7 @@ use super::basis::{BEZIER_TERMS as MAX_TERMS, MAX_DEGREE, binomial};
 use super::lattice::OutsidePolicy;
 
 pub const LANES: usize = 8;
-type Lane = [f32; LANES];
+pub(super) type Lane = [f32; LANES];
 
 /// What the kernel needs to know about the lattice, in f32.
 #[derive(Debug, Clone)]
@@ -84,12 +84,12 @@ pub enum KernelNormals {
 }
 
 #[inline(always)]
-fn splat(v: f32) -> Lane {
+pub(super) fn splat(v: f32) -> Lane {
     [v; LANES]
 }
 
 #[inline(always)]
-fn mul(a: Lane, b: Lane) -> Lane {
+pub(super) fn mul(a: Lane, b: Lane) -> Lane {
     let mut out = [0.0; LANES];
     for l in 0..LANES {
         out[l] = a[l] * b[l];
@@ -100,7 +100,7 @@ fn mul(a: Lane, b: Lane) -> Lane {
 /// a·b + c per lane (b a scalar). A multiply and an add, not a fused multiply-add: Rust does
 /// not contract them, so every build computes the same result.
 #[inline(always)]
-fn fmadd(a: Lane, b: f32, c: Lane) -> Lane {
+pub(super) fn fmadd(a: Lane, b: f32, c: Lane) -> Lane {
     let mut out = [0.0; LANES];
     for l in 0..LANES {
         out[l] = a[l] * b + c[l];
@@ -108,9 +108,23 @@ fn fmadd(a: Lane, b: f32, c: Lane) -> Lane {
     out
 }
 
+/// (u, v, w) = (Rᵀ·x − min) / extent of every lane's position `x`.
+#[inline(always)]
+pub(super) fn box_coordinates(lattice: &KernelLattice, x: &[Lane; 3]) -> [Lane; 3] {
+    let mut uvw = [splat(0.0); 3];
+    for (axis, out) in uvw.iter_mut().enumerate() {
+        let row = lattice.inverse_rotation[axis];
+        for l in 0..LANES {
+            let frame = row[0] * x[0][l] + row[1] * x[1][l] + row[2] * x[2][l];
+            out[l] = (frame - lattice.min[axis]) * lattice.inverse_extent[axis];
+        }
+    }
+    uvw
+}
+
 /// One axis's basis values (and derivatives) in every lane. `TERMS` bounds the degree + 1.
 #[inline(always)]
-fn axis_basis<const TERMS: usize>(
+pub(super) fn axis_basis<const TERMS: usize>(
     lattice: &KernelLattice,
     axis: usize,
     t: &Lane,
@@ -213,16 +227,7 @@ pub fn deform_batch<const PLANES: usize, const TERMS: usize>(
     wide: bool,
 ) -> Batch {
     let jacobian = normals == KernelNormals::Jacobian;
-    let x = &batch.position;
-    // (u, v, w) = (Rᵀ·x − min) / extent.
-    let mut uvw = [splat(0.0); 3];
-    for (axis, out) in uvw.iter_mut().enumerate() {
-        let row = lattice.inverse_rotation[axis];
-        for l in 0..LANES {
-            let frame = row[0] * x[0][l] + row[1] * x[1][l] + row[2] * x[2][l];
-            out[l] = (frame - lattice.min[axis]) * lattice.inverse_extent[axis];
-        }
-    }
+    let uvw = box_coordinates(lattice, &batch.position);
     let mut bu = [splat(0.0); TERMS];
     let mut bv = [splat(0.0); TERMS];
     let mut bw = [splat(0.0); TERMS];
@@ -395,7 +400,7 @@ fn accumulate_avx2<const PLANES: usize, const TERMS: usize>(
 
 /// Positions and normals from the blended coefficients.
 #[inline(always)]
-fn finish<const PLANES: usize>(
+pub(super) fn finish<const PLANES: usize>(
     lattice: &KernelLattice,
     normals: KernelNormals,
     batch: &Batch,

@@ -8,7 +8,8 @@
 //! - [`palette`]: one affine transform per CV, M = T(p)·R·S·T(−p₀);
 //! - [`prune`]: top-K selection (renormalised and continuous) and compact packing;
 //! - [`deform`]: the f64 reference and the pruned CPU deformers, normals;
-//! - [`fast`]: the fast f32 multi-threaded deformer;
+//! - [`fast`]: the fast f32 multi-threaded deformer, on `kernel` (Bézier) and `support` (every
+//!   other lattice: each vertex's window of CVs);
 //! - [`mod@file`]: the lattice JSON format; [`prm`]: PyGeM's parameter files read into it.
 
 pub mod basis;
@@ -21,6 +22,7 @@ pub mod lattice;
 pub mod palette;
 pub mod prm;
 pub mod prune;
+pub(crate) mod support;
 pub mod weights;
 
 pub use blend::{BlendMode, DeformSettings, FullPath};
