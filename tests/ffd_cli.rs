@@ -500,3 +500,60 @@ fn generate_writes_meshes_that_load_back_at_the_requested_size() {
     assert!(err.contains("--vertices 0"), "{err}");
     assert!(!dir.join("y.obj").exists());
 }
+
+/// `--repeat N` deforms N times after warm-up on every backend, says so, reports the GPU's
+/// one-time setup apart, and writes what one deformation writes.
+#[test]
+fn deform_repeat_times_every_backend_and_changes_no_output() {
+    let car = common::test_model("lander-car.obj");
+    let dir = common::temp_dir("ffd", "repeat");
+    let lattice_path = random_lattice_file(&dir);
+    let gpu_here = common::gpu().is_some();
+    for (backend, blend) in [
+        ("cpu", "exact"),
+        ("cpu", "top4"),
+        ("gpu", "exact"),
+        ("gpu", "top4"),
+    ] {
+        if backend == "gpu" && !gpu_here {
+            continue;
+        }
+        let mut outputs = Vec::new();
+        for repeat in ["1", "3"] {
+            let out = dir.join(format!("car-{backend}-{blend}-{repeat}.obj"));
+            let output = common::crusher_command()
+                .args([
+                    "deform",
+                    "--backend",
+                    backend,
+                    "--blend",
+                    blend,
+                    "--repeat",
+                    repeat,
+                ])
+                .args(["--model", car.to_str().unwrap()])
+                .args(["--lattice", lattice_path.to_str().unwrap()])
+                .args(["--out", out.to_str().unwrap()])
+                .output()
+                .unwrap();
+            common::assert_clean_run(&output);
+            let log = String::from_utf8_lossy(&output.stderr).into_owned();
+            let line = log.lines().find(|l| l.contains("deformed")).unwrap();
+            assert_eq!(
+                line.contains("median of 3 after warm-up"),
+                repeat == "3",
+                "{backend} {blend} --repeat {repeat}: {line}"
+            );
+            assert_eq!(
+                line.contains("one-time setup"),
+                backend == "gpu",
+                "{backend} {blend}: {line}"
+            );
+            outputs.push(std::fs::read(&out).unwrap());
+        }
+        assert!(
+            outputs[0] == outputs[1],
+            "{backend} {blend}: --repeat changed the output"
+        );
+    }
+}

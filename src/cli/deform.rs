@@ -128,14 +128,14 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
             }
         }
     }
-    let (positions, normals, deform_seconds) =
-        deform_points(session, args, &lattice, &palette, &points, &rest_normals)?;
+    let deformed = deform_points(session, args, &lattice, &palette, &points, &rest_normals)?;
+    let (positions, normals) = (deformed.positions.as_slice(), deformed.normals.as_slice());
 
     // The inputs are bounded so this cannot happen; if it ever does, say so rather than write
     // `inf` or `NaN` into a file other tools will read.
     if let Some(k) = positions
         .iter()
-        .zip(&normals)
+        .zip(normals)
         .position(|(p, n)| !(p.is_finite() && n.is_finite()))
     {
         return Err(Error::Invalid(format!(
@@ -155,7 +155,7 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
     let rewritten = obj_text::rewrite_vertices(&text, &new_positions, new_normals.as_deref());
     output::write_bytes(&args.out, rewritten.as_bytes())?;
     log::info!(
-        "deformed {} vertices ({} with {} normals, {} backend{}) in {:.3} ms{} ({:.1} M vertices/s); total {:.0} ms -> {}",
+        "deformed {} vertices ({} with {} normals, {} backend{}){}; total {:.0} ms -> {}",
         points.len(),
         args.blend,
         args.normals.name(),
@@ -168,22 +168,52 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
         } else {
             ""
         },
-        deform_seconds * 1e3,
-        if args.repeat > 1 {
-            format!(" (median of {})", args.repeat)
-        } else {
-            String::new()
-        },
-        points.len() as f64 / deform_seconds.max(1e-9) / 1e6,
+        deformed.timing(),
         started.elapsed().as_secs_f64() * 1e3,
         args.out.display()
     );
     Ok(())
 }
 
-/// Deforms `points` with `rest_normals` (one per point) as `args` asks: returns the deformed
-/// positions and normals and the time of the deformation itself (the CPU deformer's setup and
-/// run; for the GPU the whole capture), without file reading, conversions or writing.
+/// What [`deform_points`] returns: the deformed positions and normals, and how long the
+/// deformation took.
+pub(super) struct Deformed {
+    pub positions: Vec<DVec3>,
+    pub normals: Vec<DVec3>,
+    /// One deformation (the median of `--repeat` after warm-up): for the CPU the deformer's
+    /// setup and run, for the GPU a frame (palette upload, deformation, capture, readback).
+    pub seconds: f64,
+    /// `--repeat`'s count when above one.
+    pub repeat: usize,
+    /// The GPU's one-time setup: renderer, GPU mesh, blend data, pipelines (its first frame).
+    pub setup_seconds: Option<f64>,
+}
+
+impl Deformed {
+    /// " in X ms (median of N after warm-up; one-time setup Y ms)", for the log line.
+    pub fn timing(&self) -> String {
+        let mut notes = Vec::new();
+        if self.repeat > 1 {
+            notes.push(format!("median of {} after warm-up", self.repeat));
+        }
+        if let Some(setup) = self.setup_seconds {
+            notes.push(format!("one-time setup {:.1} ms", setup * 1e3));
+        }
+        let notes = if notes.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", notes.join("; "))
+        };
+        format!(
+            " in {:.3} ms{notes} ({:.1} M vertices/s)",
+            self.seconds * 1e3,
+            self.positions.len() as f64 / self.seconds.max(1e-9) / 1e6
+        )
+    }
+}
+
+/// Deforms `points` with `rest_normals` (one per point) as `args` asks, `--repeat` times,
+/// without file reading, conversions or writing.
 pub(super) fn deform_points(
     session: &Session,
     args: &DeformArgs,
@@ -191,10 +221,10 @@ pub(super) fn deform_points(
     palette: &crate::ffd::Palette,
     points: &[DVec3],
     rest_normals: &[DVec3],
-) -> Result<(Vec<DVec3>, Vec<DVec3>, f64)> {
-    let (lattice, palette) = (lattice, palette);
+) -> Result<Deformed> {
     let vertices = SurfaceVertex::from_f64(points, rest_normals);
     let deform_seconds: f64;
+    let mut setup_seconds = None;
     let (positions, normals): (Vec<DVec3>, Vec<DVec3>) = match args.backend {
         Backend::Gpu => {
             if args.reference {
@@ -224,9 +254,33 @@ pub(super) fn deform_points(
             settings.check()?;
             let ctx = session.context()?;
             let mesh = crate::mesh::generate::point_cloud(&vertices);
-            let started = Instant::now();
-            let captured = crate::render::capture_deformed(ctx, &mesh, lattice, palette, settings)?;
-            deform_seconds = started.elapsed().as_secs_f64();
+            // The renderer, the GPU mesh and its blend data are made once; each repetition
+            // is a frame: palette upload, deformation, capture and readback.
+            let setup_started = Instant::now();
+            let mut renderer = crate::render::Renderer::new(
+                ctx,
+                crate::render::TargetDesc {
+                    width: 1,
+                    height: 1,
+                    samples: 1,
+                },
+            )?;
+            let mut deformable = crate::render::DeformableMesh::new(ctx, &mesh, lattice)?;
+            let mut captured = Vec::new();
+            let mut capture = || -> Result<()> {
+                captured = crate::render::capture_with(
+                    &mut renderer,
+                    &mut deformable,
+                    palette,
+                    &[],
+                    settings,
+                )?;
+                Ok(())
+            };
+            // The first frame builds the mode's pipelines and weights: part of the setup.
+            capture()?;
+            setup_seconds = Some(setup_started.elapsed().as_secs_f64());
+            deform_seconds = steady_median(args.repeat, capture)?;
             captured
                 .iter()
                 .map(|v| {
@@ -245,10 +299,12 @@ pub(super) fn deform_points(
             }
             // The reference reads the file's values at full precision.
             let (points, rest_normals) = (points.to_vec(), rest_normals.to_vec());
-            let started = Instant::now();
-            let deformed =
-                deform_reference(lattice, palette, &points, &rest_normals, args.normals)?;
-            deform_seconds = started.elapsed().as_secs_f64();
+            let mut deformed = Default::default();
+            deform_seconds = steady_median(args.repeat, || {
+                deformed =
+                    deform_reference(lattice, palette, &points, &rest_normals, args.normals)?;
+                Ok(())
+            })?;
             deformed
         }
         Backend::Cpu => {
@@ -262,35 +318,22 @@ pub(super) fn deform_points(
                     ));
                 }
                 BlendMode::Top { .. } => {
-                    let started = Instant::now();
-                    // Pruned and packed the GPU's way, so CPU and GPU top-K agree.
+                    // Pruned and packed the GPU's way, so CPU and GPU top-K agree; the
+                    // pruning is part of every repetition (the weights are not cached here).
                     let settings = DeformSettings {
                         blend: args.blend,
                         normals: args.normals,
                         ..DeformSettings::default()
                     };
-                    out = source.surface(palette, &[], &settings)?;
-                    deform_seconds = started.elapsed().as_secs_f64();
+                    deform_seconds = steady_median(args.repeat, || {
+                        out = source.surface(palette, &[], &settings)?;
+                        Ok(())
+                    })?;
                 }
                 BlendMode::Exact | BlendMode::Full64 | BlendMode::Cpu => {
-                    let mut times = Vec::with_capacity(args.repeat.max(1));
-                    let deform = |out: &mut [SurfaceVertex]| {
-                        source.deform_into(palette, &[], args.normals, out)
-                    };
-                    if args.repeat > 1 {
-                        let warm_started = Instant::now();
-                        let mut runs = 0;
-                        while runs < WARMUP_RUNS || warm_started.elapsed() < WARMUP_TIME {
-                            deform(&mut out)?;
-                            runs += 1;
-                        }
-                    }
-                    for _ in 0..args.repeat.max(1) {
-                        let started = Instant::now();
-                        deform(&mut out)?;
-                        times.push(started.elapsed().as_secs_f64());
-                    }
-                    deform_seconds = crate::report::stats::Stats::of(&times).median;
+                    deform_seconds = steady_median(args.repeat, || {
+                        source.deform_into(palette, &[], args.normals, &mut out)
+                    })?;
                 }
             }
             out.iter()
@@ -303,7 +346,34 @@ pub(super) fn deform_points(
                 .unzip()
         }
     };
-    Ok((positions, normals, deform_seconds))
+    Ok(Deformed {
+        positions,
+        normals,
+        seconds: deform_seconds,
+        repeat: args.repeat,
+        setup_seconds,
+    })
+}
+
+/// Runs `deform` once, or with `repeat` > 1 after untimed warm-up runs (at least
+/// [`WARMUP_RUNS`], for at least [`WARMUP_TIME`]) `repeat` more times: the seconds of the one
+/// run, or the median of the timed ones.
+fn steady_median(repeat: usize, mut deform: impl FnMut() -> Result<()>) -> Result<f64> {
+    if repeat > 1 {
+        let warm_started = Instant::now();
+        let mut runs = 0;
+        while runs < WARMUP_RUNS || warm_started.elapsed() < WARMUP_TIME {
+            deform()?;
+            runs += 1;
+        }
+    }
+    let mut times = Vec::with_capacity(repeat.max(1));
+    for _ in 0..repeat.max(1) {
+        let started = Instant::now();
+        deform()?;
+        times.push(started.elapsed().as_secs_f64());
+    }
+    Ok(crate::report::stats::Stats::of(&times).median)
 }
 
 pub(super) fn check_obj_path(path: &Path) -> Result<()> {

@@ -133,11 +133,11 @@ pub(super) fn run(
     };
     let source = args.lattice.display().to_string();
     let (lattice, palette) = LatticeFile::load(&args.lattice)?.resolve(&source, &points)?;
-    let (positions, new_normals, seconds) =
-        deform_points(session, args, &lattice, &palette, &points, &normals)?;
+    let deformed = deform_points(session, args, &lattice, &palette, &points, &normals)?;
+    let (positions, new_normals) = (deformed.positions.as_slice(), deformed.normals.as_slice());
     if let Some(k) = positions
         .iter()
-        .zip(&new_normals)
+        .zip(new_normals)
         .position(|(p, n)| !(p.is_finite() && n.is_finite()))
     {
         return Err(Error::Invalid(format!(
@@ -151,9 +151,9 @@ pub(super) fn run(
             let mut mesh = loaded.mesh.clone();
             mesh.positions = positions.iter().map(|p| p.as_vec3()).collect();
             let shown = if rewrite_normals {
-                &new_normals
+                new_normals
             } else {
-                &normals
+                &normals[..]
             };
             mesh.normals = shown.iter().map(|n| n.as_vec3()).collect();
             let mtl_path = args.out.with_extension("mtl");
@@ -209,14 +209,14 @@ pub(super) fn run(
         }
     }
     log::info!(
-        "deformed {} glTF vertices ({} with {} normals{}) in {:.3} ms; total {:.0} ms -> {}",
+        "deformed {} glTF vertices ({} with {} normals{}){}; total {:.0} ms -> {}",
         points.len(),
         args.blend,
         args.normals.name(),
         args.time
             .map(|t| format!(", posed at {t} s"))
             .unwrap_or_default(),
-        seconds * 1e3,
+        deformed.timing(),
         started.elapsed().as_secs_f64() * 1e3,
         args.out.display()
     );
