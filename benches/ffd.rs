@@ -1,5 +1,6 @@
-//! CPU FFD benchmarks, one thing each: per-vertex weights, top-K pruning, and the deformers,
-//! at 10k, 100k and 1M vertices of a 4x4x4 lattice.
+//! CPU FFD benchmarks, one thing each: per-vertex weights, top-K pruning, the deformers, and the
+//! deformers on every basis (f32 and the f64 `PreciseDeformer`), at 10k, 100k and 1M vertices
+//! of a 4x4x4 lattice.
 //!
 //! `cargo bench --bench ffd` runs all sizes. For a quick, CI-sized run:
 //! `CRUSHER_BENCH_QUICK=1 cargo bench --bench ffd -- --quick` (10k vertices only, few samples).
@@ -12,9 +13,10 @@ use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_m
 use glam::{DQuat, DVec3};
 use std::hint::black_box;
 
+use crusher::ffd::lattice::Basis;
 use crusher::ffd::{
     BoxFit, CvTransform, FastDeformer, FastPalette, Lattice, NormalMode, OutsidePolicy, Palette,
-    PruneMode, PrunedWeights, deform_pruned,
+    PreciseDeformer, PruneMode, PrunedWeights, deform_pruned,
 };
 use crusher::mesh::SurfaceVertex;
 
@@ -150,5 +152,54 @@ fn deformers(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, weights, pruning, deformers);
+/// The f32 deformer on every basis, and the f64 one on the article's Bézier (with PyGeM's
+/// `fixed` rule) and on Blender's B-spline: translation-only palettes, rest normals.
+fn bases(c: &mut Criterion) {
+    let mut group = c.benchmark_group("basis");
+    for n in sizes() {
+        let p = points(n);
+        let rest = surface(&p);
+        let input: Vec<[f64; 3]> = p.iter().map(|p| p.to_array()).collect();
+        let mut out = vec![SurfaceVertex::default(); n];
+        let mut out64 = vec![[0.0; 3]; n];
+        group.throughput(Throughput::Elements(n as u64));
+        for basis in [
+            Basis::Bezier,
+            Basis::Bspline,
+            Basis::CatmullRom,
+            Basis::Cardinal,
+            Basis::Linear,
+        ] {
+            let l = lattice(&p).with_bases([basis; 3]).unwrap();
+            let [(_, palette), _] = palettes(&l);
+            let fast = FastDeformer::new(&l, &palette).unwrap();
+            group.bench_function(BenchmarkId::new(format!("f32-{}", basis.name()), n), |b| {
+                b.iter(|| {
+                    fast.deform_into(black_box(&rest), NormalMode::Rest, &mut out)
+                        .unwrap()
+                })
+            });
+            let precise_lattice = if basis == Basis::Bezier {
+                let mut fixed = l;
+                fixed.outside = OutsidePolicy::Fixed;
+                fixed
+            } else {
+                l
+            };
+            if matches!(basis, Basis::Bezier | Basis::Bspline) {
+                let precise = PreciseDeformer::new(&precise_lattice, &palette).unwrap();
+                group.bench_function(BenchmarkId::new(format!("f64-{}", basis.name()), n), |b| {
+                    b.iter(|| {
+                        precise
+                            .deform_points(black_box(&input), &mut out64)
+                            .unwrap()
+                    })
+                });
+            }
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, weights, pruning, deformers, bases);
 criterion_main!(benches);

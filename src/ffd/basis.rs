@@ -169,15 +169,21 @@ pub fn evaluate_local<T: Real>(basis: Basis, points: usize, s: T) -> AxisBasis<T
     axis
 }
 
-/// The float types the basis is evaluated in.
+/// The float types the basis is evaluated in, and the fast kernels run in (f32 for the
+/// renderer, f64 for callers that need double precision).
 pub trait Real:
     Copy
     + Default
     + PartialOrd
+    + std::fmt::Debug
+    + Send
+    + Sync
     + std::ops::Add<Output = Self>
     + std::ops::Sub<Output = Self>
     + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
     + std::ops::AddAssign
+    + 'static
 {
     /// Zero.
     const ZERO: Self;
@@ -187,29 +193,66 @@ pub trait Real:
     fn from_f64(value: f64) -> Self;
     /// The value in f64.
     fn to_f64(self) -> f64;
+    /// The largest integer not above the value.
+    fn floor(self) -> Self;
+    /// The square root.
+    fn sqrt(self) -> Self;
+    /// Neither infinite nor NaN.
+    fn is_finite(self) -> bool;
+    /// The larger of the two (the other where one is NaN).
+    fn max(self, other: Self) -> Self;
+    /// The smaller of the two (the other where one is NaN).
+    fn min(self, other: Self) -> Self;
+    /// The integer value as an i32.
+    ///
+    /// # Safety
+    /// The value must be an integer in i32's range (not NaN).
+    unsafe fn to_i32_unchecked(self) -> i32;
 }
 
-impl Real for f64 {
-    const ZERO: Self = 0.0;
-    const ONE: Self = 1.0;
-    fn from_f64(value: f64) -> Self {
-        value
-    }
-    fn to_f64(self) -> f64 {
-        self
-    }
+macro_rules! real {
+    ($float:ty) => {
+        impl Real for $float {
+            const ZERO: Self = 0.0;
+            const ONE: Self = 1.0;
+            #[inline(always)]
+            fn from_f64(value: f64) -> Self {
+                value as $float
+            }
+            #[inline(always)]
+            fn to_f64(self) -> f64 {
+                self as f64
+            }
+            #[inline(always)]
+            fn floor(self) -> Self {
+                <$float>::floor(self)
+            }
+            #[inline(always)]
+            fn sqrt(self) -> Self {
+                <$float>::sqrt(self)
+            }
+            #[inline(always)]
+            fn is_finite(self) -> bool {
+                <$float>::is_finite(self)
+            }
+            #[inline(always)]
+            fn max(self, other: Self) -> Self {
+                <$float>::max(self, other)
+            }
+            #[inline(always)]
+            fn min(self, other: Self) -> Self {
+                <$float>::min(self, other)
+            }
+            #[inline(always)]
+            unsafe fn to_i32_unchecked(self) -> i32 {
+                // SAFETY: the caller's promise.
+                unsafe { self.to_int_unchecked::<i32>() }
+            }
+        }
+    };
 }
-
-impl Real for f32 {
-    const ZERO: Self = 0.0;
-    const ONE: Self = 1.0;
-    fn from_f64(value: f64) -> Self {
-        value as f32
-    }
-    fn to_f64(self) -> f64 {
-        self as f64
-    }
-}
+real!(f32);
+real!(f64);
 
 /// The basis values and derivatives of one axis at one parameter: every point's weight is zero
 /// outside the window `start..start + len`, whose values are stored (all of a Bézier axis; at

@@ -226,9 +226,9 @@ impl FastDeformer {
                 deform_batch::<PLANES, GENERAL_TERMS>(lattice, coefficients, normals, batch, wide)
             }
             Kernel::Windowed(lattice) if lattice.widest <= 4 => {
-                support::deform_batch::<PLANES, 4>(lattice, coefficients, normals, batch, wide)
+                support::deform_batch::<f32, PLANES, 4>(lattice, coefficients, normals, batch, wide)
             }
-            Kernel::Windowed(lattice) => support::deform_batch::<PLANES, GENERAL_TERMS>(
+            Kernel::Windowed(lattice) => support::deform_batch::<f32, PLANES, GENERAL_TERMS>(
                 lattice,
                 coefficients,
                 normals,
@@ -240,7 +240,7 @@ impl FastDeformer {
 }
 
 /// Whether the AVX2 + FMA kernel can run here.
-fn wide_kernel_available() -> bool {
+pub(super) fn wide_kernel_available() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")

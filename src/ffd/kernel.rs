@@ -12,55 +12,55 @@
 //! thread count (FMA and non-FMA builds may differ in the last bit; one machine always uses one).
 
 pub use super::basis::BEZIER_TERMS as GENERAL_TERMS;
-use super::basis::{BEZIER_TERMS as MAX_TERMS, MAX_DEGREE, binomial};
+use super::basis::{BEZIER_TERMS as MAX_TERMS, MAX_DEGREE, Real, binomial};
 use super::lattice::OutsidePolicy;
 
 pub const LANES: usize = 8;
-pub(super) type Lane = [f32; LANES];
+/// One value per lane, in `F` (f32 unless said otherwise).
+pub(super) type Lane<F = f32> = [F; LANES];
 
-/// What the kernel needs to know about the lattice, in f32.
+/// What the kernel needs to know about the lattice, in `F`.
 #[derive(Debug, Clone)]
-pub struct KernelLattice {
+pub struct KernelLattice<F = f32> {
     pub dims: [usize; 3],
     /// Rows of the world-to-frame rotation (Rᵀ).
-    pub inverse_rotation: [[f32; 3]; 3],
+    pub inverse_rotation: [[F; 3]; 3],
     /// World gradient from (u, v, w) derivatives: columns of R·diag(1/extent).
-    pub gradient: [[f32; 3]; 3],
-    pub min: [f32; 3],
-    pub inverse_extent: [f32; 3],
+    pub gradient: [[F; 3]; 3],
+    pub min: [F; 3],
+    pub inverse_extent: [F; 3],
     pub outside: OutsidePolicy,
     /// Binomial coefficients per axis for degree n and n − 1.
-    binomials: [[f32; MAX_TERMS]; 3],
-    lower_binomials: [[f32; MAX_TERMS]; 3],
+    binomials: [[F; MAX_TERMS]; 3],
+    lower_binomials: [[F; MAX_TERMS]; 3],
 }
 
-impl KernelLattice {
+impl<F: Real> KernelLattice<F> {
     #[must_use]
     pub fn new(lattice: &super::Lattice) -> Self {
         let r = lattice.axes();
         let inverse_extent = lattice.extent.recip();
-        let mut binomials = [[0.0; MAX_TERMS]; 3];
-        let mut lower_binomials = [[0.0; MAX_TERMS]; 3];
+        let mut binomials = [[F::ZERO; MAX_TERMS]; 3];
+        let mut lower_binomials = [[F::ZERO; MAX_TERMS]; 3];
         for axis in 0..3 {
             let degree = (lattice.dims[axis] - 1).clamp(1, MAX_DEGREE);
             for i in 0..=degree {
-                binomials[axis][i] = binomial(degree, i) as f32;
-                lower_binomials[axis][i] = binomial(degree - 1, i) as f32;
+                binomials[axis][i] = F::from_f64(binomial(degree, i));
+                lower_binomials[axis][i] = F::from_f64(binomial(degree - 1, i));
             }
         }
-        let column =
-            |c: glam::DVec3, s: f64| [(c.x * s) as f32, (c.y * s) as f32, (c.z * s) as f32];
+        let f = F::from_f64;
+        let column = |c: glam::DVec3, s: f64| [f(c.x * s), f(c.y * s), f(c.z * s)];
         Self {
             dims: lattice.dims,
-            inverse_rotation: [r.x_axis, r.y_axis, r.z_axis]
-                .map(|c| [c.x as f32, c.y as f32, c.z as f32]),
+            inverse_rotation: [r.x_axis, r.y_axis, r.z_axis].map(|c| [f(c.x), f(c.y), f(c.z)]),
             gradient: [
                 column(r.x_axis, inverse_extent.x),
                 column(r.y_axis, inverse_extent.y),
                 column(r.z_axis, inverse_extent.z),
             ],
-            min: lattice.min.as_vec3().to_array(),
-            inverse_extent: inverse_extent.as_vec3().to_array(),
+            min: lattice.min.to_array().map(f),
+            inverse_extent: inverse_extent.to_array().map(f),
             outside: lattice.outside,
             binomials,
             lower_binomials,
@@ -70,9 +70,9 @@ impl KernelLattice {
 
 /// Eight vertices in, eight out: positions and normals as lane arrays.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct Batch {
-    pub position: [Lane; 3],
-    pub normal: [Lane; 3],
+pub struct Batch<F = f32> {
+    pub position: [Lane<F>; 3],
+    pub normal: [Lane<F>; 3],
 }
 
 /// The normals the kernel computes.
@@ -84,13 +84,13 @@ pub enum KernelNormals {
 }
 
 #[inline(always)]
-pub(super) fn splat(v: f32) -> Lane {
+pub(super) fn splat<F: Copy>(v: F) -> Lane<F> {
     [v; LANES]
 }
 
 #[inline(always)]
-pub(super) fn mul(a: Lane, b: Lane) -> Lane {
-    let mut out = [0.0; LANES];
+pub(super) fn mul<F: Real>(a: Lane<F>, b: Lane<F>) -> Lane<F> {
+    let mut out = [F::ZERO; LANES];
     for l in 0..LANES {
         out[l] = a[l] * b[l];
     }
@@ -100,18 +100,33 @@ pub(super) fn mul(a: Lane, b: Lane) -> Lane {
 /// a·b + c per lane (b a scalar). A multiply and an add, not a fused multiply-add: Rust does
 /// not contract them, so every build computes the same result.
 #[inline(always)]
-pub(super) fn fmadd(a: Lane, b: f32, c: Lane) -> Lane {
-    let mut out = [0.0; LANES];
+pub(super) fn fmadd<F: Real>(a: Lane<F>, b: F, c: Lane<F>) -> Lane<F> {
+    let mut out = [F::ZERO; LANES];
     for l in 0..LANES {
         out[l] = a[l] * b + c[l];
     }
     out
 }
 
+/// `x` clamped to `lo..=hi` as `f32::clamp` does it (a NaN stays NaN).
+#[inline(always)]
+pub(super) fn clamp<F: Real>(x: F, lo: F, hi: F) -> F {
+    if x < lo {
+        lo
+    } else if x > hi {
+        hi
+    } else {
+        x
+    }
+}
+
 /// (u, v, w) = (Rᵀ·x − min) / extent of every lane's position `x`.
 #[inline(always)]
-pub(super) fn box_coordinates(lattice: &KernelLattice, x: &[Lane; 3]) -> [Lane; 3] {
-    let mut uvw = [splat(0.0); 3];
+pub(super) fn box_coordinates<F: Real>(
+    lattice: &KernelLattice<F>,
+    x: &[Lane<F>; 3],
+) -> [Lane<F>; 3] {
+    let mut uvw = [splat(F::ZERO); 3];
     for (axis, out) in uvw.iter_mut().enumerate() {
         let row = lattice.inverse_rotation[axis];
         for l in 0..LANES {
@@ -124,28 +139,28 @@ pub(super) fn box_coordinates(lattice: &KernelLattice, x: &[Lane; 3]) -> [Lane; 
 
 /// One axis's basis values (and derivatives) in every lane. `TERMS` bounds the degree + 1.
 #[inline(always)]
-pub(super) fn axis_basis<const TERMS: usize>(
-    lattice: &KernelLattice,
+pub(super) fn axis_basis<F: Real, const TERMS: usize>(
+    lattice: &KernelLattice<F>,
     axis: usize,
-    t: &Lane,
+    t: &Lane<F>,
     derivatives: bool,
-    value: &mut [Lane; TERMS],
-    slope: &mut [Lane; TERMS],
+    value: &mut [Lane<F>; TERMS],
+    slope: &mut [Lane<F>; TERMS],
 ) {
     let degree = lattice.dims[axis] - 1;
     let mut t = *t;
-    let mut keep = splat(1.0);
+    let mut keep = splat(F::ONE);
     if lattice.outside == OutsidePolicy::Clamp {
         for l in 0..LANES {
-            if t[l] < 0.0 || t[l] > 1.0 {
-                keep[l] = 0.0;
+            if t[l] < F::ZERO || t[l] > F::ONE {
+                keep[l] = F::ZERO;
             }
-            t[l] = t[l].clamp(0.0, 1.0);
+            t[l] = clamp(t[l], F::ZERO, F::ONE);
         }
     }
-    let mut s = splat(0.0);
+    let mut s = splat(F::ZERO);
     for l in 0..LANES {
-        s[l] = 1.0 - t[l];
+        s[l] = F::ONE - t[l];
     }
     // The cubic case with the degree a constant: the same arithmetic, fully unrolled in
     // registers instead of loops over a run-time degree through stack arrays.
@@ -169,19 +184,19 @@ pub(super) fn axis_basis<const TERMS: usize>(
 /// The degree-`degree` Bernstein values (and derivatives) at t = 1 − s, lane by lane.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn bernstein_lanes<const TERMS: usize>(
-    lattice: &KernelLattice,
+fn bernstein_lanes<F: Real, const TERMS: usize>(
+    lattice: &KernelLattice<F>,
     axis: usize,
     degree: usize,
-    t: &Lane,
-    s: &Lane,
-    keep: &Lane,
+    t: &Lane<F>,
+    s: &Lane<F>,
+    keep: &Lane<F>,
     derivatives: bool,
-    value: &mut [Lane; TERMS],
-    slope: &mut [Lane; TERMS],
+    value: &mut [Lane<F>; TERMS],
+    slope: &mut [Lane<F>; TERMS],
 ) {
-    let mut tp = [splat(1.0); TERMS];
-    let mut sp = [splat(1.0); TERMS];
+    let mut tp = [splat(F::ONE); TERMS];
+    let mut sp = [splat(F::ONE); TERMS];
     for k in 1..=degree {
         for l in 0..LANES {
             tp[k][l] = tp[k - 1][l] * t[l];
@@ -195,11 +210,11 @@ fn bernstein_lanes<const TERMS: usize>(
         }
     }
     if derivatives {
-        let n = degree as f32;
+        let n = F::from_f64(degree as f64);
         let lower = degree - 1;
-        let mut previous = splat(0.0);
+        let mut previous = splat(F::ZERO);
         for i in 0..=degree {
-            let mut current = splat(0.0);
+            let mut current = splat(F::ZERO);
             if i <= lower {
                 let c = lattice.lower_binomials[axis][i];
                 for l in 0..LANES {
@@ -400,15 +415,15 @@ fn accumulate_avx2<const PLANES: usize, const TERMS: usize>(
 
 /// Positions and normals from the blended coefficients.
 #[inline(always)]
-pub(super) fn finish<const PLANES: usize>(
-    lattice: &KernelLattice,
+pub(super) fn finish<F: Real, const PLANES: usize>(
+    lattice: &KernelLattice<F>,
     normals: KernelNormals,
-    batch: &Batch,
-    acc: &[Lane; PLANES],
-    acc_u: &[Lane; PLANES],
-    acc_v: &[Lane; PLANES],
-    acc_w: &[Lane; PLANES],
-) -> Batch {
+    batch: &Batch<F>,
+    acc: &[Lane<F>; PLANES],
+    acc_u: &[Lane<F>; PLANES],
+    acc_v: &[Lane<F>; PLANES],
+    acc_w: &[Lane<F>; PLANES],
+) -> Batch<F> {
     let x = &batch.position;
     let affine = PLANES == 12;
     if normals == KernelNormals::Keep && !affine {
@@ -423,7 +438,7 @@ pub(super) fn finish<const PLANES: usize>(
     }
     let mut out = Batch::default();
     // Applies blended coefficients g to the rest position: the displacement Σ w·(M·x − x).
-    let displacement = |g: &[Lane; PLANES], l: usize| -> [f32; 3] {
+    let displacement = |g: &[Lane<F>; PLANES], l: usize| -> [F; 3] {
         if affine {
             let (px, py, pz) = (x[0][l], x[1][l], x[2][l]);
             [
@@ -450,7 +465,8 @@ pub(super) fn finish<const PLANES: usize>(
             }
             continue;
         }
-        let mut m = [[1.0f32, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]; // columns
+        let (zero, one) = (F::ZERO, F::ONE);
+        let mut m = [[one, zero, zero], [zero, one, zero], [zero, zero, one]]; // columns
         if affine {
             for (c, column) in m.iter_mut().enumerate() {
                 for (r, entry) in column.iter_mut().enumerate() {
@@ -473,7 +489,7 @@ pub(super) fn finish<const PLANES: usize>(
                     for (a, column) in k.iter().enumerate() {
                         let g = lattice.gradient[a][c];
                         for (entry, k_entry) in m_column.iter_mut().zip(column) {
-                            *entry += k_entry * g;
+                            *entry += *k_entry * g;
                         }
                     }
                 }
@@ -484,7 +500,7 @@ pub(super) fn finish<const PLANES: usize>(
             + transformed[1] * transformed[1]
             + transformed[2] * transformed[2])
             .sqrt();
-        let unit = if length > 1e-30 && length.is_finite() {
+        let unit = if length > F::from_f64(1e-30) && length.is_finite() {
             [
                 transformed[0] / length,
                 transformed[1] / length,
@@ -501,7 +517,7 @@ pub(super) fn finish<const PLANES: usize>(
 }
 
 #[inline(always)]
-fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+fn cross<F: Real>(a: [F; 3], b: [F; 3]) -> [F; 3] {
     [
         a[1] * b[2] - a[2] * b[1],
         a[2] * b[0] - a[0] * b[2],
@@ -511,7 +527,7 @@ fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
 
 /// cof(m)·n for a column-major m.
 #[inline(always)]
-fn cofactor_times(m: &[[f32; 3]; 3], n: [f32; 3]) -> [f32; 3] {
+fn cofactor_times<F: Real>(m: &[[F; 3]; 3], n: [F; 3]) -> [F; 3] {
     let (a, b, c) = (m[0], m[1], m[2]);
     let bc = cross(b, c);
     let ca = cross(c, a);

@@ -9,7 +9,8 @@
 //! - [`prune`]: top-K selection (renormalised and continuous) and compact packing;
 //! - [`deform`]: the f64 reference and the pruned CPU deformers, normals;
 //! - [`fast`]: the fast f32 multi-threaded deformer, on `kernel` (Bézier) and `support` (every
-//!   other lattice: each vertex's window of CVs);
+//!   other lattice: each vertex's window of CVs); [`precise`]: the same windowed kernel in f64,
+//!   for points that need double precision;
 //! - [`mod@file`]: the lattice JSON format; [`prm`]: PyGeM's parameter files read into it.
 
 pub mod basis;
@@ -20,6 +21,7 @@ pub mod file;
 pub(crate) mod kernel;
 pub mod lattice;
 pub mod palette;
+pub mod precise;
 pub mod prm;
 pub mod prune;
 pub(crate) mod support;
@@ -29,4 +31,5 @@ pub use blend::{BlendMode, DeformSettings, FullPath};
 pub use deform::{FastDeformer, FastPalette, NormalMode, deform_pruned, deform_reference};
 pub use lattice::{BoxFit, Lattice, LatticeBox, OutsidePolicy};
 pub use palette::{CvTransform, Palette};
+pub use precise::PreciseDeformer;
 pub use prune::{PruneMode, PrunedWeights};

@@ -19,8 +19,9 @@
 
 mod contract;
 
+pub(crate) use self::contract::Fused;
 use self::contract::{AxisWindow, Contraction, Sums};
-use super::basis::{Basis, local_weights};
+use super::basis::{Basis, Real, local_weights};
 use super::kernel::{
     Batch, KernelLattice, KernelNormals, LANES, Lane, axis_basis, box_coordinates, finish, mul,
     splat,
@@ -36,21 +37,21 @@ enum AxisRule {
     Local { basis: Basis, len: usize },
 }
 
-/// What the kernel needs to know about a lattice with local bases, in f32.
+/// What the kernel needs to know about a lattice with local bases, in `F`.
 #[derive(Debug, Clone)]
-pub struct SupportLattice {
+pub struct SupportLattice<F = f32> {
     /// The frame, the Bézier axes' binomials and the outside rule.
-    pub kernel: KernelLattice,
+    pub kernel: KernelLattice<F>,
     rules: [AxisRule; 3],
     /// Scales every displacement (applied to the first axis's weights, as the reference does).
-    strength: f32,
+    strength: F,
     /// The `fixed` rule: a vertex outside the box keeps no weight at all.
     fixed: bool,
     /// The widest window: what the `TERMS` of [`deform_batch`] must hold.
     pub widest: usize,
 }
 
-impl SupportLattice {
+impl<F: Real> SupportLattice<F> {
     /// The kernel's view of `lattice` (any bases, strength and outside rule).
     #[must_use]
     pub fn new(lattice: &Lattice) -> Self {
@@ -75,25 +76,25 @@ impl SupportLattice {
         Self {
             kernel: KernelLattice::new(lattice),
             rules,
-            strength: lattice.strength as f32,
+            strength: F::from_f64(lattice.strength),
             fixed: lattice.outside == OutsidePolicy::Fixed,
             widest,
         }
     }
 }
 
-/// Eight f32 lanes with element-wise arithmetic, so the local bases' formulas
+/// Eight lanes with element-wise arithmetic, so the local bases' formulas
 /// ([`local_weights`]) run on a whole batch at once, vectorised.
 #[derive(Debug, Clone, Copy)]
-struct Lanes(Lane);
+struct Lanes<F>(Lane<F>);
 
 macro_rules! lanewise {
     ($trait:ident, $method:ident, $op:tt) => {
-        impl std::ops::$trait for Lanes {
-            type Output = Lanes;
+        impl<F: Real> std::ops::$trait for Lanes<F> {
+            type Output = Lanes<F>;
             #[inline(always)]
-            fn $method(self, other: Lanes) -> Lanes {
-                let mut out = [0.0; LANES];
+            fn $method(self, other: Lanes<F>) -> Lanes<F> {
+                let mut out = [F::ZERO; LANES];
                 for l in 0..LANES {
                     out[l] = self.0[l] $op other.0[l];
                 }
@@ -112,30 +113,32 @@ lanewise!(Mul, mul, *);
 /// cells beyond either end), which changes no index but lets far-outside vertices share a
 /// window and keeps ⌊u⌋ in i32's range.
 #[inline(always)]
-fn local_window<const TERMS: usize>(
+fn local_window<F: Real, const TERMS: usize>(
     basis: Basis,
     len: usize,
     points: usize,
-    s: &Lane,
+    s: &Lane<F>,
     derivatives: bool,
-    window: &mut AxisWindow<TERMS>,
+    window: &mut AxisWindow<F, TERMS>,
 ) {
     window.len = len;
     if len == 1 {
-        window.value[0] = splat(1.0);
+        window.value[0] = splat(F::ONE);
         return;
     }
-    let span = (points - 1) as f32;
-    let mut t = [0.0; LANES];
+    let span_points = (points - 1) as f64;
+    let span = F::from_f64(span_points);
+    let (lowest, highest) = (F::from_f64(-3.0), F::from_f64(span_points + 3.0));
+    let mut t = [F::ZERO; LANES];
     for l in 0..LANES {
         // max then min: a NaN becomes −3 instead of reaching the conversion below.
-        let u = (s[l] * span).max(-3.0).min(span + 3.0);
+        let u = (s[l] * span).max(lowest).min(highest);
         let cell = u.floor();
         t[l] = u - cell;
         // SAFETY: `cell` is an integer in −3..=span + 3 (span < 64), so it fits an i32.
-        window.start[l] = unsafe { cell.to_int_unchecked::<i32>() };
+        window.start[l] = unsafe { cell.to_i32_unchecked() };
     }
-    let constant = |c: f64| Lanes(splat(c as f32));
+    let constant = |c: f64| Lanes(splat(F::from_f64(c)));
     let (w, d) = local_weights(basis, Lanes(t), constant);
     // The cubic window starts at point cell − 1; linear's two weights are slots 1 and 2 of the
     // four, on points cell and cell + 1.
@@ -150,7 +153,7 @@ fn local_window<const TERMS: usize>(
     for slot in 0..TERMS.min(4) {
         window.value[slot] = w[(first + slot).min(3)].0;
         if derivatives {
-            window.slope[slot] = (d[(first + slot).min(3)] * constant(span as f64)).0;
+            window.slope[slot] = (d[(first + slot).min(3)] * constant(span_points)).0;
         }
     }
 }
@@ -159,18 +162,18 @@ fn local_window<const TERMS: usize>(
 /// [`super::kernel::deform_batch`]. `TERMS` is at least [`SupportLattice::widest`].
 #[inline(always)]
 #[must_use]
-pub fn deform_batch<const PLANES: usize, const TERMS: usize>(
-    lattice: &SupportLattice,
-    coefficients: &[[f32; PLANES]],
+pub fn deform_batch<F: Fused, const PLANES: usize, const TERMS: usize>(
+    lattice: &SupportLattice<F>,
+    coefficients: &[[F; PLANES]],
     normals: KernelNormals,
-    batch: &Batch,
+    batch: &Batch<F>,
     wide: bool,
-) -> Batch {
+) -> Batch<F> {
     let kernel = &lattice.kernel;
     let jacobian = normals == KernelNormals::Jacobian;
     let box_coordinates = box_coordinates(kernel, &batch.position);
     let mut windows = [
-        AxisWindow::<TERMS>::zero(),
+        AxisWindow::<F, TERMS>::zero(),
         AxisWindow::zero(),
         AxisWindow::zero(),
     ];
@@ -201,15 +204,15 @@ pub fn deform_batch<const PLANES: usize, const TERMS: usize>(
     let mut scale = splat(lattice.strength);
     if lattice.fixed {
         for l in 0..LANES {
-            let inside = (0.0..=1.0).contains(&box_coordinates[0][l])
-                && (0.0..=1.0).contains(&box_coordinates[1][l])
-                && (0.0..=1.0).contains(&box_coordinates[2][l]);
+            let inside = (F::ZERO..=F::ONE).contains(&box_coordinates[0][l])
+                && (F::ZERO..=F::ONE).contains(&box_coordinates[1][l])
+                && (F::ZERO..=F::ONE).contains(&box_coordinates[2][l]);
             if !inside {
-                scale[l] = 0.0;
+                scale[l] = F::ZERO;
             }
         }
     }
-    if scale != splat(1.0) {
+    if scale != splat(F::ONE) {
         let first = &mut windows[0];
         for slot in 0..first.len {
             first.value[slot] = mul(first.value[slot], scale);
@@ -219,7 +222,7 @@ pub fn deform_batch<const PLANES: usize, const TERMS: usize>(
     let skip_negative = kernel.outside == OutsidePolicy::Lander;
     let fused = wide && !jacobian && !skip_negative;
 
-    let mut sums = Sums::<PLANES>::zero();
+    let mut sums = Sums::<F, PLANES>::zero();
     let start_of = |l: usize| {
         [
             windows[0].start[l],
@@ -242,7 +245,7 @@ pub fn deform_batch<const PLANES: usize, const TERMS: usize>(
         // The common case: the whole batch in one window.
         contraction.run(start_of(0), &mut sums);
     } else {
-        let mut group = Sums::<PLANES>::zero();
+        let mut group = Sums::<F, PLANES>::zero();
         let mut done = [false; LANES];
         for first in 0..LANES {
             if done[first] {

@@ -1,0 +1,256 @@
+//! The fast deformer in f64, for callers whose points are doubles and who need the
+//! deformation to double precision (the Python package, a CFD mesh): positions only, every
+//! lattice (any basis, strength and outside rule) on the windowed kernel (`super::support`)
+//! instantiated in f64, eight points a batch, on every thread.
+//!
+//! Invariants: the same semantics as [`super::deform::deform_reference`]'s positions, to a few
+//! ulps of f64; each point is computed alone in a fixed order, so output does not depend on
+//! batching or thread count.
+
+use glam::DMat3;
+use rayon::prelude::*;
+
+use super::kernel::{Batch, GENERAL_TERMS, KernelNormals, LANES};
+use super::lattice::Lattice;
+use super::palette::Palette;
+use super::support::{self, Fused, SupportLattice};
+use crate::{Error, Result};
+
+/// Points per parallel task.
+const CHUNK: usize = 4096;
+
+/// The f64 FFD of points: the palette's displacement coefficients and the lattice's kernel view.
+#[derive(Debug, Clone)]
+pub struct PreciseDeformer {
+    lattice: SupportLattice<f64>,
+    /// Per CV: its translation (translation-only palettes).
+    translations: Vec<[f64; 3]>,
+    /// Per CV: A − I column-major, then b (affine palettes).
+    affines: Vec<[f64; 12]>,
+    translation_only: bool,
+    /// Whether the AVX2 + FMA build runs on this CPU.
+    pub(super) wide: bool,
+}
+
+impl PreciseDeformer {
+    /// A deformer for `lattice` posed by `palette` (checked: finite, one transform per CV).
+    pub fn new(lattice: &Lattice, palette: &Palette) -> Result<Self> {
+        palette.validate()?;
+        if palette.transforms.len() != lattice.cv_count() {
+            return Err(Error::Invalid(format!(
+                "a palette of {} transforms for a lattice of {} CVs",
+                palette.transforms.len(),
+                lattice.cv_count()
+            )));
+        }
+        let affines = palette.affines(lattice);
+        Ok(Self {
+            lattice: SupportLattice::new(lattice),
+            translations: affines.iter().map(|a| a.translation.to_array()).collect(),
+            affines: affines
+                .iter()
+                .map(|a| {
+                    let mut c = [0.0; 12];
+                    c[..9].copy_from_slice(&(a.linear - DMat3::IDENTITY).to_cols_array());
+                    c[9..].copy_from_slice(&a.translation.to_array());
+                    c
+                })
+                .collect(),
+            translation_only: palette.is_translation_only(),
+            wide: super::fast::wide_kernel_available(),
+        })
+    }
+
+    /// Deforms `points` into `out` (the same length; they may be the same memory only by
+    /// copying first, as the borrow rules say).
+    pub fn deform_points(&self, points: &[[f64; 3]], out: &mut [[f64; 3]]) -> Result<()> {
+        if points.len() != out.len() {
+            return Err(Error::Invalid(format!(
+                "deforming {} points into room for {}",
+                points.len(),
+                out.len()
+            )));
+        }
+        // Each chunk checks its own output while it is in cache: the first non-finite point.
+        let first_bad = out
+            .par_chunks_mut(CHUNK)
+            .zip(points.par_chunks(CHUNK))
+            .enumerate()
+            .filter_map(|(index, (out, points))| {
+                self.chunk(points, out);
+                out.iter()
+                    .position(|p| !p.iter().all(|c| c.is_finite()))
+                    .map(|k| index * CHUNK + k)
+            })
+            .min();
+        match first_bad {
+            Some(k) => Err(Error::Invalid(format!(
+                "the deformation moved point {k} to a non-finite position"
+            ))),
+            None => Ok(()),
+        }
+    }
+
+    fn chunk(&self, points: &[[f64; 3]], out: &mut [[f64; 3]]) {
+        #[cfg(target_arch = "x86_64")]
+        if self.wide {
+            // SAFETY: `wide` is set only when the CPU reports AVX2 and FMA.
+            unsafe { self.chunk_avx2(points, out) };
+            return;
+        }
+        self.chunk_with(points, out, false);
+    }
+
+    /// The same code compiled for AVX2 and FMA, with the fused f64 contraction.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn chunk_avx2(&self, points: &[[f64; 3]], out: &mut [[f64; 3]]) {
+        self.chunk_with(points, out, true);
+    }
+
+    #[inline(always)]
+    fn chunk_with(&self, points: &[[f64; 3]], out: &mut [[f64; 3]], wide: bool) {
+        for (points, out) in points.chunks(LANES).zip(out.chunks_mut(LANES)) {
+            let mut batch = Batch::<f64>::default();
+            for l in 0..LANES {
+                // A short last batch repeats its final point; the extra lanes are dropped.
+                let p = &points[l.min(points.len() - 1)];
+                for (axis, &value) in p.iter().enumerate() {
+                    batch.position[axis][l] = value;
+                }
+            }
+            let result = if self.translation_only {
+                batch_of(&self.lattice, &self.translations, &batch, wide)
+            } else {
+                batch_of(&self.lattice, &self.affines, &batch, wide)
+            };
+            for (l, o) in out.iter_mut().enumerate() {
+                *o = [
+                    result.position[0][l],
+                    result.position[1][l],
+                    result.position[2][l],
+                ];
+            }
+        }
+    }
+}
+
+/// One batch, with `TERMS` as small as the lattice's widest window allows.
+#[inline(always)]
+fn batch_of<F: Fused, const PLANES: usize>(
+    lattice: &SupportLattice<F>,
+    coefficients: &[[F; PLANES]],
+    batch: &Batch<F>,
+    wide: bool,
+) -> Batch<F> {
+    if lattice.widest <= 4 {
+        support::deform_batch::<F, PLANES, 4>(
+            lattice,
+            coefficients,
+            KernelNormals::Keep,
+            batch,
+            wide,
+        )
+    } else {
+        support::deform_batch::<F, PLANES, GENERAL_TERMS>(
+            lattice,
+            coefficients,
+            KernelNormals::Keep,
+            batch,
+            wide,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::{DQuat, DVec3};
+
+    use super::PreciseDeformer;
+    use crate::ffd::deform::{NormalMode, deform_reference};
+    use crate::ffd::lattice::{Basis, Lattice, LatticeBox, OutsidePolicy};
+    use crate::ffd::palette::{CvTransform, Palette};
+
+    /// Every kind of lattice against the f64 reference, to 1e-13 of the diagonal, with points
+    /// inside and outside the box; and the same bits on any number of threads.
+    #[test]
+    fn matches_the_reference_to_double_precision() {
+        use Basis::*;
+        let cases: [([usize; 3], [Basis; 3], OutsidePolicy); 6] = [
+            ([4, 4, 4], [Bezier; 3], OutsidePolicy::Fixed),
+            ([10, 10, 10], [Bezier; 3], OutsidePolicy::Fixed),
+            ([3, 5, 2], [Bezier; 3], OutsidePolicy::Extrapolate),
+            ([4, 4, 4], [Bspline; 3], OutsidePolicy::Clamp),
+            (
+                [6, 3, 40],
+                [CatmullRom, Bezier, Linear],
+                OutsidePolicy::Clamp,
+            ),
+            ([5, 4, 4], [Bezier; 3], OutsidePolicy::Clamp),
+        ];
+        for (dims, bases, outside) in cases {
+            let bounds = LatticeBox {
+                min: DVec3::new(-1.0, 0.5, -2.0),
+                max: DVec3::new(2.0, 1.5, 1.0),
+                rotation: DQuat::from_rotation_y(0.4) * DQuat::from_rotation_x(-0.2),
+            };
+            let lattice = Lattice::new_with_bases(dims, bounds, outside, bases).unwrap();
+            let mut palette = Palette::identity(&lattice);
+            for (i, t) in palette.transforms.iter_mut().enumerate() {
+                let f = i as f64;
+                *t = CvTransform::translation(DVec3::new(
+                    (f * 0.7).sin() * 0.3,
+                    (f * 1.3).cos() * 0.2,
+                    (f * 0.4).sin() * 0.4,
+                ));
+                if i % 3 == 0 {
+                    t.rotate = DQuat::from_rotation_z(0.1 * (f * 0.9).sin());
+                    t.scale = DVec3::splat(1.0 + 0.1 * (f * 0.5).cos());
+                }
+            }
+            let axes = lattice.axes();
+            let points: Vec<DVec3> = (0..2001)
+                .map(|i| {
+                    let f = i as f64;
+                    let s = DVec3::new((f * 0.37).sin(), (f * 0.73).cos(), (f * 0.11).sin()) * 0.7
+                        + 0.5;
+                    axes * (lattice.min + lattice.extent * s)
+                })
+                .collect();
+            let normals = vec![DVec3::Z; points.len()];
+            let (reference, _) =
+                deform_reference(&lattice, &palette, &points, &normals, NormalMode::Rest).unwrap();
+            let deformer = PreciseDeformer::new(&lattice, &palette).unwrap();
+            let input: Vec<[f64; 3]> = points.iter().map(|p| p.to_array()).collect();
+            let run = |threads: usize| {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let mut out = vec![[0.0; 3]; input.len()];
+                pool.install(|| deformer.deform_points(&input, &mut out))
+                    .unwrap();
+                out
+            };
+            let out = run(1);
+            assert!(
+                out == run(3),
+                "{dims:?} {bases:?}: thread count changed the output"
+            );
+            let worst = out
+                .iter()
+                .zip(&reference)
+                .map(|(o, r)| (DVec3::from(*o) - *r).length() / lattice.diagonal())
+                .fold(0.0, f64::max);
+            assert!(
+                worst < 1e-13,
+                "{dims:?} {bases:?} {outside:?}: off by {worst:.2e}"
+            );
+            let moved = points
+                .iter()
+                .zip(&reference)
+                .any(|(p, r)| (*p - *r).length() > 1e-3);
+            assert!(moved, "{dims:?}: the palette moved nothing");
+        }
+    }
+}
