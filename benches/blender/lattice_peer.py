@@ -1,5 +1,7 @@
 # Times Blender's Lattice modifier on an OBJ, for benches/blender-peer.sh.
 # Usage: blender -b --python lattice_peer.py -- MESH.obj LATTICE.json REPEATS
+# The lattice's "basis" (crusher's name) sets Blender's interpolation on every axis; Blender
+# has no Bezier lattice, so "bezier" (or none) keeps Blender's default, B-spline.
 # Prints one JSON line: the median depsgraph update with the modifier on and off (seconds),
 # measured interleaved.
 import json
@@ -25,6 +27,11 @@ with open(lattice_path) as f:
 nx, ny, nz = spec["dims"]
 lattice = bpy.data.lattices.new("crusher")
 lattice.points_u, lattice.points_v, lattice.points_w = nx, ny, nz
+TYPES = {"bspline": "KEY_BSPLINE", "linear": "KEY_LINEAR", "catmull-rom": "KEY_CATMULL_ROM",
+         "cardinal": "KEY_CARDINAL", "bezier": "KEY_BSPLINE"}
+interpolation = TYPES[spec.get("basis", "bezier")]
+lattice.interpolation_type_u = lattice.interpolation_type_v = interpolation
+lattice.interpolation_type_w = interpolation
 lattice_object = bpy.data.objects.new("crusher", lattice)
 bpy.context.scene.collection.objects.link(lattice_object)
 lattice_object.location = [(l + h) / 2 for l, h in zip(low, high)]
@@ -69,4 +76,5 @@ print(json.dumps({
     "without_modifier": statistics.median(without_modifier),
     "threads": bpy.app.build_options and __import__("os").cpu_count(),
     "blender": bpy.app.version_string,
+    "interpolation": interpolation,
 }))
