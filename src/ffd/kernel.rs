@@ -108,18 +108,6 @@ pub(super) fn fmadd<F: Real>(a: Lane<F>, b: F, c: Lane<F>) -> Lane<F> {
     out
 }
 
-/// `x` clamped to `lo..=hi` as `f32::clamp` does it (a NaN stays NaN).
-#[inline(always)]
-pub(super) fn clamp<F: Real>(x: F, lo: F, hi: F) -> F {
-    if x < lo {
-        lo
-    } else if x > hi {
-        hi
-    } else {
-        x
-    }
-}
-
 /// (u, v, w) = (Rᵀ·x − min) / extent of every lane's position `x`.
 #[inline(always)]
 pub(super) fn box_coordinates<F: Real>(
@@ -152,10 +140,13 @@ pub(super) fn axis_basis<F: Real, const TERMS: usize>(
     let mut keep = splat(F::ONE);
     if lattice.outside == OutsidePolicy::Clamp {
         for l in 0..LANES {
-            if t[l] < F::ZERO || t[l] > F::ONE {
+            // Outside 0..=1 exactly where the clamp moves t: selects, not branches, so the
+            // loop stays vectorised (a NaN t, which a checked mesh never has, becomes 0).
+            let clamped = t[l].max(F::ZERO).min(F::ONE);
+            if clamped != t[l] {
                 keep[l] = F::ZERO;
             }
-            t[l] = clamp(t[l], F::ZERO, F::ONE);
+            t[l] = clamped;
         }
     }
     let mut s = splat(F::ZERO);

@@ -1,13 +1,18 @@
 //! The windowed kernel's windows (one axis's basis in every lane) and their contraction:
 //! Σ w·c over one window's CVs for all eight lanes, the coefficients broadcast, portable (with
-//! the derivative sums and the lander rule) and with AVX2 and FMA. Every lane sums in the same
-//! fixed order whichever path runs.
+//! the derivative sums and the lander rule) and with AVX2 and FMA.
+//!
+//! A window that runs past an end of the lattice has slots on the same (clamped) point; they
+//! are merged first, as the reference's [`crate::ffd::basis::evaluate_local`] does, so every
+//! contraction walks consecutive CVs: row (j, k) of a window is `len[0]` CVs in a row of the
+//! lattice. Every lane sums in the same fixed order whichever path runs.
 
 use crate::ffd::basis::Real;
 use crate::ffd::kernel::{LANES, Lane, fmadd, mul, splat};
 
 /// One axis's basis in every lane: the window's first point (before the index clamp) and the
 /// values and derivatives of its points.
+#[derive(Clone, Copy)]
 pub(crate) struct AxisWindow<F, const TERMS: usize> {
     pub(super) start: [i32; LANES],
     pub(super) len: usize,
@@ -27,6 +32,25 @@ impl<F: Real, const TERMS: usize> AxisWindow<F, TERMS> {
     }
 }
 
+/// Where a window's CVs are: its first point on each axis (clamped to the lattice) and its
+/// points per axis after merging the clamped slots.
+pub(crate) struct WindowBlock {
+    first: [usize; 3],
+    lens: [usize; 3],
+    /// CVs between consecutive points along y and z.
+    strides: [usize; 2],
+}
+
+impl WindowBlock {
+    /// The CV index of the window's point (0, j, k).
+    #[inline(always)]
+    fn row(&self, j: usize, k: usize) -> usize {
+        self.first[0]
+            + self.strides[0] * (self.first[1] + j)
+            + self.strides[1] * (self.first[2] + k)
+    }
+}
+
 /// The float types with a fused contraction of their own on x86-64: f32 ([`contract_avx2`])
 /// and f64 ([`contract_avx2_f64`]).
 pub(crate) trait Fused: Real {
@@ -34,7 +58,7 @@ pub(crate) trait Fused: Real {
     /// (the caller then sums portably).
     fn contract_fused<const PLANES: usize, const TERMS: usize>(
         coefficients: &[[Self; PLANES]],
-        block: &WindowBlock<TERMS>,
+        block: &WindowBlock,
         windows: &[AxisWindow<Self, TERMS>; 3],
         out: &mut [Lane<Self>; PLANES],
     ) -> bool;
@@ -44,7 +68,7 @@ impl Fused for f32 {
     #[inline(always)]
     fn contract_fused<const PLANES: usize, const TERMS: usize>(
         coefficients: &[[f32; PLANES]],
-        block: &WindowBlock<TERMS>,
+        block: &WindowBlock,
         windows: &[AxisWindow<f32, TERMS>; 3],
         out: &mut [Lane; PLANES],
     ) -> bool {
@@ -66,7 +90,7 @@ impl Fused for f64 {
     #[inline(always)]
     fn contract_fused<const PLANES: usize, const TERMS: usize>(
         coefficients: &[[f64; PLANES]],
-        block: &WindowBlock<TERMS>,
+        block: &WindowBlock,
         windows: &[AxisWindow<f64, TERMS>; 3],
         out: &mut [Lane<f64>; PLANES],
     ) -> bool {
@@ -100,14 +124,45 @@ impl<F: Fused, const PLANES: usize, const TERMS: usize> Contraction<'_, F, PLANE
     /// closure, so that inlined into the AVX2 build it keeps that build's target features.
     #[inline(always)]
     pub(super) fn run(&self, start: [i32; 3], out: &mut Sums<F, PLANES>) {
-        let block = WindowBlock::new(self.dims, self.windows, start);
-        let (coefficients, windows) = (self.coefficients, self.windows);
-        if self.fused && F::contract_fused(coefficients, &block, windows, &mut out.acc) {
+        let dims = self.dims;
+        let mut block = WindowBlock {
+            first: [0; 3],
+            lens: [0; 3],
+            strides: [dims[0], dims[0] * dims[1]],
+        };
+        let mut merged = None;
+        for axis in 0..3 {
+            let len = self.windows[axis].len;
+            let last = dims[axis] as i32 - 1;
+            let first = start[axis].clamp(0, last);
+            let end = (start[axis] + len as i32 - 1).clamp(0, last);
+            block.first[axis] = first as usize;
+            block.lens[axis] = (end - first + 1) as usize;
+            if block.lens[axis] != len {
+                // Slots on one clamped point add up on it.
+                let windows = merged.get_or_insert(*self.windows);
+                let window = &mut windows[axis];
+                let (value, slope) = (window.value, window.slope);
+                window.value = [splat(F::ZERO); TERMS];
+                window.slope = [splat(F::ZERO); TERMS];
+                for slot in 0..len {
+                    let point = (start[axis] + slot as i32).clamp(0, last) - first;
+                    let point = point as usize;
+                    for l in 0..LANES {
+                        window.value[point][l] += value[slot][l];
+                        window.slope[point][l] += slope[slot][l];
+                    }
+                }
+                window.len = block.lens[axis];
+            }
+        }
+        let windows = merged.as_ref().unwrap_or(self.windows);
+        if self.fused && F::contract_fused(self.coefficients, &block, windows, &mut out.acc) {
             return;
         }
         if self.jacobian {
             contract::<F, PLANES, TERMS, true>(
-                coefficients,
+                self.coefficients,
                 &block,
                 windows,
                 self.skip_negative,
@@ -115,48 +170,13 @@ impl<F: Fused, const PLANES: usize, const TERMS: usize> Contraction<'_, F, PLANE
             );
         } else {
             contract::<F, PLANES, TERMS, false>(
-                coefficients,
+                self.coefficients,
                 &block,
                 windows,
                 self.skip_negative,
                 out,
             );
         }
-    }
-}
-
-/// The CVs of one window, indices clamped to the lattice: the x index of each slot, and the
-/// offsets of each y and z slot's rows, so row (j, k) starts at CV `rows_y[j] + rows_z[k]`.
-pub(crate) struct WindowBlock<const TERMS: usize> {
-    columns: [usize; TERMS],
-    rows_y: [usize; TERMS],
-    rows_z: [usize; TERMS],
-    lens: [usize; 3],
-}
-
-impl<const TERMS: usize> WindowBlock<TERMS> {
-    #[inline(always)]
-    fn new<F>(dims: [usize; 3], windows: &[AxisWindow<F, TERMS>; 3], start: [i32; 3]) -> Self {
-        let lens = [windows[0].len, windows[1].len, windows[2].len];
-        let index = |axis: usize, slot: usize| {
-            (start[axis] + slot as i32).clamp(0, dims[axis] as i32 - 1) as usize
-        };
-        let mut block = Self {
-            columns: [0; TERMS],
-            rows_y: [0; TERMS],
-            rows_z: [0; TERMS],
-            lens,
-        };
-        for slot in 0..lens[0] {
-            block.columns[slot] = index(0, slot);
-        }
-        for slot in 0..lens[1] {
-            block.rows_y[slot] = dims[0] * index(1, slot);
-        }
-        for slot in 0..lens[2] {
-            block.rows_z[slot] = dims[0] * dims[1] * index(2, slot);
-        }
-        block
     }
 }
 
@@ -201,7 +221,7 @@ impl<F: Real, const PLANES: usize> Sums<F, PLANES> {
 #[inline(always)]
 fn contract<F: Real, const PLANES: usize, const TERMS: usize, const JACOBIAN: bool>(
     coefficients: &[[F; PLANES]],
-    block: &WindowBlock<TERMS>,
+    block: &WindowBlock,
     [bu, bv, bw]: &[AxisWindow<F, TERMS>; 3],
     skip_negative: bool,
     out: &mut Sums<F, PLANES>,
@@ -221,15 +241,17 @@ fn contract<F: Real, const PLANES: usize, const TERMS: usize, const JACOBIAN: bo
     let [nu, nv, nw] = block.lens;
     for k in 0..nw {
         for j in 0..nv {
-            let row = block.rows_y[j] + block.rows_z[k];
+            let first = block.row(j, k);
+            let Some(row) = coefficients.get(first..first + nu) else {
+                continue;
+            };
             let vw = mul(bv.value[j], bw.value[k]);
             let (dvw, vdw) = if JACOBIAN {
                 (mul(bv.slope[j], bw.value[k]), mul(bv.value[j], bw.slope[k]))
             } else {
                 (vw, vw)
             };
-            for i in 0..nu {
-                let c = &coefficients[row + block.columns[i]];
+            for (i, c) in row.iter().enumerate() {
                 let mut w = mul(bu.value[i], vw);
                 let mut alive = splat(F::ONE);
                 if skip_negative {
@@ -260,45 +282,72 @@ fn contract<F: Real, const PLANES: usize, const TERMS: usize, const JACOBIAN: bo
 
 /// Σ w·c over a window's CVs with AVX2 and FMA, row by row as Σ_jk v_j·w_k·(Σ_i u_i·c_ijk), as
 /// the Bézier kernel's `accumulate_avx2` does (rows' inner sums overlap instead of waiting on one
-/// accumulator).
+/// accumulator). Not a `#[target_feature]` function but always inlined into one: a target
+/// feature function stays a call, which cost the windowed kernel about 8%.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn contract_avx2<const PLANES: usize, const TERMS: usize>(
+#[inline(always)]
+unsafe fn contract_avx2<const PLANES: usize, const TERMS: usize>(
     coefficients: &[[f32; PLANES]],
-    block: &WindowBlock<TERMS>,
+    block: &WindowBlock,
     [bu, bv, bw]: &[AxisWindow<f32, TERMS>; 3],
     out: &mut [Lane; PLANES],
 ) {
-    use std::arch::x86_64::*;
-    // SAFETY: a Lane is 8 contiguous f32s, exactly what an unaligned 256-bit load reads, and
-    // this function only runs where AVX2 is present (its target_feature).
-    let load = |lane: &Lane| unsafe { _mm256_loadu_ps(lane.as_ptr()) };
-    let zero = _mm256_setzero_ps();
-    let [nu, nv, nw] = block.lens;
-    let mut u = [zero; TERMS];
-    for (slot, lane) in u.iter_mut().zip(&bu.value).take(nu) {
-        *slot = load(lane);
+    // SAFETY: inlined only into the AVX2 + FMA build (`Fused::contract_fused` where `wide` was
+    // checked), where every intrinsic here exists; a Lane is 8 contiguous f32s, what an
+    // unaligned 256-bit load or store reads or writes.
+    unsafe {
+        use std::arch::x86_64::*;
+        let load = |lane: &Lane| _mm256_loadu_ps(lane.as_ptr());
+        let zero = _mm256_setzero_ps();
+        let [nu, nv, nw] = block.lens;
+        let mut u = [zero; TERMS];
+        for (slot, lane) in u.iter_mut().zip(&bu.value).take(nu) {
+            *slot = load(lane);
+        }
+        let acc = if block.lens == [TERMS; 3] {
+            // The common cubic case: constant trip counts, so the contraction unrolls into
+            // broadcasts and fused multiply-adds. The same arithmetic either way.
+            rows_avx2::<PLANES, TERMS>(coefficients, block, &u, bv, bw, [TERMS; 3])
+        } else {
+            rows_avx2::<PLANES, TERMS>(coefficients, block, &u, bv, bw, [nu, nv, nw])
+        };
+        for p in 0..PLANES {
+            _mm256_storeu_ps(out[p].as_mut_ptr(), acc[p]);
+        }
     }
-    let mut acc = [zero; PLANES];
-    let full = block.lens == [TERMS; 3];
-    let first_column = block.columns[0];
-    // A window clear of the lattice's x ends reads each row's CVs as one slice.
-    let contiguous = block.columns[nu - 1] == first_column + nu - 1;
-    if full && contiguous {
-        // The common cubic case: constant trip counts and one bounds check a row, so the
-        // whole contraction unrolls into broadcasts and fused multiply-adds.
-        for k in 0..TERMS {
+}
+
+/// [`contract_avx2`]'s sums over the window's rows, `lens` points per axis. A function, not a
+/// closure: a closure does not take its caller's target features, and its intrinsics would
+/// stay calls.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn rows_avx2<const PLANES: usize, const TERMS: usize>(
+    coefficients: &[[f32; PLANES]],
+    block: &WindowBlock,
+    u: &[std::arch::x86_64::__m256; TERMS],
+    bv: &AxisWindow<f32, TERMS>,
+    bw: &AxisWindow<f32, TERMS>,
+    [nu, nv, nw]: [usize; 3],
+) -> [std::arch::x86_64::__m256; PLANES] {
+    // SAFETY: as for `contract_avx2`, its one caller.
+    unsafe {
+        use std::arch::x86_64::*;
+        let load = |lane: &Lane| _mm256_loadu_ps(lane.as_ptr());
+        let zero = _mm256_setzero_ps();
+        let mut acc = [zero; PLANES];
+        for k in 0..nw {
             let w_k = load(&bw.value[k]);
-            for j in 0..TERMS {
-                let first = block.rows_y[j] + block.rows_z[k] + first_column;
-                let Some(row) = coefficients.get(first..first + TERMS) else {
+            for j in 0..nv {
+                let first = block.row(j, k);
+                let Some(row) = coefficients.get(first..first + nu) else {
                     continue;
                 };
                 let vw = _mm256_mul_ps(load(&bv.value[j]), w_k);
                 let mut inner = [zero; PLANES];
-                for i in 0..TERMS {
+                for (u_i, c) in u.iter().zip(row) {
                     for p in 0..PLANES {
-                        inner[p] = _mm256_fmadd_ps(u[i], _mm256_set1_ps(row[i][p]), inner[p]);
+                        inner[p] = _mm256_fmadd_ps(*u_i, _mm256_set1_ps(c[p]), inner[p]);
                     }
                 }
                 for p in 0..PLANES {
@@ -306,85 +355,66 @@ fn contract_avx2<const PLANES: usize, const TERMS: usize>(
                 }
             }
         }
-    } else {
-        for k in 0..nw {
-            let w_k = load(&bw.value[k]);
-            for j in 0..nv {
-                let row = &coefficients[block.rows_y[j] + block.rows_z[k]..];
-                let vw = _mm256_mul_ps(load(&bv.value[j]), w_k);
-                let mut inner = [zero; PLANES];
-                for i in 0..nu {
-                    let c = &row[block.columns[i]];
-                    for p in 0..PLANES {
-                        inner[p] = _mm256_fmadd_ps(u[i], _mm256_set1_ps(c[p]), inner[p]);
-                    }
-                }
-                for p in 0..PLANES {
-                    acc[p] = _mm256_fmadd_ps(vw, inner[p], acc[p]);
-                }
-            }
-        }
-    }
-    for p in 0..PLANES {
-        // SAFETY: `out[p]` is eight f32s.
-        unsafe { _mm256_storeu_ps(out[p].as_mut_ptr(), acc[p]) };
+        acc
     }
 }
 
 /// [`contract_avx2`] in f64: a lane's eight values are two registers of four, each CV's
 /// coefficient broadcast once for both.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn contract_avx2_f64<const PLANES: usize, const TERMS: usize>(
+#[inline(always)]
+unsafe fn contract_avx2_f64<const PLANES: usize, const TERMS: usize>(
     coefficients: &[[f64; PLANES]],
-    block: &WindowBlock<TERMS>,
+    block: &WindowBlock,
     [bu, bv, bw]: &[AxisWindow<f64, TERMS>; 3],
     out: &mut [Lane<f64>; PLANES],
 ) {
-    use std::arch::x86_64::*;
-    // SAFETY: a Lane<f64> is 8 contiguous f64s, two unaligned 256-bit loads, and this function
-    // only runs where AVX2 is present (its target_feature).
-    let load = |lane: &Lane<f64>| unsafe {
-        [
-            _mm256_loadu_pd(lane.as_ptr()),
-            _mm256_loadu_pd(lane.as_ptr().add(4)),
-        ]
-    };
-    let zero = [_mm256_setzero_pd(); 2];
-    let [nu, nv, nw] = block.lens;
-    let mut u = [zero; TERMS];
-    for (slot, lane) in u.iter_mut().zip(&bu.value).take(nu) {
-        *slot = load(lane);
-    }
-    let mut acc = [zero; PLANES];
-    for k in 0..nw {
-        let w_k = load(&bw.value[k]);
-        for j in 0..nv {
-            let row = &coefficients[block.rows_y[j] + block.rows_z[k]..];
-            let v_j = load(&bv.value[j]);
-            let vw = [_mm256_mul_pd(v_j[0], w_k[0]), _mm256_mul_pd(v_j[1], w_k[1])];
-            let mut inner = [zero; PLANES];
-            for i in 0..nu {
-                let c = &row[block.columns[i]];
+    // SAFETY: inlined only into the AVX2 + FMA build (`Fused::contract_fused` where `wide` was
+    // checked), where every intrinsic here exists; a Lane<f64> is 8 contiguous f64s, two
+    // unaligned 256-bit loads or stores.
+    unsafe {
+        use std::arch::x86_64::*;
+        let load = |lane: &Lane<f64>| {
+            [
+                _mm256_loadu_pd(lane.as_ptr()),
+                _mm256_loadu_pd(lane.as_ptr().add(4)),
+            ]
+        };
+        let zero = [_mm256_setzero_pd(); 2];
+        let [nu, nv, nw] = block.lens;
+        let mut u = [zero; TERMS];
+        for (slot, lane) in u.iter_mut().zip(&bu.value).take(nu) {
+            *slot = load(lane);
+        }
+        let mut acc = [zero; PLANES];
+        for k in 0..nw {
+            let w_k = load(&bw.value[k]);
+            for j in 0..nv {
+                let first = block.row(j, k);
+                let Some(row) = coefficients.get(first..first + nu) else {
+                    continue;
+                };
+                let v_j = load(&bv.value[j]);
+                let vw = [_mm256_mul_pd(v_j[0], w_k[0]), _mm256_mul_pd(v_j[1], w_k[1])];
+                let mut inner = [zero; PLANES];
+                for (u_i, c) in u.iter().zip(row) {
+                    for p in 0..PLANES {
+                        let c = _mm256_set1_pd(c[p]);
+                        inner[p] = [
+                            _mm256_fmadd_pd(u_i[0], c, inner[p][0]),
+                            _mm256_fmadd_pd(u_i[1], c, inner[p][1]),
+                        ];
+                    }
+                }
                 for p in 0..PLANES {
-                    let c = _mm256_set1_pd(c[p]);
-                    inner[p] = [
-                        _mm256_fmadd_pd(u[i][0], c, inner[p][0]),
-                        _mm256_fmadd_pd(u[i][1], c, inner[p][1]),
+                    acc[p] = [
+                        _mm256_fmadd_pd(vw[0], inner[p][0], acc[p][0]),
+                        _mm256_fmadd_pd(vw[1], inner[p][1], acc[p][1]),
                     ];
                 }
             }
-            for p in 0..PLANES {
-                acc[p] = [
-                    _mm256_fmadd_pd(vw[0], inner[p][0], acc[p][0]),
-                    _mm256_fmadd_pd(vw[1], inner[p][1], acc[p][1]),
-                ];
-            }
         }
-    }
-    for p in 0..PLANES {
-        // SAFETY: `out[p]` is eight f64s.
-        unsafe {
+        for p in 0..PLANES {
             _mm256_storeu_pd(out[p].as_mut_ptr(), acc[p][0]);
             _mm256_storeu_pd(out[p].as_mut_ptr().add(4), acc[p][1]);
         }

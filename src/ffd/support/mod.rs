@@ -238,28 +238,28 @@ pub fn deform_batch<F: Fused, const PLANES: usize, const TERMS: usize>(
         jacobian,
         skip_negative,
     };
+    // One window at a time, the first lane not yet summed choosing it; in the common case
+    // the whole batch shares one window, summed straight into `sums`, once. One call site, so
+    // the contraction inlines.
     let uniform = windows
         .iter()
         .all(|window| window.start == [window.start[0]; LANES]);
-    if uniform {
-        // The common case: the whole batch in one window.
-        contraction.run(start_of(0), &mut sums);
-    } else {
-        let mut group = Sums::<F, PLANES>::zero();
-        let mut done = [false; LANES];
-        for first in 0..LANES {
-            if done[first] {
-                continue;
-            }
-            let start = start_of(first);
-            contraction.run(start, &mut group);
-            for (l, done) in done.iter_mut().enumerate().skip(first) {
-                if start_of(l) == start {
-                    *done = true;
-                    sums.take_lane(&group, l, jacobian);
-                }
+    let mut group = Sums::<F, PLANES>::zero();
+    let mut done = [false; LANES];
+    let mut first = 0;
+    while first < LANES {
+        let start = start_of(first);
+        contraction.run(start, if uniform { &mut sums } else { &mut group });
+        if uniform {
+            break;
+        }
+        for (l, done) in done.iter_mut().enumerate().skip(first) {
+            if start_of(l) == start {
+                *done = true;
+                sums.take_lane(&group, l, jacobian);
             }
         }
+        first = done.iter().position(|d| !d).unwrap_or(LANES);
     }
     finish(
         kernel,
