@@ -8,6 +8,7 @@
 use glam::{DMat3, DMat4, Mat3, Vec3};
 use rayon::prelude::*;
 
+use super::basis::Real;
 use super::deform::NormalMode;
 use super::kernel::{Batch, GENERAL_TERMS, KernelLattice, KernelNormals, LANES, deform_batch};
 use super::lattice::Lattice;
@@ -141,13 +142,25 @@ impl FastDeformer {
             NormalMode::Blended => KernelNormals::Blended,
             NormalMode::Jacobian => KernelNormals::Jacobian,
         };
-        out.par_chunks_mut(CHUNK)
-            .zip(rest.par_chunks(CHUNK))
-            .for_each(|(out, rest)| self.chunk(rest, normals, out));
+        self.deform_slices(rest, normals, out);
         Ok(())
     }
 
-    fn chunk(&self, rest: &[SurfaceVertex], normals: KernelNormals, out: &mut [SurfaceVertex]) {
+    /// Deforms positions alone (no normals): `points` into `out`, the same length. An error
+    /// names the first point deformed to a non-finite position (a NaN or infinite input).
+    pub fn deform_points(&self, points: &[[f32; 3]], out: &mut [[f32; 3]]) -> Result<()> {
+        deform_points_checked(points, out, CHUNK, |points, out| {
+            self.chunk(points, KernelNormals::Keep, out);
+        })
+    }
+
+    fn deform_slices<V: KernelVertex>(&self, rest: &[V], normals: KernelNormals, out: &mut [V]) {
+        out.par_chunks_mut(CHUNK)
+            .zip(rest.par_chunks(CHUNK))
+            .for_each(|(out, rest)| self.chunk(rest, normals, out));
+    }
+
+    fn chunk<V: KernelVertex>(&self, rest: &[V], normals: KernelNormals, out: &mut [V]) {
         #[cfg(target_arch = "x86_64")]
         if self.wide {
             // SAFETY: `wide` is set only when the CPU reports AVX2 and FMA.
@@ -159,32 +172,23 @@ impl FastDeformer {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    fn chunk_avx2(
-        &self,
-        rest: &[SurfaceVertex],
-        normals: KernelNormals,
-        out: &mut [SurfaceVertex],
-    ) {
+    fn chunk_avx2<V: KernelVertex>(&self, rest: &[V], normals: KernelNormals, out: &mut [V]) {
         self.chunk_with(rest, normals, out, true);
     }
 
     #[inline(always)]
-    fn chunk_with(
+    fn chunk_with<V: KernelVertex>(
         &self,
-        rest: &[SurfaceVertex],
+        rest: &[V],
         normals: KernelNormals,
-        out: &mut [SurfaceVertex],
+        out: &mut [V],
         wide: bool,
     ) {
         for (rest, out) in rest.chunks(LANES).zip(out.chunks_mut(LANES)) {
             let mut batch = Batch::default();
             for l in 0..LANES {
                 // A short last batch repeats its final vertex; the extra lanes are dropped.
-                let v = &rest[l.min(rest.len() - 1)];
-                for axis in 0..3 {
-                    batch.position[axis][l] = v.position[axis];
-                    batch.normal[axis][l] = v.normal[axis];
-                }
+                rest[l.min(rest.len() - 1)].load(l, &mut batch);
             }
             let result = if self.translation_only {
                 self.batch(&self.translations, normals, &batch, wide)
@@ -192,18 +196,60 @@ impl FastDeformer {
                 self.batch(&self.affines, normals, &batch, wide)
             };
             for (l, o) in out.iter_mut().enumerate() {
-                o.position = [
-                    result.position[0][l],
-                    result.position[1][l],
-                    result.position[2][l],
-                ];
-                o.normal = [
-                    result.normal[0][l],
-                    result.normal[1][l],
-                    result.normal[2][l],
-                ];
+                o.store(l, &result);
             }
         }
+    }
+}
+
+/// A vertex as the kernel reads and writes it: a rendered vertex (position and normal) or a
+/// bare position.
+trait KernelVertex: Copy + Send + Sync {
+    /// Puts this vertex into lane `l` of `batch`.
+    fn load(&self, l: usize, batch: &mut Batch);
+    /// Takes this vertex from lane `l` of `result`.
+    fn store(&mut self, l: usize, result: &Batch);
+}
+
+impl KernelVertex for SurfaceVertex {
+    #[inline(always)]
+    fn load(&self, l: usize, batch: &mut Batch) {
+        for axis in 0..3 {
+            batch.position[axis][l] = self.position[axis];
+            batch.normal[axis][l] = self.normal[axis];
+        }
+    }
+
+    #[inline(always)]
+    fn store(&mut self, l: usize, result: &Batch) {
+        self.position = [
+            result.position[0][l],
+            result.position[1][l],
+            result.position[2][l],
+        ];
+        self.normal = [
+            result.normal[0][l],
+            result.normal[1][l],
+            result.normal[2][l],
+        ];
+    }
+}
+
+impl KernelVertex for [f32; 3] {
+    #[inline(always)]
+    fn load(&self, l: usize, batch: &mut Batch) {
+        for (axis, &value) in self.iter().enumerate() {
+            batch.position[axis][l] = value;
+        }
+    }
+
+    #[inline(always)]
+    fn store(&mut self, l: usize, result: &Batch) {
+        *self = [
+            result.position[0][l],
+            result.position[1][l],
+            result.position[2][l],
+        ];
     }
 }
 
@@ -248,5 +294,40 @@ pub(super) fn wide_kernel_available() -> bool {
     #[cfg(not(target_arch = "x86_64"))]
     {
         false
+    }
+}
+
+/// `points` into `out` (the same length) chunk by chunk on every thread, each chunk deformed by
+/// `deform` and then checked while it is in cache: an error names the first point whose result
+/// is not finite. A caller's input needs no pass of its own.
+pub(super) fn deform_points_checked<F: Real>(
+    points: &[[F; 3]],
+    out: &mut [[F; 3]],
+    chunk: usize,
+    deform: impl Fn(&[[F; 3]], &mut [[F; 3]]) + Sync,
+) -> Result<()> {
+    if points.len() != out.len() {
+        return Err(Error::Invalid(format!(
+            "deforming {} points into room for {}",
+            points.len(),
+            out.len()
+        )));
+    }
+    let first_bad = out
+        .par_chunks_mut(chunk)
+        .zip(points.par_chunks(chunk))
+        .enumerate()
+        .filter_map(|(index, (out, points))| {
+            deform(points, out);
+            out.iter()
+                .position(|p| !p.iter().all(|c| c.is_finite()))
+                .map(|k| index * chunk + k)
+        })
+        .min();
+    match first_bad {
+        Some(k) => Err(Error::Invalid(format!(
+            "the deformation moved point {k} to a non-finite position"
+        ))),
+        None => Ok(()),
     }
 }

@@ -8,7 +8,6 @@
 //! batching or thread count.
 
 use glam::DMat3;
-use rayon::prelude::*;
 
 use super::kernel::{Batch, GENERAL_TERMS, KernelNormals, LANES};
 use super::lattice::Lattice;
@@ -62,33 +61,12 @@ impl PreciseDeformer {
     }
 
     /// Deforms `points` into `out` (the same length; they may be the same memory only by
-    /// copying first, as the borrow rules say).
+    /// copying first, as the borrow rules say). An error names the first point deformed to a
+    /// non-finite position (a NaN or infinite input).
     pub fn deform_points(&self, points: &[[f64; 3]], out: &mut [[f64; 3]]) -> Result<()> {
-        if points.len() != out.len() {
-            return Err(Error::Invalid(format!(
-                "deforming {} points into room for {}",
-                points.len(),
-                out.len()
-            )));
-        }
-        // Each chunk checks its own output while it is in cache: the first non-finite point.
-        let first_bad = out
-            .par_chunks_mut(CHUNK)
-            .zip(points.par_chunks(CHUNK))
-            .enumerate()
-            .filter_map(|(index, (out, points))| {
-                self.chunk(points, out);
-                out.iter()
-                    .position(|p| !p.iter().all(|c| c.is_finite()))
-                    .map(|k| index * CHUNK + k)
-            })
-            .min();
-        match first_bad {
-            Some(k) => Err(Error::Invalid(format!(
-                "the deformation moved point {k} to a non-finite position"
-            ))),
-            None => Ok(()),
-        }
+        super::fast::deform_points_checked(points, out, CHUNK, |points, out| {
+            self.chunk(points, out);
+        })
     }
 
     fn chunk(&self, points: &[[f64; 3]], out: &mut [[f64; 3]]) {
