@@ -45,9 +45,9 @@ for n in 100000 1000000; do
     mesh="$work/ellipsoid-$n.obj"
     [ -f "$mesh" ] || "$crusher" -q generate --vertices "$n" --out "$mesh"
     blender_json=$(blender -b --factory-startup --python benches/blender/lattice_peer.py -- "$mesh" "$work/lattice-$basis.json" "$repeats" 2>/dev/null | grep '^{')
-    # crusher's basis and its Bezier kernel interleaved, three times each: the medians.
+    # crusher's basis and its Bezier kernel interleaved, seven times each: the medians.
     basis_runs=() bezier_runs=()
-    for _ in 1 2 3; do
+    for _ in 1 2 3 4 5 6 7; do
         basis_runs+=("$(crusher_ms "$mesh" "$work/lattice-$basis.json")")
         bezier_runs+=("$(crusher_ms "$mesh" "$work/lattice-bezier.json")")
     done
@@ -56,10 +56,10 @@ import json, statistics, sys
 b = json.loads(sys.argv[1])
 crusher = statistics.median(float(x) for x in sys.argv[2].split())
 bezier = statistics.median(float(x) for x in sys.argv[3].split())
-modifier = max(b["with_modifier"] - b["without_modifier"], 1e-9) * 1e3
+modifier = max(b["modifier_paired"], 1e-9) * 1e3
 n = b["vertices"]
 on, off = b["with_modifier"] * 1e3, b["without_modifier"] * 1e3
 print(f"{n:<10} {modifier:12.2f} {n / modifier / 1e3:15.1f} {n / crusher / 1e3:15.1f} {n / bezier / 1e3:15.1f} {modifier / crusher:8.1f}x {bezier / crusher:8.2f}x"
-      f"   (crusher {crusher:.2f} ms, bezier {bezier:.2f} ms, medians of 3 runs of --repeat; Blender {b['blender']} {b['interpolation']}: update {on:.2f} ms on, {off:.2f} ms off)")
+      f"   (crusher {crusher:.2f} ms, bezier {bezier:.2f} ms, medians of 7 runs of --repeat; Blender {b['blender']} {b['interpolation']}: update {on:.2f} ms on, {off:.2f} ms off)")
 PY
 done

@@ -3,7 +3,7 @@
 # The lattice's "basis" (crusher's name) sets Blender's interpolation on every axis; Blender
 # has no Bezier lattice, so "bezier" (or none) keeps Blender's default, B-spline.
 # Prints one JSON line: the median depsgraph update with the modifier on and off (seconds),
-# measured interleaved.
+# measured interleaved, and the median of each pair's difference.
 import json
 import statistics
 import sys
@@ -74,6 +74,9 @@ print(json.dumps({
     "vertices": len(coords),
     "with_modifier": statistics.median(with_modifier),
     "without_modifier": statistics.median(without_modifier),
+    # Each update with the modifier against the one without it next to it: the modifier's own
+    # cost, robust to the update's drift (the update itself is 100x the modifier at 1M).
+    "modifier_paired": statistics.median(a - b for a, b in zip(with_modifier, without_modifier)),
     "threads": bpy.app.build_options and __import__("os").cpu_count(),
     "blender": bpy.app.version_string,
     "interpolation": interpolation,
