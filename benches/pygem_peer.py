@@ -5,8 +5,10 @@ benches/pygem-peer.sh, which installs both; prints a markdown table.
     python3 benches/pygem_peer.py [REPEATS]
 
 Times are medians of REPEATS calls after one warm-up, PyGeM's and crusher's calls interleaved;
-"kernel" is crusher's f64 kernel alone on the same points, each call into a new output as a Rust
-caller would allocate it (no conversions), so "overhead" is what a call from Python adds to it.
+"kernel" is crusher's f64 kernel alone on the same points, into an output allocated once, so
+"overhead" is what a call from Python adds to it: crusher.pygem.FFD's (a new result array; no
+conversion or copy) and Lattice.deform's with out= (nothing allocated), each measured in turn
+with the kernel, back to back.
 """
 
 import statistics
@@ -56,8 +58,10 @@ def main():
     repeats = int(sys.argv[1]) if len(sys.argv) > 1 else 5
     print(f"numpy {np.__version__}, PyGeM from {pygem.__file__}, crusher {crusher.__version__}")
     print("| lattice | points | PyGeM FFD | crusher.pygem.FFD | speed-up | Lattice.deform cpu | "
-          "gpu (lavapipe) | crusher kernel | call overhead | max error / diagonal |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "gpu (lavapipe) | crusher.pygem.FFD back to back | crusher kernel | call overhead: FFD, "
+          "deform(out=) | "
+          "max error / diagonal |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for dims in ([4, 4, 4], [10, 10, 10]):
         for n in (100_000, 1_000_000):
             rng = np.random.default_rng(7)
@@ -83,16 +87,22 @@ def main():
             except ValueError as e:
                 gpu = f"n/a ({e})"
             # The call from Python and the kernel alone, in turn: the overhead's two sides.
-            called, kernel = [], []
+            # Lattice.deform into a reused buffer (out=) as well: no allocation at all.
+            called, into, kernel = [], [], []
+            buffer = np.empty_like(points)
             for _ in range(repeats):
                 called.append(median_seconds(lambda: ours(points), 1))
+                into.append(median_seconds(lambda: native.deform(points, "cpu", "exact", buffer), 1))
                 kernel.append(native.kernel_seconds(points, 1))
-            t_called, t_kernel = statistics.median(called), statistics.median(kernel)
+            t_called, t_into = statistics.median(called), statistics.median(into)
+            t_kernel = statistics.median(kernel)
             print(f"| {'x'.join(map(str, dims))} | {n:,} | {t_pygem * 1e3:.1f} ms "
                   f"({n / t_pygem / 1e6:.2f} M/s) | {t_ours * 1e3:.2f} ms "
                   f"({n / t_ours / 1e6:.1f} M/s) | **{t_pygem / t_ours:.0f}x** | "
-                  f"{t_lattice * 1e3:.2f} ms | {gpu} | {t_kernel * 1e3:.2f} ms | "
-                  f"{(t_called / t_kernel - 1) * 100:+.1f}% | {error:.1e} |")
+                  f"{t_lattice * 1e3:.2f} ms | {gpu} | {t_called * 1e3:.2f} ms "
+                  f"(**{t_pygem / t_called:.0f}x**) | {t_kernel * 1e3:.2f} ms | "
+                  f"{(t_called / t_kernel - 1) * 100:+.1f}%, {(t_into / t_kernel - 1) * 100:+.1f}% | "
+                  f"{error:.1e} |")
             sys.stdout.flush()
 
 

@@ -93,8 +93,10 @@ class Lattice:
             _cv_order(self.rotations, self.dims, 4, "rotations"),
             _cv_order(self.scales, self.dims, 3, "scales"))
 
-    def deform(self, points, backend="cpu", blend="exact"):
-        """``points`` (N, 3) deformed, as a new array of the same dtype (float32 or float64).
+    def deform(self, points, backend="cpu", blend="exact", out=None):
+        """``points`` (N, 3) deformed, as a new array of the same dtype (float32 or float64),
+        or written into ``out`` (an array of that dtype and shape, C order, sharing no memory
+        with ``points``), which is returned: a loop that reuses one buffer allocates nothing.
 
         :param backend: ``cpu`` (crusher's CPU kernels) or ``gpu`` (its Vulkan blend path, in
             float32).
@@ -104,7 +106,7 @@ class Lattice:
         """
         if not isinstance(points, np.ndarray):
             points = np.asarray(points, dtype=np.float64)
-        return self._native().deform(points, backend, blend)
+        return self._native().deform(points, backend, blend, out)
 
     def weights(self, points, k=4):
         """The ``k`` largest weights of each point: ``(indices, weights, captured)``, with

@@ -93,12 +93,6 @@ fn points_of<'a, T: Element + Copy + bytemuck::Pod>(
     ))
 }
 
-/// A new (N, 3) numpy array owning `values` (3N numbers), without a copy.
-fn array_of<'py, T: Element>(py: Python<'py>, values: Vec<T>) -> PyResult<Bound<'py, PyAny>> {
-    let n = values.len() / 3;
-    Ok(PyArray1::from_vec(py, values).reshape([n, 3])?.into_any())
-}
-
 /// The first point of `points` that is not finite, named for the error.
 fn non_finite<T: Copy + Into<f64>>(points: &[[T; 3]]) -> Option<PyErr> {
     points
@@ -112,25 +106,53 @@ fn non_finite<T: Copy + Into<f64>>(points: &[[T; 3]]) -> Option<PyErr> {
         })
 }
 
-/// `points` deformed by `deform` into a new (N, 3) array of their dtype, with the GIL released:
-/// the kernel writes straight into numpy's memory (zeros the allocator hands out lazily, so no
-/// pass over it first), and the kernel's own check of its output stands for a check of the
-/// input, which is read only to name the point behind a failure.
-fn into_new_array<'py, T>(
+/// Where a result of `n` points goes: the caller's `out` (checked: `dtype` as the points, shape
+/// (n, 3), C order; [`write_result`] checks it is writable and shares no memory with them), or a
+/// new array of zeros, which the allocator hands out lazily, so nothing passes over it first.
+fn result_array<'py, T: Element>(
     py: Python<'py>,
+    n: usize,
+    out: Option<&Bound<'py, PyAny>>,
+    dtype: &str,
+) -> PyResult<Bound<'py, PyArray2<T>>> {
+    let Some(out) = out else {
+        return Ok(PyArray2::<T>::zeros(py, [n, 3], false));
+    };
+    let expected =
+        || format!("out: expected a C-contiguous {dtype} array of shape ({n}, 3), like points");
+    let array = out.cast::<PyArray2<T>>().map_err(|_| invalid(expected()))?;
+    if array.shape() != [n, 3] || !array.is_c_contiguous() {
+        return Err(invalid(format!(
+            "{}, got shape {:?}",
+            expected(),
+            array.shape()
+        )));
+    }
+    Ok(array.clone())
+}
+
+/// `points` deformed by `deform` into `result`, with the GIL released: the kernel writes
+/// straight into numpy's memory, and a failure names the first non-finite input point if there
+/// is one (the kernels check their output, so the input needs no pass of its own).
+fn write_result<T>(
+    py: Python<'_>,
     points: &[[T; 3]],
+    result: &Bound<'_, PyArray2<T>>,
     deform: impl FnOnce(&[[T; 3]], &mut [[T; 3]]) -> crusher::Result<()> + Send,
-) -> PyResult<Bound<'py, PyAny>>
+) -> PyResult<()>
 where
     T: Element + bytemuck::Pod + Into<f64> + Send + Sync,
 {
-    let array = PyArray2::<T>::zeros(py, [points.len(), 3], false);
-    // SAFETY: the array was made just above; nothing else refers to it until it is returned.
-    let flat = unsafe { array.as_slice_mut() }.map_err(|e| invalid(format!("output: {e}")))?;
+    // numpy's borrow checking refuses an `out` that is read-only or overlaps `points`.
+    let mut writable = result
+        .try_readwrite()
+        .map_err(|e| invalid(format!("out: {e}")))?;
+    let flat = writable
+        .as_slice_mut()
+        .map_err(|e| invalid(format!("out: {e}")))?;
     let out: &mut [[T; 3]] = bytemuck::cast_slice_mut(flat);
     py.detach(|| deform(points, out))
-        .map_err(|e| non_finite(points).unwrap_or_else(|| python_error(e)))?;
-    Ok(array.into_any())
+        .map_err(|e| non_finite(points).unwrap_or_else(|| python_error(e)))
 }
 
 /// One Vulkan device for the process, opened on the first GPU call.
@@ -273,14 +295,17 @@ impl NativeLattice {
         Ok(Self { lattice, palette })
     }
 
-    /// `points` (N, 3) deformed by `blend` on `backend`, as a new array of the input's dtype.
-    #[pyo3(signature = (points, backend = "cpu", blend = "exact"))]
+    /// `points` (N, 3) deformed by `blend` on `backend`, as a new array of the input's dtype,
+    /// or written into `out` (the same dtype and shape, C order, not sharing memory with
+    /// `points`) and returned, so a loop can reuse one buffer.
+    #[pyo3(signature = (points, backend = "cpu", blend = "exact", out = None))]
     fn deform<'py>(
         &self,
         py: Python<'py>,
         points: &Bound<'py, PyAny>,
         backend: &str,
         blend: &str,
+        out: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let blend = BlendMode::parse(blend).map_err(python_error)?;
         let gpu = match backend {
@@ -301,63 +326,67 @@ impl NativeLattice {
             let array = array.readonly();
             let points = points_of(&array)?;
             let points = points.slice();
+            let result = result_array::<f64>(py, points.len(), out, "float64")?;
             if !gpu && !blend.is_pruned() {
                 let deformer =
                     PreciseDeformer::new(&self.lattice, &self.palette).map_err(python_error)?;
-                return into_new_array(py, points, |points, out| {
+                write_result(py, points, &result, |points, out| {
                     deformer.deform_points(points, out)
-                });
-            }
-            if let Some(e) = non_finite(points) {
-                return Err(e);
-            }
-            let out: Vec<f64> = py
-                .detach(|| {
+                })?;
+            } else {
+                if let Some(e) = non_finite(points) {
+                    return Err(e);
+                }
+                write_result(py, points, &result, |points, out| {
                     // The GPU and the pruned weights blend in f32.
                     let single: Vec<[f32; 3]> =
                         points.iter().map(|p| p.map(|c| c as f32)).collect();
-                    if gpu {
-                        self.deform_gpu(&single, blend)
+                    let moved = if gpu {
+                        self.deform_gpu(&single, blend)?
                     } else {
-                        self.deform_pruned(&single, blend).map(|out| out.concat())
+                        self.deform_pruned(&single, blend)?.concat()
+                    };
+                    for (o, m) in out.iter_mut().zip(moved.chunks_exact(3)) {
+                        *o = [m[0], m[1], m[2]].map(f64::from);
                     }
-                    .map(|out| out.into_iter().map(f64::from).collect())
-                })
-                .map_err(python_error)?;
-            return array_of(py, out);
+                    Ok(())
+                })?;
+            }
+            return Ok(result.into_any());
         }
         if let Ok(array) = points.cast::<PyArray2<f32>>() {
             let array = array.readonly();
             let points = points_of(&array)?;
             let points = points.slice();
+            let result = result_array::<f32>(py, points.len(), out, "float32")?;
             if !gpu && !blend.is_pruned() {
                 let deformer =
                     FastDeformer::new(&self.lattice, &self.palette).map_err(python_error)?;
-                return into_new_array(py, points, |points, out| {
+                write_result(py, points, &result, |points, out| {
                     deformer.deform_points(points, out)
-                });
-            }
-            if let Some(e) = non_finite(points) {
-                return Err(e);
-            }
-            let out = py
-                .detach(|| {
-                    if gpu {
-                        self.deform_gpu(points, blend)
+                })?;
+            } else {
+                if let Some(e) = non_finite(points) {
+                    return Err(e);
+                }
+                write_result(py, points, &result, |points, out| {
+                    let moved = if gpu {
+                        self.deform_gpu(points, blend)?
                     } else {
-                        self.deform_pruned(points, blend).map(|out| out.concat())
-                    }
-                })
-                .map_err(python_error)?;
-            return array_of(py, out);
+                        self.deform_pruned(points, blend)?.concat()
+                    };
+                    bytemuck::cast_slice_mut(out).copy_from_slice(&moved);
+                    Ok(())
+                })?;
+            }
+            return Ok(result.into_any());
         }
         Err(invalid(describe_bad_points(points)))
     }
 
     /// The median seconds of `repeats` deformations of `points` by the CPU kernel alone (after
-    /// one warm-up), each into a new output as a Rust caller would allocate it, with the GIL
-    /// released: what a call from Python costs without its conversions, for
-    /// `benches/pygem_peer.py`.
+    /// one warm-up), into one output allocated before, with the GIL released: the kernel's own
+    /// cost, for `benches/pygem_peer.py` to set a call from Python against.
     #[pyo3(signature = (points, repeats = 5))]
     fn kernel_seconds(
         &self,
@@ -368,18 +397,15 @@ impl NativeLattice {
         let points = points_of(&points)?;
         let points = points.slice();
         let deformer = PreciseDeformer::new(&self.lattice, &self.palette).map_err(python_error)?;
+        let mut out = vec![[0.0f64; 3]; points.len()];
         py.detach(|| {
-            let deform = || {
-                let mut out = vec![[0.0f64; 3]; points.len()];
-                deformer.deform_points(points, &mut out).map(|()| out)
-            };
-            deform()?;
+            deformer.deform_points(points, &mut out)?;
             let mut times: Vec<f64> = (0..repeats.max(1))
                 .map(|_| {
                     let started = std::time::Instant::now();
-                    // Dropped inside the timing, as Python frees a discarded result.
-                    drop(deform()?);
-                    Ok(started.elapsed().as_secs_f64())
+                    deformer
+                        .deform_points(points, &mut out)
+                        .map(|()| started.elapsed().as_secs_f64())
                 })
                 .collect::<crusher::Result<_>>()?;
             times.sort_by(f64::total_cmp);

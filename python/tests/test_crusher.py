@@ -247,3 +247,35 @@ def test_pygem_ffd_leaves_points_outside_the_box():
     np.testing.assert_array_equal(ffd(outside), outside)
     inside = np.array([[0.5, 0.5, 0.5]])
     assert ffd(inside)[0, 0] > 0.5
+
+
+# --- out=: results into the caller's buffer -----------------------------------------------------
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+@pytest.mark.parametrize("blend", ["exact", "top4"])
+def test_out_receives_the_result_and_is_returned(dtype, blend):
+    lattice = crusher.Lattice(basis="bspline")
+    lattice.offsets[1, 2, 3] = (0.2, -0.1, 0.3)
+    points = rng_points(500).astype(dtype)
+    out = np.full_like(points, np.nan)
+    got = lattice.deform(points, blend=blend, out=out)
+    assert got is out
+    np.testing.assert_array_equal(out, lattice.deform(points, blend=blend))
+
+
+@pytest.mark.parametrize("make_out, message", [
+    (lambda p: np.zeros((len(p) - 1, 3)), r"out: expected a C-contiguous float64 array of shape"),
+    (lambda p: np.zeros(p.shape, dtype=np.float32), "float64"),
+    (lambda p: np.zeros((3, len(p))).T, "C-contiguous"),
+    (lambda p: p, "out: "),
+    (lambda p: np.zeros(p.shape), None),
+])
+def test_bad_out_is_a_value_error(make_out, message):
+    points = rng_points(10)
+    out = make_out(points)
+    if message is None:
+        out.flags.writeable = False
+        message = "out: "
+    with pytest.raises(ValueError, match=message):
+        crusher.Lattice().deform(points, out=out)
+
