@@ -94,7 +94,13 @@ where
 {
     let (zero, one) = (c(0.0), c(1.0));
     let (t2, t3) = (t * t, t * t * t);
-    let cardinal = |fc: f64| {
+    // A function, not a closure: a closure the optimiser leaves out of line runs without the
+    // SIMD kernel's target features (it did, and Catmull-Rom and cardinal ran at half speed).
+    #[inline(always)]
+    fn cardinal<T>(fc: f64, [t, t2, t3, one]: [T; 4], c: &impl Fn(f64) -> T) -> ([T; 4], [T; 4])
+    where
+        T: Copy + std::ops::Add<Output = T> + std::ops::Sub<Output = T> + std::ops::Mul<Output = T>,
+    {
         let f = c(fc);
         (
             [
@@ -110,7 +116,7 @@ where
                 c(3.0 * fc) * t2 - c(2.0 * fc) * t,
             ],
         )
-    };
+    }
     match basis {
         Basis::Linear => ([zero, one - t, t, zero], [zero, c(-1.0), one, zero]),
         // Blender's power form (its constants are 1/6 and 2/3 rounded to f32; these are exact).
@@ -132,9 +138,9 @@ where
                 ],
             )
         }
-        Basis::CatmullRom => cardinal(0.5),
+        Basis::CatmullRom => cardinal(0.5, [t, t2, t3, one], &c),
         // Blender's KEY_CARDINAL tangent scale.
-        Basis::Cardinal => cardinal(0.71),
+        Basis::Cardinal => cardinal(0.71, [t, t2, t3, one], &c),
         Basis::Bezier => ([zero, one, zero, zero], [zero, zero, zero, zero]),
     }
 }
