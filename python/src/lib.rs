@@ -7,7 +7,8 @@
 //!
 //! Invariants: float64 points are deformed in f64 (`PreciseDeformer`), float32 points in f32
 //! (`FastDeformer`), the GPU in f32 whatever comes in; the result has the input's dtype. A
-//! C-contiguous (N, 3) input is read in place; any other layout is copied once. Every error is
+//! C-contiguous (N, 3) input is read in place; any other layout is copied once. The CPU kernels
+//! write into the result array itself (a new one, or the caller's `out`). Every error is
 //! a Python exception (`OSError` for files, `ValueError` for everything else) carrying
 //! crusher's message; nothing panics into the interpreter.
 
