@@ -97,6 +97,7 @@ class Lattice:
         """``points`` (N, 3) deformed, as a new array of the same dtype (float32 or float64),
         or written into ``out`` (an array of that dtype and shape, C order, sharing no memory
         with ``points``), which is returned: a loop that reuses one buffer allocates nothing.
+        After an error, what ``out`` holds is unspecified (as with numpy's own ``out=``).
 
         :param backend: ``cpu`` (crusher's CPU kernels) or ``gpu`` (its Vulkan blend path, in
             float32).
