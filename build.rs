@@ -7,13 +7,11 @@
 //! after the file and the chosen names (`surface.vert` with `BLEND_TOP4` and `PALETTE_UBO` ->
 //! `SURFACE_VERT__BLEND_TOP4__PALETTE_UBO`). Everything else varies by specialisation constant.
 //!
-//! A shader may declare compile-time variants with lines `// @variants NAME NAME ...`: each line
-//! is a group, one name of each group is `#define`d, and every combination is compiled, named
-//! after the file and the chosen names (`surface.vert` with `BLEND_TOP4` and `PALETTE_UBO` ->
-//! `SURFACE_VERT__BLEND_TOP4__PALETTE_UBO`). Everything else varies by specialisation constant.
-//!
 //! A compile error fails the build and prints glslang's `file:line: error` messages.
 //! See `.cargo/config.toml` for how shaderc is linked on Debian.
+//!
+//! It also sets `CRUSHER_GIT_COMMIT` to the commit being built where the source is a git
+//! checkout (`crusher --version` names it), and leaves it unset elsewhere (a packaged crate).
 
 use std::fmt::Write as _;
 use std::fs;
@@ -25,6 +23,7 @@ fn main() {
     let shader_dir = manifest.join("shaders");
     let out_dir = PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
     println!("cargo:rerun-if-changed={}", shader_dir.display());
+    emit_git_commit(&manifest);
 
     let mut sources: Vec<PathBuf> = fs::read_dir(&shader_dir)
         .expect("shaders/ exists")
@@ -120,6 +119,44 @@ fn main() {
         );
     }
     fs::write(out_dir.join("shaders.rs"), generated).expect("OUT_DIR is writable");
+}
+
+/// Sets `CRUSHER_GIT_COMMIT` to the checked-out commit (short hash, `-dirty` never added: a
+/// dirty tree is a developer's, and tracking every file would rebuild on every edit), and
+/// reruns when HEAD moves. Nothing where `manifest` is not a git checkout or git is missing.
+fn emit_git_commit(manifest: &Path) {
+    let git_dir = manifest.join(".git");
+    if !git_dir.is_dir() {
+        return;
+    }
+    let head = git_dir.join("HEAD");
+    println!("cargo:rerun-if-changed={}", head.display());
+    // A branch's commit lives in its ref file, or in packed-refs once git packs it.
+    if let Some(reference) = fs::read_to_string(&head)
+        .ok()
+        .and_then(|h| h.trim().strip_prefix("ref: ").map(str::to_string))
+    {
+        let ref_file = git_dir.join(&reference);
+        if ref_file.exists() {
+            println!("cargo:rerun-if-changed={}", ref_file.display());
+        }
+        let packed = git_dir.join("packed-refs");
+        if packed.exists() {
+            println!("cargo:rerun-if-changed={}", packed.display());
+        }
+    }
+    let output = std::process::Command::new("git")
+        .args(["rev-parse", "--short=12", "HEAD"])
+        .current_dir(manifest)
+        .output();
+    if let Ok(output) = output
+        && output.status.success()
+    {
+        let commit = String::from_utf8_lossy(&output.stdout).trim().to_string();
+        if !commit.is_empty() {
+            println!("cargo:rustc-env=CRUSHER_GIT_COMMIT={commit}");
+        }
+    }
 }
 
 /// Every combination of the `// @variants` groups in `source` (one empty set when none).

@@ -186,6 +186,7 @@ fn gltf_loaded(file: &gltf_io::GltfFile) -> Result<LoadedMesh> {
                 line: 0,
                 reason: "glTF: the reader panicked on this file".into(),
             })??;
+    report_warnings(&file.path, &warnings);
     Ok(LoadedMesh {
         mesh,
         scan: mesh::obj_text::ObjScan {
@@ -195,6 +196,19 @@ fn gltf_loaded(file: &gltf_io::GltfFile) -> Result<LoadedMesh> {
         warnings,
         gltf: Some(Box::new(model)),
     })
+}
+
+/// Logs what loading the model at `path` found and handled: a warning for a user's file, info
+/// for a built-in's (a known quirk of a file in the binary, which its user cannot fix).
+fn report_warnings(path: &Path, warnings: &[String]) {
+    let builtin = path.to_str().is_some_and(|p| p.starts_with("builtin:"));
+    for warning in warnings {
+        if builtin {
+            log::info!("{warning}");
+        } else {
+            log::warn!("{warning}");
+        }
+    }
 }
 
 /// A built-in model's OBJ text, its MTL's name and the MTL text. The arm is generated, then
@@ -216,6 +230,93 @@ fn builtin_source(name: &str) -> (String, &'static str, String) {
     }
 }
 
+/// A file an OBJ model refers to: a `mtllib` library, or a texture map a library names.
+#[derive(Debug, Clone)]
+pub struct Companion {
+    /// The name the OBJ (or MTL) refers to it by, relative to the file that names it.
+    pub name: String,
+    /// Where it was read from (`None` for a built-in's, which live in the binary).
+    pub source: Option<PathBuf>,
+    /// Its contents.
+    pub bytes: Vec<u8>,
+}
+
+/// The files OBJ `obj_text` (the model `spec` names, see [`find_model`]) refers to: its `mtllib`
+/// libraries and the texture maps they name, from the model's folder (a built-in's from the
+/// binary). What is not there is skipped: loading the model already said so. `deform` writes
+/// them beside a deformed copy, so that the copy renders as the model does.
+pub fn obj_companions(spec: &Path, obj_text: &str) -> Result<Vec<Companion>> {
+    let mut companions = Vec::new();
+    let libraries = obj_text.lines().filter_map(|line| {
+        // As tobj reads it: the rest of the line is one name, which may hold spaces.
+        let rest = line.trim_start().strip_prefix("mtllib")?;
+        rest.starts_with([' ', '\t'])
+            .then(|| rest.trim().to_string())
+            .filter(|name| !name.is_empty())
+    });
+    match find_model(spec, None)? {
+        ModelSource::Builtin(builtin) => {
+            let (_, mtl_name, mtl) = builtin_source(builtin);
+            for name in libraries.filter(|name| name == mtl_name) {
+                companions.push(Companion {
+                    name,
+                    source: None,
+                    bytes: mtl.clone().into_bytes(),
+                });
+            }
+        }
+        ModelSource::File(path) => {
+            let folder = path.parent().unwrap_or(Path::new(""));
+            for name in libraries {
+                let library = folder.join(&name);
+                let Ok(bytes) = std::fs::read(&library) else {
+                    continue;
+                };
+                // Texture maps are named relative to the library's own folder.
+                let library_folder = library.parent().unwrap_or(folder).to_path_buf();
+                let maps = texture_maps(&String::from_utf8_lossy(&bytes));
+                companions.push(Companion {
+                    name: name.clone(),
+                    source: Some(library),
+                    bytes,
+                });
+                let library_dir = Path::new(&name).parent().unwrap_or(Path::new(""));
+                for map in maps {
+                    let source = library_folder.join(&map);
+                    if let Ok(bytes) = std::fs::read(&source) {
+                        companions.push(Companion {
+                            name: library_dir.join(&map).to_string_lossy().into_owned(),
+                            source: Some(source),
+                            bytes,
+                        });
+                    }
+                }
+            }
+        }
+    }
+    Ok(companions)
+}
+
+/// The texture files MTL `text` names (`map_Kd`, `bump`, ...: the last word of the line, after
+/// any options), each once.
+fn texture_maps(text: &str) -> Vec<String> {
+    let mut maps: Vec<String> = Vec::new();
+    for line in text.lines() {
+        let mut words = line.split_whitespace();
+        let Some(keyword) = words.next() else {
+            continue;
+        };
+        let is_map = keyword.starts_with("map_")
+            || matches!(keyword, "bump" | "disp" | "decal" | "refl" | "norm");
+        if let Some(file) = words.last().filter(|_| is_map)
+            && !maps.iter().any(|m| m == file)
+        {
+            maps.push(file.to_string());
+        }
+    }
+    maps
+}
+
 /// Loads the model `spec` names (see [`find_model`]) with its OBJ text (`deform` rewrites that
 /// text).
 pub fn load_model_text(spec: &Path, base: Option<&Path>) -> Result<(String, LoadedMesh)> {
@@ -233,6 +334,7 @@ pub fn load_model_text(spec: &Path, base: Option<&Path>) -> Result<(String, Load
             let loaded = mesh::load_obj_text(Path::new(name), &obj, |file| {
                 Ok((file == mtl_name).then(|| (mtl_path.clone(), mtl.clone())))
             })?;
+            report_warnings(Path::new(name), &loaded.warnings);
             (obj, loaded)
         }
         ModelSource::File(path) if gltf_io::is_gltf_path(&path) => {
@@ -241,6 +343,7 @@ pub fn load_model_text(spec: &Path, base: Option<&Path>) -> Result<(String, Load
         ModelSource::File(path) => {
             let text = mesh::read_text(&path)?;
             let loaded = mesh::load_obj_from_text(&path, &text)?;
+            report_warnings(&path, &loaded.warnings);
             (text, loaded)
         }
     };

@@ -1,4 +1,5 @@
-//! The `crusher` command line: parse, run, and turn any error into one `error:` line, exit 2.
+//! The `crusher` command line: parse, run, and turn any error into one `error:` line, exit 2
+//! (an argument error is clap's whole message: what is wrong, the usage and a tip, exit 2).
 
 use std::io::Write as _;
 use std::process::ExitCode;
@@ -24,21 +25,21 @@ fn main() -> ExitCode {
         Ok(cli) => cli,
         Err(e) => {
             use clap::error::ErrorKind;
-            if matches!(
-                e.kind(),
-                ErrorKind::DisplayHelp
-                    | ErrorKind::DisplayVersion
-                    | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
-            ) {
-                e.exit();
+            match e.kind() {
+                ErrorKind::DisplayVersion => {
+                    print!("{}", crusher::cli::version_text());
+                    return ExitCode::SUCCESS;
+                }
+                ErrorKind::DisplayHelp | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+                    e.exit()
+                }
+                // An argument error is the one error printed whole: clap's message names what
+                // is missing or wrong, shows the usage and suggests a near name.
+                _ => {
+                    let _ = e.print();
+                    return ExitCode::from(2);
+                }
             }
-            // clap's message is several lines (usage, hints); keep the `error:` line.
-            let text = e.to_string();
-            eprintln!(
-                "{}",
-                text.lines().next().unwrap_or("error: invalid arguments")
-            );
-            return ExitCode::from(2);
         }
     };
     init_logging(cli.verbosity());

@@ -97,7 +97,14 @@ impl ShadeTable {
                 BUILTIN_NAMES.join(", ")
             )));
         }
-        Self::load(path)
+        Self::load(path).map_err(|e| match e {
+            // A missing file may be a mistyped built-in name: list them.
+            Error::Io { .. } if !path.exists() => Error::Invalid(format!(
+                "{e} (the built-in shade tables are {})",
+                BUILTIN_NAMES.join(", ")
+            )),
+            other => other,
+        })
     }
 
     /// Loads a `.shd` file.

@@ -71,7 +71,7 @@ pub struct WindowSummary {
     pub last_image: Option<image::RgbaImage>,
     /// The recording, when asked for.
     pub recording: Option<Script>,
-    /// Median frame time over the run, in ms.
+    /// Median frame time over the run, in ms (within 1%: see `MedianMs`).
     pub median_frame_ms: f64,
 }
 
@@ -117,10 +117,10 @@ pub fn run(
         hud_image: None,
         hud_refreshed: None,
         frame_times: VecDeque::new(),
-        all_frame_ms: Vec::new(),
-        draw_ms: Vec::new(),
-        present_ms: Vec::new(),
-        stage_ms: Vec::new(),
+        all_frame_ms: MedianMs::new()?,
+        draw_ms: MedianMs::new()?,
+        present_ms: MedianMs::new()?,
+        stage_ms: MedianMs::new()?,
         sim_ms: 0.0,
         vertex_error: None,
         last_frame_at: None,
@@ -156,9 +156,9 @@ pub fn run(
     };
     log::debug!(
         "median ms per frame: draw {:.3}, staging the copy {:.3}, present {:.3}",
-        median(app.draw_ms.clone()),
-        median(app.stage_ms.clone()),
-        median(app.present_ms.clone())
+        app.draw_ms.median(),
+        app.stage_ms.median(),
+        app.present_ms.median()
     );
     Ok(WindowSummary {
         frames: app.live.frame(),
@@ -166,8 +166,34 @@ pub fn run(
         recreations,
         last_image,
         recording: app.live.recording().cloned(),
-        median_frame_ms: median(app.all_frame_ms.clone()),
+        median_frame_ms: app.all_frame_ms.median(),
     })
+}
+
+/// The median of millisecond times, kept in constant memory however long the window runs (a
+/// viewer left open for a day must not grow): a histogram of microseconds to 1 minute with two
+/// significant digits, so the median is within 1% of the exact one.
+struct MedianMs(hdrhistogram::Histogram<u64>);
+
+impl MedianMs {
+    fn new() -> Result<Self> {
+        hdrhistogram::Histogram::new_with_bounds(1, 60_000_000, 2)
+            .map(Self)
+            .map_err(|e| Error::Invalid(format!("frame-time histogram: {e}")))
+    }
+
+    /// Counts one time; past a minute counts as a minute.
+    fn push(&mut self, ms: f64) {
+        self.0.saturating_record((ms * 1e3).round().max(1.0) as u64);
+    }
+
+    /// 0 before the first time.
+    fn median(&self) -> f64 {
+        if self.0.is_empty() {
+            return 0.0;
+        }
+        self.0.value_at_quantile(0.5) as f64 / 1e3
+    }
 }
 
 fn median(mut values: Vec<f64>) -> f64 {
@@ -189,12 +215,12 @@ struct WindowApp {
     hud_refreshed: Option<Instant>,
     /// (when, ms) of the frames of the last second.
     frame_times: VecDeque<(Instant, f64)>,
-    all_frame_ms: Vec<f64>,
+    all_frame_ms: MedianMs,
     /// Per frame: ms drawing (simulation and render), ms staging the copy into the swapchain
     /// image, ms presenting.
-    draw_ms: Vec<f64>,
-    present_ms: Vec<f64>,
-    stage_ms: Vec<f64>,
+    draw_ms: MedianMs,
+    present_ms: MedianMs,
+    stage_ms: MedianMs,
     sim_ms: f64,
     vertex_error: Option<[f64; 2]>,
     last_frame_at: Option<Instant>,

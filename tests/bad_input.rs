@@ -1,6 +1,8 @@
 //! The bad-input tables of `docs/ROBUSTNESS.md`, run row by row: each command must exit with
 //! code 2, print exactly one `error:` line containing the documented text (and no panic,
-//! validation message or other problem), and leave nothing in its output directory.
+//! validation message or other problem), and leave nothing in its output directory. Rows of an
+//! `argument error` table are clap's whole message instead: the text (`\n` for a line break)
+//! may be on any of its lines, and it must point to `--help`.
 #![allow(
     clippy::unwrap_used,
     reason = "a test fails loudly on the first unexpected error"
@@ -11,10 +13,11 @@ mod common;
 use std::path::{Path, PathBuf};
 
 /// One row of a table: environment assignments, the arguments after `crusher`, and the text
-/// its error line must contain.
+/// its error line (or, for an argument error, its message) must contain.
 #[derive(Debug)]
 struct Row {
     line: usize,
+    argument_error: bool,
     env: Vec<(String, String)>,
     args: Vec<String>,
     expected: String,
@@ -24,10 +27,12 @@ struct Row {
 fn rows(text: &str) -> Vec<Row> {
     let mut rows = Vec::new();
     let mut in_table = false;
+    let mut argument_error = false;
     for (index, line) in text.lines().enumerate() {
         let line = line.trim();
-        if line == "| command | error |" {
+        if line == "| command | error |" || line == "| command | argument error |" {
             in_table = true;
+            argument_error = line.ends_with("argument error |");
             continue;
         }
         if !line.starts_with('|') {
@@ -61,9 +66,10 @@ fn rows(text: &str) -> Vec<Row> {
         );
         rows.push(Row {
             line: index + 1,
+            argument_error,
             env,
             args: words.map(str::to_string).collect(),
-            expected: expected.to_string(),
+            expected: expected.replace("\\n", "\n"),
         });
     }
     rows
@@ -120,7 +126,14 @@ fn every_documented_bad_input_fails_as_documented() {
         if errors.len() != 1 {
             problems.push(format!("{} `error:` lines", errors.len()));
         }
-        if !errors.iter().any(|e| e.contains(&row.expected)) {
+        if row.argument_error {
+            if !stderr.contains(&row.expected) {
+                problems.push(format!("the message does not contain `{}`", row.expected));
+            }
+            if !stderr.contains("For more information, try '--help'.") {
+                problems.push("no pointer to --help".into());
+            }
+        } else if !errors.iter().any(|e| e.contains(&row.expected)) {
             problems.push(format!("no error line contains `{}`", row.expected));
         }
         if stderr.contains("panicked") || stderr.contains("internal error") {
@@ -150,9 +163,15 @@ fn every_documented_bad_input_fails_as_documented() {
 fn the_table_parser_reads_code_cells_and_environment() {
     let text = "| command | error |\n|---|---|\n\
                 | `A=1 crusher render --out OUT/x.png` | `` `x` is bad `` |\n\nprose | not a row\n";
-    let rows = rows(text);
-    assert_eq!(rows.len(), 1);
-    assert_eq!(rows[0].env, vec![("A".to_string(), "1".to_string())]);
-    assert_eq!(rows[0].args, ["render", "--out", "OUT/x.png"]);
-    assert_eq!(rows[0].expected, "`x` is bad");
+    let one_line_rows = rows(text);
+    assert_eq!(one_line_rows.len(), 1);
+    let row = &one_line_rows[0];
+    assert_eq!(row.env, vec![("A".to_string(), "1".to_string())]);
+    assert_eq!(row.args, ["render", "--out", "OUT/x.png"]);
+    assert_eq!(row.expected, "`x` is bad");
+    assert!(!row.argument_error);
+    let text = "| command | argument error |\n|---|---|\n| `crusher x` | `` a\\n  b `` |\n";
+    let argument_rows = rows(text);
+    assert!(argument_rows[0].argument_error);
+    assert_eq!(argument_rows[0].expected, "a\n  b");
 }

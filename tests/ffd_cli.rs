@@ -557,3 +557,56 @@ fn deform_repeat_times_every_backend_and_changes_no_output() {
         );
     }
 }
+
+#[test]
+fn deform_writes_the_mtl_its_obj_refers_to() {
+    let dir = common::temp_dir("ffd_cli", "mtl");
+    // A built-in's MTL lives in the binary: it is written beside the deformed OBJ.
+    let out = dir.join("car.obj");
+    run(&[
+        "deform",
+        "--model",
+        "builtin:lander-car",
+        "--lattice",
+        "lander",
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .unwrap();
+    let obj = std::fs::read_to_string(&out).unwrap();
+    assert!(obj.contains("mtllib lander-car.mtl"));
+    let mtl = std::fs::read_to_string(dir.join("lander-car.mtl")).unwrap();
+    assert!(mtl.contains("newmtl"), "{mtl}");
+    // The copy loads with the same colours as the built-in.
+    let copy = crusher::assets::load_model(&out).unwrap();
+    let builtin = crusher::assets::load_model(Path::new("builtin:lander-car")).unwrap();
+    assert_eq!(copy.mesh.materials, builtin.mesh.materials);
+    // A different file of that name is the user's: it is left as it is.
+    std::fs::write(dir.join("lander-car.mtl"), "newmtl mine\nKd 1 0 0\n").unwrap();
+    run(&[
+        "deform",
+        "--model",
+        "builtin:lander-car",
+        "--lattice",
+        "lander",
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .unwrap();
+    assert_eq!(
+        std::fs::read_to_string(dir.join("lander-car.mtl")).unwrap(),
+        "newmtl mine\nKd 1 0 0\n"
+    );
+    // Without a lattice, an OBJ has nothing to be deformed by.
+    let error = run(&[
+        "deform",
+        "--model",
+        "builtin:taxi",
+        "--out",
+        dir.join("t.obj").to_str().unwrap(),
+    ])
+    .unwrap_err()
+    .to_string();
+    assert!(error.contains("--lattice: give a lattice file"), "{error}");
+    assert!(!dir.join("t.obj").exists());
+}

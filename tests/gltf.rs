@@ -521,6 +521,27 @@ fn deform_writes_the_same_file_back_posed_and_squashed() {
         .map(|(a, b)| (*a - *b).length() / diagonal)
         .fold(0.0, f64::max);
     assert!(moved > 0.02, "the lattice moved nothing ({moved})");
+    // Without --lattice, --time writes the pose alone.
+    crusher(&[
+        "deform",
+        "--model",
+        model,
+        "--time",
+        "0.6",
+        "--out",
+        &out("pose-only.obj"),
+    ]);
+    let pose_only = obj_positions(Path::new(&out("pose-only.obj")));
+    assert_eq!(pose_only.len(), unsquashed.len());
+    let worst = unsquashed
+        .iter()
+        .zip(&pose_only)
+        .map(|(a, b)| (*a - *b).length() / diagonal)
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 1e-5,
+        "the pose alone vs the skinned reference: {worst:e}"
+    );
     // Everything but positions, normals (and normalised weights) is kept.
     let before: Value = serde_json::from_slice(&std::fs::read(model).unwrap()).unwrap();
     let after: Value = serde_json::from_slice(&std::fs::read(out("posed.gltf")).unwrap()).unwrap();

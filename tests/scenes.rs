@@ -212,6 +212,45 @@ fn animate_writes_frames_gif_and_lattices_that_deform_reads() {
         let cli = Cli::try_parse_from(argv).unwrap();
         crusher::cli::run_in(&Session::with_context(ctx.clone()), cli.command).unwrap();
         assert!(out.exists());
+        // With the MTL it refers to, so it renders in the taxi's colours.
+        assert_eq!(
+            std::fs::read(dir.join("taxi.mtl")).unwrap(),
+            std::fs::read(taxi.with_extension("mtl")).unwrap()
+        );
+        // A shorter run into the same folder leaves no frame, lattice or GIF of the first:
+        // `frame_%04d.png` is one run's sequence. Files of other names stay.
+        let argv = [
+            "crusher",
+            "animate",
+            "--scene",
+            "taxi-anvil",
+            "--frames",
+            "3",
+            "--fps",
+            "10",
+            "--size",
+            "96x72",
+            "--no-gif",
+            "--out",
+            dir.to_str().unwrap(),
+        ];
+        let cli = Cli::try_parse_from(argv).unwrap();
+        crusher::cli::run_in(&Session::with_context(ctx.clone()), cli.command).unwrap();
+        let mut left: Vec<String> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        left.sort();
+        assert_eq!(
+            left,
+            [
+                "frame_0000.png",
+                "frame_0001.png",
+                "frame_0002.png",
+                "taxi.mtl",
+                "taxi.obj"
+            ]
+        );
     }
     common::finish_clean(ctx);
 }

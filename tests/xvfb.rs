@@ -399,3 +399,72 @@ fn a_storm_of_resizes_hiding_and_destroying_the_window_end_cleanly() {
     );
     common::finish_clean(ctx);
 }
+
+/// The resident set of process `pid` in KiB, from `/proc` (`None` once it has exited).
+fn resident_kib(pid: u32) -> Option<u64> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+}
+
+#[test]
+fn the_window_keeps_its_memory_flat_over_thousands_of_frames() {
+    if ["Xvfb", "xdotool", "xwd"].iter().any(|t| !on_path(t)) {
+        assert!(!common::in_ci(), "the window tools are missing");
+        return;
+    }
+    let _serial = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    if common::gpu().is_none() {
+        return;
+    }
+    let x = Xvfb::start();
+    // Without validation: its layer keeps its own records, which are not the viewer's.
+    let frames = 5000;
+    let mut viewer = common::crusher_command()
+        .env_remove("CRUSHER_VALIDATE")
+        .env("DISPLAY", &x.display)
+        .args([
+            "view",
+            "--scene",
+            "lander",
+            "--size",
+            "160x120",
+            "--fps-cap",
+            "0",
+        ])
+        .args(["--exit-after", &frames.to_string()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = viewer.id();
+    let started = Instant::now();
+    let mut samples: Vec<(Duration, u64)> = Vec::new();
+    while let Some(kib) = resident_kib(pid) {
+        if viewer.try_wait().unwrap().is_some() {
+            break;
+        }
+        samples.push((started.elapsed(), kib));
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let output = viewer.wait_with_output().unwrap();
+    drop(x);
+    common::assert_clean_run(&output);
+    // After the first 30% of the run (device, swapchain, glyphs and pipelines are made by
+    // then), the resident set must not grow: the old per-frame statistics grew ~40 bytes a
+    // frame, about 140 KiB over the rest of this run.
+    let total = samples.last().map_or(Duration::ZERO, |s| s.0);
+    let settled: Vec<u64> = samples
+        .iter()
+        .filter(|(at, _)| *at >= total.mul_f64(0.3))
+        .map(|s| s.1)
+        .collect();
+    assert!(settled.len() >= 10, "too few samples: {samples:?}");
+    let growth = settled.iter().max().unwrap() - settled[0];
+    assert!(
+        growth <= 48,
+        "the resident set grew {growth} KiB over the last 70% of {frames} frames: {settled:?}"
+    );
+}

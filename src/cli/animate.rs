@@ -100,6 +100,16 @@ pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
     let name = scene.name.clone();
     let mut player = Player::new(ctx, scene, overrides)?;
     show_debug_view(&mut player, args.view, args.cv)?;
+    // The scene and device are good: an earlier run's frames go now, so the folder never holds
+    // a sequence mixed from two runs (nor one that stops at this run's failure and goes on
+    // with older frames).
+    let removed = remove_earlier_run(&args.out)?;
+    if removed > 0 {
+        log::info!(
+            "removed {removed} file(s) of an earlier run from {}",
+            args.out.display()
+        );
+    }
     let progress = if quiet {
         indicatif::ProgressBar::hidden()
     } else {
@@ -188,6 +198,32 @@ pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
     Ok(())
 }
 
+/// Whether `name` is one of the files `animate` writes into its folder: `frame_NNNN.png`,
+/// `lattice_NNNN.json` (four or more digits) or `animation.gif`.
+fn is_animate_output(name: &str) -> bool {
+    let numbered = |prefix: &str, suffix: &str| {
+        name.strip_prefix(prefix)
+            .and_then(|rest| rest.strip_suffix(suffix))
+            .is_some_and(|digits| digits.len() >= 4 && digits.bytes().all(|b| b.is_ascii_digit()))
+    };
+    name == "animation.gif" || numbered("frame_", ".png") || numbered("lattice_", ".json")
+}
+
+/// Removes every file of `animate`'s naming from `out` (other files stay); returns how many.
+fn remove_earlier_run(out: &std::path::Path) -> Result<usize> {
+    let entries = std::fs::read_dir(out).map_err(|e| Error::io(out, e))?;
+    let mut removed = 0;
+    for entry in entries {
+        let entry = entry.map_err(|e| Error::io(out, e))?;
+        let is_file = entry.file_type().is_ok_and(|t| t.is_file());
+        if is_file && entry.file_name().to_str().is_some_and(is_animate_output) {
+            std::fs::remove_file(entry.path()).map_err(|e| Error::io(entry.path(), e))?;
+            removed += 1;
+        }
+    }
+    Ok(removed)
+}
+
 /// Frames rendered but not yet written, at most: enough to overlap encoding with rendering.
 const WRITE_QUEUE_FRAMES: usize = 2;
 
@@ -235,10 +271,41 @@ fn add_gif_frame<W: std::io::Write>(
         .map_err(|e| Error::Invalid(format!("GIF: {e}")))
 }
 
-/// Prints the built-in scenes.
-pub fn list_scenes() -> Result<()> {
-    for (name, description) in scene::builtin_list() {
-        println!("{name:<14} {description}");
+/// Prints the built-in scenes, or the TOML of the one named `show`.
+pub fn list_scenes(show: Option<&str>) -> Result<()> {
+    let text = match show {
+        Some(name) => scene::builtin_text(name)?.to_string(),
+        None => scene::builtin_list()
+            .iter()
+            .map(|(name, description)| format!("{name:<14} {description}\n"))
+            .collect(),
+    };
+    super::print_stdout(text.as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::is_animate_output;
+
+    #[test]
+    fn animate_outputs_are_known_by_name() {
+        for name in [
+            "frame_0000.png",
+            "frame_12345.png",
+            "lattice_0239.json",
+            "animation.gif",
+        ] {
+            assert!(is_animate_output(name), "{name}");
+        }
+        for name in [
+            "frame_01.png",
+            "frame_abcd.png",
+            "frame_0001.png.bak",
+            "notes.txt",
+            "lattice_0001.toml",
+            "animation.gif.tmp",
+        ] {
+            assert!(!is_animate_output(name), "{name}");
+        }
     }
-    Ok(())
 }

@@ -1,5 +1,6 @@
 //! `crusher deform`: an OBJ through a lattice, written back with only its `v` (and, when asked,
-//! `vn`) values replaced, in the input's order.
+//! `vn`) values replaced, in the input's order, beside the MTL files it refers to. A glTF model
+//! goes through [`super::deform_gltf`].
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -35,9 +36,10 @@ pub struct DeformArgs {
     /// `builtin:arm`, `builtin:cesium-man`).
     #[arg(long)]
     pub model: PathBuf,
-    /// Lattice JSON file (see the docs of the format), or `lander` for the demo's lattice at rest.
+    /// Lattice file (crusher's JSON or PyGeM's .prm), or `lander` for the demo's lattice at
+    /// rest. Optional for a rigged glTF model posed at --time: without it, the pose alone.
     #[arg(long)]
-    pub lattice: PathBuf,
+    pub lattice: Option<PathBuf>,
     /// Blend mode: exact, full64, topK or topK-cont (K = 1..64 on the CPU).
     #[arg(long, default_value = "exact")]
     pub blend: BlendMode,
@@ -101,11 +103,18 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
             args.model.display()
         )));
     }
+    let Some(lattice_path) = &args.lattice else {
+        return Err(Error::Invalid(format!(
+            "--lattice: give a lattice file (or `lander`) to deform {}; only a rigged glTF model \
+             posed at --time goes without one",
+            args.model.display()
+        )));
+    };
     check_obj_path(&args.out)?;
     let scan = &loaded.scan;
-    let source = args.lattice.display().to_string();
+    let source = lattice_path.display().to_string();
     let (lattice, palette) =
-        LatticeFile::load(&args.lattice)?.resolve(&source, &loaded.lattice_points())?;
+        LatticeFile::load(lattice_path)?.resolve(&source, &loaded.lattice_points())?;
 
     // One point per `v` line, then one per paired `vn` line (at the position it is paired with).
     let mut points: Vec<DVec3> = scan.positions.iter().map(|&p| DVec3::from(p)).collect();
@@ -153,6 +162,11 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
         all
     });
     let rewritten = obj_text::rewrite_vertices(&text, &new_positions, new_normals.as_deref());
+    // What the OBJ refers to goes first: a failure then leaves no OBJ that looks complete.
+    write_companions(
+        &crate::assets::obj_companions(&args.model, &text)?,
+        &args.out,
+    )?;
     output::write_bytes(&args.out, rewritten.as_bytes())?;
     log::info!(
         "deformed {} vertices ({} with {} normals, {} backend{}){}; total {:.0} ms -> {}",
@@ -173,6 +187,80 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+/// Writes the files the deformed OBJ `out` refers to (its MTL libraries and their texture
+/// maps) beside it, so it renders as the model does: unless a name points outside `out`'s
+/// folder (absolute, or through `..`: it resolves as it did), the file is already there (the
+/// model's own folder), or a different file of that name is there, which is left as it is
+/// with a warning.
+fn write_companions(companions: &[crate::assets::Companion], out: &Path) -> Result<()> {
+    let folder = out.parent().unwrap_or(Path::new(""));
+    for companion in companions {
+        let name = Path::new(&companion.name);
+        let inside = name
+            .components()
+            .all(|c| matches!(c, std::path::Component::Normal(_)));
+        if !inside {
+            log::debug!(
+                "`{}` is outside the output's folder: not written",
+                name.display()
+            );
+            continue;
+        }
+        let destination = folder.join(name);
+        let same_file = companion.source.as_ref().is_some_and(|source| {
+            matches!(
+                (source.canonicalize(), destination.canonicalize()),
+                (Ok(a), Ok(b)) if a == b
+            )
+        });
+        if same_file {
+            continue;
+        }
+        match std::fs::read(&destination) {
+            Ok(existing) if existing == companion.bytes => continue,
+            Ok(_) => {
+                log::warn!(
+                    "left {} as it is: the model's `{}` differs from it",
+                    destination.display(),
+                    companion.name
+                );
+                continue;
+            }
+            Err(_) => {}
+        }
+        if let Some(parent) = destination.parent() {
+            output::create_dir(parent)?;
+        }
+        output::write_bytes(&destination, &companion.bytes)?;
+        log::info!("wrote {} (the model refers to it)", destination.display());
+    }
+    Ok(())
+}
+
+/// Refuses, for a run without `--lattice` (a glTF model posed at `--time` and written as it
+/// is), the options that say how to deform: nothing would take them.
+pub(super) fn check_no_deform_options(args: &DeformArgs) -> Result<()> {
+    let given = [
+        (args.blend != BlendMode::Exact, "--blend"),
+        (args.backend != Backend::Cpu, "--backend"),
+        (args.normals != NormalMode::Rest, "--normals"),
+        (args.reference, "--reference"),
+        (args.repeat > 1, "--repeat"),
+        (args.prepass, "--prepass"),
+        (
+            args.full64_path != crate::ffd::FullPath::Auto,
+            "--full64-path",
+        ),
+    ];
+    match given.iter().find(|(is_given, _)| *is_given) {
+        Some((_, option)) => Err(Error::Invalid(format!(
+            "{option} says how to deform through a lattice: give --lattice too (without one, \
+             `deform --time` writes the pose alone)"
+        ))),
+        None => Ok(()),
+    }
 }
 
 /// What [`deform_points`] returns: the deformed positions and normals, and how long the

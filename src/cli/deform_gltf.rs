@@ -96,6 +96,15 @@ pub(super) fn run(
         .as_deref()
         .ok_or_else(|| Error::Invalid(format!("{} holds no glTF model", file.path.display())))?;
     let kind = out_kind(&args.out)?;
+    if args.lattice.is_none() {
+        if args.time.is_none() {
+            return Err(Error::Invalid(format!(
+                "nothing to do to {}: give --lattice to deform it, --time to pose its rig, or both",
+                args.model.display()
+            )));
+        }
+        super::deform::check_no_deform_options(args)?;
+    }
     let skeleton = model.skeleton_playing(args.animation.as_deref())?;
     let blends = posing(args, model, skeleton.as_ref())?;
     let file_normals: Vec<DVec3> = loaded.mesh.normals.iter().map(|n| n.as_dvec3()).collect();
@@ -131,10 +140,21 @@ pub(super) fn run(
             .unzip(),
         None => (morphed, rest_normals),
     };
-    let source = args.lattice.display().to_string();
-    let (lattice, palette) = LatticeFile::load(&args.lattice)?.resolve(&source, &points)?;
-    let deformed = deform_points(session, args, &lattice, &palette, &points, &normals)?;
-    let (positions, new_normals) = (deformed.positions.as_slice(), deformed.normals.as_slice());
+    let deformed = match &args.lattice {
+        Some(path) => {
+            let source = path.display().to_string();
+            let (lattice, palette) = LatticeFile::load(path)?.resolve(&source, &points)?;
+            Some(deform_points(
+                session, args, &lattice, &palette, &points, &normals,
+            )?)
+        }
+        None => None,
+    };
+    // Without a lattice the pose alone is written: the posed points are the deformed ones.
+    let (positions, new_normals) = match &deformed {
+        Some(d) => (d.positions.as_slice(), d.normals.as_slice()),
+        None => (points.as_slice(), normals.as_slice()),
+    };
     if let Some(k) = positions
         .iter()
         .zip(new_normals)
@@ -208,17 +228,26 @@ pub(super) fn run(
             )?;
         }
     }
-    log::info!(
-        "deformed {} glTF vertices ({} with {} normals{}){}; total {:.0} ms -> {}",
-        points.len(),
-        args.blend,
-        args.normals.name(),
-        args.time
-            .map(|t| format!(", posed at {t} s"))
-            .unwrap_or_default(),
-        deformed.timing(),
-        started.elapsed().as_secs_f64() * 1e3,
-        args.out.display()
-    );
+    let posed = args
+        .time
+        .map(|t| format!(", posed at {t} s"))
+        .unwrap_or_default();
+    match &deformed {
+        Some(deformed) => log::info!(
+            "deformed {} glTF vertices ({} with {} normals{posed}){}; total {:.0} ms -> {}",
+            points.len(),
+            args.blend,
+            args.normals.name(),
+            deformed.timing(),
+            started.elapsed().as_secs_f64() * 1e3,
+            args.out.display()
+        ),
+        None => log::info!(
+            "{} glTF vertices{posed}, no lattice; total {:.0} ms -> {}",
+            points.len(),
+            started.elapsed().as_secs_f64() * 1e3,
+            args.out.display()
+        ),
+    }
     Ok(())
 }

@@ -156,8 +156,8 @@ impl std::fmt::Debug for Session {
 pub enum Command {
     /// Render a toon-shaded, outlined model to a PNG image.
     Render(RenderArgs),
-    /// Deform an OBJ with a lattice file and write it back with only its `v` (and `vn`) values
-    /// replaced.
+    /// Deform an OBJ or glTF model with a lattice file (or pose a rigged glTF) and write it back
+    /// with only its positions (and normals) replaced.
     Deform(DeformArgs),
     /// Report what pruning to K weights per vertex keeps and costs, against the exact FFD.
     Analyze(AnalyzeArgs),
@@ -171,8 +171,37 @@ pub enum Command {
     View(ViewArgs),
     /// Write a dense test mesh (an ellipsoid or a subdivided model) as OBJ.
     Generate(GenerateArgs),
-    /// List the built-in scenes.
-    Scenes,
+    /// List the built-in scenes, or print one's TOML to start a scene of your own from.
+    Scenes(ScenesArgs),
+    /// Print a shell completion script (see README for where to put it).
+    Completions(CompletionsArgs),
+    /// Print crusher's manual page (roff), or write a page per command into a folder.
+    Man(ManArgs),
+}
+
+/// Options of `crusher scenes`.
+#[derive(Debug, Clone, Args)]
+pub struct ScenesArgs {
+    /// Print this built-in scene's TOML instead of the list.
+    #[arg(long, value_name = "NAME")]
+    pub show: Option<String>,
+}
+
+/// Options of `crusher completions`.
+#[derive(Debug, Clone, Args)]
+pub struct CompletionsArgs {
+    /// The shell to complete for.
+    #[arg(value_enum)]
+    pub shell: clap_complete::Shell,
+}
+
+/// Options of `crusher man`.
+#[derive(Debug, Clone, Args)]
+pub struct ManArgs {
+    /// Write `crusher.1` and one `crusher-COMMAND.1` per command into this folder instead of
+    /// printing `crusher.1`.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<std::path::PathBuf>,
 }
 
 /// An image size, `WIDTHxHEIGHT`.
@@ -384,6 +413,20 @@ impl StyleArgs {
     }
 }
 
+/// What `crusher --version` prints: the version, the commit it was built from where known,
+/// and the Vulkan loader's version (or why it could not be loaded), one per line.
+#[must_use]
+pub fn version_text() -> String {
+    let commit = option_env!("CRUSHER_GIT_COMMIT")
+        .map(|c| format!(" (commit {c})"))
+        .unwrap_or_default();
+    let loader = match crate::gpu::loader_version() {
+        Ok(version) => format!("Vulkan loader {version}"),
+        Err(e) => format!("Vulkan loader: none ({e})"),
+    };
+    format!("crusher {}{commit}\n{loader}\n", env!("CARGO_PKG_VERSION"))
+}
+
 /// Runs the parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
     let session = Session::new(cli.gpu.clone());
@@ -406,8 +449,55 @@ fn run_command(session: &Session, command: Command, quiet: bool) -> Result<()> {
         Command::Profile(args) => profile::run(session, &args, quiet),
         Command::Generate(args) => generate::run(&args),
         Command::View(args) => view::run(session, &args),
-        Command::Scenes => animate::list_scenes(),
+        Command::Scenes(args) => animate::list_scenes(args.show.as_deref()),
+        Command::Completions(args) => {
+            let mut command = <Cli as clap::CommandFactory>::command();
+            let mut script = Vec::new();
+            clap_complete::generate(args.shell, &mut command, "crusher", &mut script);
+            print_stdout(&script)
+        }
+        Command::Man(args) => write_manual(args.out.as_deref()),
     }
+}
+
+/// Writes `bytes` to standard output; a closed pipe (`crusher man | head`) is an error, not
+/// a panic.
+pub(crate) fn print_stdout(bytes: &[u8]) -> Result<()> {
+    use std::io::Write as _;
+    let mut stdout = std::io::stdout().lock();
+    stdout
+        .write_all(bytes)
+        .and_then(|()| stdout.flush())
+        .map_err(|e| Error::io("standard output", e))
+}
+
+/// Prints `crusher.1`, or writes it and a page per subcommand (`crusher-render.1`, ...) into
+/// `out`, each file atomically.
+fn write_manual(out: Option<&Path>) -> Result<()> {
+    // Building names each subcommand `crusher-NAME` (its display name), which titles its page
+    // and its file, as git's are.
+    let mut command = <Cli as clap::CommandFactory>::command().disable_help_subcommand(true);
+    command.build();
+    let mut pages = Vec::new();
+    for page_of in std::iter::once(&command).chain(command.get_subcommands()) {
+        let man = clap_mangen::Man::new(page_of.clone());
+        let mut page = Vec::new();
+        man.render(&mut page)
+            .map_err(|e| Error::Invalid(format!("cannot render the manual page: {e}")))?;
+        pages.push((man.get_filename(), page));
+        if out.is_none() {
+            break;
+        }
+    }
+    let Some(dir) = out else {
+        return print_stdout(&pages[0].1);
+    };
+    output::create_dir(dir)?;
+    for (file, page) in &pages {
+        output::write_bytes(&dir.join(file), page)?;
+    }
+    log::info!("wrote {} manual pages to {}", pages.len(), dir.display());
+    Ok(())
 }
 
 /// How the deformable mesh is blended on the GPU.

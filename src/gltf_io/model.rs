@@ -70,7 +70,7 @@ pub struct GltfModel {
 }
 
 /// What [`load`] gives: the triangles (in scene space at rest), the rest of the model, and the
-/// warnings raised (each also logged).
+/// warnings raised, for the caller to report.
 pub type Loaded = (Mesh, GltfModel, Vec<String>);
 
 impl GltfModel {
@@ -570,9 +570,6 @@ pub fn load(file: &GltfFile) -> Result<Loaded> {
         )?),
         None => None,
     };
-    for warning in &warnings {
-        log::warn!("{warning}");
-    }
     let model = GltfModel {
         name: file.path.display().to_string(),
         points: positions,

@@ -176,6 +176,26 @@ pub struct Context {
     pub(crate) entry: ash::Entry,
 }
 
+/// The Vulkan loader's instance version as `MAJOR.MINOR.PATCH` (what `crusher --version`
+/// reports), loading and unloading the loader; creates no instance.
+pub fn loader_version() -> Result<String> {
+    // SAFETY: loading the system Vulkan loader runs its initialisers; nothing else is loaded
+    // concurrently (this runs before any command).
+    let entry = unsafe { ash::Entry::load() }.map_err(|e| Error::NoLoader {
+        reason: e.to_string(),
+    })?;
+    // SAFETY: a plain query on a loaded entry.
+    let version = unsafe { entry.try_enumerate_instance_version() }
+        .map_err(Error::vk("vkEnumerateInstanceVersion"))?
+        .unwrap_or(vk::API_VERSION_1_0);
+    Ok(format!(
+        "{}.{}.{}",
+        vk::api_version_major(version),
+        vk::api_version_minor(version),
+        vk::api_version_patch(version)
+    ))
+}
+
 impl Context {
     /// Creates the instance and picks and opens a device.
     pub fn new(desc: &ContextDesc) -> Result<Arc<Self>> {

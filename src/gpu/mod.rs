@@ -29,7 +29,7 @@ pub(crate) mod swapchain;
 pub(crate) mod sync;
 
 pub(crate) use commands::CommandRing;
-pub use context::{Context, ContextDesc, DeviceInfo, Limits, ValidationReport};
+pub use context::{Context, ContextDesc, DeviceInfo, Limits, ValidationReport, loader_version};
 pub use fault::{FaultPlan, FaultPoint};
 pub(crate) use memory::{Buffer, BufferDesc, Image, ImageDesc};
 pub(crate) use pipeline::{

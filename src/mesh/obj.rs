@@ -21,7 +21,7 @@ pub struct LoadedMesh {
     pub mesh: Mesh,
     /// The pre-scan of the OBJ text: `v` and `vn` lines in file order.
     pub scan: obj_text::ObjScan,
-    /// Every warning raised (each also logged).
+    /// Every warning raised, for the caller to report (`assets` logs them).
     pub warnings: Vec<String>,
     /// For a glTF model: its primitives, skeleton, skin and animations (`scan.positions` then
     /// holds its rest positions in glTF order).
@@ -145,9 +145,6 @@ pub fn load_obj_text(
     let materials = materials.unwrap_or_default();
 
     let mesh = assemble(path, &models, &materials, &mut warnings)?;
-    for warning in &warnings {
-        log::warn!("{warning}");
-    }
     Ok(LoadedMesh {
         mesh,
         scan,

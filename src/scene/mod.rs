@@ -194,6 +194,69 @@ impl SkeletonSpec {
     }
 }
 
+/// The file a scene `spec` that is not a built-in name means: the path itself, or `SPEC.toml`
+/// where only that exists. Refuses a model file (use `--model`) and an unknown
+/// bare name, suggesting the nearest built-in.
+fn scene_path(spec: &str) -> Result<std::path::PathBuf> {
+    let path = Path::new(spec);
+    let extension = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    if matches!(extension.as_deref(), Some("obj" | "gltf" | "glb")) {
+        return Err(Error::Invalid(format!(
+            "`{spec}` is a model, not a scene: use --model {spec} (with --scene NAME to put it \
+             in that scene's lattice)"
+        )));
+    }
+    if path.exists() {
+        return Ok(path.to_path_buf());
+    }
+    let with_extension = path.with_extension("toml");
+    if extension.is_none() && with_extension.is_file() {
+        log::info!("scene `{spec}` is {}", with_extension.display());
+        return Ok(with_extension);
+    }
+    if spec.contains(['/', '.']) {
+        // A path: reading it names the file and what the system said.
+        return Ok(path.to_path_buf());
+    }
+    Err(Error::Invalid(format!(
+        "unknown scene `{spec}`{}: use one of {} or a .toml file",
+        nearest_builtin(spec),
+        builtin_names().join(", ")
+    )))
+}
+
+fn builtin_names() -> Vec<&'static str> {
+    BUILTIN.iter().map(|(n, _, _)| *n).collect()
+}
+
+/// ` (did you mean `NAME`?)` for the built-in scene nearest a mistyped `spec`, or nothing.
+fn nearest_builtin(spec: &str) -> String {
+    builtin_names()
+        .into_iter()
+        .map(|name| (strsim::levenshtein(spec, name), name))
+        .filter(|(distance, name)| *distance <= name.len() / 3 + 1)
+        .min()
+        .map(|(_, name)| format!(" (did you mean `{name}`?)"))
+        .unwrap_or_default()
+}
+
+/// A built-in scene's TOML text (what `crusher scenes --show NAME` prints).
+pub fn builtin_text(name: &str) -> Result<&'static str> {
+    BUILTIN
+        .iter()
+        .find(|(n, _, _)| *n == name)
+        .map(|(_, _, text)| *text)
+        .ok_or_else(|| {
+            Error::Invalid(format!(
+                "unknown built-in scene `{name}`{}: use one of {}",
+                nearest_builtin(name),
+                builtin_names().join(", ")
+            ))
+        })
+}
+
 /// The built-in scene names and descriptions.
 #[must_use]
 pub fn builtin_list() -> Vec<(&'static str, &'static str)> {
@@ -224,15 +287,8 @@ impl Scene {
         if let Some((name, _, text)) = BUILTIN.iter().find(|(n, _, _)| *n == spec) {
             return Self::from_text_with_model(&format!("builtin:{name}"), None, text, model);
         }
-        let path = Path::new(spec);
-        if !path.exists() && !spec.contains(['/', '.']) {
-            let names: Vec<&str> = BUILTIN.iter().map(|(n, _, _)| *n).collect();
-            return Err(Error::Invalid(format!(
-                "unknown scene `{spec}`: use one of {} or a .toml file",
-                names.join(", ")
-            )));
-        }
-        let text = crate::mesh::read_text(path)?;
+        let path = scene_path(spec)?;
+        let text = crate::mesh::read_text(&path)?;
         Self::from_text_with_model(&path.display().to_string(), path.parent(), &text, model)
     }
 
@@ -276,11 +332,13 @@ impl Scene {
     ) -> Result<Self> {
         let file = SceneFile::parse(source, text)?;
         let mut loaded = assets::load_model_from(Path::new(&file.model), directory)
-            .map_err(|e| Error::field(source, "model", e.to_string()))?;
+            .map_err(|e| Error::field(source, "model", e.to_string()))
+            .map_err(|e| file::with_field_line(e, source, text))?;
         if let Some(replacement) = model {
             loaded = replace_model(&loaded, replacement)?;
         }
         Self::from_file(source, directory, file, loaded)
+            .map_err(|e| file::with_field_line(e, source, text))
     }
 
     /// Resolves the parsed scene `file` with its model `loaded`.

@@ -247,12 +247,12 @@ pub(super) fn camera_of(source: &str, c: &file::CameraSection) -> Result<CameraS
 /// Resolves the `[skeleton]` section: bones by name, keys, the lattice bone.
 pub(super) fn skeleton_of(section: &file::SkeletonSection) -> Result<SkeletonSpec> {
     let mut bones: Vec<Bone> = Vec::with_capacity(section.bones.len());
-    for b in &section.bones {
+    for (index, b) in section.bones.iter().enumerate() {
         let parent = match &b.parent {
             Some(name) => Some(bones.iter().position(|p| &p.name == name).ok_or_else(|| {
                 Error::field(
                     "scene",
-                    format!("skeleton.bone.{}.parent", b.name),
+                    format!("skeleton.bone[{index}].parent"),
                     format!("no bone `{name}` before it"),
                 )
             })?),
@@ -266,28 +266,37 @@ pub(super) fn skeleton_of(section: &file::SkeletonSection) -> Result<SkeletonSpe
         });
     }
     let mut skeleton = Skeleton::new(bones)?;
-    for key in &section.keys {
+    for (index, key) in section.keys.iter().enumerate() {
         let bone = skeleton.find(&key.bone).ok_or_else(|| {
             Error::field(
                 "scene",
-                "skeleton.key.bone",
+                format!("skeleton.key[{index}].bone"),
                 format!("no bone `{}`", key.bone),
             )
         })?;
         if !key.rotate.iter().all(|a| a.is_finite()) {
             return Err(Error::field(
                 "scene",
-                format!("skeleton.key.{}.rotate", key.bone),
+                format!("skeleton.key[{index}].rotate"),
                 "angles must be finite",
             ));
         }
-        skeleton.add_key(
-            bone,
-            BoneKey {
-                time: key.time,
-                rotation: euler_degrees(key.rotate),
-            },
-        )?;
+        skeleton
+            .add_key(
+                bone,
+                BoneKey {
+                    time: key.time,
+                    rotation: euler_degrees(key.rotate),
+                },
+            )
+            // The skeleton names a key by its bone (`key.upper.time`); the file, by its place.
+            .map_err(|e| match e {
+                Error::Field { field, reason, .. } => {
+                    let leaf = field.rsplit('.').next().unwrap_or("time");
+                    Error::field("scene", format!("skeleton.key[{index}].{leaf}"), reason)
+                }
+                other => other,
+            })?;
     }
     if section.animation.is_some() {
         return Err(Error::field(

@@ -1,0 +1,82 @@
+//! The command line's own conveniences: `--version`, `scenes --show`, shell completions and the
+//! manual pages, run as a user runs them.
+#![allow(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on the first unexpected error"
+)]
+
+mod common;
+
+fn crusher(args: &[&str]) -> std::process::Output {
+    let output = common::crusher_command().args(args).output().unwrap();
+    assert!(
+        output.status.success(),
+        "crusher {args:?}: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    output
+}
+
+#[test]
+fn version_names_the_crate_and_the_vulkan_loader() {
+    let stdout = String::from_utf8(crusher(&["--version"]).stdout).unwrap();
+    let mut lines = stdout.lines();
+    let first = lines.next().unwrap();
+    assert!(
+        first.starts_with(&format!("crusher {}", env!("CARGO_PKG_VERSION"))),
+        "{stdout}"
+    );
+    let loader = lines.next().unwrap();
+    assert!(loader.starts_with("Vulkan loader"), "{stdout}");
+    if common::gpu().is_some() {
+        assert!(loader.starts_with("Vulkan loader 1."), "{stdout}");
+    }
+}
+
+#[test]
+fn scenes_show_prints_each_builtin_scene_as_a_file_that_plays() {
+    let dir = common::temp_dir("cli", "show");
+    for (name, _, text) in crusher::scene::BUILTIN {
+        let shown = String::from_utf8(crusher(&["scenes", "--show", name]).stdout).unwrap();
+        assert_eq!(shown, text, "{name}");
+        // Saved as a file, it is a scene (models and paths it names are built-ins).
+        let path = dir.join(format!("{name}.toml"));
+        std::fs::write(&path, &shown).unwrap();
+        crusher::scene::Scene::load(path.to_str().unwrap()).unwrap();
+    }
+}
+
+#[test]
+fn completions_and_manual_pages_cover_every_command() {
+    let commands = [
+        "render",
+        "deform",
+        "analyze",
+        "animate",
+        "compare",
+        "profile",
+        "view",
+        "generate",
+        "scenes",
+        "completions",
+        "man",
+    ];
+    for shell in ["bash", "zsh", "fish"] {
+        let script = String::from_utf8(crusher(&["completions", shell]).stdout).unwrap();
+        for command in commands {
+            assert!(script.contains(command), "{shell} completes no `{command}`");
+        }
+    }
+    let page = String::from_utf8(crusher(&["man"]).stdout).unwrap();
+    assert!(
+        page.starts_with(".ie") && page.contains(".TH crusher 1"),
+        "{page}"
+    );
+    let dir = common::temp_dir("cli", "man");
+    crusher(&["man", "--out", dir.to_str().unwrap()]);
+    for command in commands {
+        let sub = std::fs::read_to_string(dir.join(format!("crusher-{command}.1"))).unwrap();
+        assert!(sub.contains(&format!(".TH crusher-{command} 1")), "{sub}");
+    }
+    assert!(dir.join("crusher.1").is_file());
+}
