@@ -39,6 +39,10 @@ pub enum LiveView {
     Influence,
 }
 
+/// How long the HUD shows a message ("wrote ...", "blend top8"); a failed reload's error stays
+/// until a good reload.
+pub const MESSAGE_SECONDS: f64 = 4.0;
+
 const VIEWS: [LiveView; 3] = [LiveView::Shaded, LiveView::Normals, LiveView::Influence];
 
 /// What a live session plays.
@@ -99,8 +103,9 @@ pub struct LiveSession {
     scene_file: Option<(PathBuf, Option<std::time::SystemTime>)>,
     /// The last reload's error, shown until a good reload.
     pub reload_error: Option<String>,
-    /// The last thing worth telling the user (a file written, a mode changed).
-    pub message: Option<String>,
+    /// The last thing worth telling the user (a file written, a mode changed) and when it was
+    /// said: the HUD shows it for [`MESSAGE_SECONDS`].
+    message: Option<(String, std::time::Instant)>,
 }
 
 impl LiveSession {
@@ -267,13 +272,13 @@ impl LiveSession {
             Command::Reset => {
                 self.player.reset()?;
                 self.time = 0.0;
-                self.message = Some("reset".into());
+                self.say("reset");
             }
             Command::CycleBlend(by) => {
                 let count = self.blends.len() as i64;
                 self.blend_index = (self.blend_index as i64 + by as i64).rem_euclid(count) as usize;
                 self.player.settings = self.blends[self.blend_index];
-                self.message = Some(format!("blend {}", self.player.settings.blend));
+                self.say(format!("blend {}", self.player.settings.blend));
             }
             Command::CycleView => {
                 self.view_index = (self.view_index + 1) % VIEWS.len();
@@ -283,7 +288,7 @@ impl LiveSession {
             Command::WriteLattice => {
                 let path = self.next_file("lattice", "json");
                 output::write_bytes(&path, self.player.lattice_json().as_bytes())?;
-                self.message = Some(format!("wrote {}", path.display()));
+                self.say(format!("wrote {}", path.display()));
                 log::info!("wrote {}", path.display());
             }
             Command::Resize(width, height) => {
@@ -292,19 +297,51 @@ impl LiveSession {
                     self.fit_camera();
                 }
             }
+            Command::Frame => self.frame_model(),
             Command::Quit => self.quit = true,
         }
         Ok(())
+    }
+
+    /// Moves the camera, along the scene camera's direction, to frame the model where it is
+    /// now: the CVs' bounds, which hold the deformed model (it lies in their convex hull).
+    fn frame_model(&mut self) {
+        let Some(bounds) = crate::mesh::Bounds::of(self.player.cv_world_positions()) else {
+            return;
+        };
+        self.fit_camera();
+        let [width, height] = self.player.size();
+        self.base_camera = self
+            .base_camera
+            .framing(&bounds, width as f32 / height as f32);
+        self.pivot = bounds.center();
+    }
+
+    /// The message the HUD shows at `now`: the last one, for [`MESSAGE_SECONDS`] after it was
+    /// said.
+    #[must_use]
+    pub fn message_at(&self, now: std::time::Instant) -> Option<&str> {
+        self.message
+            .as_ref()
+            .filter(|(_, at)| now.saturating_duration_since(*at).as_secs_f64() < MESSAGE_SECONDS)
+            .map(|(message, _)| message.as_str())
+    }
+
+    /// Tells the user `message` on the HUD, for a few seconds.
+    fn say(&mut self, message: impl Into<String>) {
+        self.message = Some((message.into(), std::time::Instant::now()));
     }
 
     fn show_view(&mut self) -> Result<()> {
         match self.view() {
             LiveView::Shaded | LiveView::Normals => {
                 self.player.set_colors(None)?;
+                // "influence of CV 48" is over with the influence view.
+                self.message = None;
             }
             LiveView::Influence => {
                 let cv = self.player.show_influence(None)?;
-                self.message = Some(format!("influence of CV {cv}"));
+                self.say(format!("influence of CV {cv}"));
             }
         }
         Ok(())
@@ -358,7 +395,7 @@ impl LiveSession {
             self.screenshot_pending = false;
             let path = self.next_file("screenshot", "png");
             output::write_png(&path, image)?;
-            self.message = Some(format!("wrote {}", path.display()));
+            self.say(format!("wrote {}", path.display()));
             log::info!("wrote {}", path.display());
         }
         self.frame += 1;
@@ -482,7 +519,7 @@ impl LiveSession {
                 self.adopt_player();
                 self.time = 0.0;
                 self.reload_error = None;
-                self.message = Some(format!("reloaded {}", path.display()));
+                self.say(format!("reloaded {}", path.display()));
                 log::info!("reloaded {}", path.display());
                 if let Err(e) = self.show_view() {
                     self.reload_error = Some(e.to_string());
@@ -508,7 +545,7 @@ impl LiveSession {
             0.0
         };
         let mut lines = vec![format!(
-            "{} | {} | {frame_ms:.2} ms {fps:.0} fps | sim {sim_ms:.2} ms | {} vertices | t {:.2} s",
+            "{} | {} | {frame_ms:.2} ms {fps:.0} fps | sim {sim_ms:.2} ms | {} GPU vertices | t {:.2} s",
             player.scene.name,
             player.settings.blend,
             player.mesh().positions.len(),
@@ -543,8 +580,8 @@ impl LiveSession {
         }
         if let Some(error) = &self.reload_error {
             lines.push(format!("reload failed: {error}"));
-        } else if let Some(message) = &self.message {
-            lines.push(message.clone());
+        } else if let Some(message) = self.message_at(std::time::Instant::now()) {
+            lines.push(message.to_string());
         }
         if self.controls.show_help {
             lines.push("left-drag: pull a CV (with Shift: a second one)".into());

@@ -283,6 +283,27 @@ fn every_key_of_the_table_works_in_a_scripted_session() {
         hud.contains("vertex error") && hud.contains("escape"),
         "{hud}"
     );
+    // The last message (Shift+B's mode) shows for a few seconds, then goes.
+    let now = std::time::Instant::now();
+    let message = session.message_at(now).unwrap_or_default().to_string();
+    assert!(message.starts_with("blend "), "{message:?}");
+    let later = now + std::time::Duration::from_secs_f64(crusher::live::MESSAGE_SECONDS + 0.1);
+    assert_eq!(session.message_at(later), None);
+    // Back from the influence view, its "influence of CV N" is over.
+    let mut views = Script::default();
+    for frame in 1..=3 {
+        views.push(
+            frame,
+            ScriptEvent::Input(Input::Key {
+                key: Key::V,
+                shift: false,
+            }),
+        );
+    }
+    let (viewed, _) = replay(&ctx, options(false, false), &views, Some(5)).unwrap();
+    assert_eq!(viewed.view(), crusher::live::LiveView::Shaded);
+    assert_eq!(viewed.message_at(std::time::Instant::now()), None);
+    drop(viewed);
     let written: Vec<String> = std::fs::read_dir(&dir)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())

@@ -169,8 +169,13 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
     )?;
     output::write_bytes(&args.out, rewritten.as_bytes())?;
     log::info!(
-        "deformed {} vertices ({} with {} normals, {} backend{}){}; total {:.0} ms -> {}",
-        points.len(),
+        "deformed {v_count} positions{} ({} with {} normals, {} backend{}){}; total {:.0} ms -> {}",
+        // A rewritten `vn` is deformed as a point at the position it pairs with.
+        if rewrite_normals {
+            format!(" and {} normals", paired_normals.len())
+        } else {
+            String::new()
+        },
         args.blend,
         args.normals.name(),
         match args.backend {

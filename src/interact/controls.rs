@@ -78,6 +78,8 @@ pub enum Command {
     Screenshot,
     /// Write the current lattice as JSON.
     WriteLattice,
+    /// Frame the model as it is now (the orbit is reset too).
+    Frame,
     /// Draw at a new size.
     Resize(u32, u32),
     /// End the session.
@@ -279,7 +281,7 @@ impl Controls {
             Key::J => Some(Command::WriteLattice),
             Key::Home => {
                 self.orbit = Orbit::default();
-                None
+                Some(Command::Frame)
             }
             Key::E => toggle(&mut self.show_error),
             Key::H => toggle(&mut self.show_help),

@@ -43,6 +43,13 @@ impl Hud {
     pub fn draw(&self, lines: &[String], max_width: u32, bgra: bool) -> HudImage {
         let scaled = self.font.as_scaled(PxScale::from(TEXT_PX));
         let line_height = (scaled.height() + scaled.line_gap()).ceil();
+        let text_room = max_width.saturating_sub(2 * PADDING).max(1) as f32;
+        let advance = |c: char| scaled.h_advance(scaled.glyph_id(c));
+        let wrapped: Vec<String> = lines
+            .iter()
+            .flat_map(|line| wrap(line, text_room, advance))
+            .collect();
+        let lines = wrapped.as_slice();
         let text_width = lines
             .iter()
             .map(|line| {
@@ -93,6 +100,38 @@ impl Hud {
     }
 }
 
+/// `line` broken into lines at most `room` wide (`advance` gives a character's width): at
+/// spaces where it can, inside a word only where one word is wider than the room. Never an
+/// empty list.
+fn wrap(line: &str, room: f32, advance: impl Fn(char) -> f32) -> Vec<String> {
+    let width = |text: &str| text.chars().map(&advance).sum::<f32>();
+    let mut lines = Vec::new();
+    let mut current = String::new();
+    for word in line.split(' ') {
+        let candidate = if current.is_empty() {
+            word.to_string()
+        } else {
+            format!("{current} {word}")
+        };
+        if width(&candidate) <= room || current.is_empty() && word.is_empty() {
+            current = candidate;
+            continue;
+        }
+        if !current.is_empty() {
+            lines.push(std::mem::take(&mut current));
+        }
+        // A word wider than the room is cut where it must be.
+        for c in word.chars() {
+            if !current.is_empty() && width(&current) + advance(c) > room {
+                lines.push(std::mem::take(&mut current));
+            }
+            current.push(c);
+        }
+    }
+    lines.push(current);
+    lines
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -109,6 +148,21 @@ mod tests {
         let lit = one.pixels.chunks(4).filter(|p| p[0] > 200).count();
         assert!(lit > 50 && lit < one.pixels.len() / 8, "{lit}");
         let narrow = hud.draw(&["a long line of text".into()], 40, false);
-        assert_eq!(narrow.width, 40);
+        assert!(narrow.width <= 40, "{}", narrow.width);
+        // Too long for the window: wrapped onto more lines, not cut.
+        assert!(narrow.height > 3 * one.height, "{}", narrow.height);
+    }
+
+    #[test]
+    fn lines_wrap_at_spaces_and_inside_a_word_only_when_it_must() {
+        let advance = |_| 1.0;
+        assert_eq!(
+            wrap("reload failed: no such file", 12.0, advance),
+            ["reload", "failed: no", "such file"]
+        );
+        assert_eq!(wrap("abcdefghij", 4.0, advance), ["abcd", "efgh", "ij"]);
+        assert_eq!(wrap("short", 40.0, advance), ["short"]);
+        assert_eq!(wrap("", 4.0, advance), [""]);
+        assert_eq!(wrap("a  b", 10.0, advance), ["a  b"]);
     }
 }

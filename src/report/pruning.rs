@@ -230,7 +230,7 @@ impl PruningReport {
         let [nx, ny, nz] = self.dims;
         let _ = writeln!(
             out,
-            "pruning report: {} ({} vertices), lattice {nx}x{ny}x{nz} ({} CVs), {} basis, outside {:?}",
+            "pruning report: {} ({} positions: the file's, before splitting by normal or material), lattice {nx}x{ny}x{nz} ({} CVs), {} basis, outside {:?}",
             self.model,
             self.vertices,
             nx * ny * nz,

@@ -92,6 +92,27 @@ impl Camera {
         }
     }
 
+    /// This camera turned nowhere, moved along its view axis and across it so that `bounds`
+    /// fill the frame at `aspect` as [`Camera::fit`] fills it (the bounding sphere touches the
+    /// narrower side with a 10% margin), centred. What the window's `Home` does.
+    #[must_use]
+    pub fn framing(&self, bounds: &Bounds, aspect: f32) -> Self {
+        let fov_y = self.fov_y_degrees.to_radians();
+        let fov_x = 2.0 * ((fov_y * 0.5).tan() * aspect).atan();
+        let radius = (bounds.diagonal() * 0.5).max(1e-6);
+        let distance = radius / (fov_y.min(fov_x) * 0.5).sin() * 1.1;
+        // Keep the rotation; put the centre on the view axis, `distance` ahead.
+        let rotation = Mat4::from_mat3(glam::Mat3::from_mat4(self.view));
+        let centre = rotation.transform_point3(bounds.center());
+        let view = Mat4::from_translation(Vec3::new(0.0, 0.0, -distance) - centre) * rotation;
+        Self {
+            view,
+            fov_y_degrees: self.fov_y_degrees,
+            near: (distance - radius * 1.5).max(distance * 0.01),
+            far: distance + radius * 1.5,
+        }
+    }
+
     /// A three-quarter view from above (from the +x, +y, +z side, 45 degrees round and
     /// [`THREE_QUARTER_ELEVATION_DEGREES`] up), placed so that `points` fill
     /// [`THREE_QUARTER_FILL`] of the frame at `aspect` in the direction they fill most, centred.
@@ -263,6 +284,33 @@ mod tests {
         assert!(ndc.x.abs() < 1e-4, "{ndc}");
         assert!(ndc.y < -0.5 && ndc.y > -0.9, "{ndc}");
         assert!(ndc.z > 0.0 && ndc.z < 1.0);
+    }
+
+    #[test]
+    fn framing_keeps_the_direction_and_puts_the_whole_box_in_view() {
+        // The demo camera with the car half off the top of its frame (at rest, before it
+        // drops), framed: the same rotation, the centre in the middle, every corner inside.
+        let car = Bounds {
+            min: Vec3::new(-2.6006, 0.0596, -5.2581),
+            max: Vec3::new(2.6185, 4.2871, 5.4434),
+        };
+        let aspect = 626.0 / 428.0;
+        let demo = Camera::demo();
+        let framed = demo.framing(&car, aspect);
+        let rotation = |c: &Camera| glam::Mat3::from_mat4(c.view);
+        assert!(rotation(&framed).abs_diff_eq(rotation(&demo), 1e-6));
+        assert_eq!(framed.fov_y_degrees, demo.fov_y_degrees);
+        let ndc = |p: Vec3| {
+            let clip = framed.projection(aspect) * framed.view * p.extend(1.0);
+            clip.truncate() / clip.w
+        };
+        let centre = ndc(car.center());
+        assert!(centre.x.abs() < 1e-4 && centre.y.abs() < 1e-4, "{centre}");
+        for corner in car.corners() {
+            let p = ndc(corner);
+            assert!(p.x.abs() < 1.0 && p.y.abs() < 1.0, "{corner} at {p}");
+            assert!(p.z > 0.0 && p.z < 1.0, "{corner} at {p}");
+        }
     }
 
     #[test]
