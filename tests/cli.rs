@@ -80,3 +80,41 @@ fn completions_and_manual_pages_cover_every_command() {
     }
     assert!(dir.join("crusher.1").is_file());
 }
+
+#[test]
+fn long_commands_draw_no_progress_into_a_pipe() {
+    if common::gpu().is_none() {
+        return;
+    }
+    let dir = common::temp_dir("cli", "progress");
+    let out = |name: &str| dir.join(name).to_str().unwrap().to_string();
+    let runs: [Vec<String>; 3] = [
+        ["profile", "--scene", "lander", "--frames", "2", "--out"]
+            .map(String::from)
+            .into_iter()
+            .chain([out("prof")])
+            .collect(),
+        [
+            "render", "--scene", "lander", "--frame", "20", "--size", "64x48", "--out",
+        ]
+        .map(String::from)
+        .into_iter()
+        .chain([out("r.png")])
+        .collect(),
+        [
+            "compare", "--scene", "lander", "--frames", "1..2", "--size", "64x48", "--out",
+        ]
+        .map(String::from)
+        .into_iter()
+        .chain([out("cmp")])
+        .collect(),
+    ];
+    for args in runs {
+        let output = crusher(&args.iter().map(String::as_str).collect::<Vec<_>>());
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(
+            !stderr.contains('\r') && !stderr.contains('\u{1b}'),
+            "crusher {args:?} drew progress into a pipe: {stderr:?}"
+        );
+    }
+}

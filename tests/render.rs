@@ -365,3 +365,42 @@ fn debug_views_render_cleanly() {
     }
     common::finish_clean(ctx);
 }
+
+#[test]
+fn camera_and_style_options_take_effect_on_scenes_and_animated_models() {
+    let Some(ctx) = common::gpu() else { return };
+    let session = Session::with_context(ctx.clone());
+    let figure = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/models/gltf/RiggedFigure.gltf"
+    );
+    // A scene, and an animated glTF model (which plays through its own scene).
+    // Each with the sample count it does not have (lander draws with 1, as the demo did;
+    // lavapipe offers 1 and 4).
+    let subjects: [(&[&str], &str); 2] =
+        [(&["--scene", "lander"], "4"), (&["--model", figure], "1")];
+    let options: [&[&str]; 6] = [
+        &["--background", "1,0,0"],
+        &["--eye", "5,5,5"],
+        &["--camera", "fit"],
+        &["--light", "1,0,0"],
+        &["--shade", "flat"],
+        &["--outline-width", "6"],
+    ];
+    for (subject, samples) in subjects {
+        let mut plain_args = subject.to_vec();
+        plain_args.extend_from_slice(&["--size", "96x72"]);
+        let plain = render_png(&session, "plain.png", &plain_args);
+        for option in options.into_iter().chain([&["--samples", samples][..]]) {
+            let mut args = plain_args.clone();
+            args.extend_from_slice(option);
+            let changed = render_png(&session, "changed.png", &args);
+            assert!(
+                changed != plain,
+                "{subject:?} {option:?} changed nothing in the image"
+            );
+        }
+    }
+    drop(session);
+    common::finish_clean(ctx);
+}

@@ -86,7 +86,7 @@ pub struct CompareArgs {
 }
 
 /// Runs `crusher compare`.
-pub fn run(session: &Session, args: &CompareArgs) -> Result<()> {
+pub fn run(session: &Session, args: &CompareArgs, quiet: bool) -> Result<()> {
     output::create_dir(&args.out)?;
     if let Some(images) = &args.images {
         return compare_images(&images[0], &images[1], args);
@@ -144,8 +144,18 @@ pub fn run(session: &Session, args: &CompareArgs) -> Result<()> {
     };
     match args.frames {
         None => {
+            let progress = super::spinner(
+                quiet,
+                format!(
+                    "{}: frame {} in {} modes",
+                    context.source,
+                    args.frame,
+                    modes.len()
+                ),
+            );
             let measured = measure(&mut player, &context, args.frame, &settings_of)?;
             write_frame_outputs(&mut player, &context, &measured, &args.out, &settings_of)?;
+            progress.finish_and_clear();
             print!("{}", measured.report.table());
             output::write_bytes(
                 &args.out.join("metrics.json"),
@@ -158,9 +168,15 @@ pub fn run(session: &Session, args: &CompareArgs) -> Result<()> {
         }
         Some(range) => {
             let mut reports = Vec::new();
+            let progress = super::spinner(quiet, String::new());
             for frame in range.first..=range.last {
+                progress.set_message(format!(
+                    "{}: frame {frame} of {}..{}",
+                    context.source, range.first, range.last
+                ));
                 reports.push(measure(&mut player, &context, frame, &settings_of)?.report);
             }
+            progress.finish_and_clear();
             output::write_bytes(
                 &args.out.join("metrics.csv"),
                 compare::csv(&reports).as_bytes(),

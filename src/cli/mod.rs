@@ -274,40 +274,87 @@ pub enum CameraChoice {
     ThreeQuarter,
 }
 
-/// Camera and light options.
+/// Camera and light options. Each is `None` unless given: a scene keeps its own camera and
+/// light except where one is given.
 #[derive(Debug, Clone, Args)]
 pub struct CameraArgs {
-    /// Camera placement; --eye/--target override it with a look-at camera.
-    #[arg(long, value_enum, default_value_t = CameraChoice::Auto)]
-    pub camera: CameraChoice,
+    /// Camera placement (default auto); --eye/--target override it with a look-at camera.
+    #[arg(long, value_enum)]
+    pub camera: Option<CameraChoice>,
     /// Eye position X,Y,Z for a look-at camera.
     #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
     pub eye: Option<Triple>,
     /// Point looked at (default: the model's centre).
     #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
     pub target: Option<Triple>,
-    /// Up direction for a look-at camera.
-    #[arg(
-        long,
-        value_name = "X,Y,Z",
-        default_value = "0,1,0",
-        allow_hyphen_values = true
-    )]
-    pub up: Triple,
-    /// Vertical field of view in degrees for a look-at camera.
-    #[arg(long, default_value_t = 60.0, allow_hyphen_values = true)]
-    pub fov: f32,
-    /// Direction towards the light in eye space (the demo's is 0,0.8,0.3).
-    #[arg(
-        long,
-        value_name = "X,Y,Z",
-        default_value = "0,0.8,0.3",
-        allow_hyphen_values = true
-    )]
-    pub light: Triple,
+    /// Up direction for a look-at camera (default 0,1,0).
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub up: Option<Triple>,
+    /// Vertical field of view in degrees for a look-at camera (default 60).
+    #[arg(long, allow_hyphen_values = true)]
+    pub fov: Option<f32>,
+    /// Direction towards the light in eye space (default the demo's, 0,0.8,0.3).
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub light: Option<Triple>,
 }
 
 impl CameraArgs {
+    /// The look-at camera `--eye` asks for, checked, looking at `centre` unless `--target`
+    /// says; `None` without `--eye`. `--target`, `--up` and `--fov` without `--eye` are refused
+    /// (they would mean nothing), as is `--camera` with it.
+    fn look_at(&self, centre: Vec3) -> Result<Option<(Vec3, Vec3, Vec3, f32)>> {
+        let Some(eye) = self.eye else {
+            let lonely = [
+                (self.target.is_some(), "--target"),
+                (self.up.is_some(), "--up"),
+                (self.fov.is_some(), "--fov"),
+            ];
+            if let Some((_, option)) = lonely.iter().find(|(given, _)| *given) {
+                return Err(Error::Invalid(format!(
+                    "{option} places a look-at camera: give --eye too"
+                )));
+            }
+            return Ok(None);
+        };
+        if self.camera.is_some() {
+            return Err(Error::Invalid(
+                "--camera and --eye both place the camera: give one".into(),
+            ));
+        }
+        let fov = self.fov.unwrap_or(60.0);
+        if !(1.0..=179.0).contains(&fov) {
+            return Err(Error::Invalid(format!(
+                "--fov {fov} is outside 1..=179 degrees"
+            )));
+        }
+        let target = self.target.map_or(centre, |t| t.0);
+        let up = self.up.map_or(Vec3::Y, |u| u.0);
+        if (target - eye.0).length() < 1e-6 {
+            return Err(Error::Invalid(
+                "--eye and --target are the same point".into(),
+            ));
+        }
+        if up.length() < 1e-9 {
+            return Err(Error::Invalid("--up must not be the zero vector".into()));
+        }
+        if (target - eye.0).cross(up).length() < 1e-9 {
+            return Err(Error::Invalid(
+                "--up is parallel to the view direction".into(),
+            ));
+        }
+        Ok(Some((eye.0, target, up, fov)))
+    }
+
+    /// The light `--light` asks for, if given.
+    fn given_light(&self) -> Result<Option<Light>> {
+        self.light
+            .map(|l| {
+                Light::new(l.0)
+                    .ok_or_else(|| Error::Invalid("--light must not be the zero vector".into()))
+            })
+            .transpose()
+    }
+
     /// The view for a model with vertices `points` in an image of `aspect`.
     pub fn view(&self, points: &[Vec3], aspect: f32) -> Result<View> {
         let bounds =
@@ -315,36 +362,10 @@ impl CameraArgs {
                 min: Vec3::ZERO,
                 max: Vec3::ZERO,
             });
-        let light = Light::new(self.light.0)
-            .ok_or_else(|| Error::Invalid("--light must not be the zero vector".into()))?;
-        if !(1.0..=179.0).contains(&self.fov) {
-            return Err(Error::Invalid(format!(
-                "--fov {} is outside 1..=179 degrees",
-                self.fov
-            )));
-        }
-        let camera = match (self.eye, self.target) {
-            (Some(eye), target) => {
-                let target = target.map_or(bounds.center(), |t| t.0);
-                if (target - eye.0).length() < 1e-6 {
-                    return Err(Error::Invalid(
-                        "--eye and --target are the same point".into(),
-                    ));
-                }
-                if self.up.0.length() < 1e-9 {
-                    return Err(Error::Invalid("--up must not be the zero vector".into()));
-                }
-                if (target - eye.0).cross(self.up.0).length() < 1e-9 {
-                    return Err(Error::Invalid(
-                        "--up is parallel to the view direction".into(),
-                    ));
-                }
-                Camera::look_at(eye.0, target, self.up.0, self.fov)
-            }
-            (None, Some(_)) => {
-                return Err(Error::Invalid("--target needs --eye".into()));
-            }
-            (None, None) => match self.camera {
+        let light = self.given_light()?.unwrap_or_else(Light::demo);
+        let camera = match self.look_at(bounds.center())? {
+            Some((eye, target, up, fov)) => Camera::look_at(eye, target, up, fov),
+            None => match self.camera.unwrap_or(CameraChoice::Auto) {
                 CameraChoice::Demo => Camera::demo(),
                 CameraChoice::Fit => Camera::fit(bounds, aspect),
                 CameraChoice::ThreeQuarter => Camera::three_quarter(points, aspect),
@@ -364,36 +385,74 @@ impl CameraArgs {
         };
         Ok(View { camera, light })
     }
+
+    /// `scene` with the camera and light that were given in place of its own.
+    pub fn apply_to(&self, scene: &mut crate::scene::Scene) -> Result<()> {
+        use crate::scene::CameraSpec;
+        let centre = crate::mesh::Bounds::of(scene.mesh.positions.iter().copied())
+            .map_or(Vec3::ZERO, |b| b.center());
+        if let Some((eye, target, up, fov)) = self.look_at(centre)? {
+            scene.camera = CameraSpec::LookAt {
+                eye,
+                target,
+                up,
+                fov,
+            };
+        } else if let Some(choice) = self.camera {
+            scene.camera = match choice {
+                CameraChoice::Auto => CameraSpec::Auto,
+                CameraChoice::Demo => CameraSpec::Demo,
+                CameraChoice::Fit => CameraSpec::Fit,
+                CameraChoice::ThreeQuarter => CameraSpec::ThreeQuarter,
+            };
+        }
+        if let Some(light) = self.given_light()? {
+            scene.light = light;
+        }
+        Ok(())
+    }
 }
 
-/// How the image looks.
+/// How the image looks. Each is `None` unless given: a scene keeps its own look except where
+/// one is given.
 #[derive(Debug, Clone, Args)]
 pub struct StyleArgs {
-    /// Shade table: twoshad, default, oneshad, flat, gradient, builtin, or a .shd file.
-    #[arg(long, default_value = "twoshad")]
-    pub shade: String,
-    /// Outline width in pixels (0 turns outlines off).
-    #[arg(long, default_value_t = 2.0, allow_hyphen_values = true)]
-    pub outline_width: f32,
-    /// Outline colour R,G,B in 0..1.
-    #[arg(long, value_name = "R,G,B", default_value = "0,0,0")]
-    pub outline_color: Triple,
-    /// Background colour R,G,B in 0..1.
-    #[arg(long, value_name = "R,G,B", default_value = "0.62,0.76,0.88")]
-    pub background: Triple,
-    /// Samples per pixel (1, 2, 4 or 8) for antialiasing.
-    #[arg(long, default_value_t = 4)]
-    pub samples: u32,
+    /// Shade table: twoshad (default), default, oneshad, flat, gradient, builtin, or a .shd file.
+    #[arg(long)]
+    pub shade: Option<String>,
+    /// Outline width in pixels (default 2; 0 turns outlines off).
+    #[arg(long, allow_hyphen_values = true)]
+    pub outline_width: Option<f32>,
+    /// Outline colour R,G,B in 0..1 (default 0,0,0).
+    #[arg(long, value_name = "R,G,B")]
+    pub outline_color: Option<Triple>,
+    /// Background colour R,G,B in 0..1 (default 0.62,0.76,0.88).
+    #[arg(long, value_name = "R,G,B")]
+    pub background: Option<Triple>,
+    /// Samples per pixel (1, 2, 4 or 8; default 4) for antialiasing.
+    #[arg(long)]
+    pub samples: Option<u32>,
 }
 
+/// Samples per pixel where neither the command line nor a scene says.
+pub const DEFAULT_SAMPLES: u32 = 4;
+
 impl StyleArgs {
-    /// The style the options describe, checked.
+    /// The default style with the options given, checked.
     pub fn style(&self) -> Result<Style> {
-        if !(0.0..=64.0).contains(&self.outline_width) {
-            return Err(Error::Invalid(format!(
-                "--outline-width {} is outside 0..=64 pixels",
-                self.outline_width
-            )));
+        self.style_over(Style::default())
+    }
+
+    /// `base` with the options given in place of its own, checked.
+    pub fn style_over(&self, base: Style) -> Result<Style> {
+        let mut style = base;
+        if let Some(width) = self.outline_width {
+            if !(0.0..=64.0).contains(&width) {
+                return Err(Error::Invalid(format!(
+                    "--outline-width {width} is outside 0..=64 pixels"
+                )));
+            }
+            style.outline_width_px = width;
         }
         let unit = |name: &str, c: Triple| -> Result<[f32; 3]> {
             if c.0.cmplt(Vec3::ZERO).any() || c.0.cmpgt(Vec3::ONE).any() {
@@ -403,13 +462,16 @@ impl StyleArgs {
             }
             Ok(c.0.to_array())
         };
-        Ok(Style {
-            shade: ShadeTable::from_name_or_file(&self.shade)?,
-            background: unit("--background", self.background)?,
-            outline_width_px: self.outline_width,
-            outline_color: unit("--outline-color", self.outline_color)?,
-            view_mode: crate::view::ViewMode::Toon,
-        })
+        if let Some(shade) = &self.shade {
+            style.shade = ShadeTable::from_name_or_file(shade)?;
+        }
+        if let Some(color) = self.background {
+            style.background = unit("--background", color)?;
+        }
+        if let Some(color) = self.outline_color {
+            style.outline_color = unit("--outline-color", color)?;
+        }
+        Ok(style)
     }
 }
 
@@ -441,11 +503,11 @@ pub fn run_in(session: &Session, command: Command) -> Result<()> {
 
 fn run_command(session: &Session, command: Command, quiet: bool) -> Result<()> {
     match command {
-        Command::Render(args) => render::run(session, &args),
+        Command::Render(args) => render::run(session, &args, quiet),
         Command::Deform(args) => deform::run(session, &args),
         Command::Analyze(args) => analyze::run(&args),
         Command::Animate(args) => animate::run(session, &args, quiet),
-        Command::Compare(args) => compare::run(session, &args),
+        Command::Compare(args) => compare::run(session, &args, quiet),
         Command::Profile(args) => profile::run(session, &args, quiet),
         Command::Generate(args) => generate::run(&args),
         Command::View(args) => view::run(session, &args),
@@ -458,6 +520,22 @@ fn run_command(session: &Session, command: Command, quiet: bool) -> Result<()> {
         }
         Command::Man(args) => write_manual(args.out.as_deref()),
     }
+}
+
+/// A spinner on stderr saying `message` while a long step runs (clear it before printing to
+/// stdout). Hidden with `-q`, and by indicatif wherever stderr is not a terminal, so pipes and
+/// logs stay clean.
+pub(crate) fn spinner(quiet: bool, message: String) -> indicatif::ProgressBar {
+    if quiet {
+        return indicatif::ProgressBar::hidden();
+    }
+    let spinner = indicatif::ProgressBar::new_spinner().with_message(message);
+    spinner.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} {msg} ({elapsed})")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
+    );
+    spinner.enable_steady_tick(std::time::Duration::from_millis(120));
+    spinner
 }
 
 /// Writes `bytes` to standard output; a closed pipe (`crusher man | head`) is an error, not

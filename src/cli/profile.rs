@@ -132,7 +132,13 @@ pub fn run(session: &Session, args: &ProfileArgs, quiet: bool) -> Result<()> {
     }
     let loaded = load_scene(args)?;
     let scene = match args.vertices {
-        Some(n) => with_vertices(loaded.clone(), n, args.shape)?,
+        Some(n) => {
+            let progress = super::spinner(quiet, format!("making a {n}-vertex mesh"));
+            let scene = with_vertices(loaded.clone(), n, args.shape)?;
+            progress.finish_and_clear();
+            log_remade(&loaded, &scene, n);
+            scene
+        }
         None => loaded.clone(),
     };
     let ctx = session.context()?;
@@ -154,6 +160,7 @@ pub fn run(session: &Session, args: &ProfileArgs, quiet: bool) -> Result<()> {
         let mut points = Vec::new();
         for &target in &sweep {
             let dense = with_vertices(loaded.clone(), target, args.shape)?;
+            log_remade(&loaded, &dense, target);
             let frames = (args.frames / 4).clamp(5, 40);
             let p = measure(
                 session,
@@ -233,20 +240,25 @@ fn with_vertices(
             scene.name
         )));
     }
-    let before = scene.mesh.vertex_count();
     scene.mesh = match shape {
         super::generate::Shape::Subdivide => generate::subdivide_to(&scene.mesh, vertices),
         super::generate::Shape::Ellipsoid => {
             generate::ellipsoid(&scene.mesh.bounds(), vertices, [1.0, 0.8, 0.0])
         }
     };
-    log::info!(
-        "--vertices {vertices}: {} ({before} vertices) made {}, {} vertices",
-        scene.name,
-        scene.mesh.name,
-        scene.mesh.vertex_count()
-    );
     Ok(scene)
+}
+
+/// Logs what [`with_vertices`] made of `before`'s mesh (after any spinner is cleared, so the
+/// line is not drawn over).
+fn log_remade(before: &Scene, after: &Scene, vertices: usize) {
+    log::info!(
+        "--vertices {vertices}: {} ({} vertices) made {}, {} vertices",
+        before.name,
+        before.mesh.vertex_count(),
+        after.mesh.name,
+        after.mesh.vertex_count()
+    );
 }
 
 fn measure(
@@ -264,6 +276,15 @@ fn measure(
         keep_vertex_order: args.keep_vertex_order,
         ..PlayerOverrides::default()
     };
+    // Weights, vertex order and pipelines take seconds on a dense mesh, before any frame.
+    let preparing = super::spinner(
+        quiet,
+        format!(
+            "{}: preparing {} vertices for the GPU",
+            scene.name,
+            scene.mesh.vertex_count()
+        ),
+    );
     let mut player = Player::new(ctx, scene.clone(), overrides)?;
     let profiling = player.enable_profiling()?;
     let vertices = player.mesh().vertex_count();
@@ -297,6 +318,7 @@ fn measure(
     } else {
         (None, None)
     };
+    preparing.finish_and_clear();
     let progress = if quiet {
         indicatif::ProgressBar::hidden()
     } else {

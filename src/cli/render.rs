@@ -40,7 +40,7 @@ pub struct RenderArgs {
     #[arg(long)]
     pub model: Option<PathBuf>,
     /// Render a frame of this scene instead (built-in name or file; see `crusher scenes`).
-    #[arg(long, conflicts_with_all = ["lattice", "camera", "eye", "target"])]
+    #[arg(long, conflicts_with = "lattice")]
     pub scene: Option<String>,
     /// The scene frame to render (with --scene, or an animated glTF --model: its own scene at
     /// 30 frames a second).
@@ -73,11 +73,11 @@ pub struct RenderArgs {
 }
 
 /// Runs `crusher render`.
-pub fn run(session: &Session, args: &RenderArgs) -> Result<()> {
+pub fn run(session: &Session, args: &RenderArgs, quiet: bool) -> Result<()> {
     let started = Instant::now();
     check_png_path(&args.out)?;
     if let Some(scene) = &args.scene {
-        return render_scene(session, args, scene, started);
+        return render_scene(session, args, scene, started, quiet);
     }
     let size = args.size.unwrap_or(Size {
         width: 1024,
@@ -93,7 +93,7 @@ pub fn run(session: &Session, args: &RenderArgs) -> Result<()> {
     match (animated, args.lattice.is_some()) {
         (true, false) => {
             let scene = Scene::for_model(&model, loaded)?;
-            return render_player(session, args, scene, started);
+            return render_player(session, args, scene, started, quiet);
         }
         _ if args.frame > 0 => {
             return Err(Error::Invalid(format!(
@@ -132,7 +132,7 @@ pub fn run(session: &Session, args: &RenderArgs) -> Result<()> {
         TargetDesc {
             width: size.width,
             height: size.height,
-            samples: args.style.samples,
+            samples: args.style.samples.unwrap_or(super::DEFAULT_SAMPLES),
         },
     )?;
     if let Some(texture) = &mesh.texture {
@@ -199,9 +199,15 @@ pub fn run(session: &Session, args: &RenderArgs) -> Result<()> {
 
 /// `crusher render --scene`: one frame of a scene, with the scene's own look unless blend
 /// options are given.
-fn render_scene(session: &Session, args: &RenderArgs, spec: &str, started: Instant) -> Result<()> {
+fn render_scene(
+    session: &Session,
+    args: &RenderArgs,
+    spec: &str,
+    started: Instant,
+    quiet: bool,
+) -> Result<()> {
     let scene = Scene::load_with_model(spec, args.model.as_deref())?;
-    render_player(session, args, scene, started)
+    render_player(session, args, scene, started, quiet)
 }
 
 /// Renders `args.frame` of `scene`.
@@ -210,6 +216,7 @@ fn render_player(
     args: &RenderArgs,
     scene: Scene,
     started: Instant,
+    quiet: bool,
 ) -> Result<()> {
     scene.check_frame("--frame", args.frame)?;
     if args.frame >= scene.frames {
@@ -219,13 +226,21 @@ fn render_player(
             scene.frames
         );
     }
-    let overrides = super::player_overrides(args.size, &args.blend)?;
+    let mut scene = scene;
+    // The camera, light and look given on the command line win over the scene's own.
+    args.camera.apply_to(&mut scene)?;
+    scene.style = args.style.style_over(scene.style)?;
+    let mut overrides = super::player_overrides(args.size, &args.blend)?;
+    overrides.samples = args.style.samples.or(overrides.samples);
     let name = scene.name.clone();
     let ctx = session.context()?;
+    // Simulating to a late frame takes a while: say what is going on.
+    let progress = super::spinner(quiet, format!("{name}: simulating to frame {}", args.frame));
     let mut player = Player::new(ctx, scene, overrides)?;
     show_debug_view(&mut player, args.view, args.cv)?;
     player.advance(args.frame)?;
     let image = player.render(false)?.image;
+    progress.finish_and_clear();
     output::write_png(&args.out, &image)?;
     log::info!(
         "rendered {name} frame {} (t = {:.3} s) in {:.0} ms -> {}",
