@@ -147,6 +147,9 @@ impl LiveSession {
         };
         session.adopt_player();
         session.controls.paused = session.options.paused;
+        if let Some(recording) = session.recording.as_mut() {
+            recording.options = recorded_options(&session.options, session.player.size());
+        }
         Ok(session)
     }
 
@@ -594,6 +597,37 @@ impl LiveSession {
         }
         lines
     }
+}
+
+/// The options a recording carries, so that it replays alone: the scene, the model, the size
+/// the session started at, the blend options given and whether it started paused.
+fn recorded_options(options: &LiveOptions, size: [u32; 2]) -> Vec<crate::interact::RecordedOption> {
+    let mut recorded = vec![
+        ("--scene", options.scene.clone()),
+        ("--size", format!("{}x{}", size[0], size[1])),
+    ];
+    if let Some(model) = &options.model {
+        recorded.push(("--model", model.display().to_string()));
+    }
+    if let Some(settings) = options.overrides.settings {
+        recorded.push(("--blend", settings.blend.to_string()));
+        recorded.push(("--normals", settings.normals.name().to_string()));
+        if settings.prepass {
+            recorded.push(("--prepass", String::new()));
+        }
+        recorded.push(("--full64-path", settings.full_path.to_string()));
+    }
+    if options.paused {
+        recorded.push(("--paused", String::new()));
+    }
+    recorded
+        .into_iter()
+        .map(|(name, value)| crate::interact::RecordedOption {
+            name: name.to_string(),
+            value,
+            line: 0,
+        })
+        .collect()
 }
 
 /// The blend modes `B` steps through: every mode the scene allows, from `settings` (its

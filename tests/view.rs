@@ -176,11 +176,56 @@ fn the_cli_replays_a_script_headless_to_a_screenshot() {
         .arg(&script)
         .arg("--screenshot")
         .arg(&shot)
+        .arg("--record")
+        .arg(dir.join("rec.txt"))
+        .args(["--blend", "top8", "--paused"])
         .output()
         .unwrap();
     common::assert_clean_run(&output);
     let image = image::open(&shot).unwrap().to_rgba8();
     assert_eq!(image.dimensions(), (160, 120));
+
+    // The recording carries its scene, size and options: replayed alone it draws the same.
+    let recording = std::fs::read_to_string(dir.join("rec.txt")).unwrap();
+    for line in [
+        "option --scene lander",
+        "option --size 160x120",
+        "option --blend top8",
+        "option --paused",
+    ] {
+        assert!(recording.contains(line), "no `{line}` in\n{recording}");
+    }
+    let alone = dir.join("alone.png");
+    let output = common::crusher_command()
+        .args(["view", "--headless", "--script"])
+        .arg(dir.join("rec.txt"))
+        .arg("--screenshot")
+        .arg(&alone)
+        .output()
+        .unwrap();
+    common::assert_clean_run(&output);
+    assert!(
+        image == image::open(&alone).unwrap().to_rgba8(),
+        "the replay differs"
+    );
+    // An option the command line gives differently wins, with a warning naming both.
+    let output = common::crusher_command()
+        .args(["view", "--headless", "--size", "80x60", "--script"])
+        .arg(dir.join("rec.txt"))
+        .arg("--screenshot")
+        .arg(&alone)
+        .output()
+        .unwrap();
+    assert!(output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("recorded with --size 160x120; replaying with --size 80x60"),
+        "{stderr}"
+    );
+    assert_eq!(
+        image::open(&alone).unwrap().to_rgba8().dimensions(),
+        (80, 60)
+    );
 }
 
 #[test]

@@ -13,9 +13,10 @@ use crate::{Error, Result, output};
 /// `crusher view`.
 #[derive(Debug, Clone, Args)]
 pub struct ViewArgs {
-    /// A built-in scene (see `crusher scenes`) or a scene file (reloaded when it changes).
-    #[arg(long, default_value = scene::DEFAULT_SCENE)]
-    pub scene: String,
+    /// A built-in scene (see `crusher scenes`) or a scene file (reloaded when it changes);
+    /// default meteor-storm, or a --script recording's own.
+    #[arg(long)]
+    pub scene: Option<String>,
     /// Replace the scene's model with this OBJ (or built-in), scaled and moved into its place.
     #[arg(long, value_name = "PATH")]
     pub model: Option<PathBuf>,
@@ -31,7 +32,9 @@ pub struct ViewArgs {
     /// Pace frames by the display (FIFO presents).
     #[arg(long)]
     pub vsync: bool,
-    /// Replay these frame-numbered input events (the format `--record` writes).
+    /// Replay these frame-numbered input events (the format `--record` writes). A recording
+    /// carries the scene, model, size and blend options it was made with; an option given here
+    /// that differs from the recording's wins, with a warning.
     #[arg(long, value_name = "FILE")]
     pub script: Option<PathBuf>,
     /// Write every input event and each frame's simulated time to this script.
@@ -61,6 +64,14 @@ pub struct ViewArgs {
 pub fn run(session: &Session, args: &ViewArgs) -> Result<()> {
     // Everything the command line says is checked before a device or window opens.
     let script = args.script.as_deref().map(Script::load).transpose()?;
+    let merged;
+    let args = match (&script, &args.script) {
+        (Some(script), Some(path)) => {
+            merged = with_recorded_options(args, script, path)?;
+            &merged
+        }
+        _ => args,
+    };
     if args.exit_after == Some(0) {
         return Err(Error::Invalid(
             "--exit-after 0: draw at least one frame".into(),
@@ -81,7 +92,10 @@ pub fn run(session: &Session, args: &ViewArgs) -> Result<()> {
     }
     let overrides = super::player_overrides(args.size, &args.blend)?;
     let live = LiveOptions {
-        scene: args.scene.clone(),
+        scene: args
+            .scene
+            .clone()
+            .unwrap_or_else(|| scene::DEFAULT_SCENE.to_string()),
         model: args.model.clone(),
         overrides,
         out_dir: args.out.clone(),
@@ -108,7 +122,70 @@ pub fn run(session: &Session, args: &ViewArgs) -> Result<()> {
     run_window(session, args, live, script)
 }
 
-static EMPTY: Script = Script { events: Vec::new() };
+static EMPTY: Script = Script {
+    options: Vec::new(),
+    events: Vec::new(),
+};
+
+/// `args` with the options `script` (read from `path`) was recorded with, where the command
+/// line does not give them; one it gives differently wins, with a warning.
+fn with_recorded_options(
+    args: &ViewArgs,
+    script: &Script,
+    path: &std::path::Path,
+) -> Result<ViewArgs> {
+    let mut merged = args.clone();
+    for option in &script.options {
+        let bad = |reason: String| Error::parse(path, option.line, reason);
+        let value = option.value.as_str();
+        // What the command line gave, as text, and whether the recording's differs.
+        let given: Option<String> = match option.name.as_str() {
+            "--scene" => args.scene.clone(),
+            "--model" => args.model.as_ref().map(|m| m.display().to_string()),
+            "--size" => args.size.map(|s| format!("{}x{}", s.width, s.height)),
+            "--blend" => args.blend.blend.map(|b| b.to_string()),
+            "--normals" => args.blend.normals.map(|n| n.name().to_string()),
+            "--full64-path" => (args.blend.full64_path != crate::ffd::FullPath::Auto)
+                .then(|| args.blend.full64_path.to_string()),
+            "--prepass" => args.blend.prepass.then(String::new),
+            "--paused" => args.paused.then(String::new),
+            other => {
+                return Err(bad(format!(
+                    "`{other}` is not an option a recording carries"
+                )));
+            }
+        };
+        match given {
+            Some(given) if given != value => log::warn!(
+                "{}:{}: recorded with {} {value}; replaying with {} {given} as the command line says",
+                path.display(),
+                option.line,
+                option.name,
+                option.name
+            ),
+            Some(_) => {}
+            None => match option.name.as_str() {
+                "--scene" => merged.scene = Some(value.to_string()),
+                "--model" => merged.model = Some(PathBuf::from(value)),
+                "--size" => merged.size = Some(value.parse::<Size>().map_err(bad)?),
+                "--blend" => {
+                    merged.blend.blend =
+                        Some(value.parse().map_err(|e: Error| bad(e.to_string()))?);
+                }
+                "--normals" => {
+                    merged.blend.normals = Some(super::parse_normal_mode(value).map_err(bad)?);
+                }
+                "--full64-path" => {
+                    merged.blend.full64_path =
+                        value.parse().map_err(|e: Error| bad(e.to_string()))?;
+                }
+                "--prepass" => merged.blend.prepass = true,
+                _ => merged.paused = true,
+            },
+        }
+    }
+    Ok(merged)
+}
 
 /// Writes the screenshot and the recording.
 fn finish(

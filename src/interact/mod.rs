@@ -13,4 +13,4 @@ pub mod script;
 
 pub use controls::{Command, Controls, HandGrab, Orbit, PickContext};
 pub use input::{Button, Input, Key};
-pub use script::{Script, ScriptEvent};
+pub use script::{RecordedOption, Script, ScriptEvent};

@@ -12,6 +12,11 @@
 //! 30 time 0.4875           frame 30's simulated time in seconds
 //! ```
 //!
+//! A recording starts with the options it was made with, one per line, so that it replays
+//! alone: `option --scene lander`, `option --size 640x480`, `option --model PATH` (the rest of
+//! the line), `option --blend top8`, `option --paused` (see `crusher view`). What they mean is
+//! the command line's business; the script only carries them.
+//!
 //! Events of frame k apply, in file order, before frame k is simulated and drawn. `time`
 //! gives a frame's simulated time exactly (a recording has one per frame, since a window
 //! follows the wall clock); frames without one advance by the scene's frame interval unless
@@ -36,8 +41,22 @@ pub enum ScriptEvent {
 /// Events by frame, in the order they apply.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Script {
+    /// The options the recording was made with: (option, value, line), in file order; the
+    /// value is empty for a flag, and the line is 0 for options not read from a file.
+    pub options: Vec<RecordedOption>,
     /// (frame, event), sorted by frame, file order kept within a frame.
     pub events: Vec<(u64, ScriptEvent)>,
+}
+
+/// An option a recording was made with (`option --size 640x480`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RecordedOption {
+    /// The option, with its dashes: `--size`.
+    pub name: String,
+    /// Its value (`640x480`), empty for a flag.
+    pub value: String,
+    /// The 1-based line it was read from (0 when made in memory).
+    pub line: usize,
 }
 
 impl Script {
@@ -53,6 +72,7 @@ impl Script {
     /// Parses script text; errors name `path` and the line.
     pub fn parse(text: &str, path: &Path) -> Result<Self> {
         let mut events = Vec::new();
+        let mut options = Vec::new();
         for (n, raw) in text.lines().enumerate() {
             let line = raw.split('#').next().unwrap_or("").trim();
             if line.is_empty() {
@@ -63,6 +83,19 @@ impl Script {
                 line: n + 1,
                 reason,
             };
+            if let Some(rest) = line.strip_prefix("option ") {
+                let rest = rest.trim();
+                let (name, value) = rest.split_once(' ').unwrap_or((rest, ""));
+                if !name.starts_with("--") {
+                    return Err(fail(format!("`{name}` is not an option (`--NAME`)")));
+                }
+                options.push(RecordedOption {
+                    name: name.to_string(),
+                    value: value.trim().to_string(),
+                    line: n + 1,
+                });
+                continue;
+            }
             let words: Vec<&str> = line.split_whitespace().collect();
             let frame: u64 = words[0]
                 .parse()
@@ -72,7 +105,7 @@ impl Script {
         }
         // Stable: events of one frame keep their order.
         events.sort_by_key(|(frame, _)| *frame);
-        Ok(Self { events })
+        Ok(Self { options, events })
     }
 
     /// The last frame any event names (0 for an empty script).
@@ -99,6 +132,13 @@ impl Script {
     #[must_use]
     pub fn to_text(&self) -> String {
         let mut out = String::from("# crusher view recording: <frame> <event>\n");
+        for option in &self.options {
+            let _ = if option.value.is_empty() {
+                writeln!(out, "option {}", option.name)
+            } else {
+                writeln!(out, "option {} {}", option.name, option.value)
+            };
+        }
         for (frame, event) in &self.events {
             let _ = match event {
                 ScriptEvent::Input(input) => writeln!(out, "{frame} {input}"),
