@@ -113,6 +113,7 @@ pub fn run(
         size: PhysicalSize::new(0, 0),
         pending: Vec::new(),
         shift: false,
+        focused: false,
         hud: Hud::new()?,
         hud_image: None,
         hud_refreshed: None,
@@ -210,6 +211,8 @@ struct WindowApp {
     size: PhysicalSize<u32>,
     pending: Vec<Input>,
     shift: bool,
+    /// Whether the window has the keyboard focus (winit's `Focused`).
+    focused: bool,
     hud: Hud,
     hud_image: Option<HudImage>,
     hud_refreshed: Option<Instant>,
@@ -285,8 +288,14 @@ impl WindowApp {
 
     /// Applies the frame's events, draws, presents; returns whether the session ends.
     fn frame(&mut self) -> Result<bool> {
-        if self.window.is_none() {
+        let Some(window) = &self.window else {
             return Ok(false);
+        };
+        // A window manager focuses a new window; a bare X server (Xvfb in CI, a kiosk) has
+        // none, and keys would go nowhere. A few frames in (the window is mapped by then)
+        // a window still without focus takes it.
+        if !self.focused && self.live.frame() == FOCUS_AFTER_FRAMES {
+            take_x11_focus(window);
         }
         if self
             .reload_checked
@@ -462,6 +471,7 @@ impl ApplicationHandler for WindowApp {
                     height: size.height,
                 });
             }
+            WindowEvent::Focused(focused) => self.focused = focused,
             WindowEvent::ModifiersChanged(modifiers) => {
                 self.shift = modifiers.state().shift_key();
             }
@@ -535,6 +545,42 @@ impl WindowApp {
         // A late frame starts the schedule afresh rather than rushing to catch up.
         self.frame_started_at = Some(next.max(now));
     }
+}
+
+/// The frame at which a window that was given no focus takes it.
+const FOCUS_AFTER_FRAMES: u64 = 5;
+
+/// Gives `window` the keyboard focus with `XSetInputFocus` (X11 only; elsewhere, or where
+/// Xlib does not load, nothing: focus is then the desktop's to give).
+fn take_x11_focus(window: &Window) {
+    use raw_window_handle::{RawDisplayHandle, RawWindowHandle};
+    let (Ok(display), Ok(handle)) = (window.display_handle(), window.window_handle()) else {
+        return;
+    };
+    let (RawDisplayHandle::Xlib(display), RawWindowHandle::Xlib(handle)) =
+        (display.as_raw(), handle.as_raw())
+    else {
+        return;
+    };
+    let Some(display) = display.display else {
+        return;
+    };
+    let Ok(xlib) = x11_dl::xlib::Xlib::open() else {
+        return;
+    };
+    // SAFETY: `display` is winit's open Xlib connection and `handle.window` its mapped window,
+    // both alive while `window` is; the calls only queue and flush a focus request.
+    unsafe {
+        let display = display.as_ptr().cast::<x11_dl::xlib::Display>();
+        (xlib.XSetInputFocus)(
+            display,
+            handle.window,
+            x11_dl::xlib::RevertToParent,
+            x11_dl::xlib::CurrentTime,
+        );
+        (xlib.XFlush)(display);
+    }
+    log::debug!("no window manager gave the window focus: took it");
 }
 
 /// The viewer's key for a physical key, if it has one.

@@ -468,3 +468,50 @@ fn the_window_keeps_its_memory_flat_over_thousands_of_frames() {
         "the resident set grew {growth} KiB over the last 70% of {frames} frames: {settled:?}"
     );
 }
+
+#[test]
+fn on_a_bare_x_server_the_window_takes_the_keyboard_focus_itself() {
+    if ["Xvfb", "xdotool", "xwd"].iter().any(|t| !on_path(t)) {
+        assert!(!common::in_ci(), "the window tools are missing");
+        return;
+    }
+    let _serial = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    if common::gpu().is_none() {
+        return;
+    }
+    let x = Xvfb::start();
+    let mut viewer = common::crusher_command()
+        .env("DISPLAY", &x.display)
+        .args([
+            "view",
+            "--scene",
+            "lander",
+            "--size",
+            "160x120",
+            "--fps-cap",
+            "60",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Nobody focuses the window (no window manager, no `xdotool windowfocus`): a key typed at
+    // the server reaches it all the same, and `q` ends the view.
+    wait_for("the window", || {
+        !x.xdotool(&["search", "--name", "^crusher"])
+            .trim()
+            .is_empty()
+    });
+    let started = Instant::now();
+    while viewer.try_wait().unwrap().is_none() {
+        assert!(
+            started.elapsed() < Duration::from_secs(20),
+            "`q` never reached the window"
+        );
+        x.xdotool(&["key", "q"]);
+        std::thread::sleep(Duration::from_millis(250));
+    }
+    let output = viewer.wait_with_output().unwrap();
+    drop(x);
+    common::assert_clean_run(&output);
+}
