@@ -424,20 +424,21 @@ impl LiveSession {
     /// Grabs, gravity, friction, lattice, outlines and view into the player and simulation.
     fn push_controls(&mut self) -> Result<()> {
         let controls = &self.controls;
+        let ks = controls.grab_ks(GRAB_KS);
         let grabs: Vec<Grab> = controls
             .grabs
             .iter()
             .map(|g| Grab {
                 cv: g.cv,
                 target: g.target,
-                ks: GRAB_KS,
+                ks,
             })
             .collect();
         let highlights = controls
             .grabs
             .iter()
             .zip(GRAB_COLORS)
-            .map(|(g, color)| (g.cv, color))
+            .map(|(g, color)| (g.cv, color, g.target))
             .collect();
         let (gravity, friction) = (
             if controls.gravity {
@@ -569,6 +570,10 @@ impl LiveSession {
         }
         for (grab, name) in self.controls.grabs.iter().zip(["green", "red"]) {
             state.push(format!("CV {} ({name}) pulled {:.2}", grab.cv, grab.pull()));
+        }
+        let ks = self.controls.grab_ks(GRAB_KS);
+        if ks != GRAB_KS || !self.controls.grabs.is_empty() {
+            state.push(format!("grab Ks {ks:.3} ([ and ] scale it)"));
         }
         if player.simulation().is_none() {
             state.push("no simulation: CVs stay put".into());

@@ -78,8 +78,9 @@ pub struct Player {
     frame: Option<usize>,
     /// Simulated seconds of the current frame.
     time: f64,
-    /// CVs drawn in their own colour (the viewer's grabbed ones), over the lattice's.
-    highlights: Vec<(usize, [f32; 3])>,
+    /// CVs drawn in their own colour (the viewer's grabbed ones), over the lattice's, each
+    /// with the point it is pulled to (in the lattice's space), drawn with a line to it.
+    highlights: Vec<(usize, [f32; 3], glam::DVec3)>,
     palette: Palette,
     /// The skeleton's skinning matrices at the current frame (empty without a skeleton).
     skinning: Vec<DMat4>,
@@ -315,8 +316,9 @@ impl Player {
         self.simulation.as_mut()
     }
 
-    /// Draws these CVs in their own colours from the next frame on.
-    pub fn set_highlights(&mut self, highlights: Vec<(usize, [f32; 3])>) {
+    /// Draws these CVs in their own colours from the next frame on, each with a line to the
+    /// point it is pulled to (lattice space), as the demo draws its drag (`g_MouseDragPos`).
+    pub fn set_highlights(&mut self, highlights: Vec<(usize, [f32; 3], glam::DVec3)>) {
         self.highlights = highlights;
     }
 
@@ -437,9 +439,21 @@ impl Player {
             };
             let first_cv_point = overlay.points.len();
             overlay.lattice(&positions, &edges);
-            for &(cv, color) in &self.highlights {
+            for &(cv, color, _) in &self.highlights {
                 if let Some(point) = overlay.points.get_mut(first_cv_point + cv) {
                     point.color = crate::view::rgba8(color);
+                }
+            }
+        }
+        // The pull's line is drawn with or without the lattice: it is what the user is doing.
+        if !self.highlights.is_empty() {
+            let positions = self.cv_world_positions();
+            let carrier = self.lattice_carrier();
+            for &(cv, color, target) in &self.highlights {
+                if let Some(&at) = positions.get(cv) {
+                    let target = carrier.transform_point3(target).as_vec3();
+                    overlay.line(at, target, color);
+                    overlay.point(target, color);
                 }
             }
         }

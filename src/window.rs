@@ -598,6 +598,8 @@ fn key_of(code: KeyCode) -> Option<Key> {
         KeyCode::KeyP => Key::P,
         KeyCode::KeyJ => Key::J,
         KeyCode::Home => Key::Home,
+        KeyCode::BracketRight => Key::StiffenGrab,
+        KeyCode::BracketLeft => Key::SoftenGrab,
         KeyCode::KeyE => Key::E,
         KeyCode::KeyH => Key::H,
         KeyCode::KeyQ => Key::Q,

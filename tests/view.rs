@@ -155,6 +155,45 @@ fn a_scripted_drag_pulls_the_picked_cv_and_a_recording_replays_exactly() {
 }
 
 #[test]
+fn a_held_cv_is_drawn_with_a_line_to_its_target() {
+    let Some(ctx) = common::gpu() else { return };
+    let mut probe = LiveSession::new(&ctx, options(true, false)).unwrap();
+    probe.draw(None, None, false).unwrap();
+    let (_, at) = pickable_cv(&probe);
+    drop(probe);
+    // Paused, pressed on a CV and dragged: only the target moves, drawn in the grab's green.
+    let held = |drag_x: f32| {
+        let mut script = Script::default();
+        let input = |i| ScriptEvent::Input(i);
+        script.push(1, input(Input::Move { x: at[0], y: at[1] }));
+        script.push(
+            1,
+            input(Input::Press {
+                button: Button::Left,
+                shift: false,
+            }),
+        );
+        script.push(
+            2,
+            input(Input::Move {
+                x: at[0] + drag_x,
+                y: at[1],
+            }),
+        );
+        let (session, image) = replay(&ctx, options(true, false), &script, Some(5)).unwrap();
+        drop(session);
+        let green = crusher::view::rgba8(crusher::live::GRAB_COLORS[0]);
+        image.pixels().filter(|p| p.0[..3] == green[..3]).count()
+    };
+    let (dragged, still) = (held(150.0), held(0.0));
+    assert!(
+        dragged > still + 30,
+        "the line to the target: {dragged} green pixels against {still} without a drag"
+    );
+    common::finish_clean(ctx);
+}
+
+#[test]
 fn the_cli_replays_a_script_headless_to_a_screenshot() {
     if common::gpu().is_none() {
         return;

@@ -86,6 +86,9 @@ pub enum Command {
     Quit,
 }
 
+/// How far `[` and `]` scale the grab's stiffness: 2^±6 (0.14 to 563 from the demo's 8.8).
+pub const GRAB_STIFFNESS_STEPS: i32 = 6;
+
 /// How the user has moved the camera away from the scene's own.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Orbit {
@@ -150,6 +153,8 @@ pub struct Controls {
     pub show_error: bool,
     /// Show the key table.
     pub show_help: bool,
+    /// Powers of two the grab's stiffness is scaled by (`[` and `]`).
+    pub grab_stiffness_steps: i32,
     left_down: bool,
     orbiting: bool,
     panning: bool,
@@ -171,11 +176,18 @@ impl Controls {
             friction: true,
             show_error: false,
             show_help: false,
+            grab_stiffness_steps: 0,
             left_down: false,
             orbiting: false,
             panning: false,
             last_pointer: Vec2::ZERO,
         }
+    }
+
+    /// The grab springs' stiffness: `base` (the demo's 8.8) scaled by `[` and `]`.
+    #[must_use]
+    pub fn grab_ks(&self, base: f64) -> f64 {
+        base * 2f64.powi(self.grab_stiffness_steps)
     }
 
     /// Applies one input; returns what the session must do about it.
@@ -238,7 +250,9 @@ impl Controls {
                 match button {
                     Button::Left => {
                         self.left_down = false;
-                        if !shift {
+                        // While paused a released grab stays, so a pull set up at rest acts
+                        // on `Space`; the next click elsewhere lets it go.
+                        if !shift && !self.paused {
                             self.grabs.clear();
                         }
                     }
@@ -282,6 +296,12 @@ impl Controls {
             Key::Home => {
                 self.orbit = Orbit::default();
                 Some(Command::Frame)
+            }
+            Key::StiffenGrab | Key::SoftenGrab => {
+                let by = if key == Key::StiffenGrab { 1 } else { -1 };
+                self.grab_stiffness_steps = (self.grab_stiffness_steps + by)
+                    .clamp(-GRAB_STIFFNESS_STEPS, GRAB_STIFFNESS_STEPS);
+                None
             }
             Key::E => toggle(&mut self.show_error),
             Key::H => toggle(&mut self.show_help),
@@ -383,6 +403,41 @@ mod tests {
         assert!((grab.target - DVec3::new(0.3, 0.6, 0.0)).length() < 1e-9);
         controls.handle(&UP, &scene);
         assert!(controls.grabs.is_empty());
+    }
+
+    #[test]
+    fn a_grab_released_while_paused_stays_until_a_click_elsewhere() {
+        let scene = context();
+        let mut controls = Controls::new(true);
+        controls.paused = true;
+        controls.handle(&at(100.0, 100.0), &scene);
+        controls.handle(&LEFT, &scene);
+        controls.handle(&at(120.0, 100.0), &scene);
+        controls.handle(&UP, &scene);
+        // Set up at rest, the pull waits for Space.
+        assert_eq!(controls.grabs.len(), 1);
+        assert!((controls.grabs[0].target - DVec3::new(0.6, 0.0, 0.0)).length() < 1e-9);
+        controls.paused = false;
+        controls.handle(&at(300.0, 300.0), &scene);
+        assert_eq!(controls.grabs.len(), 1, "moving the pointer keeps it");
+        controls.handle(&LEFT, &scene);
+        assert!(controls.grabs.is_empty(), "a click on no CV lets it go");
+    }
+
+    #[test]
+    fn brackets_scale_the_grab_stiffness_by_powers_of_two_within_bounds() {
+        let scene = context();
+        let mut controls = Controls::new(true);
+        let key = |key| Input::Key { key, shift: false };
+        assert_eq!(controls.grab_ks(8.8), 8.8);
+        controls.handle(&key(Key::StiffenGrab), &scene);
+        assert_eq!(controls.grab_ks(8.8), 17.6);
+        for _ in 0..20 {
+            controls.handle(&key(Key::SoftenGrab), &scene);
+        }
+        assert_eq!(controls.grab_ks(8.8), 8.8 / 64.0);
+        assert_eq!(Key::parse("]"), Some(Key::StiffenGrab));
+        assert_eq!(Key::parse("["), Some(Key::SoftenGrab));
     }
 
     #[test]

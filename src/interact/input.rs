@@ -62,6 +62,10 @@ pub enum Key {
     J,
     /// Frame the model.
     Home,
+    /// Grab springs twice as stiff.
+    StiffenGrab,
+    /// Grab springs half as stiff.
+    SoftenGrab,
     /// The vertex-error line on or off.
     E,
     /// The help overlay on or off.
@@ -73,7 +77,7 @@ pub enum Key {
 }
 
 /// Every key, in the help's order.
-pub const ALL_KEYS: [Key; 16] = [
+pub const ALL_KEYS: [Key; 18] = [
     Key::Space,
     Key::N,
     Key::R,
@@ -86,6 +90,8 @@ pub const ALL_KEYS: [Key; 16] = [
     Key::P,
     Key::J,
     Key::Home,
+    Key::StiffenGrab,
+    Key::SoftenGrab,
     Key::E,
     Key::H,
     Key::Q,
@@ -109,6 +115,8 @@ impl Key {
             Key::P => "p",
             Key::J => "j",
             Key::Home => "home",
+            Key::StiffenGrab => "]",
+            Key::SoftenGrab => "[",
             Key::E => "e",
             Key::H => "h",
             Key::Q => "q",
@@ -138,6 +146,8 @@ impl Key {
             Key::P => "screenshot PNG",
             Key::J => "write the lattice as JSON",
             Key::Home => "frame the model",
+            Key::StiffenGrab => "grab springs twice as stiff",
+            Key::SoftenGrab => "grab springs half as stiff",
             Key::E => "vertex-error line on/off",
             Key::H => "this help",
             Key::Q | Key::Escape => "quit",
