@@ -396,6 +396,31 @@ pub fn point_bounds(points: &[DVec3]) -> Option<(DVec3, DVec3)> {
     )
 }
 
+/// Turns every position and normal of `model` by `rotation` about the origin.
+fn rotate_model(model: &mut LoadedMesh, rotation: glam::DMat3) {
+    let turn = |p: [f64; 3]| (rotation * DVec3::from(p)).to_array();
+    for p in model
+        .scan
+        .positions
+        .iter_mut()
+        .chain(&mut model.scan.normals)
+    {
+        *p = turn(*p);
+    }
+    let single = rotation.as_mat3();
+    for p in model
+        .mesh
+        .positions
+        .iter_mut()
+        .chain(&mut model.mesh.normals)
+    {
+        *p = single * *p;
+    }
+    if let Some(gltf) = &mut model.gltf {
+        gltf.rotate(rotation);
+    }
+}
+
 /// How a model was moved into another's place by [`fit_into_place`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Placement {
@@ -405,11 +430,78 @@ pub struct Placement {
     pub offset: DVec3,
 }
 
+/// How `--model` goes into a scene's place.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Fit {
+    /// Scaled and moved, turned nowhere.
+    #[default]
+    Place,
+    /// Turned first (a quarter-turn rotation) so that its longest extent lies along the
+    /// place's longest, and its second along the second; then scaled to fit inside the place
+    /// on every axis.
+    Rotate,
+}
+
+impl std::fmt::Display for Fit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Fit::Place => "place",
+            Fit::Rotate => "rotate",
+        })
+    }
+}
+
+impl std::str::FromStr for Fit {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "place" => Ok(Fit::Place),
+            "rotate" => Ok(Fit::Rotate),
+            other => Err(format!("unknown fit `{other}`: use place or rotate")),
+        }
+    }
+}
+
+/// The quarter-turn rotation that lays the extents `from` sorted longest first along the axes
+/// of `to` sorted longest first (a proper rotation: the shortest axis's sign keeps it so).
+#[must_use]
+pub fn axis_rotation(from: DVec3, to: DVec3) -> glam::DMat3 {
+    let order = |v: DVec3| {
+        let mut axes = [0usize, 1, 2];
+        // Longest first; ties keep the axis order, so equal extents are not turned.
+        axes.sort_by(|&a, &b| v[b].total_cmp(&v[a]));
+        axes
+    };
+    let (from_order, to_order) = (order(from), order(to));
+    let mut columns = [DVec3::ZERO; 3];
+    for (f, t) in from_order.iter().zip(&to_order) {
+        // The model's axis f becomes the place's axis t.
+        columns[*f][*t] = 1.0;
+    }
+    let mut rotation = glam::DMat3::from_cols(columns[0], columns[1], columns[2]);
+    if rotation.determinant() < 0.0 {
+        let shortest = from_order[2];
+        columns[shortest] = -columns[shortest];
+        rotation = glam::DMat3::from_cols(columns[0], columns[1], columns[2]);
+    }
+    rotation
+}
+
 /// Scales `model` uniformly and moves it so that it sits where a model with file positions
 /// `place` sat: the same centre across x and z, the same bottom (lowest y), and the same largest
-/// extent. Normals are unchanged by a uniform positive scale. Both models must have extent (see
+/// extent; with [`Fit::Rotate`] it is first turned by [`axis_rotation`] (normals too) and
+/// scaled to fit inside the place on every axis. Normals
+/// are unchanged by a uniform positive scale. Both models must have extent (see
 /// [`load_model_from`]).
-pub fn fit_into_place(model: &mut LoadedMesh, place: &[DVec3]) -> Result<Placement> {
+pub fn fit_into_place(model: &mut LoadedMesh, place: &[DVec3], fit: Fit) -> Result<Placement> {
+    if fit == Fit::Rotate
+        && let Some(((lo, hi), (place_lo, place_hi))) =
+            point_bounds(&model.lattice_points()).zip(point_bounds(place))
+    {
+        let rotation = axis_rotation(hi - lo, place_hi - place_lo);
+        rotate_model(model, rotation);
+    }
     let points = model.lattice_points();
     let ((lo, hi), (place_lo, place_hi)) = point_bounds(&points)
         .zip(point_bounds(place))
@@ -421,7 +513,17 @@ pub fn fit_into_place(model: &mut LoadedMesh, place: &[DVec3]) -> Result<Placeme
             model.mesh.name
         )));
     }
-    let scale = place_size / size;
+    let scale = match fit {
+        Fit::Place => place_size / size,
+        // Turned to the place's axes, it is also made to fit inside the place on every axis.
+        Fit::Rotate => {
+            let (extent, place_extent) = (hi - lo, place_hi - place_lo);
+            (0..3)
+                .filter(|&axis| extent[axis] > 0.0)
+                .map(|axis| place_extent[axis] / extent[axis])
+                .fold(place_size / size, f64::min)
+        }
+    };
     let anchor = |lo: DVec3, hi: DVec3| DVec3::new((lo.x + hi.x) * 0.5, lo.y, (lo.z + hi.z) * 0.5);
     let offset = anchor(place_lo, place_hi) - anchor(lo, hi) * scale;
     let place_point = |p: DVec3| p * scale + offset;
@@ -440,6 +542,62 @@ pub fn fit_into_place(model: &mut LoadedMesh, place: &[DVec3]) -> Result<Placeme
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn axis_rotation_lays_the_longest_extent_along_the_longest_and_is_proper() {
+        let cases = [
+            (DVec3::new(1.0, 2.0, 3.0), DVec3::new(5.0, 4.0, 10.0)),
+            (DVec3::new(3.0, 1.0, 2.0), DVec3::new(1.0, 2.0, 3.0)),
+            (DVec3::new(2.0, 3.0, 1.0), DVec3::new(2.0, 3.0, 1.0)),
+        ];
+        assert!(
+            (axis_rotation(DVec3::ONE, DVec3::new(3.0, 2.0, 1.0)).determinant() - 1.0).abs()
+                < 1e-12
+        );
+        for (from, to) in cases {
+            let rotation = axis_rotation(from, to);
+            assert!((rotation.determinant() - 1.0).abs() < 1e-12, "{rotation}");
+            let turned = (rotation * from).abs();
+            let longest = |v: DVec3| (0..3).max_by(|&a, &b| v[a].total_cmp(&v[b])).unwrap();
+            assert_eq!(longest(turned), longest(to), "{from} -> {turned} for {to}");
+            let sum = turned.x + turned.y + turned.z;
+            assert!((sum - (from.x + from.y + from.z)).abs() < 1e-12);
+        }
+        // Already along the place's axes: not turned.
+        let same = axis_rotation(DVec3::new(1.0, 2.0, 3.0), DVec3::new(2.0, 3.0, 4.0));
+        assert_eq!(same, glam::DMat3::IDENTITY);
+    }
+
+    #[test]
+    fn fit_rotate_turns_a_long_model_into_a_long_place_and_keeps_it_inside() {
+        // A model long along x into a place long along z.
+        let mut model = load_model(Path::new(TAXI_NAME)).unwrap();
+        let taxi: Vec<DVec3> = model.lattice_points();
+        let (lo, hi) = point_bounds(&taxi).unwrap();
+        let extent = hi - lo;
+        let place: Vec<DVec3> = vec![DVec3::ZERO, DVec3::new(1.0, 1.5, 4.0)];
+        fit_into_place(&mut model, &place, Fit::Rotate).unwrap();
+        let (new_lo, new_hi) = point_bounds(&model.lattice_points()).unwrap();
+        let new_extent = new_hi - new_lo;
+        let longest = |v: DVec3| (0..3).max_by(|&a, &b| v[a].total_cmp(&v[b])).unwrap();
+        assert_eq!(longest(new_extent), 2, "{extent} became {new_extent}");
+        for axis in 0..3 {
+            assert!(
+                new_extent[axis] <= [1.0, 1.5, 4.0][axis] + 1e-9,
+                "{new_extent}"
+            );
+        }
+        // The mesh turned with the file positions, normals with it (still unit).
+        let mesh_bounds = model.mesh.bounds();
+        assert!((f64::from(mesh_bounds.max.z - mesh_bounds.min.z) - new_extent.z).abs() < 1e-4);
+        assert!(
+            model
+                .mesh
+                .normals
+                .iter()
+                .all(|n| (n.length() - 1.0).abs() < 1e-4)
+        );
+    }
 
     #[test]
     fn builtins_resolve_by_name_and_by_file_name() {
@@ -490,7 +648,7 @@ mod tests {
         let car = load_model(Path::new(LANDER_CAR_NAME)).unwrap();
         let mut taxi = taxi().unwrap();
         let place = car.lattice_points();
-        let placement = fit_into_place(&mut taxi, &place).unwrap();
+        let placement = fit_into_place(&mut taxi, &place, Fit::Place).unwrap();
         let (lo, hi) = point_bounds(&taxi.lattice_points()).unwrap();
         let (place_lo, place_hi) = point_bounds(&place).unwrap();
         assert!(placement.scale > 0.0);

@@ -52,6 +52,8 @@ pub struct LiveOptions {
     pub scene: String,
     /// A model to put in the scene's model's place.
     pub model: Option<PathBuf>,
+    /// How that model is fitted into the place.
+    pub fit: crate::assets::Fit,
     /// Size, blend and samples instead of the scene's.
     pub overrides: PlayerOverrides,
     /// Where `P` and `J` write their files.
@@ -111,7 +113,7 @@ pub struct LiveSession {
 impl LiveSession {
     /// Loads the scene and prepares it for playing on `ctx`.
     pub fn new(ctx: &Arc<Context>, options: LiveOptions) -> Result<Self> {
-        let scene = Scene::load_with_model(&options.scene, options.model.as_deref())?;
+        let scene = Scene::load_with_model(&options.scene, options.model.as_deref(), options.fit)?;
         let scene_file = Path::new(&options.scene)
             .is_file()
             .then(|| PathBuf::from(&options.scene))
@@ -505,14 +507,18 @@ impl LiveSession {
             return false;
         }
         self.scene_file = Some((path.clone(), now));
-        let reloaded = Scene::load_with_model(&self.options.scene, self.options.model.as_deref())
-            .and_then(|scene| {
-                let overrides = PlayerOverrides {
-                    size: Some(self.player.size()),
-                    ..self.options.overrides
-                };
-                Player::new(&self.ctx, scene, overrides)
-            });
+        let reloaded = Scene::load_with_model(
+            &self.options.scene,
+            self.options.model.as_deref(),
+            self.options.fit,
+        )
+        .and_then(|scene| {
+            let overrides = PlayerOverrides {
+                size: Some(self.player.size()),
+                ..self.options.overrides
+            };
+            Player::new(&self.ctx, scene, overrides)
+        });
         match reloaded {
             Ok(mut player) => {
                 if let Err(e) = player.set_blue_first(self.blue_first) {
@@ -613,6 +619,9 @@ fn recorded_options(options: &LiveOptions, size: [u32; 2]) -> Vec<crate::interac
     ];
     if let Some(model) = &options.model {
         recorded.push(("--model", model.display().to_string()));
+        if options.fit == crate::assets::Fit::Rotate {
+            recorded.push(("--fit", "rotate".to_string()));
+        }
     }
     if let Some(settings) = options.overrides.settings {
         recorded.push(("--blend", settings.blend.to_string()));

@@ -202,7 +202,8 @@ fn the_default_camera_frames_flat_and_long_models_on_every_axis() {
 #[test]
 fn the_anvil_crushes_a_model_that_is_not_the_taxicab() {
     let cow = common::test_model("spot.obj");
-    let scene = Scene::load_with_model("taxi-anvil", Some(&cow)).unwrap();
+    let scene =
+        Scene::load_with_model("taxi-anvil", Some(&cow), crusher::assets::Fit::Place).unwrap();
     let taxi = Scene::load("taxi-anvil").unwrap();
     assert!(scene.mesh.name.ends_with("spot.obj"), "{}", scene.mesh.name);
     // Fitted into the taxicab's place: same largest extent, same bottom, same centre.

@@ -118,3 +118,31 @@ fn long_commands_draw_no_progress_into_a_pipe() {
         );
     }
 }
+
+#[test]
+fn a_model_sticking_out_of_a_preset_box_warns_and_fit_rotate_turns_it_in() {
+    if common::gpu().is_none() {
+        return;
+    }
+    let dir = common::temp_dir("cli", "fit");
+    let cow = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/models/spot.obj");
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "render", "--scene", "lander", "--model", cow, "--size", "64x48",
+        ];
+        args.extend_from_slice(extra);
+        let out = dir.join("cow.png");
+        args.extend(["--out", out.to_str().unwrap()]);
+        let output = common::crusher_command().args(&args).output().unwrap();
+        assert!(output.status.success());
+        String::from_utf8_lossy(&output.stderr).into_owned()
+    };
+    // The cow's long axis across the lander lattice's short one: most of it is outside.
+    let placed = run(&[]);
+    assert!(
+        placed.contains("lie outside lander's lattice box") && placed.contains("--fit rotate"),
+        "{placed}"
+    );
+    let turned = run(&["--fit", "rotate"]);
+    assert!(!turned.contains("warn:"), "{turned}");
+}

@@ -31,6 +31,10 @@ pub struct AnimateArgs {
     /// Replace the scene's model with this OBJ (or built-in), scaled and moved into its place.
     #[arg(long, value_name = "PATH")]
     pub model: Option<PathBuf>,
+    /// How --model goes into the scene's place: place (scaled and moved) or rotate (turned
+    /// first, so its longest extent lies along the place's longest).
+    #[arg(long, value_name = "HOW", requires = "model")]
+    pub fit: Option<crate::assets::Fit>,
     /// Blend options (default: the scene's own).
     #[command(flatten)]
     pub blend: BlendArgs,
@@ -58,7 +62,11 @@ pub struct AnimateArgs {
 /// Runs `crusher animate`.
 pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
     let started = Instant::now();
-    let mut scene = Scene::load_with_model(&args.scene, args.model.as_deref())?;
+    let mut scene = Scene::load_with_model(
+        &args.scene,
+        args.model.as_deref(),
+        args.fit.unwrap_or_default(),
+    )?;
     if let Some(frames) = args.frames {
         if frames == 0 {
             return Err(Error::Invalid(

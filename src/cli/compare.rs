@@ -55,6 +55,10 @@ pub struct CompareArgs {
     /// Replace the scene's model with this OBJ (or built-in), scaled and moved into its place.
     #[arg(long, value_name = "PATH", conflicts_with = "images")]
     pub model: Option<PathBuf>,
+    /// How --model goes into the scene's place: place (scaled and moved) or rotate (turned
+    /// first, so its longest extent lies along the place's longest).
+    #[arg(long, value_name = "HOW", requires = "model")]
+    pub fit: Option<crate::assets::Fit>,
     /// The frame to compare.
     #[arg(long, default_value_t = 0, conflicts_with = "frames")]
     pub frame: usize,
@@ -101,7 +105,7 @@ pub fn run(session: &Session, args: &CompareArgs, quiet: bool) -> Result<()> {
     if !modes.contains(&reference) {
         modes.insert(0, reference);
     }
-    let scene = Scene::load_with_model(spec, args.model.as_deref())?;
+    let scene = Scene::load_with_model(spec, args.model.as_deref(), args.fit.unwrap_or_default())?;
     match args.frames {
         Some(range) => scene.check_frame("--frames", range.last)?,
         None => scene.check_frame("--frame", args.frame)?,

@@ -28,6 +28,10 @@ pub struct ProfileArgs {
     /// Replace the scene's model with this OBJ (or built-in), scaled and moved into its place.
     #[arg(long, value_name = "PATH")]
     pub model: Option<PathBuf>,
+    /// How --model goes into the scene's place: place (scaled and moved) or rotate (turned
+    /// first, so its longest extent lies along the place's longest).
+    #[arg(long, value_name = "HOW", requires = "model")]
+    pub fit: Option<crate::assets::Fit>,
     /// Comma-separated modes: blend modes (top4, top8, top4-cont, top8-cont, full64, exact,
     /// cpu), each optionally with `+prepass` (compute pre-pass) or `+storage` (full64 from a
     /// storage buffer), and `rest` (the undeformed mesh, a pass-through baseline).
@@ -206,7 +210,11 @@ const DEFAULT_SWEEP: [usize; 3] = [10_000, 100_000, 1_000_000];
 
 /// The scene, with `--fps` applied.
 fn load_scene(args: &ProfileArgs) -> Result<Scene> {
-    let mut scene = Scene::load_with_model(&args.scene, args.model.as_deref())?;
+    let mut scene = Scene::load_with_model(
+        &args.scene,
+        args.model.as_deref(),
+        args.fit.unwrap_or_default(),
+    )?;
     if let Some(fps) = args.fps {
         if !(fps.is_finite() && fps > 0.0 && fps <= 100_000.0) {
             return Err(Error::Invalid(format!(

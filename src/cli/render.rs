@@ -39,6 +39,10 @@ pub struct RenderArgs {
     /// scaled and moved into its place.
     #[arg(long)]
     pub model: Option<PathBuf>,
+    /// How --model goes into the scene's place: place (scaled and moved) or rotate (turned
+    /// first, so its longest extent lies along the place's longest).
+    #[arg(long, value_name = "HOW", requires = "model")]
+    pub fit: Option<crate::assets::Fit>,
     /// Render a frame of this scene instead (built-in name or file; see `crusher scenes`).
     #[arg(long, conflicts_with = "lattice")]
     pub scene: Option<String>,
@@ -206,7 +210,7 @@ fn render_scene(
     started: Instant,
     quiet: bool,
 ) -> Result<()> {
-    let scene = Scene::load_with_model(spec, args.model.as_deref())?;
+    let scene = Scene::load_with_model(spec, args.model.as_deref(), args.fit.unwrap_or_default())?;
     render_player(session, args, scene, started, quiet)
 }
 

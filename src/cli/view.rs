@@ -20,6 +20,10 @@ pub struct ViewArgs {
     /// Replace the scene's model with this OBJ (or built-in), scaled and moved into its place.
     #[arg(long, value_name = "PATH")]
     pub model: Option<PathBuf>,
+    /// How --model goes into the scene's place: place (scaled and moved) or rotate (turned
+    /// first, so its longest extent lies along the place's longest).
+    #[arg(long, value_name = "HOW", requires = "model")]
+    pub fit: Option<crate::assets::Fit>,
     /// Window size (default: the scene's).
     #[arg(long)]
     pub size: Option<Size>,
@@ -97,6 +101,7 @@ pub fn run(session: &Session, args: &ViewArgs) -> Result<()> {
             .clone()
             .unwrap_or_else(|| scene::DEFAULT_SCENE.to_string()),
         model: args.model.clone(),
+        fit: args.fit.unwrap_or_default(),
         overrides,
         out_dir: args.out.clone(),
         record: args.record.is_some(),
@@ -142,6 +147,7 @@ fn with_recorded_options(
         let given: Option<String> = match option.name.as_str() {
             "--scene" => args.scene.clone(),
             "--model" => args.model.as_ref().map(|m| m.display().to_string()),
+            "--fit" => args.fit.map(|f| f.to_string()),
             "--size" => args.size.map(|s| format!("{}x{}", s.width, s.height)),
             "--blend" => args.blend.blend.map(|b| b.to_string()),
             "--normals" => args.blend.normals.map(|n| n.name().to_string()),
@@ -167,6 +173,7 @@ fn with_recorded_options(
             None => match option.name.as_str() {
                 "--scene" => merged.scene = Some(value.to_string()),
                 "--model" => merged.model = Some(PathBuf::from(value)),
+                "--fit" => merged.fit = Some(value.parse().map_err(bad)?),
                 "--size" => merged.size = Some(value.parse::<Size>().map_err(bad)?),
                 "--blend" => {
                     merged.blend.blend =
@@ -214,7 +221,7 @@ fn run_window(
 ) -> Result<()> {
     // The scene is checked before a window opens, so a bad scene fails the same with or
     // without a display.
-    scene::Scene::load_with_model(&live.scene, live.model.as_deref())?;
+    scene::Scene::load_with_model(&live.scene, live.model.as_deref(), live.fit)?;
     let (event_loop, extensions) = crate::window::open_display()?;
     let ctx = session.context_with_window(extensions)?;
     let options = crate::window::WindowOptions {

@@ -127,8 +127,18 @@ impl GltfModel {
         ))
     }
 
-    /// Moves the model by `placement` (a uniform scale and a translation), its skeleton too
-    /// (the caller moves the mesh).
+    /// Turns the model by `rotation` about the origin (`--fit rotate`): its points, node
+    /// matrices, morph offsets and skeleton, as [`GltfModel::place`] moves them.
+    pub fn rotate(&mut self, rotation: glam::DMat3) {
+        if let Some(morph) = &mut self.morph {
+            morph.rotate(rotation);
+        }
+        // `place` scales the offsets by the matrix's (unit) scale, which leaves them as turned.
+        self.place(DMat4::from_mat3(rotation));
+    }
+
+    /// Moves the model by `placement` (a uniform scale, a rotation and a translation), its
+    /// skeleton too (the caller moves the mesh).
     pub fn place(&mut self, placement: DMat4) {
         for p in &mut self.points {
             *p = placement.transform_point3(*p);

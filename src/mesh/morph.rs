@@ -88,6 +88,15 @@ impl MorphTargets {
         }
     }
 
+    /// Turns every position and normal offset by `rotation` (a model turned to fit a box).
+    pub fn rotate(&mut self, rotation: glam::DMat3) {
+        for target in &mut self.targets {
+            for d in target.positions.iter_mut().chain(&mut target.normals) {
+                *d = rotation * *d;
+            }
+        }
+    }
+
     /// Scales every offset by `scale` (a model fitted into another's place).
     pub fn scale(&mut self, scale: f64) {
         for target in &mut self.targets {

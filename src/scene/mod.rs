@@ -277,19 +277,29 @@ impl Scene {
 
     /// A built-in scene by name, or a scene file.
     pub fn load(spec: &str) -> Result<Self> {
-        Self::load_with_model(spec, None)
+        Self::load_with_model(spec, None, assets::Fit::Place)
     }
 
     /// [`Scene::load`], with the scene's model replaced by `model` (a `--model` spec, looked up
     /// like any model from the working directory) fitted into its place: see
     /// [`assets::fit_into_place`].
-    pub fn load_with_model(spec: &str, model: Option<&Path>) -> Result<Self> {
+    pub fn load_with_model(spec: &str, model: Option<&Path>, fit: assets::Fit) -> Result<Self> {
         if let Some((name, _, text)) = BUILTIN.iter().find(|(n, _, _)| *n == spec) {
-            return Self::from_text_with_model(&format!("builtin:{name}"), None, text, model);
+            return Self::from_text_with_model(
+                &format!("builtin:{name}"),
+                None,
+                text,
+                model.map(|m| (m, fit)),
+            );
         }
         let path = scene_path(spec)?;
         let text = crate::mesh::read_text(&path)?;
-        Self::from_text_with_model(&path.display().to_string(), path.parent(), &text, model)
+        Self::from_text_with_model(
+            &path.display().to_string(),
+            path.parent(),
+            &text,
+            model.map(|m| (m, fit)),
+        )
     }
 
     /// The own scene of `model`, already `loaded`: an animated glTF model (`render --model
@@ -328,17 +338,50 @@ impl Scene {
         source: &str,
         directory: Option<&Path>,
         text: &str,
-        model: Option<&Path>,
+        model: Option<(&Path, assets::Fit)>,
     ) -> Result<Self> {
         let file = SceneFile::parse(source, text)?;
         let mut loaded = assets::load_model_from(Path::new(&file.model), directory)
             .map_err(|e| Error::field(source, "model", e.to_string()))
             .map_err(|e| file::with_field_line(e, source, text))?;
-        if let Some(replacement) = model {
-            loaded = replace_model(&loaded, replacement)?;
+        if let Some((replacement, fit)) = model {
+            loaded = replace_model(&loaded, replacement, fit)?;
         }
-        Self::from_file(source, directory, file, loaded)
-            .map_err(|e| file::with_field_line(e, source, text))
+        let scene = Self::from_file(source, directory, file, loaded)
+            .map_err(|e| file::with_field_line(e, source, text))?;
+        if let Some((replacement, fit)) = model {
+            scene.warn_outside_box(replacement, fit);
+        }
+        Ok(scene)
+    }
+
+    /// Warns when a `--model` put in this scene's place has vertices outside the scene's
+    /// lattice box (a preset or explicit box keeps its size: a long model laid across it sticks
+    /// out), suggesting `--fit rotate` where it was not used.
+    fn warn_outside_box(&self, model: &Path, fit: assets::Fit) {
+        let outside = self
+            .points
+            .iter()
+            .filter(|&&p| {
+                let uvw = self.lattice.local(p);
+                uvw.cmplt(DVec3::splat(-1e-6)).any() || uvw.cmpgt(DVec3::splat(1.0 + 1e-6)).any()
+            })
+            .count();
+        if outside == 0 {
+            return;
+        }
+        let hint = match fit {
+            assets::Fit::Place => "; --fit rotate turns it to the box's longest axis first",
+            assets::Fit::Rotate => "",
+        };
+        log::warn!(
+            "--model {}: {outside} of its {} vertices ({:.1}%) lie outside {}'s lattice box, \
+             where the lattice's outside rule moves them{hint}",
+            model.display(),
+            self.points.len(),
+            100.0 * outside as f64 / self.points.len().max(1) as f64,
+            self.name
+        );
     }
 
     /// Resolves the parsed scene `file` with its model `loaded`.
@@ -477,9 +520,10 @@ impl Scene {
 fn replace_model(
     original: &crate::mesh::LoadedMesh,
     replacement: &Path,
+    fit: assets::Fit,
 ) -> Result<crate::mesh::LoadedMesh> {
     let mut model = assets::load_model(replacement)?;
-    let placement = assets::fit_into_place(&mut model, &original.lattice_points())?;
+    let placement = assets::fit_into_place(&mut model, &original.lattice_points(), fit)?;
     let o = placement.offset;
     log::info!(
         "model {} fitted into the place of {}: scale {:.6}, then moved by ({:.4}, {:.4}, {:.4})",

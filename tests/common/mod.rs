@@ -276,6 +276,7 @@ pub fn lander_live(size: [u32; 2], paused: bool, record: bool) -> crusher::live:
     crusher::live::LiveOptions {
         scene: "lander".into(),
         model: None,
+        fit: crusher::assets::Fit::Place,
         overrides: crusher::player::PlayerOverrides {
             size: Some(size),
             ..crusher::player::PlayerOverrides::default()
