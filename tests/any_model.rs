@@ -353,7 +353,8 @@ fn model_replaces_the_scene_model_on_the_four_scene_commands() {
     let output = common::crusher_command()
         .args(["render", "--scene", "lander", "--model"])
         .arg(&cow)
-        .args(["--size", "64x48", "--out"])
+        // Turned, the cow fits the lander's preset box (placed, it sticks out: a warning).
+        .args(["--fit", "rotate", "--size", "64x48", "--out"])
         .arg(dir.join("x.png"))
         .output()
         .unwrap();

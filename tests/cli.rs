@@ -146,3 +146,31 @@ fn a_model_sticking_out_of_a_preset_box_warns_and_fit_rotate_turns_it_in() {
     let turned = run(&["--fit", "rotate"]);
     assert!(!turned.contains("warn:"), "{turned}");
 }
+
+#[test]
+fn camera_fit_says_when_it_sees_a_flat_model_edge_on() {
+    if common::gpu().is_none() {
+        return;
+    }
+    let dir = common::temp_dir("cli", "edge-on");
+    // A sheet in the xy plane: the demo's direction (along x) sees it edge-on.
+    let sheet = dir.join("sheet.obj");
+    std::fs::write(
+        &sheet,
+        "v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nf 1 2 3\nf 1 3 4\n",
+    )
+    .unwrap();
+    let run = |camera: &str| {
+        let output = common::crusher_command()
+            .args(["render", "--model"])
+            .arg(&sheet)
+            .args(["--camera", camera, "--size", "64x48", "--out"])
+            .arg(dir.join("x.png"))
+            .output()
+            .unwrap();
+        assert!(output.status.success());
+        String::from_utf8_lossy(&output.stderr).into_owned()
+    };
+    assert!(run("fit").contains("sees it edge-on"));
+    assert!(!run("three-quarter").contains("warn:"));
+}

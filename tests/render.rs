@@ -404,3 +404,66 @@ fn camera_and_style_options_take_effect_on_scenes_and_animated_models() {
     drop(session);
     common::finish_clean(ctx);
 }
+
+/// Pixels inside a flat toon band (every pixel within 2 of it the same colour in the
+/// single-sample image) whose colour differs in `multi`: multisampling must change only edges.
+fn band_interior_differences(single: &image::RgbImage, multi: &image::RgbImage) -> usize {
+    let (w, h) = single.dimensions();
+    let mut differing = 0;
+    for y in 2..h - 2 {
+        for x in 2..w - 2 {
+            let centre = single.get_pixel(x, y);
+            let flat =
+                (y - 2..=y + 2).all(|j| (x - 2..=x + 2).all(|i| single.get_pixel(i, j) == centre));
+            let off = centre
+                .0
+                .iter()
+                .zip(multi.get_pixel(x, y).0)
+                .any(|(a, b)| a.abs_diff(b) > 8);
+            if flat && off {
+                differing += 1;
+            }
+        }
+    }
+    differing
+}
+
+#[test]
+fn four_samples_change_only_band_edges_on_a_smooth_sphere() {
+    let Some(ctx) = common::gpu() else { return };
+    let session = Session::with_context(ctx.clone());
+    let sphere = temp_png("sphere.obj");
+    let argv = [
+        "crusher",
+        "generate",
+        "--vertices",
+        "20000",
+        "--out",
+        sphere.to_str().unwrap(),
+    ];
+    crusher::cli::run_in(&session, Cli::try_parse_from(argv).unwrap().command).unwrap();
+    let render = |samples: &str| {
+        let args = [
+            "--model",
+            sphere.to_str().unwrap(),
+            "--size",
+            "640x480",
+            "--samples",
+            samples,
+        ];
+        render_png(&session, &format!("sphere-{samples}"), &args)
+    };
+    let (single, multi) = (render("1"), render("4"));
+    // An extrapolated shade coordinate below 0 was once taken for the debug views' "unshaded"
+    // mark: light dashes along triangle edges inside the dark bands (about 230 pixels here).
+    let differing = band_interior_differences(&single, &multi);
+    assert!(differing == 0, "{differing} band-interior pixels differ");
+    // And the 4-sample image as it is now, to the pixel: the dashes were 31 pixels of it.
+    common::assert_golden(
+        "sphere-4-samples-640x480",
+        &multi,
+        common::Tolerance::new(8, 0.00002),
+    );
+    drop(session);
+    common::finish_clean(ctx);
+}

@@ -367,7 +367,18 @@ impl CameraArgs {
             Some((eye, target, up, fov)) => Camera::look_at(eye, target, up, fov),
             None => match self.camera.unwrap_or(CameraChoice::Auto) {
                 CameraChoice::Demo => Camera::demo(),
-                CameraChoice::Fit => Camera::fit(bounds, aspect),
+                CameraChoice::Fit => {
+                    let camera = Camera::fit(bounds, aspect);
+                    if let Some(axis) = camera.sees_edge_on(bounds) {
+                        log::warn!(
+                            "--camera fit looks along the model's flat plane (it has no extent \
+                             along {}) and sees it edge-on: nothing to draw; --camera \
+                             three-quarter or auto sees it",
+                            ["x", "y", "z"][axis]
+                        );
+                    }
+                    camera
+                }
                 CameraChoice::ThreeQuarter => Camera::three_quarter(points, aspect),
                 CameraChoice::Auto => {
                     let (camera, is_demo) = Camera::auto(points, aspect);

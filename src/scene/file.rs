@@ -6,6 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::field_lines::{line_at, line_of};
 use crate::ffd::OutsidePolicy;
 use crate::ffd::file::{Alignment, BoxSpec, Preset};
 use crate::sim::{CollisionMode, Friction, Integrator, Plasticity, Topology};
@@ -562,104 +563,6 @@ fn toml_error(source: &str, text: &str, error: &toml::de::Error, path: Option<St
     }
 }
 
-/// The 1-based line of byte `offset` in `text`.
-fn line_at(text: &str, offset: usize) -> usize {
-    text.as_bytes()[..offset.min(text.len())]
-        .iter()
-        .filter(|&&b| b == b'\n')
-        .count()
-        + 1
-}
-
-/// The 1-based line in TOML `text` of what a field `path` (`event[1].mass`, `simulation.ks`,
-/// `skeleton.bone.fore.parent`: the `[[skeleton.bone]]` named `fore`) names: the deepest key,
-/// or `[[table]]` element, of the path that the text has. `None` when the text does not parse or has not even the first key.
-pub(crate) fn line_of(text: &str, path: &str) -> Option<usize> {
-    use toml::de::DeValue;
-    let root = toml::de::DeTable::parse(text).ok()?;
-    let mut current: &DeValue<'_> = &DeValue::Table(root.into_inner());
-    let mut found = None;
-    for segment in path_segments(path) {
-        let next = match (segment, current) {
-            (PathSegment::Key(name), DeValue::Table(table)) => table
-                .iter()
-                .find(|(key, _)| key.get_ref().as_ref() == name)
-                // A key's own line: for `[section]` the header, for `a = [` the line it opens.
-                .map(|(key, value)| (key.span().start, value.get_ref())),
-            (PathSegment::Index(index), DeValue::Array(array)) => array
-                .get(index)
-                .map(|item| (item.span().start, item.get_ref())),
-            // `skeleton.bone.fore`: the `[[skeleton.bone]]` whose `name` is `fore`.
-            (PathSegment::Key(name), DeValue::Array(array)) => array
-                .iter()
-                .find(|item| match item.get_ref() {
-                    DeValue::Table(table) => table.iter().any(|(key, value)| {
-                        key.get_ref().as_ref() == "name"
-                            && matches!(value.get_ref(), DeValue::String(s) if s.as_ref() == name)
-                    }),
-                    _ => false,
-                })
-                .map(|item| (item.span().start, item.get_ref())),
-            _ => None,
-        };
-        let Some((offset, value)) = next else {
-            break;
-        };
-        found = Some(line_at(text, offset));
-        current = value;
-    }
-    found
-}
-
-/// A part of a field path: a key or an array index.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum PathSegment<'a> {
-    Key(&'a str),
-    Index(usize),
-}
-
-/// `event[1].mass` as `event`, `1`, `mass`.
-fn path_segments(path: &str) -> Vec<PathSegment<'_>> {
-    let mut segments = Vec::new();
-    for part in path.split('.') {
-        let (name, mut rest) = part.split_once('[').map_or((part, ""), |(n, r)| (n, r));
-        if !name.is_empty() {
-            segments.push(PathSegment::Key(name));
-        }
-        while let Some((index, after)) = rest.split_once(']') {
-            match index.parse() {
-                Ok(index) => segments.push(PathSegment::Index(index)),
-                Err(_) => return segments,
-            }
-            rest = after.strip_prefix('[').unwrap_or(after);
-        }
-    }
-    segments
-}
-
-/// `error` with the line of its field added where it is a field error about `source`, whose
-/// TOML is `text` (the scene's checks run after parsing and know the field, not the line).
-pub(crate) fn with_field_line(error: Error, source: &str, text: &str) -> Error {
-    match error {
-        Error::Field {
-            source_name,
-            field,
-            reason,
-        } if source_name == source => {
-            let source_name = match line_of(text, &field) {
-                Some(line) => format!("{source}:{line}"),
-                None => source_name,
-            };
-            Error::Field {
-                source_name,
-                field,
-                reason,
-            }
-        }
-        other => other,
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -705,27 +608,6 @@ mod tests {
     }
 
     #[test]
-    fn field_paths_find_the_line_of_their_key_or_table() {
-        let text = "model = \"x\"\n[simulation]\nks = 1.0\ngravity = [\n  0.0,\n  1.0,\n]\n\n\
-                    [[event]]\nkind = \"meteor\"\n\n[[event]]\nkind = \"pin\"\nmass = -1\n";
-        assert_eq!(line_of(text, "model"), Some(1));
-        assert_eq!(line_of(text, "simulation"), Some(2));
-        assert_eq!(line_of(text, "simulation.ks"), Some(3));
-        assert_eq!(line_of(text, "simulation.gravity"), Some(4));
-        assert_eq!(line_of(text, "simulation.gravity[1]"), Some(6));
-        assert_eq!(line_of(text, "event[0]"), Some(9));
-        assert_eq!(line_of(text, "event[1]"), Some(12));
-        assert_eq!(line_of(text, "event[1].mass"), Some(14));
-        // The deepest part found: the second event has no `radius`.
-        assert_eq!(line_of(text, "event[1].radius"), Some(12));
-        assert_eq!(line_of(text, "camera.eye"), None);
-        let bones = "[[bone]]\nname = \"upper\"\n[[bone]]\nname = \"fore\"\nparent = \"uper\"\n";
-        assert_eq!(line_of(bones, "bone.fore.parent"), Some(5));
-        assert_eq!(line_of(bones, "bone[1].parent"), Some(5));
-        assert_eq!(line_of("model = [", "model"), None);
-    }
-
-    #[test]
     fn a_field_missing_from_a_later_table_is_reported_at_that_table() {
         let event =
             "[[event]]\nkind = \"meteor\"\ntime = 1.0\nvelocity = [0.0, 0.0, 0.0]\nradius = 1.0\n";
@@ -735,86 +617,6 @@ mod tests {
             error.starts_with("s.toml:10: `event[1]`: missing field `position`"),
             "{error}"
         );
-    }
-
-    /// `assets/scenes/example.toml` says it shows defaults where they exist: every value in it
-    /// outside `[[...]]` examples is the default, or its comment says `default: X` (X, where it
-    /// is a TOML value, is the default).
-    #[test]
-    fn every_value_example_toml_shows_is_the_default_or_says_which_is() {
-        let text = include_str!("../../assets/scenes/example.toml");
-        let example: toml::Table = toml::from_str(text).unwrap();
-        let defaults =
-            toml::Table::try_from(SceneFile::parse("d", "model = \"builtin:taxi\"\n").unwrap())
-                .unwrap();
-        let lines: Vec<&str> = text.lines().collect();
-        let mut problems = Vec::new();
-        check_defaults(&example, Some(&defaults), "", text, &lines, &mut problems);
-        assert!(problems.is_empty(), "{}", problems.join("\n"));
-    }
-
-    fn check_defaults(
-        example: &toml::Table,
-        defaults: Option<&toml::Table>,
-        prefix: &str,
-        text: &str,
-        lines: &[&str],
-        problems: &mut Vec<String>,
-    ) {
-        for (key, value) in example {
-            let path = if prefix.is_empty() {
-                key.clone()
-            } else {
-                format!("{prefix}.{key}")
-            };
-            let default = defaults.and_then(|d| d.get(key));
-            if let toml::Value::Table(table) = value {
-                let inner = default.and_then(toml::Value::as_table);
-                check_defaults(table, inner, &path, text, lines, problems);
-                continue;
-            }
-            let is_examples = matches!(value, toml::Value::Array(items)
-                if items.first().is_some_and(toml::Value::is_table));
-            if is_examples || key == "model" {
-                continue;
-            }
-            // A field without a default in the file (an optional one, resolved later: the
-            // lattice's dims, the camera) has its default in its comment's words.
-            let Some(default) = default else {
-                continue;
-            };
-            let line = line_of(text, &path).unwrap();
-            let comment = lines[line - 1].split_once(" #").map_or("", |(_, c)| c);
-            match comment.split_once("default:") {
-                Some((_, said)) => {
-                    let said = said.trim().trim_end_matches(')').trim();
-                    if let Ok(parsed) = toml::from_str::<toml::Table>(&format!("v = {said}"))
-                        && !parsed.get("v").is_some_and(|v| same_value(v, default))
-                    {
-                        problems.push(format!(
-                            "example.toml:{line}: `{path}` says default {said}, but it is {default:?}"
-                        ));
-                    }
-                }
-                None if !same_value(value, default) => problems.push(format!(
-                    "example.toml:{line}: `{path}` = {value:?} is not the default ({default:?}) and does not say so"
-                )),
-                None => {}
-            }
-        }
-    }
-
-    /// Equal, numbers to f32's precision (some fields are f32: 0.62 comes back 0.6200000047...).
-    fn same_value(a: &toml::Value, b: &toml::Value) -> bool {
-        use toml::Value::{Array, Float, Integer};
-        match (a, b) {
-            (Float(x), Float(y)) => (x - y).abs() <= 1e-6 * x.abs().max(y.abs()).max(1.0),
-            (Integer(x), Float(y)) | (Float(y), Integer(x)) => *x as f64 == *y,
-            (Array(x), Array(y)) => {
-                x.len() == y.len() && x.iter().zip(y).all(|(a, b)| same_value(a, b))
-            }
-            _ => a == b,
-        }
     }
 
     #[test]

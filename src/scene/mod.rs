@@ -4,6 +4,9 @@
 //! [`Scene::load`] resolves it into the domain objects the player runs. The built-in scenes are
 //! files in `assets/scenes/`, embedded in the binary.
 
+#[cfg(test)]
+mod example_file;
+mod field_lines;
 pub(crate) mod file;
 pub mod sections;
 pub mod world;
@@ -343,12 +346,12 @@ impl Scene {
         let file = SceneFile::parse(source, text)?;
         let mut loaded = assets::load_model_from(Path::new(&file.model), directory)
             .map_err(|e| Error::field(source, "model", e.to_string()))
-            .map_err(|e| file::with_field_line(e, source, text))?;
+            .map_err(|e| field_lines::with_field_line(e, source, text))?;
         if let Some((replacement, fit)) = model {
             loaded = replace_model(&loaded, replacement, fit)?;
         }
         let scene = Self::from_file(source, directory, file, loaded)
-            .map_err(|e| file::with_field_line(e, source, text))?;
+            .map_err(|e| field_lines::with_field_line(e, source, text))?;
         if let Some((replacement, fit)) = model {
             scene.warn_outside_box(replacement, fit);
         }

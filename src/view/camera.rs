@@ -92,6 +92,20 @@ impl Camera {
         }
     }
 
+    /// The axis along which `bounds` are flat (thinner than 1/1000 of their diagonal), if this
+    /// camera sees them edge-on from there (its view direction within 3 degrees of the flat
+    /// plane): a sheet that draws as nothing.
+    #[must_use]
+    pub fn sees_edge_on(&self, bounds: &Bounds) -> Option<usize> {
+        let extent = bounds.max - bounds.min;
+        let diagonal = extent.length();
+        // The view direction in world space: the view matrix's third row, negated.
+        let forward = -Vec3::new(self.view.x_axis.z, self.view.y_axis.z, self.view.z_axis.z);
+        (0..3).find(|&axis| {
+            extent[axis] < 1e-3 * diagonal && forward.normalize_or_zero()[axis].abs() < 0.05
+        })
+    }
+
     /// This camera turned nowhere, moved along its view axis and across it so that `bounds`
     /// fill the frame at `aspect` as [`Camera::fit`] fills it (the bounding sphere touches the
     /// narrower side with a 10% margin), centred. What the window's `Home` does.
@@ -284,6 +298,33 @@ mod tests {
         assert!(ndc.x.abs() < 1e-4, "{ndc}");
         assert!(ndc.y < -0.5 && ndc.y > -0.9, "{ndc}");
         assert!(ndc.z > 0.0 && ndc.z < 1.0);
+    }
+
+    #[test]
+    fn a_flat_model_is_seen_edge_on_only_from_within_its_plane() {
+        let sheet = |axis: usize| {
+            let mut max = Vec3::ONE;
+            max[axis] = 0.0;
+            Bounds {
+                min: -Vec3::ONE.with_y(if axis == 1 { 0.0 } else { -1.0 }),
+                max,
+            }
+        };
+        let xy = Bounds {
+            min: Vec3::new(-1.0, -1.0, 0.0),
+            max: Vec3::new(1.0, 1.0, 0.0),
+        };
+        // The demo's direction looks along x: a sheet in the xy plane is edge-on, in yz not.
+        let fit = Camera::fit(&xy, 4.0 / 3.0);
+        assert_eq!(fit.sees_edge_on(&xy), Some(2));
+        let yz = sheet(0);
+        assert_eq!(Camera::fit(&yz, 4.0 / 3.0).sees_edge_on(&yz), None);
+        // The three-quarter view sees every sheet.
+        for axis in 0..3 {
+            let b = sheet(axis);
+            let camera = Camera::three_quarter(&b.corners(), 4.0 / 3.0);
+            assert_eq!(camera.sees_edge_on(&b), None, "axis {axis}");
+        }
     }
 
     #[test]
