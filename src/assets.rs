@@ -138,6 +138,15 @@ fn check_obj_extension(path: &Path) -> Result<()> {
         || gltf_io::is_gltf_path(path)
     {
         Ok(())
+    } else if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("toml"))
+    {
+        Err(Error::Invalid(format!(
+            "`{}` is a scene, not a model: use --scene {}",
+            path.display(),
+            path.display()
+        )))
     } else {
         Err(Error::Invalid(format!(
             "model `{}` is neither Wavefront OBJ nor glTF: crusher reads .obj (with their .mtl), .gltf and .glb models",

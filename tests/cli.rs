@@ -174,3 +174,26 @@ fn camera_fit_says_when_it_sees_a_flat_model_edge_on() {
     assert!(run("fit").contains("sees it edge-on"));
     assert!(!run("three-quarter").contains("warn:"));
 }
+
+#[test]
+fn built_in_models_and_scenes_warn_about_nothing_their_user_cannot_fix() {
+    if common::gpu().is_none() {
+        return;
+    }
+    let dir = common::temp_dir("cli", "builtins");
+    let out = dir.join("x.png");
+    let mut runs: Vec<Vec<&str>> = crusher::assets::BUILTIN_MODELS
+        .iter()
+        .map(|m| vec!["render", "--model", m])
+        .collect();
+    runs.extend(
+        crusher::scene::BUILTIN
+            .iter()
+            .map(|(name, _, _)| vec!["render", "--scene", name]),
+    );
+    for mut args in runs {
+        args.extend(["--size", "64x48", "--out", out.to_str().unwrap()]);
+        let stderr = String::from_utf8(crusher(&args).stderr).unwrap();
+        assert!(!stderr.contains("warn:"), "crusher {args:?}: {stderr}");
+    }
+}
