@@ -1,4 +1,5 @@
-//! The `crusher view` window (feature `view`): a winit event loop around a [`LiveSession`].
+//! The `crusher view` window (feature `view`): a winit event loop around a [`LiveSession`],
+//! on X11 or Wayland as winit picks (Wayland where `WAYLAND_DISPLAY` is set).
 //! Window events become the viewer's [`Input`]s, each frame is drawn offscreen by the same
 //! renderer as every headless command and presented through the GPU layer's swapchain, with the HUD
 //! copied over its corner.
@@ -78,9 +79,10 @@ pub struct WindowSummary {
 /// The instance extensions a window on this display needs, and the event loop. Fails with
 /// [`Error::NoDisplay`] where there is no display.
 pub fn open_display() -> Result<(EventLoop<()>, Vec<&'static std::ffi::CStr>)> {
-    if std::env::var_os("DISPLAY").is_none_or(|d| d.is_empty()) {
+    let unset = |name: &str| std::env::var_os(name).is_none_or(|d| d.is_empty());
+    if unset("DISPLAY") && unset("WAYLAND_DISPLAY") {
         return Err(Error::NoDisplay(
-            "DISPLAY is not set: run under X (for example `xvfb-run -a -s '-screen 0 1024x768x24' crusher view ...`), or replay with --headless".into(),
+            "DISPLAY is not set (nor WAYLAND_DISPLAY): run under X or Wayland (for example `xvfb-run -a -s '-screen 0 1024x768x24' crusher view ...`), or replay with --headless".into(),
         ));
     }
     let event_loop = EventLoop::new().map_err(|e| Error::NoDisplay(e.to_string()))?;
