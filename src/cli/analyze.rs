@@ -25,14 +25,16 @@ pub struct AnalyzeArgs {
 }
 
 /// Runs `crusher analyze`.
-pub fn run(args: &AnalyzeArgs) -> Result<()> {
+pub fn run(args: &AnalyzeArgs, quiet: bool) -> Result<()> {
     output::create_dir(&args.out)?;
     let loaded = assets::load_model(&args.model)?;
     let points = loaded.lattice_points();
     let (lattice, palette) = LatticeFile::load_or_fitted(args.lattice.as_deref(), &points)?;
     let extra = (palette != Palette::identity(&lattice)).then_some(("lattice-file", &palette));
     let model = args.model.display().to_string();
+    let progress = super::spinner(quiet, format!("analysing {} positions", points.len()));
     let report = pruning::analyze(&model, &lattice, &points, extra)?;
+    progress.finish_and_clear();
     print!("{}", report.table());
     let json_path = args.out.join("analysis.json");
     output::write_bytes(&json_path, report.to_json().as_bytes())?;

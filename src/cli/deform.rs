@@ -86,7 +86,7 @@ fn parse_normals(name: &str) -> std::result::Result<NormalMode, String> {
 }
 
 /// Runs `crusher deform`.
-pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
+pub fn run(session: &Session, args: &DeformArgs, quiet: bool) -> Result<()> {
     let started = Instant::now();
     // Start rayon's workers now, while the file is read, not inside the timed deformation.
     rayon::spawn(|| {});
@@ -94,7 +94,7 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
         return Err(Error::Invalid("--repeat 0: deform at least once".into()));
     }
     if let Some((file, loaded)) = crate::assets::load_gltf_model(&args.model)? {
-        return super::deform_gltf::run(session, args, &file, &loaded, started);
+        return super::deform_gltf::run(session, args, &file, &loaded, started, quiet);
     }
     let (text, loaded) = crate::assets::load_model_text(&args.model, None)?;
     if args.time.is_some() {
@@ -137,7 +137,9 @@ pub fn run(session: &Session, args: &DeformArgs) -> Result<()> {
             }
         }
     }
+    let progress = super::spinner(quiet, deforming_message(args, points.len()));
     let deformed = deform_points(session, args, &lattice, &palette, &points, &rest_normals)?;
+    progress.finish_and_clear();
     let (positions, normals) = (deformed.positions.as_slice(), deformed.normals.as_slice());
 
     // The inputs are bounded so this cannot happen; if it ever does, say so rather than write
@@ -242,6 +244,16 @@ fn write_companions(companions: &[crate::assets::Companion], out: &Path) -> Resu
         log::info!("wrote {} (the model refers to it)", destination.display());
     }
     Ok(())
+}
+
+/// What the spinner says while `points` deform (`--repeat` times).
+pub(super) fn deforming_message(args: &DeformArgs, points: usize) -> String {
+    let times = if args.repeat > 1 {
+        format!(" {} times", args.repeat)
+    } else {
+        String::new()
+    };
+    format!("deforming {points} points{times}")
 }
 
 /// Refuses, for a run without `--lattice` (a glTF model posed at `--time` and written as it

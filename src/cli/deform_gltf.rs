@@ -90,6 +90,7 @@ pub(super) fn run(
     file: &GltfFile,
     loaded: &LoadedMesh,
     started: Instant,
+    quiet: bool,
 ) -> Result<()> {
     let model = loaded
         .gltf
@@ -144,9 +145,11 @@ pub(super) fn run(
         Some(path) => {
             let source = path.display().to_string();
             let (lattice, palette) = LatticeFile::load(path)?.resolve(&source, &points)?;
-            Some(deform_points(
-                session, args, &lattice, &palette, &points, &normals,
-            )?)
+            let progress =
+                super::spinner(quiet, super::deform::deforming_message(args, points.len()));
+            let deformed = deform_points(session, args, &lattice, &palette, &points, &normals)?;
+            progress.finish_and_clear();
+            Some(deformed)
         }
         None => None,
     };

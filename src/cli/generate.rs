@@ -35,7 +35,7 @@ pub struct GenerateArgs {
 }
 
 /// Runs `crusher generate`.
-pub fn run(args: &GenerateArgs) -> Result<()> {
+pub fn run(args: &GenerateArgs, quiet: bool) -> Result<()> {
     if !args
         .out
         .extension()
@@ -53,6 +53,14 @@ pub fn run(args: &GenerateArgs) -> Result<()> {
         )));
     }
     output::ensure_parent(&args.out)?;
+    let progress = super::spinner(
+        quiet,
+        format!(
+            "making {} vertices -> {}",
+            args.vertices,
+            args.out.display()
+        ),
+    );
     let model = assets::load_model(&args.like)?.mesh;
     let mesh = match args.shape {
         Shape::Ellipsoid => generate::ellipsoid(&model.bounds(), args.vertices, [1.0, 0.8, 0.0]),
@@ -66,6 +74,7 @@ pub fn run(args: &GenerateArgs) -> Result<()> {
     let (obj, mtl) = obj_text::write_obj(&mesh, &mtl_name);
     output::write_bytes(&mtl_path, mtl.as_bytes())?;
     output::write_bytes(&args.out, obj.as_bytes())?;
+    progress.finish_and_clear();
     log::info!(
         "wrote {} ({} vertices, {} triangles)",
         args.out.display(),

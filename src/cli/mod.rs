@@ -515,13 +515,13 @@ pub fn run_in(session: &Session, command: Command) -> Result<()> {
 fn run_command(session: &Session, command: Command, quiet: bool) -> Result<()> {
     match command {
         Command::Render(args) => render::run(session, &args, quiet),
-        Command::Deform(args) => deform::run(session, &args),
-        Command::Analyze(args) => analyze::run(&args),
+        Command::Deform(args) => deform::run(session, &args, quiet),
+        Command::Analyze(args) => analyze::run(&args, quiet),
         Command::Animate(args) => animate::run(session, &args, quiet),
         Command::Compare(args) => compare::run(session, &args, quiet),
         Command::Profile(args) => profile::run(session, &args, quiet),
-        Command::Generate(args) => generate::run(&args),
-        Command::View(args) => view::run(session, &args),
+        Command::Generate(args) => generate::run(&args, quiet),
+        Command::View(args) => view::run(session, &args, quiet),
         Command::Scenes(args) => animate::list_scenes(args.show.as_deref()),
         Command::Completions(args) => {
             let mut command = <Cli as clap::CommandFactory>::command();
@@ -534,10 +534,11 @@ fn run_command(session: &Session, command: Command, quiet: bool) -> Result<()> {
 }
 
 /// A spinner on stderr saying `message` while a long step runs (clear it before printing to
-/// stdout). Hidden with `-q`, and by indicatif wherever stderr is not a terminal, so pipes and
-/// logs stay clean.
+/// stdout). Hidden with `-q` and wherever stderr is not a terminal, so pipes and logs stay
+/// clean.
 pub(crate) fn spinner(quiet: bool, message: String) -> indicatif::ProgressBar {
-    if quiet {
+    // Off a terminal no ticker thread either: it would wake through timed runs for nothing.
+    if quiet || !std::io::IsTerminal::is_terminal(&std::io::stderr()) {
         return indicatif::ProgressBar::hidden();
     }
     let spinner = indicatif::ProgressBar::new_spinner().with_message(message);

@@ -65,7 +65,7 @@ pub struct ViewArgs {
 }
 
 /// Runs `crusher view`.
-pub fn run(session: &Session, args: &ViewArgs) -> Result<()> {
+pub fn run(session: &Session, args: &ViewArgs, quiet: bool) -> Result<()> {
     // Everything the command line says is checked before a device or window opens.
     let script = args.script.as_deref().map(Script::load).transpose()?;
     let merged;
@@ -114,7 +114,9 @@ pub fn run(session: &Session, args: &ViewArgs) -> Result<()> {
             ));
         };
         let ctx = session.context()?;
+        let progress = super::spinner(quiet, "replaying headless".to_string());
         let (session, image) = crate::live::replay(ctx, live, script, args.exit_after)?;
+        progress.finish_and_clear();
         finish(args, Some(&image), session.recording())?;
         log::info!(
             "replayed {} frames of {} headless (simulated {:.3} s)",
