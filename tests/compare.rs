@@ -95,6 +95,45 @@ fn scene_compare_writes_every_output() {
                 .len(),
             4
         );
+        // A second comparison into the first's folder leaves none of the first's modes: the
+        // folder is this run's (a file of another name stays).
+        std::fs::write(dir.join("notes.txt"), "mine").unwrap();
+        run(
+            &session,
+            &[
+                "compare",
+                "--scene",
+                "taxi-anvil",
+                "--frame",
+                "70",
+                "--modes",
+                "top8,exact",
+                "--size",
+                "120x90",
+                "--out",
+                dir.to_str().unwrap(),
+            ],
+        )
+        .unwrap();
+        let mut left: Vec<String> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        left.sort();
+        assert_eq!(
+            left,
+            [
+                "exact-absdiff.png",
+                "exact-signed.png",
+                "exact-vertex-error.png",
+                "exact.png",
+                "metrics.json",
+                "montage.png",
+                "notes.txt",
+                "top8-vertex-error.png",
+                "top8.png"
+            ]
+        );
     }
     common::finish_clean(ctx);
 }

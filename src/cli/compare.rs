@@ -158,6 +158,7 @@ pub fn run(session: &Session, args: &CompareArgs, quiet: bool) -> Result<()> {
                 ),
             );
             let measured = measure(&mut player, &context, args.frame, &settings_of)?;
+            remove_earlier_run(&args.out)?;
             write_frame_outputs(&mut player, &context, &measured, &args.out, &settings_of)?;
             progress.finish_and_clear();
             print!("{}", measured.report.table());
@@ -181,6 +182,7 @@ pub fn run(session: &Session, args: &CompareArgs, quiet: bool) -> Result<()> {
                 reports.push(measure(&mut player, &context, frame, &settings_of)?.report);
             }
             progress.finish_and_clear();
+            remove_earlier_run(&args.out)?;
             output::write_bytes(
                 &args.out.join("metrics.csv"),
                 compare::csv(&reports).as_bytes(),
@@ -196,6 +198,47 @@ pub fn run(session: &Session, args: &CompareArgs, quiet: bool) -> Result<()> {
                 args.out.display()
             );
         }
+    }
+    Ok(())
+}
+
+/// Whether `name` is one of the files a scene comparison writes: `MODE.png`,
+/// `MODE-absdiff.png`, `MODE-signed.png`, `MODE-vertex-error.png` (MODE a blend mode's name),
+/// `montage.png`, `metrics.json`, `metrics.csv`, `error-over-time.png`.
+fn is_compare_output(name: &str) -> bool {
+    if matches!(
+        name,
+        "montage.png" | "metrics.json" | "metrics.csv" | "error-over-time.png"
+    ) {
+        return true;
+    }
+    let Some(stem) = name.strip_suffix(".png") else {
+        return false;
+    };
+    let mode = ["-absdiff", "-signed", "-vertex-error"]
+        .iter()
+        .find_map(|suffix| stem.strip_suffix(suffix))
+        .unwrap_or(stem);
+    BlendMode::parse(mode).is_ok_and(|parsed| parsed.to_string() == mode)
+}
+
+/// Removes an earlier comparison's files from `out` (other files stay), so the folder holds
+/// this run's modes only, once this run has measured what it will write.
+fn remove_earlier_run(out: &std::path::Path) -> Result<()> {
+    let mut removed = 0;
+    for entry in std::fs::read_dir(out).map_err(|e| crate::Error::io(out, e))? {
+        let entry = entry.map_err(|e| crate::Error::io(out, e))?;
+        let is_file = entry.file_type().is_ok_and(|t| t.is_file());
+        if is_file && entry.file_name().to_str().is_some_and(is_compare_output) {
+            std::fs::remove_file(entry.path()).map_err(|e| crate::Error::io(entry.path(), e))?;
+            removed += 1;
+        }
+    }
+    if removed > 0 {
+        log::info!(
+            "removed {removed} file(s) of an earlier comparison from {}",
+            out.display()
+        );
     }
     Ok(())
 }
