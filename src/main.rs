@@ -27,7 +27,9 @@ fn main() -> ExitCode {
             use clap::error::ErrorKind;
             match e.kind() {
                 ErrorKind::DisplayVersion => {
-                    print!("{}", crusher::cli::version_text());
+                    // A closed pipe (`crusher --version | head -0`) is no reason to panic.
+                    let text = crusher::cli::version_text();
+                    let _ = std::io::stdout().write_all(text.as_bytes());
                     return ExitCode::SUCCESS;
                 }
                 ErrorKind::DisplayHelp | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
