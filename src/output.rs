@@ -127,6 +127,22 @@ pub fn create_dir(dir: &Path) -> Result<()> {
     })
 }
 
+/// Removes the plain files directly in `dir` whose names a command owns (`is_own`), and
+/// returns how many: an earlier run's outputs, so that a folder never mixes two runs. Other
+/// files, and folders, stay.
+pub fn remove_earlier_outputs(dir: &Path, is_own: impl Fn(&str) -> bool) -> Result<usize> {
+    let mut removed = 0;
+    for entry in fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+        let entry = entry.map_err(|e| Error::io(dir, e))?;
+        let is_file = entry.file_type().is_ok_and(|t| t.is_file());
+        if is_file && entry.file_name().to_str().is_some_and(&is_own) {
+            fs::remove_file(entry.path()).map_err(|e| Error::io(entry.path(), e))?;
+            removed += 1;
+        }
+    }
+    Ok(removed)
+}
+
 /// Checks that the directory that will hold `path` exists, creating it if needed.
 pub fn ensure_parent(path: &Path) -> Result<()> {
     match path.parent() {

@@ -420,9 +420,13 @@ impl Player {
     /// (or its grid edges without a simulation) and CVs.
     fn frame_overlay(&self) -> Overlay {
         let mut overlay = self.furniture.clone();
+        // A lattice on a bone is drawn where the bone carries it.
+        let positions = if self.scene.draw_lattice || !self.highlights.is_empty() {
+            self.cv_world_positions()
+        } else {
+            Vec::new()
+        };
         if self.scene.draw_lattice {
-            // A lattice on a bone is drawn where the bone carries it.
-            let positions = self.cv_world_positions();
             let edges: Vec<(usize, usize)> = match &self.simulation {
                 // Doubled springs (the demo's 36) are drawn once.
                 Some(sim) => {
@@ -447,7 +451,6 @@ impl Player {
         }
         // The pull's line is drawn with or without the lattice: it is what the user is doing.
         if !self.highlights.is_empty() {
-            let positions = self.cv_world_positions();
             let carrier = self.lattice_carrier();
             for &(cv, color, target) in &self.highlights {
                 if let Some(&at) = positions.get(cv) {

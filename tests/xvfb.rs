@@ -33,6 +33,20 @@ fn on_path(tool: &str) -> bool {
         .is_some_and(|paths| std::env::split_paths(&paths).any(|dir| dir.join(tool).is_file()))
 }
 
+/// Whether Xvfb, xdotool and xwd are here; without them a test skips, except in CI, where it
+/// fails.
+fn window_tools() -> bool {
+    let Some(missing) = ["Xvfb", "xdotool", "xwd"].into_iter().find(|t| !on_path(t)) else {
+        return true;
+    };
+    assert!(
+        !common::in_ci(),
+        "{missing} is missing; .ci/run installs xvfb xdotool x11-apps"
+    );
+    eprintln!("skipping the window test: {missing} is not installed");
+    false
+}
+
 /// An Xvfb on a free display, stopped by PID (SIGTERM, so it removes its socket).
 struct Xvfb {
     child: Child,
@@ -155,13 +169,7 @@ fn wait_for(what: &str, mut done: impl FnMut() -> bool) {
 
 #[test]
 fn the_window_pulls_a_cv_changes_mode_and_replays_exactly() {
-    let tools = ["Xvfb", "xdotool", "xwd"];
-    if let Some(missing) = tools.iter().find(|t| !on_path(t)) {
-        assert!(
-            !common::in_ci(),
-            "{missing} is missing; .ci/run installs xvfb xdotool x11-apps"
-        );
-        eprintln!("skipping the window test: {missing} is not installed");
+    if !window_tools() {
         return;
     }
     let _serial = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
@@ -331,8 +339,7 @@ fn the_window_pulls_a_cv_changes_mode_and_replays_exactly() {
 
 #[test]
 fn a_storm_of_resizes_hiding_and_destroying_the_window_end_cleanly() {
-    if ["Xvfb", "xdotool", "xwd"].iter().any(|t| !on_path(t)) {
-        assert!(!common::in_ci(), "the window tools are missing");
+    if !window_tools() {
         return;
     }
     let _serial = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
@@ -411,8 +418,7 @@ fn resident_kib(pid: u32) -> Option<u64> {
 
 #[test]
 fn the_window_keeps_its_memory_flat_over_thousands_of_frames() {
-    if ["Xvfb", "xdotool", "xwd"].iter().any(|t| !on_path(t)) {
-        assert!(!common::in_ci(), "the window tools are missing");
+    if !window_tools() {
         return;
     }
     let _serial = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
@@ -474,8 +480,7 @@ fn the_window_keeps_its_memory_flat_over_thousands_of_frames() {
 
 #[test]
 fn on_a_bare_x_server_the_window_takes_the_keyboard_focus_itself() {
-    if ["Xvfb", "xdotool", "xwd"].iter().any(|t| !on_path(t)) {
-        assert!(!common::in_ci(), "the window tools are missing");
+    if !window_tools() {
         return;
     }
     let _serial = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());

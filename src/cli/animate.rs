@@ -111,7 +111,7 @@ pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
     // The scene and device are good: an earlier run's frames go now, so the folder never holds
     // a sequence mixed from two runs (nor one that stops at this run's failure and goes on
     // with older frames).
-    let removed = remove_earlier_run(&args.out)?;
+    let removed = output::remove_earlier_outputs(&args.out, is_animate_output)?;
     if removed > 0 {
         log::info!(
             "removed {removed} file(s) of an earlier run from {}",
@@ -215,21 +215,6 @@ fn is_animate_output(name: &str) -> bool {
             .is_some_and(|digits| digits.len() >= 4 && digits.bytes().all(|b| b.is_ascii_digit()))
     };
     name == "animation.gif" || numbered("frame_", ".png") || numbered("lattice_", ".json")
-}
-
-/// Removes every file of `animate`'s naming from `out` (other files stay); returns how many.
-fn remove_earlier_run(out: &std::path::Path) -> Result<usize> {
-    let entries = std::fs::read_dir(out).map_err(|e| Error::io(out, e))?;
-    let mut removed = 0;
-    for entry in entries {
-        let entry = entry.map_err(|e| Error::io(out, e))?;
-        let is_file = entry.file_type().is_ok_and(|t| t.is_file());
-        if is_file && entry.file_name().to_str().is_some_and(is_animate_output) {
-            std::fs::remove_file(entry.path()).map_err(|e| Error::io(entry.path(), e))?;
-            removed += 1;
-        }
-    }
-    Ok(removed)
 }
 
 /// Frames rendered but not yet written, at most: enough to overlap encoding with rendering.

@@ -222,18 +222,10 @@ fn is_compare_output(name: &str) -> bool {
     BlendMode::parse(mode).is_ok_and(|parsed| parsed.to_string() == mode)
 }
 
-/// Removes an earlier comparison's files from `out` (other files stay), so the folder holds
-/// this run's modes only, once this run has measured what it will write.
+/// Removes an earlier comparison's files from `out` (see [`output::remove_earlier_outputs`]),
+/// once this run has measured what it will write.
 fn remove_earlier_run(out: &std::path::Path) -> Result<()> {
-    let mut removed = 0;
-    for entry in std::fs::read_dir(out).map_err(|e| crate::Error::io(out, e))? {
-        let entry = entry.map_err(|e| crate::Error::io(out, e))?;
-        let is_file = entry.file_type().is_ok_and(|t| t.is_file());
-        if is_file && entry.file_name().to_str().is_some_and(is_compare_output) {
-            std::fs::remove_file(entry.path()).map_err(|e| crate::Error::io(entry.path(), e))?;
-            removed += 1;
-        }
-    }
+    let removed = output::remove_earlier_outputs(out, is_compare_output)?;
     if removed > 0 {
         log::info!(
             "removed {removed} file(s) of an earlier comparison from {}",
