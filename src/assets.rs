@@ -553,6 +553,15 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_builtin_models_are_closed_surfaces() {
+        // The article's car is closed although five of its edges are shared by three triangles.
+        for name in [TAXI_NAME, ARM_NAME, LANDER_CAR_NAME] {
+            let mesh = load_model(Path::new(name)).unwrap().mesh;
+            assert!(mesh.is_closed(), "{name}");
+        }
+    }
+
+    #[test]
     fn axis_rotation_lays_the_longest_extent_along_the_longest_and_is_proper() {
         let cases = [
             (DVec3::new(1.0, 2.0, 3.0), DVec3::new(5.0, 4.0, 10.0)),

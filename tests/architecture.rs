@@ -112,3 +112,113 @@ fn no_source_file_is_over_700_lines() {
         .collect();
     assert!(long.is_empty(), "split by idea: {}", long.join(", "));
 }
+
+#[path = "architecture/import_graph.rs"]
+mod import_graph;
+
+#[test]
+fn no_source_files_import_each_other_round_a_circle() {
+    let graph = import_graph::Graph::read(&src(), sources(&src()));
+    let circles = graph.circles();
+    let text: Vec<String> = circles
+        .iter()
+        .map(|circle| graph.describe(circle, &src()))
+        .collect();
+    assert!(
+        circles.is_empty(),
+        "source files that need each other (move each thing to the file that owns it):\n{}",
+        text.join("\n\n")
+    );
+}
+
+/// A little crate in a temporary folder: `(path under src, text)`.
+fn toy_crate(name: &str, files: &[(&str, &str)]) -> (PathBuf, import_graph::Graph) {
+    let root = std::env::temp_dir().join(format!(
+        "crusher-import-graph-{name}-{}",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&root);
+    for (path, text) in files {
+        let path = root.join(path);
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(path, text).unwrap();
+    }
+    let graph = import_graph::Graph::read(&root, sources(&root));
+    (root, graph)
+}
+
+#[test]
+fn the_circle_checker_catches_a_circle_and_follows_re_exports() {
+    // b names a's type by a `use`, a calls b's function by a path: a circle.
+    let (root, graph) = toy_crate(
+        "circle",
+        &[
+            ("lib.rs", "mod a;\nmod b;\n"),
+            (
+                "a.rs",
+                "pub struct Apple;\npub fn make() { crate::b::bake(); }\n",
+            ),
+            (
+                "b.rs",
+                "use crate::a::Apple;\n// crate::a::make() in a comment is no need\npub fn bake() -> Option<Apple> { None }\n",
+            ),
+        ],
+    );
+    let circles = graph.circles();
+    assert_eq!(circles.len(), 1, "{circles:?}");
+    let text = graph.describe(&circles[0], &root);
+    assert!(text.contains("a.rs:2 needs b.rs"), "{text}");
+    assert!(text.contains("b.rs:1 needs a.rs"), "{text}");
+
+    // A facade mod.rs re-exporting its children needs none of them; a child naming
+    // `super::Pear` needs the sibling that defines it, and that sibling needs nothing back.
+    let (_, graph) = toy_crate(
+        "facade",
+        &[
+            ("lib.rs", "mod fruit;\n"),
+            (
+                "fruit/mod.rs",
+                "mod pear;\nmod tart;\npub use pear::Pear;\npub use tart::Tart;\n",
+            ),
+            ("fruit/pear.rs", "pub struct Pear;\n"),
+            (
+                "fruit/tart.rs",
+                "use super::Pear;\npub struct Tart(Pear);\nconst S: &str = \"use super::tart;\";\n",
+            ),
+        ],
+    );
+    assert!(graph.circles().is_empty());
+    let names: Vec<(String, String)> = graph
+        .edges
+        .keys()
+        .map(|&(from, to)| {
+            let name = |f: usize| {
+                graph.files[f]
+                    .file_name()
+                    .unwrap()
+                    .to_string_lossy()
+                    .into_owned()
+            };
+            (name(from), name(to))
+        })
+        .collect();
+    assert_eq!(names, [("tart.rs".to_string(), "pear.rs".to_string())]);
+
+    // The same facade with the parent using its child's item and the child the parent's own
+    // item is a circle again.
+    let (_, graph) = toy_crate(
+        "parent",
+        &[
+            ("lib.rs", "mod fruit;\n"),
+            (
+                "fruit/mod.rs",
+                "mod pear;\npub const SEEDS: u32 = 5;\npub fn pick() -> pear::Pear { pear::Pear }\n",
+            ),
+            (
+                "fruit/pear.rs",
+                "pub struct Pear;\nfn count() -> u32 { super::SEEDS }\n",
+            ),
+        ],
+    );
+    assert_eq!(graph.circles().len(), 1);
+}

@@ -6,8 +6,9 @@ use std::time::Instant;
 
 use clap::Args;
 
+use super::args::{BlendArgs, Size};
 use super::render::{DebugView, show_debug_view};
-use super::{BlendArgs, Session, Size};
+use super::session::Session;
 use crate::ffd::DeformSettings;
 use crate::player::Player;
 use crate::scene::{self, Scene};

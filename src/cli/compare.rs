@@ -7,7 +7,8 @@ use std::str::FromStr;
 
 use clap::Args;
 
-use super::{Session, Size};
+use super::args::Size;
+use super::session::Session;
 use crate::ffd::{BlendMode, NormalMode};
 use crate::ffd::{DeformSettings, FullPath};
 use crate::player::{Player, PlayerOverrides};

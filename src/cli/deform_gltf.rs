@@ -13,8 +13,8 @@ use std::time::Instant;
 
 use glam::{DMat3, DMat4, DVec3};
 
-use super::Session;
-use super::deform::{DeformArgs, deform_points};
+use super::deform_args::{DeformArgs, check_no_deform_options, deform_points, deforming_message};
+use super::session::Session;
 use crate::ffd::NormalMode;
 use crate::ffd::file::LatticeFile;
 use crate::gltf_io::GltfFile;
@@ -104,7 +104,7 @@ pub(super) fn run(
                 args.model.display()
             )));
         }
-        super::deform::check_no_deform_options(args)?;
+        check_no_deform_options(args)?;
     }
     let skeleton = model.skeleton_playing(args.animation.as_deref())?;
     let blends = posing(args, model, skeleton.as_ref())?;
@@ -145,8 +145,7 @@ pub(super) fn run(
         Some(path) => {
             let source = path.display().to_string();
             let (lattice, palette) = LatticeFile::load(path)?.resolve(&source, &points)?;
-            let progress =
-                super::spinner(quiet, super::deform::deforming_message(args, points.len()));
+            let progress = super::spinner(quiet, deforming_message(args, points.len()));
             let deformed = deform_points(session, args, &lattice, &palette, &points, &normals)?;
             progress.finish_and_clear();
             Some(deformed)

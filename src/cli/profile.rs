@@ -7,7 +7,8 @@ use std::time::Instant;
 
 use clap::Args;
 
-use super::{Session, Size};
+use super::args::Size;
+use super::session::Session;
 use crate::ffd::BlendMode;
 use crate::ffd::{DeformSettings, FullPath};
 use crate::mesh::generate;

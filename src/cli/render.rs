@@ -7,7 +7,8 @@ use std::time::Instant;
 use clap::{Args, ValueEnum};
 use glam::Vec3;
 
-use super::{BlendArgs, CameraArgs, Session, Size, StyleArgs, check_png_path};
+use super::args::{BlendArgs, CameraArgs, Size, StyleArgs, check_png_path};
+use super::session::Session;
 use crate::ffd::file::LatticeFile;
 use crate::overlay::Overlay;
 use crate::player::Player;

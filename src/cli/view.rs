@@ -4,7 +4,8 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::{BlendArgs, Session, Size};
+use super::args::{BlendArgs, Size};
+use super::session::Session;
 use crate::interact::Script;
 use crate::live::LiveOptions;
 use crate::scene;

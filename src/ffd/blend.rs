@@ -13,7 +13,7 @@
 
 use std::fmt;
 
-use super::deform::NormalMode;
+use super::normal_mode::NormalMode;
 use super::prune::PruneMode;
 use crate::{Error, Result};
 

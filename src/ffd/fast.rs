@@ -9,9 +9,9 @@ use glam::{DMat3, DMat4, Mat3, Vec3};
 use rayon::prelude::*;
 
 use super::basis::Real;
-use super::deform::NormalMode;
 use super::kernel::{Batch, GENERAL_TERMS, KernelLattice, KernelNormals, LANES, deform_batch};
 use super::lattice::Lattice;
+use super::normal_mode::NormalMode;
 use super::palette::Palette;
 use super::support::{self, SupportLattice};
 use crate::mesh::SurfaceVertex;

@@ -19,8 +19,6 @@
 //! shorter list leaves the remaining CVs at rest, and every field of an entry is optional.
 //! Unknown fields are errors, and every error names the field (`cvs[3].rotate`).
 
-use std::path::Path;
-
 use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
@@ -174,26 +172,6 @@ pub struct CvSpec {
 }
 
 impl LatticeFile {
-    /// Reads and parses `path` (or the name `lander` for the demo's preset at rest); a `.prm`
-    /// file is read as PyGeM's parameters (see [`super::prm`]).
-    pub fn load(path: &Path) -> Result<Self> {
-        if path == Path::new("lander") && !path.exists() {
-            return Ok(Self {
-                preset: Some(Preset::Lander),
-                ..Self::default()
-            });
-        }
-        let text = crate::mesh::read_text(path)?;
-        if path
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("prm"))
-        {
-            // PyGeM's parameter file.
-            return super::prm::parse(&path.display().to_string(), &text);
-        }
-        Self::parse(&path.display().to_string(), &text)
-    }
-
     /// Parses JSON `text`; `source` names it in errors.
     pub fn parse(source: &str, text: &str) -> Result<Self> {
         let mut deserializer = serde_json::Deserializer::from_str(text);
@@ -206,15 +184,6 @@ impl LatticeFile {
             };
             Error::field(source, field, e.into_inner().to_string())
         })
-    }
-
-    /// The lattice `path` names (a file or `lander`), or without one the default: 4×4×4, fitted
-    /// to `points`, at rest (what an empty file gives).
-    pub fn load_or_fitted(path: Option<&Path>, points: &[DVec3]) -> Result<(Lattice, Palette)> {
-        match path {
-            Some(path) => Self::load(path)?.resolve(&path.display().to_string(), points),
-            None => Self::default().resolve("the default lattice", points),
-        }
     }
 
     /// The lattice and palette this file describes, with `points` (the mesh) giving the box when
@@ -441,6 +410,8 @@ fn apply_outside_rule(lattice: &Lattice, palette: &mut Palette) {
 
 #[cfg(test)]
 mod tests {
+    use std::path::Path;
+
     use super::*;
 
     const POINTS: [DVec3; 2] = [DVec3::new(-1.0, 0.0, -2.0), DVec3::new(1.0, 3.0, 2.0)];

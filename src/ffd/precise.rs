@@ -145,7 +145,8 @@ mod tests {
     use glam::{DQuat, DVec3};
 
     use super::PreciseDeformer;
-    use crate::ffd::deform::{NormalMode, deform_reference};
+    use crate::ffd::NormalMode;
+    use crate::ffd::deform::deform_reference;
     use crate::ffd::lattice::{Basis, Lattice, LatticeBox, OutsidePolicy};
     use crate::ffd::palette::{CvTransform, Palette};
 

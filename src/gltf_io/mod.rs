@@ -13,6 +13,7 @@ pub mod accessor;
 pub mod export;
 pub mod model;
 mod morph;
+mod nodes;
 mod rig;
 mod texture;
 pub mod write;

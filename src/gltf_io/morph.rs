@@ -167,7 +167,7 @@ impl Collector {
                 );
                 let times = read(file, sampler.input().index(), &format!("{field}.input"))?;
                 let values = read(file, sampler.output().index(), &format!("{field}.output"))?;
-                let interpolation = super::rig::interpolation_of(&sampler);
+                let interpolation = super::nodes::interpolation_of(&sampler);
                 let per_key = if interpolation == Interpolation::CubicSpline {
                     3
                 } else {

@@ -11,10 +11,9 @@ use gltf::animation::Property;
 
 use super::GltfFile;
 use super::accessor::read;
-use super::model::{Walked, animation_names, bone_index_of_nodes};
+use super::nodes::{Walked, animation_names, bone_index_of_nodes, interpolation_of};
 use crate::skeleton::{
-    Bone, Channel, ChannelTarget, Influences, Interpolation, MAX_BONES, MAX_INFLUENCES, Skeleton,
-    SkinWeights,
+    Bone, Channel, ChannelTarget, Influences, MAX_BONES, MAX_INFLUENCES, Skeleton, SkinWeights,
 };
 use crate::{Error, Result};
 
@@ -277,13 +276,4 @@ pub(super) fn skin_weights(
         ));
     }
     Ok(SkinWeights { vertices })
-}
-
-/// A glTF sampler's interpolation as crusher's.
-pub(super) fn interpolation_of(sampler: &gltf::animation::Sampler<'_>) -> Interpolation {
-    match sampler.interpolation() {
-        gltf::animation::Interpolation::Step => Interpolation::Step,
-        gltf::animation::Interpolation::Linear => Interpolation::Linear,
-        gltf::animation::Interpolation::CubicSpline => Interpolation::CubicSpline,
-    }
 }

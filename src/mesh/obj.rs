@@ -373,9 +373,8 @@ mod tests {
 
     #[test]
     fn closed_surfaces_are_told_from_open_ones() {
-        // A sheet is open; the taxicab, the anvil, the arm, the article's car (with five
-        // edges shared by three triangles) and a UV sphere (whose seam vertices differ by
-        // rounding) are closed.
+        // A sheet is open; the anvil and a UV sphere (whose seam vertices differ by rounding)
+        // are closed (the built-in models: `assets`' tests).
         assert!(!load(QUAD, None).unwrap().mesh.is_closed());
         let unit = Bounds {
             min: Vec3::ZERO,
@@ -383,14 +382,6 @@ mod tests {
         };
         assert!(generate::ellipsoid(&unit, 260, [1.0; 3]).is_closed());
         assert!(generate::anvil(Vec3::ZERO, Vec3::ONE).is_closed());
-        for (name, closed) in [
-            (crate::assets::TAXI_NAME, true),
-            (crate::assets::ARM_NAME, true),
-            (crate::assets::LANDER_CAR_NAME, true),
-        ] {
-            let mesh = crate::assets::load_model(Path::new(name)).unwrap().mesh;
-            assert_eq!(mesh.is_closed(), closed, "{name}");
-        }
         // A closed box with one triangle turned inside out is not consistently wound.
         let mut anvil = generate::anvil(Vec3::ZERO, Vec3::ONE);
         anvil.indices.swap(0, 1);

@@ -1,7 +1,8 @@
 //! The deformation passes of a frame. [`BlendPlan`] decides once, from the settings and the
 //! mesh, what the frame's deformation needs; `Renderer::record_deformation` then records the
 //! compute pre-pass and the normal recomputation it asks for and returns what the surface
-//! passes bind. The `cpu` mode's deformation runs on the host (`cpu_deform`).
+//! passes bind. The `cpu` mode's deformation runs on the host
+//! (`DeformableMesh::deform_on_host`).
 //!
 //! Synchronisation: the pre-pass writes the deformed buffer, the normals pass reads and
 //! rewrites it (a compute-to-compute barrier between them), and a compute-to-vertex-input
@@ -10,18 +11,16 @@
 
 use ash::vk;
 
-use super::pipelines::{ComputeKey, DeformSpec, TopFormats, VertexBlend};
+use super::pipelines::ComputeKey;
 use super::renderer::Renderer;
+use super::shader_interface::{
+    DeformSpec, PREPASS_VERTICES_PER_INVOCATION, TopFormats, VertexBlend,
+};
 use super::uniforms::ComputePush;
 use super::{BlendKey, DeformDraw};
 use crate::ffd::{BlendMode, DeformSettings, NormalMode};
 use crate::gpu::{self, Access, PipelineLayout};
-use crate::mesh::SurfaceVertex;
 use crate::{Error, Result};
-
-/// How many vertices one pre-pass invocation deforms (`VERTICES_PER_INVOCATION` in
-/// `shaders/deform.comp`): it loads the palette once for all of them, 64 vertices apart.
-pub const PREPASS_VERTICES_PER_INVOCATION: u32 = 4;
 
 /// What one frame's deformation needs, decided once from its settings and mesh.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -309,16 +308,6 @@ fn dispatch_grid(invocations: u32, max_groups: [u32; 2]) -> Result<[u32; 2]> {
         )));
     }
     Ok([groups.min(row), rows])
-}
-
-/// The article's path: deform on the CPU straight into the mapped vertex buffer.
-pub(super) fn cpu_deform(draw: &mut DeformDraw) -> Result<()> {
-    let mesh = &mut *draw.mesh;
-    let out = mesh.deformed.mapped_mut()?;
-    let out: &mut [SurfaceVertex] = bytemuck::try_cast_slice_mut(out)
-        .map_err(|e| Error::Invalid(format!("deformed buffer is misaligned: {e}")))?;
-    mesh.source
-        .deform_into(draw.palette, draw.skinning, draw.settings.normals, out)
 }
 
 #[cfg(test)]

@@ -10,6 +10,8 @@
 //! - [`gpu_mesh`] and [`deformable`]: static and deformable meshes on the GPU;
 //! - [`target`]: where a frame draws ([`RenderTarget`]; the offscreen image and its readback);
 //! - [`capture`]: the deformed surface the GPU drew, read back;
+//! - `shader_interface`: what the shaders expect, named once (blend kinds, specialisation
+//!   constants and their ids, attribute locations);
 //! - `pipelines`, `shaders`, `uniforms`: pipeline variants, SPIR-V, GPU layouts.
 //!
 //! Ownership: a [`Renderer`] owns its target, layouts, pipeline cache, frame uniforms, shade
@@ -29,6 +31,7 @@ pub mod deformable;
 pub mod gpu_mesh;
 pub(crate) mod pipelines;
 pub mod renderer;
+pub(crate) mod shader_interface;
 pub(crate) mod shaders;
 pub(crate) mod surface_pass;
 pub mod target;

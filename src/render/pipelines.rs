@@ -1,188 +1,30 @@
 //! Pipeline variants: which compiled shader, which specialisation constants and which vertex
 //! inputs each (blend mode, normals, palette, pass) combination needs, and a cache that builds
-//! each pipeline once on first use.
-//!
-//! Specialisation constant ids match `shaders/deform.glsl` (0-9) and `shaders/surface.vert`
-//! (10). Vertex bindings: 0 surface (position + normal), 1 colour, 2 blend indices or all 64
-//! weights, 3 blend weights.
+//! each pipeline once on first use. What the shaders expect (blend kinds, constants, locations)
+//! is `render::shader_interface`'s.
 
 use std::collections::HashMap;
 use std::sync::Arc;
 
 use ash::vk;
 
-use super::deform_pass::PREPASS_VERTICES_PER_INVOCATION;
 use super::gpu_mesh::ColorVertex;
+use super::shader_interface::{
+    ComputeKind, DeformSpec, PREPASS_VERTICES_PER_INVOCATION, SpecConstant, TopFormats,
+    VertexBlend, skin_location, uv_location,
+};
 use super::shaders;
 use crate::Result;
-use crate::ffd::basis::Basis;
 use crate::ffd::prune::{IndexFormat, WeightFormat};
-use crate::ffd::{Lattice, NormalMode, OutsidePolicy};
 use crate::gpu::{Context, GraphicsPipelineDesc, Pipeline, PipelineLayout, ShaderModule};
 use crate::mesh::SurfaceVertex;
 use crate::view::ViewMode;
-
-/// How the vertex shader gets its deformed vertex.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum VertexBlend {
-    /// The vertex buffer already holds the surface to draw (rest, CPU-deformed or pre-passed).
-    None,
-    Top4,
-    Top8,
-    /// All weights as 16 vec4 vertex attributes.
-    FullAttributes,
-    /// All weights read from a storage buffer.
-    FullStorage,
-    /// (u, v, w) from the rest position; Bernstein basis in the shader.
-    Exact,
-}
 
 /// Which pass a surface pipeline draws.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Pass {
     Toon,
     Outline,
-}
-
-/// Which deformation the compute pre-pass runs: `BLEND_KIND` in `shaders/deform.comp`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum ComputeKind {
-    /// The rest surface as it is.
-    Copy = 0,
-    /// The packed top-K weights from storage.
-    TopK = 1,
-    /// All weights from storage.
-    Full = 2,
-    /// The Bernstein basis evaluated per vertex.
-    Exact = 3,
-}
-
-/// The specialisation constants of the deformation code, typed; they become the shader's
-/// integers only where the specialisation data is written (`DeformSpec::values`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub struct DeformSpec {
-    /// Rest, blended or Jacobian (recomputed normals are made afterwards from rest ones).
-    pub normals: NormalMode,
-    pub matrix_palette: bool,
-    pub cv_count: usize,
-    pub dims: [usize; 3],
-    pub outside: OutsidePolicy,
-    pub implicit_last: bool,
-    pub top_k: usize,
-    /// Skinning matrices after the CV block of the palette (0: not skinned).
-    pub bone_count: usize,
-    /// The basis of each axis (`BASIS_*` in `shaders/deform.glsl`).
-    pub bases: [Basis; 3],
-    /// The lattice's strength, as f32 bits (a specialisation constant is 32 bits).
-    pub strength_bits: u32,
-    /// full64's weights are stored as 64 (index, weight) pairs per vertex.
-    pub full_sparse: bool,
-}
-
-impl DeformSpec {
-    /// Constants for `lattice` with the given normal mode and palette kind.
-    #[must_use]
-    pub fn new(lattice: &Lattice, normals: NormalMode, matrix_palette: bool) -> Self {
-        Self {
-            normals: match normals {
-                NormalMode::Recompute => NormalMode::Rest,
-                other => other,
-            },
-            matrix_palette,
-            cv_count: lattice.cv_count(),
-            dims: lattice.dims,
-            outside: lattice.outside,
-            implicit_last: true,
-            top_k: 4,
-            bone_count: 0,
-            bases: lattice.bases,
-            strength_bits: (lattice.strength as f32).to_bits(),
-            full_sparse: false,
-        }
-    }
-
-    /// Constants for drawing a surface that needs no deformation.
-    #[must_use]
-    pub fn passthrough() -> Self {
-        Self {
-            normals: NormalMode::Rest,
-            matrix_palette: false,
-            cv_count: 1,
-            dims: [2, 2, 2],
-            outside: OutsidePolicy::Clamp,
-            implicit_last: true,
-            top_k: 4,
-            bone_count: 0,
-            bases: [Basis::Bezier; 3],
-            strength_bits: 1.0f32.to_bits(),
-            full_sparse: false,
-        }
-    }
-
-    /// The constants as (id, value) pairs and the bytes Vulkan reads them from; `extra` adds
-    /// a pipeline's own (pass, view, compute kind).
-    fn values(&self, extra: &[(u32, i32)]) -> (Vec<vk::SpecializationMapEntry>, Vec<u8>) {
-        let int = |v: usize| i32::try_from(v).unwrap_or(i32::MAX);
-        let normals = match self.normals {
-            NormalMode::Rest | NormalMode::Recompute => 0,
-            NormalMode::Blended => 1,
-            NormalMode::Jacobian => 2,
-        };
-        let outside = match self.outside {
-            // `fixed` lattices never reach the shader's own evaluation (`exact` refuses them);
-            // the stored-weight modes carry the rule in their weights.
-            OutsidePolicy::Clamp => 0,
-            OutsidePolicy::Extrapolate => 1,
-            OutsidePolicy::Lander => 2,
-            OutsidePolicy::Fixed => 3,
-        };
-        let basis = |b: Basis| match b {
-            Basis::Bezier => 0,
-            Basis::Bspline => 1,
-            Basis::CatmullRom => 2,
-            Basis::Cardinal => 3,
-            Basis::Linear => 4,
-        };
-        let mut pairs: Vec<(u32, i32)> = vec![
-            (0, normals),
-            (1, self.matrix_palette as i32),
-            (2, int(self.cv_count)),
-            (3, int(self.dims[0])),
-            (4, int(self.dims[1])),
-            (5, int(self.dims[2])),
-            (6, outside),
-            (7, self.implicit_last as i32),
-            (8, int(self.top_k)),
-            (11, int(self.dims.iter().copied().max().unwrap_or(4))),
-            (13, int(self.bone_count)),
-            (14, basis(self.bases[0])),
-            (15, basis(self.bases[1])),
-            (16, basis(self.bases[2])),
-            // A float constant: the same 32 bits.
-            (17, self.strength_bits as i32),
-            (18, self.full_sparse as i32),
-        ];
-        pairs.extend_from_slice(extra);
-        let entries = pairs
-            .iter()
-            .enumerate()
-            .map(|(slot, (id, _))| vk::SpecializationMapEntry {
-                constant_id: *id,
-                offset: (slot * 4) as u32,
-                size: 4,
-            })
-            .collect();
-        // Booleans are 32-bit VkBool32 (0 or 1), the same bytes as these i32s.
-        let data = pairs.iter().flat_map(|(_, v)| v.to_ne_bytes()).collect();
-        (entries, data)
-    }
-}
-
-/// Formats of the packed top-K attributes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub struct TopFormats {
-    pub indices: IndexFormat,
-    pub weights: WeightFormat,
 }
 
 /// Everything that selects one surface pipeline.
@@ -261,7 +103,10 @@ impl PipelineCache {
             Pass::Toon => 0,
             Pass::Outline => 1,
         };
-        let (entries, data) = key.spec.values(&[(10, pass), (12, key.view as i32)]);
+        let (entries, data) = key.spec.values(&[
+            (SpecConstant::Pass, pass),
+            (SpecConstant::ViewMode, key.view as i32),
+        ]);
         let specialization = vk::SpecializationInfo::default()
             .map_entries(&entries)
             .data(&data);
@@ -305,8 +150,11 @@ impl PipelineCache {
         };
         let module = ShaderModule::new(&self.ctx, "deform.comp", spirv)?;
         let (entries, data) = key.spec.values(&[
-            (9, key.kind as i32),
-            (19, PREPASS_VERTICES_PER_INVOCATION as i32),
+            (SpecConstant::BlendKind, key.kind as i32),
+            (
+                SpecConstant::VerticesPerInvocation,
+                PREPASS_VERTICES_PER_INVOCATION as i32,
+            ),
         ]);
         let specialization = vk::SpecializationInfo::default()
             .map_entries(&entries)
@@ -460,38 +308,6 @@ fn surface_spirv(
             SURFACE_VERT__BLEND_FULL_SSBO_SKIN__PALETTE_SSBO__CAPTURE,
             SURFACE_VERT__BLEND_EXACT_SKIN__PALETTE_SSBO__CAPTURE
         ),
-    }
-}
-
-/// Vertex attributes the surface shader of `blend` reads (two more when skinned).
-#[must_use]
-pub fn attribute_count(blend: VertexBlend) -> u32 {
-    // Position, normal, colour, the blend's own, and the texture coordinate.
-    1 + match blend {
-        VertexBlend::None | VertexBlend::FullStorage | VertexBlend::Exact => 3,
-        VertexBlend::Top4 => 5,
-        VertexBlend::Top8 => 7,
-        VertexBlend::FullAttributes => 3 + 16,
-    }
-}
-
-/// The location of the texture coordinate (`UV_LOCATION` in `shaders/surface.vert`): after
-/// every other attribute.
-#[must_use]
-pub fn uv_location(blend: VertexBlend, skinned: bool) -> u32 {
-    attribute_count(blend) - 1 + if skinned { SKIN_ATTRIBUTES } else { 0 }
-}
-
-/// The skin step's attributes: two sets of four bone indices and four weights.
-pub const SKIN_ATTRIBUTES: u32 = 4;
-
-/// The first location of the skin attributes (`SKIN_LOCATION` in `shaders/surface.vert`).
-#[must_use]
-pub fn skin_location(blend: VertexBlend) -> u32 {
-    if blend == VertexBlend::FullAttributes {
-        19
-    } else {
-        3
     }
 }
 

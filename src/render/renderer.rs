@@ -16,7 +16,7 @@ use glam::Vec4;
 use super::pipelines::PipelineCache;
 use super::target::{OffscreenTarget, RenderTarget, TargetDesc};
 use super::uniforms::{ComputePush, FrameUniforms};
-use super::{Frame, FrameOutput, FrameTimings, GpuMesh, MeshLayouts, Profiling, deform_pass};
+use super::{Frame, FrameOutput, FrameTimings, GpuMesh, MeshLayouts, Profiling};
 use crate::ffd::BlendMode;
 use crate::gpu::{
     self, Access, Buffer, BufferDesc, CommandRing, Context, DescriptorPool, DescriptorSetLayout,
@@ -492,7 +492,8 @@ impl Renderer {
                 .write_palette(draw.palette, draw.skinning, draw.settings.blend)?;
             if draw.settings.blend == BlendMode::Cpu {
                 let started = Instant::now();
-                deform_pass::cpu_deform(draw)?;
+                draw.mesh
+                    .deform_on_host(draw.palette, draw.skinning, draw.settings.normals)?;
                 timings.cpu_deform = started.elapsed();
             }
         }

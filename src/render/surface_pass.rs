@@ -9,8 +9,9 @@
 use ash::vk;
 
 use super::deform_pass::PreparedDeform;
-use super::pipelines::{DeformSpec, Pass, SurfaceKey, VertexBlend};
+use super::pipelines::{Pass, SurfaceKey};
 use super::renderer::Renderer;
+use super::shader_interface::{DeformSpec, VertexBlend};
 use super::target::RenderTarget;
 use super::{Frame, GpuMesh};
 use crate::Result;

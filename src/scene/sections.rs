@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use glam::{DVec3, Vec3};
 
 use super::file::{self, SceneFile};
-use super::{CameraSpec, Floor, SkeletonSpec, check_frame_time};
+use super::spec::{CameraSpec, Floor, SkeletonSpec, check_frame_time};
 use crate::ffd::file::{BoxSpec, LatticeFile};
 use crate::ffd::{BlendMode, DeformSettings, FullPath, Lattice, NormalMode, Palette};
 use crate::gltf_io::model::GltfModel;

@@ -4,8 +4,8 @@
 
 use glam::DVec3;
 
-use super::SkeletonSpec;
 use super::file::{self, Event, SceneFile};
+use super::spec::SkeletonSpec;
 use crate::ffd::Lattice;
 use crate::mesh::Mesh;
 use crate::sim::{

@@ -3,10 +3,32 @@
 
 use glam::DVec3;
 
-use super::integrate::Forces;
+use super::integrate::{self, Forces, State};
 use super::{Friction, Simulation};
 
 impl Simulation {
+    /// One integrator step of `h` seconds from the current state, pinned CVs held still.
+    pub(super) fn integrate(&self, h: f64) -> State {
+        let pinned = self.pinned(self.time);
+        let mut inverse_mass = self.inverse_mass.clone();
+        for &c in &pinned {
+            inverse_mass[c] = 0.0;
+        }
+        let mut next = integrate::step(
+            self.config.integrator,
+            &ForceField { sim: self },
+            &inverse_mass,
+            &self.state,
+            self.time,
+            h,
+        );
+        for &c in &pinned {
+            next.x[c] = self.state.x[c];
+            next.v[c] = DVec3::ZERO;
+        }
+        next
+    }
+
     pub(super) fn yield_springs(&mut self, h: f64) {
         let Some(plasticity) = self.config.plasticity else {
             return;
@@ -27,8 +49,8 @@ impl Simulation {
 }
 
 /// The forces of the simulation at a trial state.
-pub(super) struct ForceField<'a> {
-    pub sim: &'a Simulation,
+struct ForceField<'a> {
+    sim: &'a Simulation,
 }
 
 impl Forces for ForceField<'_> {

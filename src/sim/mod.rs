@@ -37,7 +37,6 @@ pub use config::{
     CollisionMode, Friction, MAX_ADVANCE_SECONDS, MAX_STEPS_PER_SECOND, MAX_SUBSTEPS_PER_FRAME,
     Plasticity, SimConfig,
 };
-use forces::ForceField;
 pub use integrate::{Integrator, State};
 pub use springs::{Spring, Topology};
 pub use world::{Drag, Impulse, Muscle, MuscleDrive, Pin, Proxies, World};
@@ -376,27 +375,6 @@ impl Simulation {
             .filter(|p| t >= p.from && p.until.is_none_or(|u| t < u))
             .flat_map(|p| p.cvs.iter().copied())
             .collect()
-    }
-
-    fn integrate(&self, h: f64) -> State {
-        let pinned = self.pinned(self.time);
-        let mut inverse_mass = self.inverse_mass.clone();
-        for &c in &pinned {
-            inverse_mass[c] = 0.0;
-        }
-        let mut next = integrate::step(
-            self.config.integrator,
-            &ForceField { sim: self },
-            &inverse_mass,
-            &self.state,
-            self.time,
-            h,
-        );
-        for &c in &pinned {
-            next.x[c] = self.state.x[c];
-            next.v[c] = DVec3::ZERO;
-        }
-        next
     }
 
     fn step_project(&mut self, h: f64) -> Result<()> {

@@ -3,7 +3,8 @@
 use glam::{DQuat, DVec3, Vec3};
 
 use crate::ffd::FastDeformer;
-use crate::ffd::deform::{NormalMode, deform_reference};
+use crate::ffd::NormalMode;
+use crate::ffd::deform::deform_reference;
 use crate::ffd::lattice::{Basis, Lattice, LatticeBox, OutsidePolicy};
 use crate::ffd::palette::Palette;
 use crate::mesh::SurfaceVertex;

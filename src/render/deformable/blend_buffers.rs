@@ -5,8 +5,8 @@
 
 use ash::vk;
 
-use super::super::pipelines::{ComputeKind, TopFormats, VertexBlend};
-use super::DeformableMesh;
+use super::super::shader_interface::{self, ComputeKind, TopFormats, VertexBlend};
+use super::{BlendKey, DeformableMesh};
 use crate::ffd::{BlendMode, FullPath};
 use crate::gpu::{Buffer, BufferDesc};
 use crate::{Error, Result};
@@ -24,6 +24,32 @@ pub(super) struct BlendBuffers {
 }
 
 impl DeformableMesh {
+    /// The data `key`'s mode draws with, built now.
+    pub(super) fn blend_buffers(&mut self, key: BlendKey) -> Result<BlendBuffers> {
+        Ok(match key.mode {
+            BlendMode::Top { .. } | BlendMode::Joints => self.top_buffers(key.mode)?,
+            BlendMode::Full64 => self.full_buffers(key.full_path)?,
+            BlendMode::Exact | BlendMode::Cpu => BlendBuffers {
+                blend: if key.mode == BlendMode::Exact {
+                    VertexBlend::Exact
+                } else {
+                    VertexBlend::None
+                },
+                top: None,
+                attribute_buffers: Vec::new(),
+                words: self.no_words()?,
+                compute_kind: if key.mode == BlendMode::Exact {
+                    ComputeKind::Exact
+                } else {
+                    ComputeKind::Copy
+                },
+                top_k: 4,
+                implicit_last: true,
+                full_sparse: false,
+            },
+        })
+    }
+
     /// Refuses `bytes` of storage for `what` past maxStorageBufferRange.
     pub(super) fn check_storage(&self, bytes: u64, what: &str) -> Result<()> {
         let range = self.ctx.info.limits.max_storage_buffer_range as u64;
@@ -99,9 +125,9 @@ impl DeformableMesh {
         let n = self.source.lattice.cv_count();
         let points = self.source.rest_points();
         let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
-        let attributes = super::super::pipelines::attribute_count(VertexBlend::FullAttributes)
+        let attributes = shader_interface::attribute_count(VertexBlend::FullAttributes)
             + if self.source.rig.is_some() {
-                super::super::pipelines::SKIN_ATTRIBUTES
+                shader_interface::SKIN_ATTRIBUTES
             } else {
                 0
             };

@@ -18,12 +18,10 @@ use ash::vk;
 
 mod blend_buffers;
 
-use blend_buffers::BlendBuffers;
-
-use super::pipelines::{ComputeKind, TopFormats, VertexBlend};
+use super::shader_interface::{ComputeKind, TopFormats, VertexBlend};
 use super::uniforms::LatticeUniforms;
 use crate::deformable::Deformable;
-use crate::ffd::{BlendMode, FullPath, Lattice, Palette};
+use crate::ffd::{BlendMode, FullPath, Lattice, NormalMode, Palette};
 use crate::gpu::{self, Buffer, BufferDesc, Context, DescriptorPool, DescriptorSetLayout};
 use crate::mesh::{Mesh, SurfaceVertex};
 use crate::skeleton::MAX_INFLUENCES;
@@ -446,28 +444,7 @@ impl DeformableMesh {
     }
 
     fn build_blend(&mut self, key: BlendKey, layouts: &MeshLayouts) -> Result<BlendData> {
-        let buffers = match key.mode {
-            BlendMode::Top { .. } | BlendMode::Joints => self.top_buffers(key.mode)?,
-            BlendMode::Full64 => self.full_buffers(key.full_path)?,
-            BlendMode::Exact | BlendMode::Cpu => BlendBuffers {
-                blend: if key.mode == BlendMode::Exact {
-                    VertexBlend::Exact
-                } else {
-                    VertexBlend::None
-                },
-                top: None,
-                attribute_buffers: Vec::new(),
-                words: self.no_words()?,
-                compute_kind: if key.mode == BlendMode::Exact {
-                    ComputeKind::Exact
-                } else {
-                    ComputeKind::Copy
-                },
-                top_k: 4,
-                implicit_last: true,
-                full_sparse: false,
-            },
-        };
+        let buffers = self.blend_buffers(key)?;
         let layout = if self.palette_storage {
             layouts.palette_storage
         } else {
@@ -551,6 +528,20 @@ impl DeformableMesh {
         );
         self.normals_set = Some((set, buffers));
         Ok(set)
+    }
+
+    /// The article's path: deforms on the host with `palette` (and `skinning`) straight into
+    /// the mapped deformed-surface buffer, which the surface passes then draw.
+    pub fn deform_on_host(
+        &mut self,
+        palette: &Palette,
+        skinning: &[glam::DMat4],
+        normals: NormalMode,
+    ) -> Result<()> {
+        let out = self.deformed.mapped_mut()?;
+        let out: &mut [SurfaceVertex] = bytemuck::try_cast_slice_mut(out)
+            .map_err(|e| Error::Invalid(format!("deformed buffer is misaligned: {e}")))?;
+        self.source.deform_into(palette, skinning, normals, out)
     }
 
     /// The deformed surface as last written (by the CPU, the pre-pass or a capture).
