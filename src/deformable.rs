@@ -12,10 +12,11 @@ use std::collections::HashMap;
 
 use glam::{DMat4, DVec3};
 
+use crate::ffd::blend::Weights;
 use crate::ffd::deform::recompute_normals;
 use crate::ffd::prune::PackedWeights;
 use crate::ffd::{
-    BlendMode, DeformSettings, FastDeformer, FastPalette, Lattice, NormalMode, Palette, PruneMode,
+    BlendMode, DeformSettings, FastDeformer, FastPalette, Lattice, NormalMode, Palette,
     PrunedWeights, deform_pruned, deform_reference,
 };
 use crate::mesh::{Mesh, PositionGroups, SurfaceVertex};
@@ -124,20 +125,14 @@ impl Deformable {
     pub fn prune(&self, mode: BlendMode) -> Result<PrunedWeights> {
         let points = self.rest_points();
         let cv_count = self.lattice.cv_count();
-        let (k, prune) = match mode {
-            BlendMode::Top { k, mode } => (k, mode),
-            BlendMode::Joints => (4, PruneMode::Renormalized),
-            other => {
-                return Err(Error::Invalid(format!(
-                    "{other} does not prune its weights"
-                )));
-            }
-        };
-        match (&self.rig, mode) {
-            (None, BlendMode::Joints) => Err(joints_need_a_skeleton()),
-            (None, _) => PrunedWeights::new(&self.lattice, &points, k, prune),
-            (Some(rig), _) => {
-                let target = if mode == BlendMode::Joints {
+        let (k, prune) = mode
+            .pruning()
+            .ok_or_else(|| Error::Invalid(format!("{mode} does not prune its weights")))?;
+        match &self.rig {
+            None if mode.deforms_joints() => Err(joints_need_a_skeleton()),
+            None => PrunedWeights::new(&self.lattice, &points, k, prune),
+            Some(rig) => {
+                let target = if mode.deforms_joints() {
                     LatticeTarget::Joints {
                         count: rig.joints.len(),
                     }
@@ -174,7 +169,7 @@ impl Deformable {
             .rig
             .as_ref()
             .ok_or_else(|| Error::Invalid("the mesh has no skeleton".into()))?;
-        if mode == BlendMode::Joints {
+        if mode.deforms_joints() {
             rig.joint_palette(&self.lattice, palette, skinning, self.lattice.cv_count())
         } else {
             rig.vertex_palette(&self.lattice, palette, skinning)
@@ -232,8 +227,8 @@ impl Deformable {
     ) -> Result<Vec<SurfaceVertex>> {
         let mut out = vec![SurfaceVertex::default(); self.rest.len()];
         let normals = without_recompute(settings.normals);
-        match settings.blend {
-            BlendMode::Top { .. } | BlendMode::Joints => {
+        match settings.blend.weights() {
+            Weights::Pruned { .. } => {
                 let built;
                 let pruned = match self.pruned.get(&settings.blend) {
                     Some((p, _)) => p,
@@ -254,7 +249,7 @@ impl Deformable {
                 };
                 deform_pruned(&fast, pruned, &self.rest, normals, &mut out)?;
             }
-            BlendMode::Full64 | BlendMode::Exact | BlendMode::Cpu => {
+            Weights::All | Weights::Evaluated | Weights::Host => {
                 self.deform_into(palette, skinning, normals, &mut out)?;
             }
         }

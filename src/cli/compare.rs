@@ -114,7 +114,7 @@ pub fn run(session: &Session, args: &CompareArgs, quiet: bool) -> Result<()> {
     let normals = args.normals.unwrap_or(scene.settings.normals);
     let explicit_normals = args.normals.is_some();
     let settings_of = move |blend: BlendMode| {
-        let jacobian_capable = matches!(blend, BlendMode::Exact | BlendMode::Cpu);
+        let jacobian_capable = blend.has_weight_gradients();
         let normals = if normals == NormalMode::Jacobian && !jacobian_capable && !explicit_normals {
             NormalMode::Blended
         } else {

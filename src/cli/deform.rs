@@ -107,7 +107,7 @@ pub fn run(session: &Session, args: &DeformArgs, quiet: bool) -> Result<()> {
         } else {
             String::new()
         },
-        args.blend,
+        args.blend(),
         args.normals.name(),
         match args.backend {
             Backend::Cpu => "cpu",

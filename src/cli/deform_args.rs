@@ -10,6 +10,7 @@ use glam::DVec3;
 
 use super::session::Session;
 use crate::deformable::Deformable;
+use crate::ffd::blend::Weights;
 use crate::ffd::{BlendMode, DeformSettings, NormalMode, deform_reference};
 use crate::mesh::SurfaceVertex;
 use crate::{Error, Result};
@@ -39,9 +40,9 @@ pub struct DeformArgs {
     /// rest. Optional for a rigged glTF model posed at --time: without it, the pose alone.
     #[arg(long)]
     pub lattice: Option<PathBuf>,
-    /// Blend mode: exact, full64, topK or topK-cont (K = 1..64 on the CPU).
-    #[arg(long, default_value = "exact")]
-    pub blend: BlendMode,
+    /// Blend mode: exact (the default), full64, topK or topK-cont (K = 1..64 on the CPU).
+    #[arg(long)]
+    pub blend: Option<BlendMode>,
     /// Where to deform.
     #[arg(long, value_enum, default_value_t = Backend::Cpu)]
     pub backend: Backend,
@@ -74,6 +75,14 @@ pub struct DeformArgs {
     pub out: PathBuf,
 }
 
+impl DeformArgs {
+    /// The blend mode: `--blend`, or exact.
+    #[must_use]
+    pub fn blend(&self) -> BlendMode {
+        self.blend.unwrap_or(BlendMode::Exact)
+    }
+}
+
 fn parse_normals(name: &str) -> std::result::Result<NormalMode, String> {
     match NormalMode::parse(name) {
         Ok(NormalMode::Recompute) => {
@@ -98,7 +107,7 @@ pub(super) fn deforming_message(args: &DeformArgs, points: usize) -> String {
 /// is), the options that say how to deform: nothing would take them.
 pub(super) fn check_no_deform_options(args: &DeformArgs) -> Result<()> {
     let given = [
-        (args.blend != BlendMode::Exact, "--blend"),
+        (args.blend.is_some(), "--blend"),
         (args.backend != Backend::Cpu, "--backend"),
         (args.normals != NormalMode::Rest, "--normals"),
         (args.reference, "--reference"),
@@ -175,13 +184,13 @@ pub(super) fn deform_points(
                     "--reference is a CPU deformer: use --backend cpu".into(),
                 ));
             }
-            if args.blend == BlendMode::Cpu {
+            if args.blend().deforms_on_host() {
                 return Err(Error::Invalid(
                     "--blend cpu deforms on the CPU: use --backend cpu".into(),
                 ));
             }
             let settings = DeformSettings {
-                blend: args.blend,
+                blend: args.blend(),
                 normals: args.normals,
                 prepass: args.prepass,
                 full_path: super::BlendArgs {
@@ -235,7 +244,7 @@ pub(super) fn deform_points(
                 .unzip()
         }
         Backend::Cpu if args.reference => {
-            if args.blend.is_pruned() {
+            if args.blend().is_pruned() {
                 return Err(Error::Invalid(
                     "--reference deforms with all weights: use --blend exact".into(),
                 ));
@@ -254,17 +263,17 @@ pub(super) fn deform_points(
             // A copy, so the output's pages are touched here rather than inside the timing.
             let mut out = vertices.clone();
             let source = Deformable::points(vertices.clone(), lattice);
-            match args.blend {
-                BlendMode::Joints => {
-                    return Err(Error::Invalid(
-                        "--blend joints deforms a skeleton's joints: use it on a scene with a [skeleton] (crusher animate --scene arm --blend joints)".into(),
-                    ));
-                }
-                BlendMode::Top { .. } => {
+            if args.blend().deforms_joints() {
+                return Err(Error::Invalid(
+                    "--blend joints deforms a skeleton's joints: use it on a scene with a [skeleton] (crusher animate --scene arm --blend joints)".into(),
+                ));
+            }
+            match args.blend().weights() {
+                Weights::Pruned { .. } => {
                     // Pruned and packed the GPU's way, so CPU and GPU top-K agree; the
                     // pruning is part of every repetition (the weights are not cached here).
                     let settings = DeformSettings {
-                        blend: args.blend,
+                        blend: args.blend(),
                         normals: args.normals,
                         ..DeformSettings::default()
                     };
@@ -273,7 +282,7 @@ pub(super) fn deform_points(
                         Ok(())
                     })?;
                 }
-                BlendMode::Exact | BlendMode::Full64 | BlendMode::Cpu => {
+                Weights::All | Weights::Evaluated | Weights::Host => {
                     deform_seconds = steady_median(args.repeat, || {
                         source.deform_into(palette, &[], args.normals, &mut out)
                     })?;

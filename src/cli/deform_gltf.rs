@@ -238,7 +238,7 @@ pub(super) fn run(
         Some(deformed) => log::info!(
             "deformed {} glTF vertices ({} with {} normals{posed}){}; total {:.0} ms -> {}",
             points.len(),
-            args.blend,
+            args.blend(),
             args.normals.name(),
             deformed.timing(),
             started.elapsed().as_secs_f64() * 1e3,

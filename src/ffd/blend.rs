@@ -17,6 +17,25 @@ use super::normal_mode::NormalMode;
 use super::prune::PruneMode;
 use crate::{Error, Result};
 
+/// Where a mode's weights come from when a vertex is blended: the one answer every other
+/// module matches on instead of the modes themselves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Weights {
+    /// The K largest weights per vertex, packed (top-K; `joints`, whose K is 4).
+    Pruned {
+        /// Weights kept per vertex.
+        k: usize,
+        /// How the kept weights are made to sum.
+        mode: PruneMode,
+    },
+    /// Every weight per vertex (`full64`).
+    All,
+    /// None stored: the basis is evaluated per vertex from (u, v, w) (`exact`).
+    Evaluated,
+    /// None on the GPU: the host deforms every frame and the GPU draws the result (`cpu`).
+    Host,
+}
+
 /// A blend mode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum BlendMode {
@@ -91,6 +110,74 @@ impl BlendMode {
     pub fn is_pruned(self) -> bool {
         matches!(self, BlendMode::Top { .. })
     }
+
+    /// Where its weights come from (see [`Weights`]). `joints` keeps the four largest joint
+    /// and bone weights, as the fixed-function palette did.
+    #[must_use]
+    pub fn weights(self) -> Weights {
+        match self {
+            BlendMode::Top { k, mode } => Weights::Pruned { k, mode },
+            BlendMode::Joints => Weights::Pruned {
+                k: 4,
+                mode: PruneMode::Renormalized,
+            },
+            BlendMode::Full64 => Weights::All,
+            BlendMode::Exact => Weights::Evaluated,
+            BlendMode::Cpu => Weights::Host,
+        }
+    }
+
+    /// The weights kept per vertex and how they sum, for the modes that prune.
+    #[must_use]
+    pub fn pruning(self) -> Option<(usize, PruneMode)> {
+        match self.weights() {
+            Weights::Pruned { k, mode } => Some((k, mode)),
+            _ => None,
+        }
+    }
+
+    /// Deformed on the host every frame (`cpu`, the article's path) rather than on the GPU.
+    #[must_use]
+    pub fn deforms_on_host(self) -> bool {
+        self.weights() == Weights::Host
+    }
+
+    /// Has the weights' gradients, which Jacobian normals need (`exact` and `cpu`).
+    #[must_use]
+    pub fn has_weight_gradients(self) -> bool {
+        matches!(self.weights(), Weights::Evaluated | Weights::Host)
+    }
+
+    /// The lattice deforms a skeleton's joints rather than the vertices (`joints`): only for a
+    /// mesh with a skeleton.
+    #[must_use]
+    pub fn deforms_joints(self) -> bool {
+        self == BlendMode::Joints
+    }
+
+    /// The modes the viewer's `B` key steps through, in order (`joints` where the scene has a
+    /// skeleton).
+    #[must_use]
+    pub fn viewer_cycle(with_joints: bool) -> Vec<BlendMode> {
+        let mut modes = vec![
+            BlendMode::TOP4,
+            BlendMode::Top {
+                k: 8,
+                mode: PruneMode::Renormalized,
+            },
+            BlendMode::Top {
+                k: 4,
+                mode: PruneMode::Continuous,
+            },
+            BlendMode::Full64,
+            BlendMode::Exact,
+            BlendMode::Cpu,
+        ];
+        if with_joints {
+            modes.push(BlendMode::Joints);
+        }
+        modes
+    }
 }
 
 impl fmt::Display for BlendMode {
@@ -151,9 +238,7 @@ impl DeformSettings {
     /// Refuses combinations that mean nothing (before any GPU work). Run once where settings
     /// enter (a scene file, the command line); everything after trusts them.
     pub fn check(&self) -> Result<()> {
-        if self.normals == NormalMode::Jacobian
-            && !matches!(self.blend, BlendMode::Exact | BlendMode::Cpu)
-        {
+        if self.normals == NormalMode::Jacobian && !self.blend.has_weight_gradients() {
             return Err(Error::Invalid(format!(
                 "jacobian normals need the weight gradients: use --blend exact or cpu, not {}",
                 self.blend
@@ -168,7 +253,7 @@ impl DeformSettings {
     /// Whether the vertex shader draws an already-deformed buffer.
     #[must_use]
     pub fn draws_deformed_buffer(&self) -> bool {
-        self.blend == BlendMode::Cpu || self.prepass || self.normals == NormalMode::Recompute
+        self.blend.deforms_on_host() || self.prepass || self.normals == NormalMode::Recompute
     }
 }
 

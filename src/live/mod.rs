@@ -16,7 +16,7 @@ use std::sync::Arc;
 
 use glam::{DVec3, Vec3};
 
-use crate::ffd::{BlendMode, DeformSettings, NormalMode, PruneMode};
+use crate::ffd::{BlendMode, DeformSettings, NormalMode};
 use crate::gpu::Context;
 use crate::interact::controls::{self, GRAB_KS};
 use crate::interact::{Command, Controls, Input, PickContext, Script, ScriptEvent};
@@ -574,24 +574,7 @@ fn recorded_options(options: &LiveOptions, size: [u32; 2]) -> Vec<crate::interac
 /// The blend modes `B` steps through: every mode the scene allows, from `settings` (its
 /// normals kept where the mode can compute them).
 fn blend_cycle(settings: DeformSettings, skinned: bool) -> Vec<DeformSettings> {
-    let mut modes = vec![
-        BlendMode::TOP4,
-        BlendMode::Top {
-            k: 8,
-            mode: PruneMode::Renormalized,
-        },
-        BlendMode::Top {
-            k: 4,
-            mode: PruneMode::Continuous,
-        },
-        BlendMode::Full64,
-        BlendMode::Exact,
-        BlendMode::Cpu,
-    ];
-    if skinned {
-        modes.push(BlendMode::Joints);
-    }
-    let mut cycle: Vec<DeformSettings> = modes
+    let mut cycle: Vec<DeformSettings> = BlendMode::viewer_cycle(skinned)
         .into_iter()
         .map(|blend| {
             let mut candidate = DeformSettings { blend, ..settings };

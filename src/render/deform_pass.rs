@@ -18,7 +18,7 @@ use super::shader_interface::{
 };
 use super::uniforms::ComputePush;
 use super::{BlendKey, DeformDraw};
-use crate::ffd::{BlendMode, DeformSettings, NormalMode};
+use crate::ffd::{DeformSettings, NormalMode};
 use crate::gpu::{self, Access, PipelineLayout};
 use crate::{Error, Result};
 
@@ -57,7 +57,7 @@ impl BlendPlan {
                 full_path: settings.full_path,
             },
             draws_deformed_buffer,
-            prepass: draws_deformed_buffer && settings.blend != BlendMode::Cpu,
+            prepass: draws_deformed_buffer && !settings.blend.deforms_on_host(),
             recompute_normals: settings.normals == NormalMode::Recompute,
             // Bones rotate: a skinned mesh always blends matrices.
             matrix_palette: draw.mesh.source.rig.is_some() || !draw.palette.is_translation_only(),

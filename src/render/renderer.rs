@@ -17,7 +17,6 @@ use super::pipelines::PipelineCache;
 use super::target::{OffscreenTarget, RenderTarget, TargetDesc};
 use super::uniforms::{ComputePush, FrameUniforms};
 use super::{Frame, FrameOutput, FrameTimings, GpuMesh, MeshLayouts, Profiling};
-use crate::ffd::BlendMode;
 use crate::gpu::{
     self, Access, Buffer, BufferDesc, CommandRing, Context, DescriptorPool, DescriptorSetLayout,
     Image, ImageDesc, PipelineLayout, Sampler,
@@ -490,7 +489,7 @@ impl Renderer {
         if let Some(draw) = frame.deform.as_mut() {
             draw.mesh
                 .write_palette(draw.palette, draw.skinning, draw.settings.blend)?;
-            if draw.settings.blend == BlendMode::Cpu {
+            if draw.settings.blend.deforms_on_host() {
                 let started = Instant::now();
                 draw.mesh
                     .deform_on_host(draw.palette, draw.skinning, draw.settings.normals)?;

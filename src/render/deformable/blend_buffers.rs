@@ -7,6 +7,7 @@ use ash::vk;
 
 use super::super::shader_interface::{self, ComputeKind, TopFormats, VertexBlend};
 use super::{BlendKey, DeformableMesh};
+use crate::ffd::blend::Weights;
 use crate::ffd::{BlendMode, FullPath};
 use crate::gpu::{Buffer, BufferDesc};
 use crate::{Error, Result};
@@ -26,27 +27,24 @@ pub(super) struct BlendBuffers {
 impl DeformableMesh {
     /// The data `key`'s mode draws with, built now.
     pub(super) fn blend_buffers(&mut self, key: BlendKey) -> Result<BlendBuffers> {
-        Ok(match key.mode {
-            BlendMode::Top { .. } | BlendMode::Joints => self.top_buffers(key.mode)?,
-            BlendMode::Full64 => self.full_buffers(key.full_path)?,
-            BlendMode::Exact | BlendMode::Cpu => BlendBuffers {
-                blend: if key.mode == BlendMode::Exact {
-                    VertexBlend::Exact
-                } else {
-                    VertexBlend::None
-                },
-                top: None,
-                attribute_buffers: Vec::new(),
-                words: self.no_words()?,
-                compute_kind: if key.mode == BlendMode::Exact {
-                    ComputeKind::Exact
-                } else {
-                    ComputeKind::Copy
-                },
-                top_k: 4,
-                implicit_last: true,
-                full_sparse: false,
-            },
+        let evaluated = |blend, compute_kind, words| BlendBuffers {
+            blend,
+            top: None,
+            attribute_buffers: Vec::new(),
+            words,
+            compute_kind,
+            top_k: 4,
+            implicit_last: true,
+            full_sparse: false,
+        };
+        Ok(match key.mode.weights() {
+            Weights::Pruned { .. } => self.top_buffers(key.mode)?,
+            Weights::All => self.full_buffers(key.full_path)?,
+            Weights::Evaluated => {
+                evaluated(VertexBlend::Exact, ComputeKind::Exact, self.no_words()?)
+            }
+            // The host writes the deformed surface: nothing to blend, the pre-pass would copy.
+            Weights::Host => evaluated(VertexBlend::None, ComputeKind::Copy, self.no_words()?),
         })
     }
 
@@ -75,10 +73,7 @@ impl DeformableMesh {
     /// Top-K (or joints): the packed indices and weights as two vertex attributes, and as
     /// storage words (K indices then K weights per vertex) for the pre-pass.
     pub(super) fn top_buffers(&mut self, mode: BlendMode) -> Result<BlendBuffers> {
-        let k = match mode {
-            BlendMode::Top { k, .. } => k,
-            _ => 4,
-        };
+        let k = mode.pruning().map_or(4, |(k, _)| k);
         crate::ffd::blend::check_gpu_top_k(k)?;
         // The pruned weights live in the source (the CPU references read them too).
         let (pruned, packed) = self.source.packed(mode)?.clone();

@@ -400,7 +400,7 @@ impl DeformableMesh {
                 "skinning matrices for a mesh without a skeleton".into(),
             ));
         }
-        if mode == BlendMode::Joints {
+        if mode.deforms_joints() {
             return Err(crate::deformable::joints_need_a_skeleton());
         }
         self.palette
