@@ -16,7 +16,7 @@ layout(constant_id = 2) const int CV_COUNT = 64;
 layout(constant_id = 3) const int NX = 4;
 layout(constant_id = 4) const int NY = 4;
 layout(constant_id = 5) const int NZ = 4;
-layout(constant_id = 6) const int OUTSIDE = 0;          // 0 clamp, 1 extrapolate, 2 lander
+layout(constant_id = 6) const int OUTSIDE = 0;          // 0 clamp, 1 extrapolate, 2 lander, 3 fixed (never evaluated here)
 layout(constant_id = 7) const bool IMPLICIT_LAST = true; // last top-K weight = 1 - sum of others
 layout(constant_id = 8) const int TOP_K = 4;            // compute pre-pass: 4 or 8
 // The largest of NX, NY, NZ: local arrays are sized by it, so a cubic lattice's basis lives in

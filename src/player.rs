@@ -18,7 +18,7 @@ use crate::gpu::Context;
 use crate::mesh::{Mesh, SurfaceVertex};
 use crate::overlay::Overlay;
 use crate::render::{
-    DeformDraw, DeformableMesh, Frame, FrameOutput, GpuMesh, Renderer, TargetDesc,
+    DeformDraw, DeformableMesh, Frame, FrameOutput, GpuMesh, Readback, Renderer, TargetDesc,
 };
 use crate::report::influence;
 use crate::scene::Scene;
@@ -388,13 +388,13 @@ impl Player {
     }
 
     /// Renders the current frame (call [`Player::advance`] first).
-    pub fn render(&mut self, skip_readback: bool) -> Result<FrameOutput> {
-        self.render_with(self.settings, &self.style.clone(), skip_readback)
+    pub fn render(&mut self, readback: Readback) -> Result<FrameOutput> {
+        self.render_with(self.settings, &self.style.clone(), readback)
     }
 
     /// Renders the current frame with the model undeformed, drawn as a static mesh: the
     /// pass-through baseline of profiles.
-    pub fn render_rest(&mut self, skip_readback: bool) -> Result<FrameOutput> {
+    pub fn render_rest(&mut self, readback: Readback) -> Result<FrameOutput> {
         if self.rest_mesh.is_none() {
             self.rest_mesh = Some(GpuMesh::upload(self.renderer.context(), &self.scene.mesh)?);
         }
@@ -409,7 +409,7 @@ impl Player {
                 deform: None,
                 statics: &statics,
                 overlay: Some(&overlay),
-                skip_readback,
+                readback,
             },
             &self.view,
             &style,
@@ -480,7 +480,7 @@ impl Player {
         &mut self,
         settings: DeformSettings,
         style: &Style,
-        skip_readback: bool,
+        readback: Readback,
     ) -> Result<FrameOutput> {
         let t = self.time;
         let overlay = self.frame_overlay();
@@ -520,7 +520,7 @@ impl Player {
                 }),
                 statics: &statics,
                 overlay: Some(&overlay),
-                skip_readback,
+                readback,
             },
             &self.view,
             style,

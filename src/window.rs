@@ -34,6 +34,7 @@ use crate::gpu::swapchain::{HudBox, Pacing, Presented, Swapchain};
 use crate::interact::hud::{Hud, HudImage};
 use crate::interact::{Button, Input, Key, Script, ScriptEvent};
 use crate::live::{LiveOptions, LiveSession};
+use crate::render::Readback;
 use crate::{Error, Result};
 
 /// The longest simulated step one frame takes, however long the frame took.
@@ -274,7 +275,20 @@ impl WindowApp {
         } else {
             Pacing::Uncapped
         };
-        let swapchain = Swapchain::new(&self.ctx, display, handle, [width, height], pacing)?;
+        // The renderer draws in either byte order (`set_blue_first` below): blue first preferred,
+        // as X servers and compositors offer it.
+        let sources = [
+            crate::render::target::BLUE_FIRST_FORMAT,
+            crate::render::target::COLOR_FORMAT,
+        ];
+        let swapchain = Swapchain::new(
+            &self.ctx,
+            display,
+            handle,
+            [width, height],
+            pacing,
+            &sources,
+        )?;
         log::info!(
             "window {width}x{height} on {}: {}",
             self.ctx.info.name,
@@ -338,7 +352,12 @@ impl WindowApp {
         let last =
             self.live.quit_requested() || self.options.exit_after.is_some_and(|n| frame + 1 >= n);
         let draw_started = Instant::now();
-        let drawn = self.live.draw(time, elapsed, last)?;
+        let readback = if last {
+            Readback::Image
+        } else {
+            Readback::Skip
+        };
+        let drawn = self.live.draw(time, elapsed, readback)?;
         let draw_ms = draw_started.elapsed().as_secs_f64() * 1e3;
         self.sim_ms = drawn.played.simulate.as_secs_f64() * 1e3;
         if last {
@@ -352,11 +371,7 @@ impl WindowApp {
             swapchain.recreate([size.width, size.height])?;
             self.swapchain_stale = false;
         }
-        let (image, access) = self
-            .live
-            .player()
-            .renderer()
-            .finished_image(drawn.read_back);
+        let (image, access) = self.live.player().renderer().finished_image(drawn.readback);
         let hud = self.hud_image.as_ref().map(|h| HudBox {
             pixels: &h.pixels,
             width: h.width,

@@ -102,6 +102,28 @@ fn the_renderer_knows_nothing_of_scenes() {
 }
 
 #[test]
+fn the_gpu_layer_knows_nothing_above_it() {
+    // `gpu` owns Vulkan objects; what they hold (formats, layouts) is given by its callers.
+    let forbidden = [
+        "crate::render",
+        "crate::scene",
+        "crate::player",
+        "crate::cli",
+        "crate::live",
+        "crate::window",
+    ];
+    let problems: Vec<String> = sources(&src().join("gpu"))
+        .iter()
+        .flat_map(|f| offending_lines(f, &forbidden))
+        .collect();
+    assert!(
+        problems.is_empty(),
+        "gpu reaches up:\n{}",
+        problems.join("\n")
+    );
+}
+
+#[test]
 fn no_source_file_is_over_700_lines() {
     let long: Vec<String> = sources(&src())
         .iter()

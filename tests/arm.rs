@@ -11,6 +11,7 @@ mod common;
 use crusher::ffd::{BlendMode, NormalMode, PruneMode};
 use crusher::ffd::{DeformSettings, FullPath};
 use crusher::player::{Player, PlayerOverrides};
+use crusher::render::Readback;
 use crusher::scene::Scene;
 use glam::DVec3;
 
@@ -192,7 +193,7 @@ fn joints_mode_draws_a_smooth_approximation_and_its_golden() {
         };
         let mut player = Player::new(&ctx, scene, overrides).unwrap();
         player.advance(55).unwrap();
-        let output = player.render(false).unwrap();
+        let output = player.render(Readback::Image).unwrap();
         let rgb = image::DynamicImage::ImageRgba8(output.image).into_rgb8();
         // Like the other arm frames: one smooth body, its outline and one band edge.
         common::assert_golden(
@@ -229,7 +230,7 @@ fn joints_need_a_skeleton() {
         let mut player = Player::new(&ctx, scene, overrides).unwrap();
         player.advance(1).unwrap();
         let error = player
-            .render(true)
+            .render(Readback::Skip)
             .err()
             .expect("joints without a skeleton");
         assert!(error.to_string().contains("skeleton"), "{error}");

@@ -12,6 +12,7 @@ use common::run_cli as run;
 
 use crusher::cli::Session;
 use crusher::player::{Player, PlayerOverrides};
+use crusher::render::Readback;
 use crusher::scene::Scene;
 
 #[test]
@@ -238,7 +239,7 @@ fn pruned_vertex_error_on_the_lander_car_matches_analyze() {
         };
         let style = player.style;
         let captured = player
-            .render_with(settings, &style, true)
+            .render_with(settings, &style, Readback::Skip)
             .unwrap()
             .captured
             .unwrap();

@@ -9,6 +9,7 @@ mod common;
 use std::path::{Path, PathBuf};
 
 use base64::Engine;
+use crusher::render::Readback;
 use glam::{DMat4, DQuat, DVec3};
 use serde_json::Value;
 
@@ -636,7 +637,7 @@ fn animate_export_plays_the_captured_frames_back() {
             let style = player.style;
             frames.push(
                 player
-                    .render_with(settings, &style, true)
+                    .render_with(settings, &style, Readback::Skip)
                     .unwrap()
                     .captured
                     .unwrap(),
@@ -738,7 +739,7 @@ fn golden_frames_of_the_samples_in_their_own_scenes() {
             let mut player = Player::new(&ctx, scene, overrides).unwrap();
             for k in picks {
                 player.advance(k).unwrap();
-                let image = player.render(false).unwrap().image;
+                let image = player.render(Readback::Image).unwrap().image;
                 let rgb = image::DynamicImage::ImageRgba8(image).into_rgb8();
                 common::assert_golden(
                     &format!("gltf-{name}-{k:04}-160x120"),

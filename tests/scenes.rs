@@ -11,6 +11,7 @@ mod common;
 use clap::Parser as _;
 use crusher::cli::{Cli, Session};
 use crusher::player::{Player, PlayerOverrides};
+use crusher::render::Readback;
 use crusher::scene::Scene;
 
 fn small() -> PlayerOverrides {
@@ -50,7 +51,7 @@ fn golden_frames_of_every_builtin_scene() {
             let mut player = Player::new(&ctx, scene, small()).unwrap();
             for &k in *picks {
                 player.advance(k).unwrap();
-                let image = player.render(false).unwrap().image;
+                let image = player.render(Readback::Image).unwrap().image;
                 let rgb = image::DynamicImage::ImageRgba8(image).into_rgb8();
                 common::assert_golden(
                     &format!("scene-{name}-{k:04}-160x120"),
@@ -73,7 +74,10 @@ fn frames_and_lattice_dumps_are_bit_identical_across_runs() {
             let mut out = Vec::new();
             for k in [10, 40, 41] {
                 player.advance(k).unwrap();
-                out.push((player.render(false).unwrap().image, player.lattice_json()));
+                out.push((
+                    player.render(Readback::Image).unwrap().image,
+                    player.lattice_json(),
+                ));
             }
             out
         };
@@ -87,7 +91,7 @@ fn frames_and_lattice_dumps_are_bit_identical_across_runs() {
         let mut alone = Player::new(&ctx, scene, small()).unwrap();
         alone.advance(41).unwrap();
         assert!(
-            alone.render(false).unwrap().image == a[2].0,
+            alone.render(Readback::Image).unwrap().image == a[2].0,
             "a frame rendered alone differs"
         );
     }

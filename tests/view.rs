@@ -14,6 +14,7 @@ use std::path::Path;
 use crusher::interact::{Button, Input, Key, Script, ScriptEvent};
 use crusher::live::{LiveOptions, LiveSession, replay};
 use crusher::player::{Player, PlayerOverrides};
+use crusher::render::Readback;
 use crusher::scene::Scene;
 
 const SIZE: [u32; 2] = [200, 140];
@@ -37,7 +38,7 @@ fn a_replay_without_input_equals_render_of_the_same_frame() {
     )
     .unwrap();
     player.advance(11).unwrap();
-    let rendered = player.render(false).unwrap().image;
+    let rendered = player.render(Readback::Image).unwrap().image;
     assert!(
         replayed == rendered,
         "frame 11 differs from render --frame 11"
@@ -116,7 +117,7 @@ fn drag_script(at: [f32; 2], drag_x: f32) -> Script {
 fn a_scripted_drag_pulls_the_picked_cv_and_a_recording_replays_exactly() {
     let Some(ctx) = common::gpu() else { return };
     let mut probe = LiveSession::new(&ctx, options(true, false)).unwrap();
-    probe.draw(None, None, false).unwrap();
+    probe.draw(None, None, Readback::Skip).unwrap();
     let (cv, at) = pickable_cv(&probe);
     drop(probe);
 
@@ -158,7 +159,7 @@ fn a_scripted_drag_pulls_the_picked_cv_and_a_recording_replays_exactly() {
 fn a_held_cv_is_drawn_with_a_line_to_its_target() {
     let Some(ctx) = common::gpu() else { return };
     let mut probe = LiveSession::new(&ctx, options(true, false)).unwrap();
-    probe.draw(None, None, false).unwrap();
+    probe.draw(None, None, Readback::Skip).unwrap();
     let (_, at) = pickable_cv(&probe);
     drop(probe);
     // Paused, pressed on a CV and dragged: only the target moves, drawn in the grab's green.
@@ -282,7 +283,7 @@ fn a_changed_scene_file_reloads_and_a_bad_edit_keeps_the_last_good_scene() {
     let mut live_options = options(false, false);
     live_options.scene = scene.to_string_lossy().into_owned();
     let mut session = LiveSession::new(&ctx, live_options).unwrap();
-    session.draw(None, None, false).unwrap();
+    session.draw(None, None, Readback::Skip).unwrap();
     assert!(!session.reload_if_changed(), "nothing changed yet");
 
     write(
@@ -295,13 +296,13 @@ fn a_changed_scene_file_reloads_and_a_bad_edit_keeps_the_last_good_scene() {
         .clone()
         .expect("the bad edit is reported");
     assert!(error.contains("live.toml"), "{error}");
-    session.draw(None, None, false).unwrap();
+    session.draw(None, None, Readback::Skip).unwrap();
     assert_eq!(session.player().scene.name, "first");
 
     write("name = \"third\"\nmodel = \"builtin:taxi\"\n", 3_000);
     assert!(session.reload_if_changed());
     assert!(session.reload_error.is_none());
-    session.draw(None, None, true).unwrap();
+    session.draw(None, None, Readback::Image).unwrap();
     assert_eq!(session.player().scene.name, "third");
     drop(session);
     common::finish_clean(ctx);

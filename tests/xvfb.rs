@@ -21,6 +21,7 @@ use std::time::{Duration, Instant};
 
 use crusher::interact::{Button, Input, Script, ScriptEvent};
 use crusher::live::{LiveOptions, LiveSession, replay};
+use crusher::render::Readback;
 
 const SIZE: [u32; 2] = [626, 428];
 
@@ -176,7 +177,7 @@ fn the_window_pulls_a_cv_changes_mode_and_replays_exactly() {
     let Some(ctx) = common::gpu() else { return };
     // Where the CV to pick is on frame 0 (paused: the lattice at rest).
     let mut probe = LiveSession::new(&ctx, options(true)).unwrap();
-    probe.draw(None, None, false).unwrap();
+    probe.draw(None, None, Readback::Skip).unwrap();
     let projected = probe.pick_context().projected;
     drop(probe);
     let (cv, at) = projected

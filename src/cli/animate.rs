@@ -11,6 +11,7 @@ use super::render::{DebugView, show_debug_view};
 use super::session::Session;
 use crate::ffd::DeformSettings;
 use crate::player::Player;
+use crate::render::Readback;
 use crate::scene::{self, Scene};
 use crate::{Error, Result, output};
 
@@ -159,11 +160,11 @@ pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
                         ..player.settings
                     };
                     let style = player.style;
-                    let drawn = player.render_with(settings, &style, false)?;
+                    let drawn = player.render_with(settings, &style, Readback::Image)?;
                     exported.push(drawn.captured.unwrap_or_default());
                     drawn.image
                 } else {
-                    player.render(false)?.image
+                    player.render(Readback::Image)?.image
                 };
                 if args.dump_lattice {
                     output::write_bytes(

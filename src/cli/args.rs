@@ -237,8 +237,8 @@ impl CameraArgs {
 #[derive(Debug, Clone, Args)]
 pub struct StyleArgs {
     /// Shade table: twoshad (default), default, oneshad, flat, gradient, builtin, or a .shd file.
-    #[arg(long)]
-    pub shade: Option<String>,
+    #[arg(long, value_parser = ShadeTable::from_name_or_file)]
+    pub shade: Option<ShadeTable>,
     /// Outline width in pixels (default 2; 0 turns outlines off).
     #[arg(long, allow_hyphen_values = true)]
     pub outline_width: Option<f32>,
@@ -282,7 +282,7 @@ impl StyleArgs {
             Ok(c.0.to_array())
         };
         if let Some(shade) = &self.shade {
-            style.shade = ShadeTable::from_name_or_file(shade)?;
+            style.shade = *shade;
         }
         if let Some(color) = self.background {
             style.background = unit("--background", color)?;

@@ -12,6 +12,7 @@ use super::session::Session;
 use crate::ffd::{BlendMode, NormalMode};
 use crate::ffd::{DeformSettings, FullPath};
 use crate::player::{Player, PlayerOverrides};
+use crate::render::Readback;
 use crate::report::compare::{self, CompareReport, ModeResult};
 use crate::report::{colormap, metrics};
 use crate::scene::Scene;
@@ -67,8 +68,8 @@ pub struct CompareArgs {
     #[arg(long, value_name = "A..B")]
     pub frames: Option<FrameRange>,
     /// Comma-separated blend modes (top4, top8, top4-cont, top8-cont, full64, exact, cpu).
-    #[arg(long, default_value = "top4,full64,exact")]
-    pub modes: String,
+    #[arg(long, value_delimiter = ',', default_value = "top4,full64,exact")]
+    pub modes: Vec<BlendMode>,
     /// Normal mode for every mode (default: the scene's, or blended for modes that cannot do the
     /// scene's jacobian normals); jacobian needs exact or cpu.
     #[arg(long, value_parser = super::parse_normal_mode)]
@@ -101,7 +102,10 @@ pub fn run(session: &Session, args: &CompareArgs, quiet: bool) -> Result<()> {
             "compare needs --scene NAME|FILE or --images A.png B.png".into(),
         ));
     };
-    let mut modes = BlendMode::parse_list(&args.modes)?;
+    let mut modes = args.modes.clone();
+    if modes.is_empty() {
+        return Err(Error::Invalid("--modes is empty".into()));
+    }
     let reference = args.reference.unwrap_or(modes[0]);
     if !modes.contains(&reference) {
         modes.insert(0, reference);
@@ -264,7 +268,7 @@ fn measure(
     let mut vertex = Vec::new();
     let mut vertex_errors = Vec::new();
     for &mode in context.modes {
-        let output = player.render_with(settings_of(mode), &style, false)?;
+        let output = player.render_with(settings_of(mode), &style, Readback::Image)?;
         images.push(image::DynamicImage::ImageRgba8(output.image).into_rgb8());
         let captured = output
             .captured
@@ -441,7 +445,9 @@ fn produce_frame_outputs(
             .collect();
         player.set_colors(Some(&colors))?;
         style.view_mode = ViewMode::Color;
-        let error_image = player.render_with(settings_of(mode), &style, false)?.image;
+        let error_image = player
+            .render_with(settings_of(mode), &style, Readback::Image)?
+            .image;
         player.set_colors(None)?;
         let error_image = image::DynamicImage::ImageRgba8(error_image).into_rgb8();
         let high = format!("{:.3}% of diagonal", error_scale * 100.0);

@@ -1,4 +1,7 @@
-//! The command line: argument types (clap derive) and the subcommands they run.
+//! The command line: argument types (clap derive) and the subcommands they run. This file is
+//! the top (`Cli`, `Command` and the dispatch); what several subcommands share sits below them
+//! in `args` (sizes, camera, style and blend options) and `session` (the GPU, spinners,
+//! stdout), so no subcommand needs this file.
 //!
 //! Every subcommand returns the library's [`Result`]; `main` prints an error as one `error:`
 //! line and exits with code 2. Output files are written atomically (see [`crate::output`]).

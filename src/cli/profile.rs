@@ -13,7 +13,7 @@ use crate::ffd::BlendMode;
 use crate::ffd::{DeformSettings, FullPath};
 use crate::mesh::generate;
 use crate::player::{Player, PlayerOverrides};
-use crate::render::FrameOutput;
+use crate::render::{FrameOutput, Readback};
 use crate::report::profile::{
     self, Environment, MemoryUse, Profile, Sample, SkippedMode, SweepPoint,
 };
@@ -36,8 +36,8 @@ pub struct ProfileArgs {
     /// Comma-separated modes: blend modes (top4, top8, top4-cont, top8-cont, full64, exact,
     /// cpu), each optionally with `+prepass` (compute pre-pass) or `+storage` (full64 from a
     /// storage buffer), and `rest` (the undeformed mesh, a pass-through baseline).
-    #[arg(long, default_value = "top4,full64,exact,cpu")]
-    pub modes: String,
+    #[arg(long, value_delimiter = ',', default_value = "top4,full64,exact,cpu")]
+    pub modes: Vec<ProfileMode>,
     /// Measured frames per mode.
     #[arg(long, default_value_t = 200)]
     pub frames: usize,
@@ -83,12 +83,24 @@ enum Mode {
     Deform(DeformSettings),
 }
 
-fn parse_modes(list: &str) -> Result<Vec<(String, Mode)>> {
-    let mut modes = Vec::new();
-    for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+/// One entry of `--modes`: its name as given and what it profiles.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProfileMode {
+    name: String,
+    mode: Mode,
+}
+
+impl std::str::FromStr for ProfileMode {
+    type Err = Error;
+
+    /// `rest`, or a blend mode with `+prepass`, `+storage` or `+attributes` options.
+    fn from_str(name: &str) -> Result<Self> {
+        let name = name.trim();
         if name == "rest" {
-            modes.push((name.to_string(), Mode::Rest));
-            continue;
+            return Ok(Self {
+                name: name.to_string(),
+                mode: Mode::Rest,
+            });
         }
         let mut parts = name.split('+');
         let blend = BlendMode::parse(parts.next().unwrap_or(""))?;
@@ -109,12 +121,11 @@ fn parse_modes(list: &str) -> Result<Vec<(String, Mode)>> {
             }
         }
         settings.check()?;
-        modes.push((name.to_string(), Mode::Deform(settings)));
+        Ok(Self {
+            name: name.to_string(),
+            mode: Mode::Deform(settings),
+        })
     }
-    if modes.is_empty() {
-        return Err(Error::Invalid("--modes is empty".into()));
-    }
-    Ok(modes)
 }
 
 /// Runs `crusher profile`.
@@ -124,7 +135,14 @@ pub fn run(session: &Session, args: &ProfileArgs, quiet: bool) -> Result<()> {
             "--frames 0: profile at least one frame".into(),
         ));
     }
-    let modes = parse_modes(&args.modes)?;
+    if args.modes.is_empty() {
+        return Err(Error::Invalid("--modes is empty".into()));
+    }
+    let modes: Vec<(String, Mode)> = args
+        .modes
+        .iter()
+        .map(|m| (m.name.clone(), m.mode.clone()))
+        .collect();
     let sweep = match (&args.sweep_vertices, args.sweep) {
         (Some(counts), _) => counts.clone(),
         (None, true) => DEFAULT_SWEEP.to_vec(),
@@ -310,7 +328,7 @@ fn measure(
         original.enable_profiling()?;
         let count = |p: &mut Player| -> Result<Option<f64>> {
             p.advance(0)?;
-            let out = p.render_rest(true)?;
+            let out = p.render_rest(Readback::Skip)?;
             let t = out.timings;
             Ok(t.vertex_invocations.map(|v| {
                 v.saturating_sub(t.overlay_vertices) as f64
@@ -333,12 +351,17 @@ fn measure(
     } else {
         indicatif::ProgressBar::new((frames + warmup) as u64)
     };
+    let readback = if args.no_readback {
+        Readback::Skip
+    } else {
+        Readback::Image
+    };
     let draw_mode = |player: &mut Player, mode: &Mode| -> Result<FrameOutput> {
         match mode {
-            Mode::Rest => player.render_rest(args.no_readback),
+            Mode::Rest => player.render_rest(readback),
             Mode::Deform(settings) => {
                 let style = player.style;
-                player.render_with(*settings, &style, args.no_readback)
+                player.render_with(*settings, &style, readback)
             }
         }
     };

@@ -12,7 +12,7 @@ use super::session::Session;
 use crate::ffd::file::LatticeFile;
 use crate::overlay::Overlay;
 use crate::player::Player;
-use crate::render::{DeformDraw, DeformableMesh, Frame, GpuMesh, Renderer, TargetDesc};
+use crate::render::{DeformDraw, DeformableMesh, Frame, GpuMesh, Readback, Renderer, TargetDesc};
 use crate::report::influence;
 use crate::scene::Scene;
 use crate::view::ViewMode;
@@ -172,7 +172,7 @@ pub fn run(session: &Session, args: &RenderArgs, quiet: bool) -> Result<()> {
             }),
             statics: &[],
             overlay: Some(&overlay),
-            skip_readback: false,
+            readback: Readback::Image,
         };
         renderer.render_frame(frame, &view, &style)?.image
     } else {
@@ -244,7 +244,7 @@ fn render_player(
     let mut player = Player::new(ctx, scene, overrides)?;
     show_debug_view(&mut player, args.view, args.cv)?;
     player.advance(args.frame)?;
-    let image = player.render(false)?.image;
+    let image = player.render(Readback::Image)?.image;
     progress.finish_and_clear();
     output::write_png(&args.out, &image)?;
     log::info!(

@@ -91,20 +91,6 @@ impl BlendMode {
         Ok(BlendMode::Top { k, mode })
     }
 
-    /// Parses a comma-separated list.
-    pub fn parse_list(list: &str) -> Result<Vec<Self>> {
-        let modes = list
-            .split(',')
-            .map(str::trim)
-            .filter(|s| !s.is_empty())
-            .map(Self::parse)
-            .collect::<Result<Vec<_>>>()?;
-        if modes.is_empty() {
-            return Err(Error::Invalid("the mode list is empty".into()));
-        }
-        Ok(modes)
-    }
-
     /// Whether this mode stores pruned weights.
     #[must_use]
     pub fn is_pruned(self) -> bool {
@@ -348,7 +334,5 @@ mod tests {
         ] {
             assert!(BlendMode::parse(bad).is_err(), "{bad}");
         }
-        assert_eq!(BlendMode::parse_list("top4, full64").unwrap().len(), 2);
-        assert!(BlendMode::parse_list(" , ").is_err());
     }
 }

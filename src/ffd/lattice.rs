@@ -77,10 +77,12 @@ pub struct BoxFit {
     pub principal_axes: bool,
 }
 
-/// A Bézier volume lattice.
+/// A volume lattice: a box (rotated by its frame) with `dims` control vertices per axis, each
+/// axis with its basis (Bézier, B-spline, Catmull-Rom, cardinal or linear), a strength and a
+/// rule for points outside the box.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Lattice {
-    /// Control vertices per axis (degree + 1).
+    /// Control vertices per axis (a Bézier axis's degree + 1).
     pub dims: [usize; 3],
     /// Frame orientation: world = rotation · frame coordinates.
     pub rotation: DQuat,

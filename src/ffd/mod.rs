@@ -7,11 +7,14 @@
 //! - [`weights`]: per-vertex weights Bᵢ(u)Bⱼ(v)Bₖ(w) and their gradients;
 //! - [`palette`]: one affine transform per CV, M = T(p)·R·S·T(−p₀);
 //! - [`prune`]: top-K selection (renormalised and continuous) and compact packing;
+//! - [`blend`]: the blend modes and every fact about them, and the deformation settings;
+//!   [`normal_mode`]: how deformed normals are obtained;
 //! - [`deform`]: the f64 reference and the pruned CPU deformers, normals;
 //! - [`fast`]: the fast f32 multi-threaded deformer, on `kernel` (Bézier) and `support` (every
 //!   other lattice: each vertex's window of CVs); [`precise`]: the same windowed kernel in f64,
 //!   for points that need double precision;
-//! - [`mod@file`]: the lattice JSON format; [`prm`]: PyGeM's parameter files read into it.
+//! - [`mod@file`]: the lattice JSON format; [`prm`]: PyGeM's parameter files read into it;
+//!   `load`: `LatticeFile::load`, which reads either from a path.
 
 pub mod basis;
 pub mod blend;

@@ -2,7 +2,8 @@
 //!
 //! Owns: [`GltfFile`] (the validated document and its resolved buffers), accessor reading
 //! ([`accessor`]), the model it holds as crusher's domain objects ([`model`]: the default
-//! scene's triangles, materials, skeleton, skin and animations) and writing deformed copies
+//! scene's triangles, materials, skeleton, skin and animations, from `nodes` (the walk of the
+//! node tree), `rig` and `morph`) and writing deformed copies
 //! back ([`mod@write`]). The document's JSON and validation come from the `gltf` crate; buffers and
 //! accessors are read here, so every byte range is checked and every error names the file and
 //! the glTF path (`meshes[0].primitives[1].attributes.POSITION`). Invariants: a buffer's URI

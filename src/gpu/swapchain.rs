@@ -93,14 +93,17 @@ pub struct Swapchain {
 
 impl Swapchain {
     /// Creates a surface for the window and a swapchain at `size` (the surface's own extent
-    /// wins where it has one). The context must have been opened with the window's instance
-    /// extensions.
+    /// wins where it has one). `sources` are the formats the caller can draw the images it
+    /// stages in, in order of preference: the swapchain takes the first the window offers (so
+    /// staging is a plain copy), else an 8-bit UNORM format it can blit `sources[0]` into. The
+    /// context must have been opened with the window's instance extensions.
     pub fn new(
         ctx: &Arc<Context>,
         display: RawDisplayHandle,
         window: RawWindowHandle,
         size: [u32; 2],
         pacing: Pacing,
+        sources: &[vk::Format],
     ) -> Result<Self> {
         // SAFETY: the handles come from a live window that outlives this swapchain (the
         // window shell drops the swapchain first); the instance has the surface extensions.
@@ -129,7 +132,7 @@ impl Swapchain {
             surface_loader,
             ctx: ctx.clone(),
         };
-        this.choose_format_and_mode(pacing)?;
+        this.choose_format_and_mode(pacing, sources)?;
         let device = &ctx.device;
         // SAFETY: valid create infos on a live device; on error `this` drops and destroys
         // whatever was created (null handles are ignored).
@@ -196,7 +199,7 @@ impl Swapchain {
         Ok(())
     }
 
-    fn choose_format_and_mode(&mut self, pacing: Pacing) -> Result<()> {
+    fn choose_format_and_mode(&mut self, pacing: Pacing, sources: &[vk::Format]) -> Result<()> {
         let physical = self.ctx.physical_device;
         // SAFETY: plain queries on a live surface of this instance.
         let (supported, formats, modes) = unsafe {
@@ -222,10 +225,18 @@ impl Swapchain {
                 self.ctx.info.name
             )));
         }
+        let offered = |f: &vk::Format| formats.iter().any(|s| s.format == *f);
+        if let Some(&format) = sources.iter().find(|f| offered(f)) {
+            // The caller draws in this format: staging copies, no blit to check.
+            return self.choose_mode(pacing, modes, format);
+        }
+        let source = *sources
+            .first()
+            .ok_or_else(|| Error::Invalid("a swapchain needs a source format".into()))?;
         // UNORM, not sRGB: the window shows the bytes a PNG of the same frame holds.
         let format = [vk::Format::B8G8R8A8_UNORM, vk::Format::R8G8B8A8_UNORM]
             .into_iter()
-            .find(|f| formats.iter().any(|s| s.format == *f))
+            .find(|f| offered(f))
             .ok_or_else(|| {
                 Error::Limit(format!(
                     "the window offers no 8-bit UNORM BGRA or RGBA format (it offers {:?}); on Xvfb use a depth-24 screen (-screen 0 1024x768x24)",
@@ -233,18 +244,25 @@ impl Swapchain {
                 ))
             })?;
         let blit_dst = self.ctx.format_features(format);
-        let blit_src = self
-            .ctx
-            .format_features(crate::render::target::COLOR_FORMAT);
+        let blit_src = self.ctx.format_features(source);
         if !blit_dst.contains(vk::FormatFeatureFlags::BLIT_DST)
             || !blit_src.contains(vk::FormatFeatureFlags::BLIT_SRC)
         {
             return Err(Error::Limit(format!(
-                "{} cannot blit {:?} into the window's {format:?}",
+                "{} cannot blit {source:?} into the window's {format:?}",
                 self.ctx.info.name,
-                crate::render::target::COLOR_FORMAT
             )));
         }
+        self.choose_mode(pacing, modes, format)
+    }
+
+    /// Picks the present mode `pacing` asks for among `modes` and keeps `format`.
+    fn choose_mode(
+        &mut self,
+        pacing: Pacing,
+        modes: Vec<vk::PresentModeKHR>,
+        format: vk::Format,
+    ) -> Result<()> {
         let preference: &[vk::PresentModeKHR] = match pacing {
             Pacing::Vsync => &[vk::PresentModeKHR::FIFO],
             Pacing::Uncapped => &[

@@ -21,7 +21,7 @@ use crate::gpu::Context;
 use crate::interact::controls::{self, GRAB_KS};
 use crate::interact::{Command, Controls, Input, PickContext, Script, ScriptEvent};
 use crate::player::{PlayedFrame, Player, PlayerOverrides};
-use crate::render::FrameTimings;
+use crate::render::{FrameTimings, Readback};
 use crate::scene::Scene;
 use crate::sim::{Friction, Grab};
 use crate::view::{Camera, Style, ViewMode};
@@ -71,7 +71,7 @@ pub struct LiveFrame {
     /// The frame's image when it was read back (screenshots), else empty.
     pub image: Option<image::RgbaImage>,
     /// Whether the renderer read the image back (its colour image was then copied out).
-    pub read_back: bool,
+    pub readback: Readback,
     /// The renderer's timings.
     pub timings: FrameTimings,
     /// The simulation's share.
@@ -354,12 +354,12 @@ impl LiveSession {
 
     /// Draws the current frame at simulated time `time` when given (a script's or a
     /// recording's), else `elapsed` seconds after the last frame (one frame interval when
-    /// `None`); reads it back when `read_back` or a screenshot is due.
+    /// `None`); reads it back when `readback` asks or a screenshot is due.
     pub fn draw(
         &mut self,
         time: Option<f64>,
         elapsed: Option<f64>,
-        read_back: bool,
+        readback: Readback,
     ) -> Result<LiveFrame> {
         let interval = 1.0 / self.player.scene.fps;
         let t = match time {
@@ -383,9 +383,13 @@ impl LiveSession {
         self.time = t;
         let camera = self.camera();
         self.player.set_camera(camera);
-        let read_back = read_back || self.screenshot_pending;
-        let output = self.player.render(!read_back)?;
-        let image = read_back.then_some(output.image);
+        let readback = if self.screenshot_pending {
+            Readback::Image
+        } else {
+            readback
+        };
+        let output = self.player.render(readback)?;
+        let image = (readback == Readback::Image).then_some(output.image);
         if self.screenshot_pending
             && let Some(image) = &image
         {
@@ -398,7 +402,7 @@ impl LiveSession {
         self.frame += 1;
         Ok(LiveFrame {
             image,
-            read_back,
+            readback,
             timings: output.timings,
             played,
         })
@@ -407,7 +411,7 @@ impl LiveSession {
     /// Draws the last frame again, read back (nothing moves: the same image as the last
     /// frame drawn, for `--screenshot` when a window closes).
     pub fn redraw_last(&mut self) -> Result<image::RgbaImage> {
-        Ok(self.player.render(false)?.image)
+        Ok(self.player.render(Readback::Image)?.image)
     }
 
     /// The scene's camera at the current size, moved by the user's orbit.
@@ -621,7 +625,12 @@ pub fn replay(
             }
         }
         let is_last = frame + 1 == count || session.quit_requested();
-        let drawn = session.draw(time, None, is_last)?;
+        let readback = if is_last {
+            Readback::Image
+        } else {
+            Readback::Skip
+        };
+        let drawn = session.draw(time, None, readback)?;
         if is_last {
             last = drawn.image;
             break;

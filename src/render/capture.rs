@@ -4,7 +4,7 @@
 
 use std::sync::Arc;
 
-use super::{DeformDraw, DeformableMesh, Frame, Renderer, TargetDesc};
+use super::{DeformDraw, DeformableMesh, Frame, Readback, Renderer, TargetDesc};
 use crate::ffd::{DeformSettings, Palette};
 use crate::gpu::Context;
 use crate::mesh::{Mesh, SurfaceVertex};
@@ -64,7 +64,7 @@ pub fn capture_with(
             }),
             statics: &[],
             overlay: None,
-            skip_readback: true,
+            readback: Readback::Skip,
         },
         &view,
         &style,

@@ -14,7 +14,7 @@ use ash::vk;
 use super::pipelines::ComputeKey;
 use super::renderer::Renderer;
 use super::shader_interface::{
-    DeformSpec, PREPASS_VERTICES_PER_INVOCATION, TopFormats, VertexBlend,
+    DeformSpec, PREPASS_VERTICES_PER_INVOCATION, PaletteBinding, TopFormats, VertexBlend,
 };
 use super::uniforms::ComputePush;
 use super::{BlendKey, DeformDraw};
@@ -69,7 +69,7 @@ impl BlendPlan {
 /// What the surface passes bind for the deformable mesh.
 pub(super) struct PreparedDeform {
     pub set: vk::DescriptorSet,
-    pub palette_storage: bool,
+    pub palette: PaletteBinding,
     pub spec: DeformSpec,
     pub blend: VertexBlend,
     pub top: Option<TopFormats>,
@@ -95,7 +95,7 @@ impl Renderer {
         let plan = BlendPlan::of(draw, vertex_stores);
         let layouts = self.layouts.mesh();
         let mesh = &mut *draw.mesh;
-        let palette_storage = mesh.palette_storage;
+        let palette = mesh.palette_binding;
         let lattice = mesh.source.lattice;
         let vertex_count = mesh.vertex_count;
         let bone_count = mesh.source.rig.as_ref().map_or(0, |r| r.bone_count());
@@ -135,7 +135,7 @@ impl Renderer {
                 Dispatch::over(vertex_count, PREPASS_VERTICES_PER_INVOCATION, limits)?;
             let key = ComputeKey {
                 kind,
-                palette_storage,
+                palette,
                 skinned,
                 spec,
             };
@@ -159,7 +159,7 @@ impl Renderer {
         }
         Ok(PreparedDeform {
             set,
-            palette_storage,
+            palette,
             spec: if passthrough {
                 DeformSpec::passthrough()
             } else {
@@ -194,7 +194,7 @@ impl Renderer {
         set: vk::DescriptorSet,
         dispatch: &Dispatch,
     ) -> Result<()> {
-        let layout = self.layouts.for_palette(key.palette_storage);
+        let layout = self.layouts.for_palette(key.palette);
         let pipeline = self.pipelines.compute(key, layout)?;
         // The pre-pass binds set 1 only: it reads the mesh's buffers, no frame data.
         record_dispatch(self.ctx.device(), cmd, pipeline, layout, 1, set, dispatch);

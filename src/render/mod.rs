@@ -48,6 +48,16 @@ pub use gpu_mesh::{ColorVertex, GpuMesh, color_stream};
 pub use renderer::Renderer;
 pub use target::{OffscreenTarget, RenderTarget, TargetDesc};
 
+/// Whether a frame's image is read back to the host.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Readback {
+    /// Copied into the readback buffer and returned.
+    #[default]
+    Image,
+    /// Left in the colour image.
+    Skip,
+}
+
 /// The deformable mesh of a frame and how to deform it.
 pub struct DeformDraw<'a> {
     /// The mesh to deform.
@@ -69,8 +79,9 @@ pub struct Frame<'a> {
     pub statics: &'a [&'a GpuMesh],
     /// Unlit lines, points and triangles drawn after the surfaces.
     pub overlay: Option<&'a Overlay>,
-    /// Skip the readback (profiling the draw alone); the returned image is then empty.
-    pub skip_readback: bool,
+    /// Read the image back, or skip that (profiling the draw alone; the window, which copies
+    /// the colour image itself); a skipped frame's returned image is empty.
+    pub readback: Readback,
 }
 
 /// CPU time spent in each phase of a frame, and what the GPU counted.

@@ -10,8 +10,8 @@ use ash::vk;
 
 use super::gpu_mesh::ColorVertex;
 use super::shader_interface::{
-    ComputeKind, DeformSpec, PREPASS_VERTICES_PER_INVOCATION, SpecConstant, TopFormats,
-    VertexBlend, skin_location, uv_location,
+    ComputeKind, DeformSpec, PREPASS_VERTICES_PER_INVOCATION, PaletteBinding, SpecConstant,
+    SurfaceOutput, TopFormats, VertexBlend, skin_location, uv_location,
 };
 use super::shaders;
 use crate::Result;
@@ -31,8 +31,8 @@ pub enum Pass {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct SurfaceKey {
     pub blend: VertexBlend,
-    pub palette_storage: bool,
-    pub capture: bool,
+    pub palette: PaletteBinding,
+    pub output: SurfaceOutput,
     pub pass: Pass,
     pub view: ViewMode,
     pub spec: DeformSpec,
@@ -45,7 +45,7 @@ pub struct SurfaceKey {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct ComputeKey {
     pub kind: ComputeKind,
-    pub palette_storage: bool,
+    pub palette: PaletteBinding,
     /// Adds the skin step after the lattice blend (full and exact kinds of a skinned mesh).
     pub skinned: bool,
     pub spec: DeformSpec,
@@ -91,7 +91,7 @@ impl PipelineCache {
         let vertex = ShaderModule::new(
             &ctx,
             "surface.vert",
-            surface_spirv(key.blend, key.palette_storage, key.capture, key.skinned),
+            surface_spirv(key.blend, key.palette, key.output, key.skinned),
         )?;
         let fragment_spirv = match key.pass {
             Pass::Toon => shaders::TOON_FRAG,
@@ -142,11 +142,11 @@ impl PipelineCache {
         if let Some(p) = self.compute.get(&key) {
             return Ok(p.raw);
         }
-        let spirv = match (key.palette_storage, key.skinned) {
-            (false, false) => shaders::DEFORM_COMP__PALETTE_UBO__RIGID,
-            (false, true) => shaders::DEFORM_COMP__PALETTE_UBO__SKINNED,
-            (true, false) => shaders::DEFORM_COMP__PALETTE_SSBO__RIGID,
-            (true, true) => shaders::DEFORM_COMP__PALETTE_SSBO__SKINNED,
+        let spirv = match (key.palette, key.skinned) {
+            (PaletteBinding::Uniform, false) => shaders::DEFORM_COMP__PALETTE_UBO__RIGID,
+            (PaletteBinding::Uniform, true) => shaders::DEFORM_COMP__PALETTE_UBO__SKINNED,
+            (PaletteBinding::Storage, false) => shaders::DEFORM_COMP__PALETTE_SSBO__RIGID,
+            (PaletteBinding::Storage, true) => shaders::DEFORM_COMP__PALETTE_SSBO__SKINNED,
         };
         let module = ShaderModule::new(&self.ctx, "deform.comp", spirv)?;
         let (entries, data) = key.spec.values(&[
@@ -243,8 +243,8 @@ impl PipelineCache {
 
 fn surface_spirv(
     blend: VertexBlend,
-    palette_storage: bool,
-    capture: bool,
+    palette: PaletteBinding,
+    output: SurfaceOutput,
     skinned: bool,
 ) -> &'static [u8] {
     use shaders::*;
@@ -263,8 +263,8 @@ fn surface_spirv(
             }
         };
     }
-    match (palette_storage, capture) {
-        (false, false) => pick!(
+    match (palette, output) {
+        (PaletteBinding::Uniform, SurfaceOutput::Draw) => pick!(
             SURFACE_VERT__BLEND_NONE__PALETTE_UBO__DRAW,
             SURFACE_VERT__BLEND_TOP4__PALETTE_UBO__DRAW,
             SURFACE_VERT__BLEND_TOP8__PALETTE_UBO__DRAW,
@@ -275,7 +275,7 @@ fn surface_spirv(
             SURFACE_VERT__BLEND_FULL_SSBO_SKIN__PALETTE_UBO__DRAW,
             SURFACE_VERT__BLEND_EXACT_SKIN__PALETTE_UBO__DRAW
         ),
-        (false, true) => pick!(
+        (PaletteBinding::Uniform, SurfaceOutput::Capture) => pick!(
             SURFACE_VERT__BLEND_NONE__PALETTE_UBO__CAPTURE,
             SURFACE_VERT__BLEND_TOP4__PALETTE_UBO__CAPTURE,
             SURFACE_VERT__BLEND_TOP8__PALETTE_UBO__CAPTURE,
@@ -286,7 +286,7 @@ fn surface_spirv(
             SURFACE_VERT__BLEND_FULL_SSBO_SKIN__PALETTE_UBO__CAPTURE,
             SURFACE_VERT__BLEND_EXACT_SKIN__PALETTE_UBO__CAPTURE
         ),
-        (true, false) => pick!(
+        (PaletteBinding::Storage, SurfaceOutput::Draw) => pick!(
             SURFACE_VERT__BLEND_NONE__PALETTE_SSBO__DRAW,
             SURFACE_VERT__BLEND_TOP4__PALETTE_SSBO__DRAW,
             SURFACE_VERT__BLEND_TOP8__PALETTE_SSBO__DRAW,
@@ -297,7 +297,7 @@ fn surface_spirv(
             SURFACE_VERT__BLEND_FULL_SSBO_SKIN__PALETTE_SSBO__DRAW,
             SURFACE_VERT__BLEND_EXACT_SKIN__PALETTE_SSBO__DRAW
         ),
-        (true, true) => pick!(
+        (PaletteBinding::Storage, SurfaceOutput::Capture) => pick!(
             SURFACE_VERT__BLEND_NONE__PALETTE_SSBO__CAPTURE,
             SURFACE_VERT__BLEND_TOP4__PALETTE_SSBO__CAPTURE,
             SURFACE_VERT__BLEND_TOP8__PALETTE_SSBO__CAPTURE,

@@ -14,9 +14,10 @@ use ash::vk;
 use glam::Vec4;
 
 use super::pipelines::PipelineCache;
+use super::shader_interface::PaletteBinding;
 use super::target::{OffscreenTarget, RenderTarget, TargetDesc};
 use super::uniforms::{ComputePush, FrameUniforms};
-use super::{Frame, FrameOutput, FrameTimings, GpuMesh, MeshLayouts, Profiling};
+use super::{Frame, FrameOutput, FrameTimings, GpuMesh, MeshLayouts, Profiling, Readback};
 use crate::gpu::{
     self, Access, Buffer, BufferDesc, CommandRing, Context, DescriptorPool, DescriptorSetLayout,
     Image, ImageDesc, PipelineLayout, Sampler,
@@ -61,11 +62,11 @@ impl Layouts {
         )?;
         let mesh_set_uniform = DescriptorSetLayout::new(
             ctx,
-            &super::deformable::mesh_set_bindings(vk::DescriptorType::UNIFORM_BUFFER),
+            &super::deformable::mesh_set_bindings(PaletteBinding::Uniform),
         )?;
         let mesh_set_storage = DescriptorSetLayout::new(
             ctx,
-            &super::deformable::mesh_set_bindings(vk::DescriptorType::STORAGE_BUFFER),
+            &super::deformable::mesh_set_bindings(PaletteBinding::Storage),
         )?;
         let normals_bindings: Vec<_> = (0..5)
             .map(|i| {
@@ -93,12 +94,11 @@ impl Layouts {
         })
     }
 
-    /// The pipeline layout of a mesh whose palette is in storage (or not).
-    pub fn for_palette(&self, storage: bool) -> &PipelineLayout {
-        if storage {
-            &self.storage_palette
-        } else {
-            &self.uniform_palette
+    /// The pipeline layout of a mesh whose palette is bound as `palette`.
+    pub fn for_palette(&self, palette: PaletteBinding) -> &PipelineLayout {
+        match palette {
+            PaletteBinding::Storage => &self.storage_palette,
+            PaletteBinding::Uniform => &self.uniform_palette,
         }
     }
 
@@ -386,11 +386,10 @@ impl Renderer {
     /// The last frame's finished single-sample colour image and how it was last used: copied
     /// to the readback buffer, or still a colour attachment when readback was skipped.
     #[cfg(feature = "view")]
-    pub(crate) fn finished_image(&self, read_back: bool) -> (&Image, Access) {
-        let access = if read_back {
-            Access::TransferRead
-        } else {
-            Access::ColorAttachmentWrite
+    pub(crate) fn finished_image(&self, readback: Readback) -> (&Image, Access) {
+        let access = match readback {
+            Readback::Image => Access::TransferRead,
+            Readback::Skip => Access::ColorAttachmentWrite,
         };
         (&self.target.color, access)
     }
@@ -420,7 +419,7 @@ impl Renderer {
                     deform: None,
                     statics: meshes,
                     overlay: None,
-                    skip_readback: false,
+                    readback: Readback::Image,
                 },
                 view,
                 style,
@@ -544,8 +543,7 @@ impl Renderer {
         self.record_passes(cmd, frame, prepared.as_ref(), inputs.overlay_ranges, style)?;
         self.write_timestamp(cmd, vk::PipelineStageFlags2::ALL_COMMANDS, 2);
         let device = self.ctx.device();
-        self.target
-            .record_after_passes(device, cmd, !frame.skip_readback);
+        self.target.record_after_passes(device, cmd, frame.readback);
         let captured_by_gpu = frame.deform.as_ref().is_some_and(|d| d.settings.capture);
         gpu::sync::record(
             device,
@@ -582,7 +580,7 @@ impl Renderer {
     ) -> Result<FrameOutput> {
         let TargetDesc { width, height, .. } = self.target.desc;
         let readback_started = Instant::now();
-        let image = if frame.skip_readback {
+        let image = if frame.readback == Readback::Skip {
             image::RgbaImage::new(0, 0)
         } else {
             let pixels = self.target.read_pixels()?;

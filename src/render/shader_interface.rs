@@ -105,6 +105,33 @@ impl SpecConstant {
     }
 }
 
+/// Where the palette is bound: a uniform buffer while it fits `maxUniformBufferRange`, else a
+/// storage buffer (the `PALETTE_UBO` and `PALETTE_SSBO` variants of the shaders).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum PaletteBinding {
+    Uniform,
+    Storage,
+}
+
+impl PaletteBinding {
+    /// The descriptor type of the palette bindings.
+    #[must_use]
+    pub fn descriptor_type(self) -> vk::DescriptorType {
+        match self {
+            PaletteBinding::Uniform => vk::DescriptorType::UNIFORM_BUFFER,
+            PaletteBinding::Storage => vk::DescriptorType::STORAGE_BUFFER,
+        }
+    }
+}
+
+/// What a surface vertex shader writes besides the vertex it draws: nothing, or the deformed
+/// surface into the capture buffer (the `DRAW` and `CAPTURE` variants).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum SurfaceOutput {
+    Draw,
+    Capture,
+}
+
 /// How the vertex shader gets its deformed vertex.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum VertexBlend {

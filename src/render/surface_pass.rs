@@ -11,7 +11,7 @@ use ash::vk;
 use super::deform_pass::PreparedDeform;
 use super::pipelines::{Pass, SurfaceKey};
 use super::renderer::Renderer;
-use super::shader_interface::{DeformSpec, VertexBlend};
+use super::shader_interface::{DeformSpec, PaletteBinding, SurfaceOutput, VertexBlend};
 use super::target::RenderTarget;
 use super::{Frame, GpuMesh};
 use crate::Result;
@@ -183,8 +183,8 @@ impl Renderer {
         for &pass in passes {
             let static_key = SurfaceKey {
                 blend: VertexBlend::None,
-                palette_storage: false,
-                capture: false,
+                palette: PaletteBinding::Uniform,
+                output: SurfaceOutput::Draw,
                 pass,
                 view: style.view_mode,
                 spec: DeformSpec::passthrough(),
@@ -198,15 +198,19 @@ impl Renderer {
                 Some(d) => {
                     let key = SurfaceKey {
                         blend: d.blend,
-                        palette_storage: d.palette_storage,
-                        capture: d.capture && pass == Pass::Toon,
+                        palette: d.palette,
+                        output: if d.capture && pass == Pass::Toon {
+                            SurfaceOutput::Capture
+                        } else {
+                            SurfaceOutput::Draw
+                        },
                         pass,
                         view: style.view_mode,
                         spec: d.spec,
                         top: d.top,
                         skinned: d.skinned,
                     };
-                    let layout = self.layouts.for_palette(d.palette_storage);
+                    let layout = self.layouts.for_palette(d.palette);
                     Some((self.pipelines.surface(key, layout)?, layout.raw))
                 }
                 None => None,

@@ -14,6 +14,7 @@ use std::sync::Arc;
 
 use ash::vk;
 
+use super::Readback;
 use crate::gpu::{self, Access, Buffer, BufferDesc, Context, Image, ImageDesc};
 use crate::{Error, Result};
 
@@ -52,7 +53,7 @@ pub trait RenderTarget {
     fn depth_attachment(&self) -> &Image;
     /// Records what follows the passes on `cmd` (the offscreen target copies its colour into
     /// the readback buffer when `readback`; a swapchain image would move to presentation).
-    fn record_after_passes(&self, device: &ash::Device, cmd: vk::CommandBuffer, readback: bool);
+    fn record_after_passes(&self, device: &ash::Device, cmd: vk::CommandBuffer, readback: Readback);
 }
 
 /// Colour, depth and readback storage for rendering at one size.
@@ -245,8 +246,13 @@ impl RenderTarget for OffscreenTarget {
         &self.depth
     }
 
-    fn record_after_passes(&self, device: &ash::Device, cmd: vk::CommandBuffer, readback: bool) {
-        if !readback {
+    fn record_after_passes(
+        &self,
+        device: &ash::Device,
+        cmd: vk::CommandBuffer,
+        readback: Readback,
+    ) {
+        if readback == Readback::Skip {
             return;
         }
         let color = &self.color;

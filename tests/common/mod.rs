@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use crusher::gpu::{Context, ContextDesc, ValidationReport};
+use crusher::render::Readback;
 
 /// Whether the tests run in CI, where GPU tests must not be skipped.
 pub fn in_ci() -> bool {
@@ -247,7 +248,7 @@ pub fn assert_gpu_equals_cpu(
     };
     let style = player.style;
     let gpu = player
-        .render_with(settings, &style, true)
+        .render_with(settings, &style, Readback::Skip)
         .unwrap_or_else(|e| panic!("{context}: {e}"))
         .captured
         .unwrap();

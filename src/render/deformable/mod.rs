@@ -18,7 +18,7 @@ use ash::vk;
 
 mod blend_buffers;
 
-use super::shader_interface::{ComputeKind, TopFormats, VertexBlend};
+use super::shader_interface::{ComputeKind, PaletteBinding, TopFormats, VertexBlend};
 use super::uniforms::LatticeUniforms;
 use crate::deformable::Deformable;
 use crate::ffd::{BlendMode, FullPath, Lattice, NormalMode, Palette};
@@ -64,9 +64,9 @@ const MESH_SET: [MeshBinding; 8] = [
 ];
 
 impl MeshBinding {
-    fn descriptor_type(self, palette: vk::DescriptorType) -> vk::DescriptorType {
+    fn descriptor_type(self, palette: PaletteBinding) -> vk::DescriptorType {
         match self {
-            MeshBinding::Palette | MeshBinding::Displacement => palette,
+            MeshBinding::Palette | MeshBinding::Displacement => palette.descriptor_type(),
             MeshBinding::Lattice => vk::DescriptorType::UNIFORM_BUFFER,
             _ => vk::DescriptorType::STORAGE_BUFFER,
         }
@@ -80,20 +80,9 @@ impl MeshBinding {
     }
 }
 
-/// The descriptor type of the palette bindings.
-fn palette_descriptor_type(storage: bool) -> vk::DescriptorType {
-    if storage {
-        vk::DescriptorType::STORAGE_BUFFER
-    } else {
-        vk::DescriptorType::UNIFORM_BUFFER
-    }
-}
-
 /// Set 1's layout bindings with the palette in `palette` buffers.
 #[must_use]
-pub fn mesh_set_bindings(
-    palette: vk::DescriptorType,
-) -> Vec<vk::DescriptorSetLayoutBinding<'static>> {
+pub fn mesh_set_bindings(palette: PaletteBinding) -> Vec<vk::DescriptorSetLayoutBinding<'static>> {
     MESH_SET
         .iter()
         .zip(0u32..)
@@ -107,14 +96,14 @@ pub fn mesh_set_bindings(
         .collect()
 }
 
-/// The palette's size in bytes and whether it needs a storage buffer (past
+/// The palette's size in bytes and how it is bound (a storage buffer past
 /// `maxUniformBufferRange`), after checking it and the deformed surface against the limits.
 fn palette_size(
     ctx: &Context,
     mesh: &Mesh,
     cv_count: usize,
     rig: Option<&LayeredRig>,
-) -> Result<(u64, bool)> {
+) -> Result<(u64, PaletteBinding)> {
     let limits = &ctx.info.limits;
     if let Some(rig) = rig
         && (cv_count + rig.bone_count() > 255 || rig.joints.len() > cv_count)
@@ -127,14 +116,19 @@ fn palette_size(
     }
     let entries = cv_count + rig.map_or(0, LayeredRig::bone_count);
     let palette_bytes = (entries * 64) as u64;
-    let palette_storage = palette_bytes > limits.max_uniform_buffer_range as u64;
-    if palette_storage && palette_bytes > limits.max_storage_buffer_range as u64 {
+    let palette = if palette_bytes > limits.max_uniform_buffer_range as u64 {
+        PaletteBinding::Storage
+    } else {
+        PaletteBinding::Uniform
+    };
+    if palette == PaletteBinding::Storage && palette_bytes > limits.max_storage_buffer_range as u64
+    {
         return Err(Error::Limit(format!(
             "a {cv_count}-CV palette needs {palette_bytes} bytes, more than the device's uniform ({}) and storage ({}) buffer ranges",
             limits.max_uniform_buffer_range, limits.max_storage_buffer_range
         )));
     }
-    if palette_storage {
+    if palette == PaletteBinding::Storage {
         log::info!(
             "the {cv_count}-CV palette ({palette_bytes} bytes) exceeds maxUniformBufferRange {}: using storage buffers",
             limits.max_uniform_buffer_range
@@ -149,7 +143,7 @@ fn palette_size(
             limits.max_storage_buffer_range
         )));
     }
-    Ok((palette_bytes, palette_storage))
+    Ok((palette_bytes, palette))
 }
 
 /// A skinned mesh's other-bone indices (u8 × 4) and weights (f32 × 4) per vertex: vertex
@@ -242,7 +236,7 @@ pub struct DeformableMesh {
     /// The number of indices.
     pub index_count: u32,
     /// The palette is in storage buffers (past `maxUniformBufferRange`).
-    pub palette_storage: bool,
+    pub palette_binding: PaletteBinding,
     /// Drawn with both sides visible: the mesh is not closed (see [`Mesh::is_closed`]).
     pub two_sided: bool,
     /// Skin attributes: the other bones' palette indices (u8 × 8) and weights (f32 × 8).
@@ -294,15 +288,14 @@ impl DeformableMesh {
         let limits = &ctx.info.limits;
         let cv_count = lattice.cv_count();
         let source = Deformable::new(mesh, lattice, rig)?;
-        let (palette_bytes, palette_storage) = palette_size(ctx, mesh, cv_count, rig)?;
+        let (palette_bytes, palette_binding) = palette_size(ctx, mesh, cv_count, rig)?;
         super::gpu_mesh::check_index_range(mesh, limits)?;
         let rest = &source.rest;
         let storage_vertex =
             vk::BufferUsageFlags::VERTEX_BUFFER | vk::BufferUsageFlags::STORAGE_BUFFER;
-        let palette_usage = if palette_storage {
-            vk::BufferUsageFlags::STORAGE_BUFFER
-        } else {
-            vk::BufferUsageFlags::UNIFORM_BUFFER
+        let palette_usage = match palette_binding {
+            PaletteBinding::Storage => vk::BufferUsageFlags::STORAGE_BUFFER,
+            PaletteBinding::Uniform => vk::BufferUsageFlags::UNIFORM_BUFFER,
         };
         let colors = super::gpu_mesh::color_stream(mesh, None);
         let surface = Buffer::with_data(ctx, "rest surface", storage_vertex, rest)?;
@@ -329,7 +322,7 @@ impl DeformableMesh {
             source,
             vertex_count: mesh.vertex_count() as u32,
             index_count: mesh.indices.len() as u32,
-            palette_storage,
+            palette_binding,
             two_sided: !mesh.is_closed(),
             skin_attributes,
             blends: HashMap::new(),
@@ -445,10 +438,9 @@ impl DeformableMesh {
 
     fn build_blend(&mut self, key: BlendKey, layouts: &MeshLayouts) -> Result<BlendData> {
         let buffers = self.blend_buffers(key)?;
-        let layout = if self.palette_storage {
-            layouts.palette_storage
-        } else {
-            layouts.palette_uniform
+        let layout = match self.palette_binding {
+            PaletteBinding::Storage => layouts.palette_storage,
+            PaletteBinding::Uniform => layouts.palette_uniform,
         };
         let set = self.pool.allocate(layout)?;
         self.write_set(set, &buffers.words);
@@ -474,7 +466,7 @@ impl DeformableMesh {
     }
 
     fn write_set(&self, set: vk::DescriptorSet, words: &Buffer) {
-        let palette_type = palette_descriptor_type(self.palette_storage);
+        let palette = self.palette_binding;
         let bindings: Vec<(u32, vk::DescriptorType, &Buffer)> = MESH_SET
             .iter()
             .zip(0u32..)
@@ -490,7 +482,7 @@ impl DeformableMesh {
                     MeshBinding::SkinBones => self.skin_attributes.first()?,
                     MeshBinding::SkinWeights => self.skin_attributes.get(1)?,
                 };
-                Some((binding, role.descriptor_type(palette_type), buffer))
+                Some((binding, role.descriptor_type(palette), buffer))
             })
             .collect();
         gpu::write_buffer_descriptors(&self.ctx, set, &bindings);
