@@ -34,7 +34,7 @@ pub use fault::{FaultPlan, FaultPoint};
 pub(crate) use memory::{Buffer, BufferDesc, Image, ImageDesc};
 pub(crate) use pipeline::{
     DescriptorPool, DescriptorSetLayout, GraphicsPipelineDesc, Pipeline, PipelineLayout, Sampler,
-    ShaderModule, write_buffer_descriptors,
+    ShaderModule, pool_sizes, write_buffer_descriptors,
 };
 pub(crate) use query::QueryPool;
 pub(crate) use sync::Access;

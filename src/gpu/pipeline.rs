@@ -123,6 +123,28 @@ impl DescriptorPool {
     }
 }
 
+/// The pool sizes that hold `sets` sets of each `(bindings, sets)` layout: every descriptor
+/// type's count, summed, in order of first appearance.
+#[must_use]
+pub fn pool_sizes(
+    layouts: &[(&[vk::DescriptorSetLayoutBinding<'_>], u32)],
+) -> Vec<vk::DescriptorPoolSize> {
+    let mut sizes: Vec<vk::DescriptorPoolSize> = Vec::new();
+    for (bindings, sets) in layouts {
+        for binding in *bindings {
+            let count = binding.descriptor_count * sets;
+            match sizes.iter_mut().find(|s| s.ty == binding.descriptor_type) {
+                Some(size) => size.descriptor_count += count,
+                None => sizes.push(vk::DescriptorPoolSize {
+                    ty: binding.descriptor_type,
+                    descriptor_count: count,
+                }),
+            }
+        }
+    }
+    sizes
+}
+
 /// Points each `(binding, type, buffer)` of `set` at the whole buffer. The set must not be in
 /// use by a pending command buffer (sets are written once, right after allocation).
 pub fn write_buffer_descriptors(

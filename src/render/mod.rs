@@ -28,6 +28,7 @@
 pub mod capture;
 pub(crate) mod deform_pass;
 pub mod deformable;
+mod frame_set;
 pub mod gpu_mesh;
 pub(crate) mod pipelines;
 pub mod renderer;

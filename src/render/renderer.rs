@@ -13,16 +13,15 @@ use std::time::Instant;
 use ash::vk;
 use glam::Vec4;
 
+use super::frame_set::{FrameResources, frame_set_bindings};
 use super::pipelines::PipelineCache;
 use super::shader_interface::PaletteBinding;
 use super::target::{OffscreenTarget, RenderTarget, TargetDesc};
 use super::uniforms::{ComputePush, FrameUniforms};
 use super::{Frame, FrameOutput, FrameTimings, GpuMesh, MeshLayouts, Profiling, Readback};
 use crate::gpu::{
-    self, Access, Buffer, BufferDesc, CommandRing, Context, DescriptorPool, DescriptorSetLayout,
-    Image, ImageDesc, PipelineLayout, Sampler,
+    self, Access, Buffer, CommandRing, Context, DescriptorSetLayout, Image, PipelineLayout,
 };
-use crate::shade::{SHADE_TEXELS, ShadeTable};
 use crate::view::{Style, View};
 use crate::{Error, Result};
 
@@ -41,25 +40,7 @@ pub(super) struct Layouts {
 
 impl Layouts {
     fn new(ctx: &Arc<Context>) -> Result<Self> {
-        let all = vk::ShaderStageFlags::VERTEX
-            | vk::ShaderStageFlags::FRAGMENT
-            | vk::ShaderStageFlags::COMPUTE;
-        let frame_set = DescriptorSetLayout::new(
-            ctx,
-            &[
-                binding(0, vk::DescriptorType::UNIFORM_BUFFER, all),
-                binding(
-                    1,
-                    vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
-                    vk::ShaderStageFlags::FRAGMENT,
-                ),
-                binding(
-                    2,
-                    vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
-                    vk::ShaderStageFlags::FRAGMENT,
-                ),
-            ],
-        )?;
+        let frame_set = DescriptorSetLayout::new(ctx, &frame_set_bindings())?;
         let mesh_set_uniform = DescriptorSetLayout::new(
             ctx,
             &super::deformable::mesh_set_bindings(PaletteBinding::Uniform),
@@ -68,16 +49,8 @@ impl Layouts {
             ctx,
             &super::deformable::mesh_set_bindings(PaletteBinding::Storage),
         )?;
-        let normals_bindings: Vec<_> = (0..5)
-            .map(|i| {
-                binding(
-                    i,
-                    vk::DescriptorType::STORAGE_BUFFER,
-                    vk::ShaderStageFlags::COMPUTE,
-                )
-            })
-            .collect();
-        let normals_set = DescriptorSetLayout::new(ctx, &normals_bindings)?;
+        let normals_set =
+            DescriptorSetLayout::new(ctx, &super::deformable::normals_set_bindings())?;
         let push = [vk::PushConstantRange {
             stage_flags: vk::ShaderStageFlags::COMPUTE,
             offset: 0,
@@ -112,125 +85,6 @@ impl Layouts {
     }
 }
 
-/// Set 0: the frame uniforms, the shade table and the model's base-colour texture, with their
-/// upload staging.
-pub(super) struct FrameResources {
-    pub set: vk::DescriptorSet,
-    _pool: DescriptorPool,
-    pub uniforms: Buffer,
-    pub shade_staging: Buffer,
-    pub shade_image: Image,
-    sampler: Sampler,
-    /// The table in `shade_image`, once uploaded.
-    pub uploaded_shade: Option<ShadeTable>,
-    pub base_staging: Buffer,
-    pub base_image: Image,
-    base_sampler: Sampler,
-    /// Whether `base_image` holds `base_staging`'s texels yet.
-    pub base_uploaded: bool,
-}
-
-/// The base-colour texture's image and staging buffer holding `rgba` (`width`×`height`).
-fn base_texture(
-    ctx: &Arc<Context>,
-    width: u32,
-    height: u32,
-    rgba: &[u8],
-) -> Result<(Image, Buffer)> {
-    let image = Image::new(
-        ctx,
-        "base-colour texture",
-        ImageDesc::new_2d(
-            width,
-            height,
-            vk::Format::R8G8B8A8_UNORM,
-            vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
-            vk::ImageAspectFlags::COLOR,
-        ),
-    )?;
-    let staging = Buffer::with_data(
-        ctx,
-        "base-colour texture staging",
-        vk::BufferUsageFlags::TRANSFER_SRC,
-        rgba,
-    )?;
-    Ok((image, staging))
-}
-
-impl FrameResources {
-    fn new(ctx: &Arc<Context>, layout: &DescriptorSetLayout) -> Result<Self> {
-        let pool = DescriptorPool::new(
-            ctx,
-            1,
-            &[
-                vk::DescriptorPoolSize {
-                    ty: vk::DescriptorType::UNIFORM_BUFFER,
-                    descriptor_count: 1,
-                },
-                vk::DescriptorPoolSize {
-                    ty: vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
-                    descriptor_count: 2,
-                },
-            ],
-        )?;
-        let set = pool.allocate(layout)?;
-        let uniforms = Buffer::new(
-            ctx,
-            "frame uniforms",
-            BufferDesc::new_cpu_to_gpu(
-                std::mem::size_of::<FrameUniforms>() as u64,
-                vk::BufferUsageFlags::UNIFORM_BUFFER,
-            ),
-        )?;
-        let shade_image = Image::new(
-            ctx,
-            "shade table",
-            ImageDesc::new_1d(
-                SHADE_TEXELS as u32,
-                vk::Format::R32_SFLOAT,
-                vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
-            ),
-        )?;
-        let shade_staging = Buffer::new(
-            ctx,
-            "shade table staging",
-            BufferDesc::new_cpu_to_gpu(
-                (SHADE_TEXELS * std::mem::size_of::<f32>()) as u64,
-                vk::BufferUsageFlags::TRANSFER_SRC,
-            ),
-        )?;
-        let sampler = Sampler::nearest_clamped(ctx)?;
-        // No texture: one white texel.
-        let (base_image, base_staging) = base_texture(ctx, 1, 1, &[255; 4])?;
-        let base_sampler = Sampler::linear_repeat(ctx)?;
-        let resources = Self {
-            set,
-            _pool: pool,
-            uniforms,
-            shade_staging,
-            shade_image,
-            sampler,
-            uploaded_shade: None,
-            base_staging,
-            base_image,
-            base_sampler,
-            base_uploaded: false,
-        };
-        resources.write_descriptors(ctx);
-        Ok(resources)
-    }
-
-    fn write_descriptors(&self, ctx: &Context) {
-        write_frame_descriptors(
-            ctx,
-            self.set,
-            &self.uniforms,
-            (&self.shade_image, &self.sampler),
-            (&self.base_image, &self.base_sampler),
-        );
-    }
-}
-
 /// Draws meshes with the toon and outline passes and reads the image back.
 pub struct Renderer {
     // Drop order matters: the ring waits for the GPU before anything below is destroyed.
@@ -251,18 +105,6 @@ struct FrameInputs {
     upload_shade: bool,
     /// The overlay's (first vertex, count) for triangles, lines and points, when it has any.
     overlay_ranges: Option<[(u32, u32); 3]>,
-}
-
-fn binding(
-    index: u32,
-    ty: vk::DescriptorType,
-    stages: vk::ShaderStageFlags,
-) -> vk::DescriptorSetLayoutBinding<'static> {
-    vk::DescriptorSetLayoutBinding::default()
-        .binding(index)
-        .descriptor_type(ty)
-        .descriptor_count(1)
-        .stage_flags(stages)
 }
 
 impl Renderer {
@@ -327,12 +169,8 @@ impl Renderer {
             )));
         }
         self.ctx.wait_idle()?;
-        let (image, staging) = base_texture(&self.ctx, width, height, rgba)?;
-        self.frame.base_image = image;
-        self.frame.base_staging = staging;
-        self.frame.base_uploaded = false;
-        self.frame.write_descriptors(&self.ctx);
-        Ok(())
+        self.frame
+            .replace_base_texture(&self.ctx, width, height, rgba)
     }
 
     /// The target's size and samples.
@@ -622,48 +460,4 @@ impl Renderer {
             timings,
         })
     }
-}
-
-fn write_frame_descriptors(
-    ctx: &Context,
-    set: vk::DescriptorSet,
-    uniforms: &Buffer,
-    (shade, sampler): (&Image, &Sampler),
-    (base, base_sampler): (&Image, &Sampler),
-) {
-    let buffer_info = [vk::DescriptorBufferInfo {
-        buffer: uniforms.raw,
-        offset: 0,
-        range: vk::WHOLE_SIZE,
-    }];
-    let image_info = [vk::DescriptorImageInfo {
-        sampler: sampler.raw,
-        image_view: shade.view,
-        image_layout: vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-    }];
-    let base_info = [vk::DescriptorImageInfo {
-        sampler: base_sampler.raw,
-        image_view: base.view,
-        image_layout: vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-    }];
-    let writes = [
-        vk::WriteDescriptorSet::default()
-            .dst_set(set)
-            .dst_binding(0)
-            .descriptor_type(vk::DescriptorType::UNIFORM_BUFFER)
-            .buffer_info(&buffer_info),
-        vk::WriteDescriptorSet::default()
-            .dst_set(set)
-            .dst_binding(1)
-            .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
-            .image_info(&image_info),
-        vk::WriteDescriptorSet::default()
-            .dst_set(set)
-            .dst_binding(2)
-            .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
-            .image_info(&base_info),
-    ];
-    // SAFETY: the set is not in use by any pending command buffer (none exist yet, or the
-    // caller waited for the device to go idle).
-    unsafe { ctx.device().update_descriptor_sets(&writes, &[]) };
 }

@@ -80,6 +80,22 @@ impl MeshBinding {
     }
 }
 
+/// The normal-recomputation pass's set (`shaders/normals.comp`): the deformed surface, the
+/// indices, and each vertex's position group, the groups' starts and their triangles, all
+/// storage buffers, in that binding order.
+#[must_use]
+pub fn normals_set_bindings() -> Vec<vk::DescriptorSetLayoutBinding<'static>> {
+    (0..5)
+        .map(|binding| {
+            vk::DescriptorSetLayoutBinding::default()
+                .binding(binding)
+                .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                .descriptor_count(1)
+                .stage_flags(vk::ShaderStageFlags::COMPUTE)
+        })
+        .collect()
+}
+
 /// Set 1's layout bindings with the palette in `palette` buffers.
 #[must_use]
 pub fn mesh_set_bindings(palette: PaletteBinding) -> Vec<vk::DescriptorSetLayoutBinding<'static>> {
@@ -304,19 +320,14 @@ impl DeformableMesh {
             None => Vec::new(),
         };
         let deformed = Buffer::with_data(ctx, "deformed surface", storage_vertex, rest)?;
+        // A set per blend mode drawn, and the normal-recomputation set.
         let pool = DescriptorPool::new(
             ctx,
             MAX_BLEND_SETS + 1,
-            &[
-                vk::DescriptorPoolSize {
-                    ty: vk::DescriptorType::UNIFORM_BUFFER,
-                    descriptor_count: 3 * MAX_BLEND_SETS,
-                },
-                vk::DescriptorPoolSize {
-                    ty: vk::DescriptorType::STORAGE_BUFFER,
-                    descriptor_count: 7 * MAX_BLEND_SETS + 5,
-                },
-            ],
+            &gpu::pool_sizes(&[
+                (&mesh_set_bindings(palette_binding), MAX_BLEND_SETS),
+                (&normals_set_bindings(), 1),
+            ]),
         )?;
         let mut this = Self {
             source,
@@ -506,18 +517,19 @@ impl DeformableMesh {
             )?,
         ];
         let set = self.pool.allocate(layouts.normals)?;
-        let storage = vk::DescriptorType::STORAGE_BUFFER;
-        gpu::write_buffer_descriptors(
-            &self.ctx,
-            set,
-            &[
-                (0, storage, &self.deformed),
-                (1, storage, &self.index_buffer),
-                (2, storage, &buffers[0]),
-                (3, storage, &buffers[1]),
-                (4, storage, &buffers[2]),
-            ],
-        );
+        let sources = [
+            &self.deformed,
+            &self.index_buffer,
+            &buffers[0],
+            &buffers[1],
+            &buffers[2],
+        ];
+        let writes: Vec<(u32, vk::DescriptorType, &Buffer)> = normals_set_bindings()
+            .iter()
+            .zip(sources)
+            .map(|(binding, buffer)| (binding.binding, binding.descriptor_type, buffer))
+            .collect();
+        gpu::write_buffer_descriptors(&self.ctx, set, &writes);
         self.normals_set = Some((set, buffers));
         Ok(set)
     }
