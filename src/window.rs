@@ -32,9 +32,10 @@ use winit::window::{Window, WindowId};
 use crate::gpu::Context;
 use crate::gpu::swapchain::{HudBox, Pacing, Presented, Swapchain};
 use crate::interact::hud::{Hud, HudImage};
-use crate::interact::{Button, Input, Key, Script, ScriptEvent};
+use crate::interact::{Button, Input, Key, Script};
 use crate::live::{LiveOptions, LiveSession};
 use crate::render::Readback;
+use crate::report::metrics::VertexMetrics;
 use crate::{Error, Result};
 
 /// The longest simulated step one frame takes, however long the frame took.
@@ -114,26 +115,12 @@ pub fn run(
         window: None,
         swapchain_stale: false,
         size: PhysicalSize::new(0, 0),
-        pending: Vec::new(),
-        shift: false,
-        focused: false,
+        input: InputState::default(),
         hud: Hud::new()?,
         hud_image: None,
-        hud_refreshed: None,
-        frame_times: VecDeque::new(),
-        all_frame_ms: MedianMs::new()?,
-        draw_ms: MedianMs::new()?,
-        present_ms: MedianMs::new()?,
-        stage_ms: MedianMs::new()?,
-        sim_ms: 0.0,
-        vertex_error: None,
-        last_frame_at: None,
-        last_draw_at: None,
-        frame_started_at: None,
-        first_frame_at: None,
+        clocks: Clocks::default(),
+        stats: FrameStats::new()?,
         last_image: None,
-        title_refreshed: None,
-        reload_checked: None,
         failure: None,
         options,
         live,
@@ -154,15 +141,15 @@ pub fn run(
         None if app.live.frame() > 0 => Some(app.live.redraw_last()?),
         None => None,
     };
-    let seconds = match (app.first_frame_at, app.last_frame_at) {
+    let seconds = match (app.clocks.first_frame_at, app.clocks.last_frame_at) {
         (Some(first), Some(last)) => (last - first).as_secs_f64(),
         _ => 0.0,
     };
     log::debug!(
         "median ms per frame: draw {:.3}, staging the copy {:.3}, present {:.3}",
-        app.draw_ms.median(),
-        app.stage_ms.median(),
-        app.present_ms.median()
+        app.stats.draw_ms.median(),
+        app.stats.stage_ms.median(),
+        app.stats.present_ms.median()
     );
     Ok(WindowSummary {
         frames: app.live.frame(),
@@ -170,7 +157,7 @@ pub fn run(
         recreations,
         last_image,
         recording: app.live.recording().cloned(),
-        median_frame_ms: app.all_frame_ms.median(),
+        median_frame_ms: app.stats.all_frame_ms.median(),
     })
 }
 
@@ -205,20 +192,33 @@ fn median(mut values: Vec<f64>) -> f64 {
     values.get(values.len() / 2).copied().unwrap_or(0.0)
 }
 
-/// The event loop's state. Field order is drop order: swapchain, window, session.
-struct WindowApp {
-    swapchain: Option<Swapchain>,
-    window: Option<Window>,
-    swapchain_stale: bool,
-    /// The window's drawable size, as the last resize event gave it.
-    size: PhysicalSize<u32>,
+/// The keyboard and pointer as the window last reported them, and the inputs not yet applied.
+#[derive(Default)]
+struct InputState {
     pending: Vec<Input>,
     shift: bool,
     /// Whether the window has the keyboard focus (winit's `Focused`).
     focused: bool,
-    hud: Hud,
-    hud_image: Option<HudImage>,
+}
+
+/// When things last happened: the clocks the event loop paces and refreshes by.
+#[derive(Default)]
+struct Clocks {
     hud_refreshed: Option<Instant>,
+    last_frame_at: Option<Instant>,
+    /// When the previous frame's draw began: the simulation advances by the wall time from
+    /// one draw's start to the next, drawing and presenting included (measured from the end
+    /// of the previous present it froze whenever frames took longer than the cap's interval).
+    last_draw_at: Option<Instant>,
+    /// When the frame cap let the current frame start.
+    frame_started_at: Option<Instant>,
+    first_frame_at: Option<Instant>,
+    title_refreshed: Option<Instant>,
+    reload_checked: Option<Instant>,
+}
+
+/// What the window measures of its frames, for the HUD, the title and the summary.
+struct FrameStats {
     /// (when, ms) of the frames of the last second.
     frame_times: VecDeque<(Instant, f64)>,
     all_frame_ms: MedianMs,
@@ -228,18 +228,36 @@ struct WindowApp {
     present_ms: MedianMs,
     stage_ms: MedianMs,
     sim_ms: f64,
-    vertex_error: Option<[f64; 2]>,
-    last_frame_at: Option<Instant>,
-    /// When the previous frame's draw began: the simulation advances by the wall time from
-    /// one draw's start to the next, drawing and presenting included (measured from the end
-    /// of the previous present it froze whenever frames took longer than the cap's interval).
-    last_draw_at: Option<Instant>,
-    /// When the frame cap let the current frame start.
-    frame_started_at: Option<Instant>,
-    first_frame_at: Option<Instant>,
+    vertex_error: Option<VertexMetrics>,
+}
+
+impl FrameStats {
+    fn new() -> Result<Self> {
+        Ok(Self {
+            frame_times: VecDeque::new(),
+            all_frame_ms: MedianMs::new()?,
+            draw_ms: MedianMs::new()?,
+            present_ms: MedianMs::new()?,
+            stage_ms: MedianMs::new()?,
+            sim_ms: 0.0,
+            vertex_error: None,
+        })
+    }
+}
+
+/// The event loop's state. Field order is drop order: swapchain, window, session.
+struct WindowApp {
+    swapchain: Option<Swapchain>,
+    window: Option<Window>,
+    swapchain_stale: bool,
+    /// The window's drawable size, as the last resize event gave it.
+    size: PhysicalSize<u32>,
+    input: InputState,
+    hud: Hud,
+    hud_image: Option<HudImage>,
+    clocks: Clocks,
+    stats: FrameStats,
     last_image: Option<image::RgbaImage>,
-    title_refreshed: Option<Instant>,
-    reload_checked: Option<Instant>,
     failure: Option<Error>,
     options: WindowOptions,
     live: LiveSession,
@@ -310,34 +328,30 @@ impl WindowApp {
         // A window manager focuses a new window; a bare X server (Xvfb in CI, a kiosk) has
         // none, and keys would go nowhere. A few frames in (the window is mapped by then)
         // a window still without focus takes it.
-        if !self.focused && self.live.frame() == FOCUS_AFTER_FRAMES {
+        if !self.input.focused && self.live.frame() == FOCUS_AFTER_FRAMES {
             take_x11_focus(window);
         }
         if self
+            .clocks
             .reload_checked
             .is_none_or(|at| at.elapsed() >= RELOAD_POLL)
         {
-            self.reload_checked = Some(Instant::now());
+            self.clocks.reload_checked = Some(Instant::now());
             // A bad edit keeps the running scene; its error shows in the HUD and the log.
             if self.live.reload_if_changed() || self.live.reload_error.is_some() {
-                self.hud_refreshed = None;
+                self.clocks.hud_refreshed = None;
             }
         }
         // From the resize events, not `inner_size()`: asking the X server for the geometry of
         // a window destroyed under us panics inside winit 0.30.
         let size = self.size;
         let frame = self.live.frame();
-        let mut time = None;
-        if let Some(script) = &self.options.script {
-            for event in script.at(frame) {
-                match event {
-                    ScriptEvent::Input(input) => self.live.apply(input)?,
-                    ScriptEvent::Time(t) => time = Some(*t),
-                }
-            }
-        }
-        let had_input = !self.pending.is_empty();
-        for input in std::mem::take(&mut self.pending) {
+        let time = match &self.options.script {
+            Some(script) => self.live.apply_script(script)?,
+            None => None,
+        };
+        let had_input = !self.input.pending.is_empty();
+        for input in std::mem::take(&mut self.input.pending) {
             self.live.apply(&input)?;
         }
         if size.width == 0 || size.height == 0 {
@@ -346,9 +360,10 @@ impl WindowApp {
         }
         let now = Instant::now();
         let elapsed = self
+            .clocks
             .last_draw_at
             .map(|at| (now - at).as_secs_f64().min(MAX_FRAME_SECONDS));
-        self.last_draw_at = Some(now);
+        self.clocks.last_draw_at = Some(now);
         let last =
             self.live.quit_requested() || self.options.exit_after.is_some_and(|n| frame + 1 >= n);
         let draw_started = Instant::now();
@@ -359,7 +374,7 @@ impl WindowApp {
         };
         let drawn = self.live.draw(time, elapsed, readback)?;
         let draw_ms = draw_started.elapsed().as_secs_f64() * 1e3;
-        self.sim_ms = drawn.played.simulate.as_secs_f64() * 1e3;
+        self.stats.sim_ms = drawn.played.simulate.as_secs_f64() * 1e3;
         if last {
             self.last_image = drawn.image;
         }
@@ -388,47 +403,54 @@ impl WindowApp {
             log::info!("the window's surface is gone; ending the view");
             return Ok(true);
         }
-        self.stage_ms
+        self.stats
+            .stage_ms
             .push((show_started - stage_started).as_secs_f64() * 1e3);
-        self.present_ms
+        self.stats
+            .present_ms
             .push(show_started.elapsed().as_secs_f64() * 1e3);
         let done = Instant::now();
-        self.draw_ms.push(draw_ms);
-        if let Some(at) = self.last_frame_at {
+        self.stats.draw_ms.push(draw_ms);
+        if let Some(at) = self.clocks.last_frame_at {
             let ms = (done - at).as_secs_f64() * 1e3;
-            self.frame_times.push_back((done, ms));
-            self.all_frame_ms.push(ms);
+            self.stats.frame_times.push_back((done, ms));
+            self.stats.all_frame_ms.push(ms);
         }
         while self
+            .stats
             .frame_times
             .front()
             .is_some_and(|(at, _)| done - *at > Duration::from_secs(1))
         {
-            self.frame_times.pop_front();
+            self.stats.frame_times.pop_front();
         }
-        self.first_frame_at.get_or_insert(done);
-        self.last_frame_at = Some(done);
+        self.clocks.first_frame_at.get_or_insert(done);
+        self.clocks.last_frame_at = Some(done);
         Ok(last)
     }
 
     fn median_frame_ms(&self) -> f64 {
-        median(self.frame_times.iter().map(|(_, ms)| *ms).collect())
+        median(self.stats.frame_times.iter().map(|(_, ms)| *ms).collect())
     }
 
     fn refresh_hud(&mut self, forced: bool) -> Result<()> {
         let now = Instant::now();
-        let due = self.hud_refreshed.is_none_or(|at| now - at >= HUD_REFRESH);
+        let due = self
+            .clocks
+            .hud_refreshed
+            .is_none_or(|at| now - at >= HUD_REFRESH);
         if !(due || forced) {
             return Ok(());
         }
-        self.hud_refreshed = Some(now);
+        self.clocks.hud_refreshed = Some(now);
         let frame_ms = self.median_frame_ms();
         if self
+            .clocks
             .title_refreshed
             .is_none_or(|at| now - at >= Duration::from_millis(500))
             && let Some(window) = &self.window
         {
-            self.title_refreshed = Some(now);
+            self.clocks.title_refreshed = Some(now);
             let fps = if frame_ms > 0.0 {
                 1000.0 / frame_ms
             } else {
@@ -444,14 +466,16 @@ impl WindowApp {
             self.hud_image = None;
             return Ok(());
         }
-        self.vertex_error = if self.live.controls.show_error {
+        self.stats.vertex_error = if self.live.controls.show_error {
             Some(self.live.vertex_error()?)
         } else {
             None
         };
-        let lines = self
-            .live
-            .hud_lines(frame_ms, self.sim_ms, self.vertex_error);
+        let lines = self.live.hud_lines(
+            frame_ms,
+            self.stats.sim_ms,
+            self.stats.vertex_error.as_ref(),
+        );
         let bgra = self.swapchain.as_ref().is_none_or(Swapchain::is_bgra);
         let width = self.live.player().size()[0];
         self.hud_image = Some(self.hud.draw(&lines, width, bgra));
@@ -459,7 +483,7 @@ impl WindowApp {
     }
 
     fn queue(&mut self, input: Input) {
-        self.pending.push(input);
+        self.input.pending.push(input);
     }
 }
 
@@ -488,9 +512,9 @@ impl ApplicationHandler for WindowApp {
                     height: size.height,
                 });
             }
-            WindowEvent::Focused(focused) => self.focused = focused,
+            WindowEvent::Focused(focused) => self.input.focused = focused,
             WindowEvent::ModifiersChanged(modifiers) => {
-                self.shift = modifiers.state().shift_key();
+                self.input.shift = modifiers.state().shift_key();
             }
             WindowEvent::CursorMoved { position, .. } => self.queue(Input::Move {
                 x: position.x as f32,
@@ -503,7 +527,7 @@ impl ApplicationHandler for WindowApp {
                     MouseButton::Middle => Button::Middle,
                     _ => return,
                 };
-                let shift = self.shift;
+                let shift = self.input.shift;
                 self.queue(match state {
                     ElementState::Pressed => Input::Press { button, shift },
                     ElementState::Released => Input::Release { button, shift },
@@ -524,7 +548,7 @@ impl ApplicationHandler for WindowApp {
                     && let PhysicalKey::Code(code) = event.physical_key
                     && let Some(key) = key_of(code)
                 {
-                    let shift = self.shift;
+                    let shift = self.input.shift;
                     self.queue(Input::Key { key, shift });
                 }
             }
@@ -555,12 +579,12 @@ impl WindowApp {
         }
         let now = Instant::now();
         let interval = Duration::from_secs_f64(1.0 / self.options.fps_cap);
-        let next = self.frame_started_at.map_or(now, |at| at + interval);
+        let next = self.clocks.frame_started_at.map_or(now, |at| at + interval);
         if next > now {
             std::thread::sleep(next - now);
         }
         // A late frame starts the schedule afresh rather than rushing to catch up.
-        self.frame_started_at = Some(next.max(now));
+        self.clocks.frame_started_at = Some(next.max(now));
     }
 }
 

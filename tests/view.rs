@@ -114,6 +114,59 @@ fn drag_script(at: [f32; 2], drag_x: f32) -> Script {
 }
 
 #[test]
+fn the_hud_vertex_error_is_compares_number_for_the_same_frame() {
+    let Some(ctx) = common::gpu() else { return };
+    // Frames 0..=20 replayed: the session stands at frame 20, as `compare --frame 20` does.
+    let mut top4 = options(false, false);
+    let scene = Scene::load("lander").unwrap();
+    top4.overrides.settings = Some(crusher::ffd::DeformSettings {
+        blend: crusher::ffd::BlendMode::TOP4,
+        ..scene.settings
+    });
+    let (session, _) = replay(&ctx, top4, &Script::default(), Some(21)).unwrap();
+    let hud = session.vertex_error().unwrap();
+    let dir = common::temp_dir("view", "hud-error");
+    let cli_session = crusher::cli::Session::with_context(ctx.clone());
+    let out = dir.join("cmp");
+    common::run_cli(
+        &cli_session,
+        &[
+            "compare",
+            "--scene",
+            "lander",
+            "--frame",
+            "20",
+            "--size",
+            "96x72",
+            "--modes",
+            "top4",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    )
+    .unwrap();
+    let metrics = common::json(&out.join("metrics.json"));
+    let vertex = &metrics["modes"][0]["vertex"];
+    let (max, mean) = (
+        vertex["max"].as_f64().unwrap(),
+        vertex["mean"].as_f64().unwrap(),
+    );
+    // The same normalisation (the lattice box's diagonal) and the same surface, computed on the
+    // CPU for the HUD and captured from the GPU for compare: equal to within the f32 rounding
+    // of the two (the model's own diagonal, the HUD's old measure, reads 1.11 times larger here).
+    assert!(max > 1e-6, "top4 has an error to compare: {max}");
+    for (what, ours, theirs) in [("max", hud.max, max), ("mean", hud.mean, mean)] {
+        assert!(
+            (ours - theirs).abs() <= 0.02 * theirs,
+            "the HUD's {what} {ours:e} against compare's {theirs:e}"
+        );
+    }
+    drop(session);
+    drop(cli_session);
+    common::finish_clean(ctx);
+}
+
+#[test]
 fn a_scripted_drag_pulls_the_picked_cv_and_a_recording_replays_exactly() {
     let Some(ctx) = common::gpu() else { return };
     let mut probe = LiveSession::new(&ctx, options(true, false)).unwrap();
@@ -363,7 +416,17 @@ fn every_key_of_the_table_works_in_a_scripted_session() {
     // B then Shift+B: back to the scene's mode; three V: shaded again.
     assert_eq!(session.settings(), session.player().scene.settings);
     assert_eq!(session.view(), crusher::live::LiveView::Shaded);
-    let hud = session.hud_lines(1.0, 0.1, Some([1e-6, 1e-7])).join("\n");
+    let hud = session
+        .hud_lines(
+            1.0,
+            0.1,
+            Some(&crusher::report::metrics::VertexMetrics {
+                max: 1e-6,
+                mean: 1e-7,
+                ..Default::default()
+            }),
+        )
+        .join("\n");
     assert!(
         hud.contains("vertex error") && hud.contains("escape"),
         "{hud}"

@@ -2,13 +2,15 @@
 //! time, grabs, toggles, the last message for [`MESSAGE_SECONDS`], the help).
 
 use super::{GRAB_KS, LiveSession, LiveView, MESSAGE_SECONDS};
+use crate::report::metrics::VertexMetrics;
 
 impl LiveSession {
     /// The message the HUD shows at `now`: the last one, for [`MESSAGE_SECONDS`] after it was
     /// said.
     #[must_use]
     pub fn message_at(&self, now: std::time::Instant) -> Option<&str> {
-        self.message
+        self.outputs
+            .message
             .as_ref()
             .filter(|(_, at)| now.saturating_duration_since(*at).as_secs_f64() < MESSAGE_SECONDS)
             .map(|(message, _)| message.as_str())
@@ -17,7 +19,12 @@ impl LiveSession {
     /// The HUD's lines: scene, mode, frame time, simulation, vertices, grabs, state, and
     /// (when on) the vertex error and the key table.
     #[must_use]
-    pub fn hud_lines(&self, frame_ms: f64, sim_ms: f64, error: Option<[f64; 2]>) -> Vec<String> {
+    pub fn hud_lines(
+        &self,
+        frame_ms: f64,
+        sim_ms: f64,
+        error: Option<&VertexMetrics>,
+    ) -> Vec<String> {
         let player = &self.player;
         let fps = if frame_ms > 0.0 {
             1000.0 / frame_ms
@@ -29,7 +36,7 @@ impl LiveSession {
             player.scene.name,
             player.settings.blend,
             player.mesh().positions.len(),
-            self.time
+            self.playhead.time
         )];
         let mut state = Vec::new();
         if self.controls.paused {
@@ -57,9 +64,10 @@ impl LiveSession {
         if !state.is_empty() {
             lines.push(state.join(" | "));
         }
-        if let Some([max, mean]) = error.filter(|_| self.controls.show_error) {
+        if let Some(error) = error.filter(|_| self.controls.show_error) {
             lines.push(format!(
-                "vertex error vs exact FFD: max {max:.2e}, mean {mean:.2e} of the diagonal"
+                "vertex error vs exact FFD: max {:.2e}, mean {:.2e} of the lattice box diagonal",
+                error.max, error.mean
             ));
         }
         if let Some(error) = &self.reload_error {

@@ -22,6 +22,7 @@ use crate::interact::controls::{self, GRAB_KS};
 use crate::interact::{Command, Controls, Input, PickContext, Script, ScriptEvent};
 use crate::player::{PlayedFrame, Player, PlayerOverrides};
 use crate::render::{FrameTimings, Readback};
+use crate::report::metrics::{self, VertexMetrics};
 use crate::scene::Scene;
 use crate::sim::{Friction, Grab};
 use crate::view::{Camera, Style, ViewMode};
@@ -85,28 +86,56 @@ pub struct LiveSession {
     pub controls: Controls,
     options: LiveOptions,
     ctx: Arc<Context>,
-    blends: Vec<DeformSettings>,
-    blend_index: usize,
-    view_index: usize,
-    scene_style: Style,
-    /// The scene's camera at the current size, before the user's orbit (fitting a camera to
-    /// the model walks its vertices, so this is made on a new scene or size, not per frame).
-    base_camera: Camera,
-    /// The model's centre, which the orbit turns about.
-    pivot: Vec3,
-    scene_gravity: DVec3,
-    scene_friction: Friction,
-    frame: u64,
-    time: f64,
-    steps: u32,
-    screenshot_pending: bool,
+    playhead: Playhead,
+    modes: ModeCycle,
+    baseline: SceneBaseline,
+    outputs: Outputs,
     quit: bool,
-    files_written: u32,
     blue_first: bool,
-    recording: Option<Script>,
     scene_file: Option<(PathBuf, Option<std::time::SystemTime>)>,
     /// The last reload's error, shown until a good reload.
     pub reload_error: Option<String>,
+}
+
+/// Where the session is in its scene.
+#[derive(Debug, Default)]
+struct Playhead {
+    /// Frames drawn so far.
+    frame: u64,
+    /// The last frame's simulated time.
+    time: f64,
+    /// Single steps (`N`) asked for while paused, taken at the next draw.
+    steps: u32,
+}
+
+/// The blend modes and views `B` and `V` step through, and where each stands.
+#[derive(Debug, Default)]
+struct ModeCycle {
+    blends: Vec<DeformSettings>,
+    blend_index: usize,
+    view_index: usize,
+}
+
+/// The scene's own look, camera and simulation constants, which the toggles return to.
+#[derive(Debug)]
+struct SceneBaseline {
+    style: Style,
+    /// The scene's camera at the current size, before the user's orbit (fitting a camera to
+    /// the model walks its vertices, so this is made on a new scene or size, not per frame).
+    camera: Camera,
+    /// The model's centre, which the orbit turns about.
+    pivot: Vec3,
+    gravity: DVec3,
+    friction: Friction,
+}
+
+/// What the session writes and says: screenshots and lattice files, the recording, and the
+/// HUD's last message.
+#[derive(Debug, Default)]
+struct Outputs {
+    screenshot_pending: bool,
+    files_written: u32,
+    recording: Option<Script>,
     /// The last thing worth telling the user (a file written, a mode changed) and when it was
     /// said: the HUD shows it for [`MESSAGE_SECONDS`].
     message: Option<(String, std::time::Instant)>,
@@ -126,32 +155,30 @@ impl LiveSession {
         let player = Player::new(ctx, scene, options.overrides)?;
         let mut session = Self {
             controls: Controls::new(player.scene.draw_lattice),
-            blends: Vec::new(),
-            blend_index: 0,
-            view_index: 0,
-            scene_style: player.style,
-            base_camera: Camera::demo(),
-            pivot: Vec3::ZERO,
-            scene_gravity: DVec3::ZERO,
-            scene_friction: Friction::None,
-            frame: 0,
-            time: 0.0,
-            steps: 0,
-            screenshot_pending: false,
+            playhead: Playhead::default(),
+            modes: ModeCycle::default(),
+            baseline: SceneBaseline {
+                style: player.style,
+                camera: Camera::demo(),
+                pivot: Vec3::ZERO,
+                gravity: DVec3::ZERO,
+                friction: Friction::None,
+            },
+            outputs: Outputs {
+                recording: options.record.then(Script::default),
+                ..Outputs::default()
+            },
             quit: false,
-            files_written: 0,
             blue_first: false,
-            recording: options.record.then(Script::default),
             scene_file,
             reload_error: None,
-            message: None,
             ctx: ctx.clone(),
             options,
             player,
         };
         session.adopt_player();
         session.controls.paused = session.options.paused;
-        if let Some(recording) = session.recording.as_mut() {
+        if let Some(recording) = session.outputs.recording.as_mut() {
             recording.options = recorded_options(&session.options, session.player.size());
         }
         Ok(session)
@@ -160,23 +187,28 @@ impl LiveSession {
     /// Takes the new player's blend modes, style and simulation constants as the baseline.
     fn adopt_player(&mut self) {
         let settings = self.player.settings;
-        self.blends = blend_cycle(settings, self.player.scene.skeleton.is_some());
-        self.blend_index = self.blends.iter().position(|s| *s == settings).unwrap_or(0);
-        self.scene_style = self.player.scene.style;
+        self.modes.blends = blend_cycle(settings, self.player.scene.skeleton.is_some());
+        self.modes.blend_index = self
+            .modes
+            .blends
+            .iter()
+            .position(|s| *s == settings)
+            .unwrap_or(0);
+        self.baseline.style = self.player.scene.style;
         if let Some(sim) = self.player.simulation() {
-            self.scene_gravity = sim.config.gravity;
-            self.scene_friction = sim.config.friction;
+            self.baseline.gravity = sim.config.gravity;
+            self.baseline.friction = sim.config.friction;
         }
         self.controls.grabs.clear();
         let bounds = self.player.mesh().bounds();
-        self.pivot = (bounds.min + bounds.max) * 0.5;
+        self.baseline.pivot = (bounds.min + bounds.max) * 0.5;
         self.fit_camera();
     }
 
     /// The scene's camera for the current size.
     fn fit_camera(&mut self) {
         let [width, height] = self.player.size();
-        self.base_camera = self.player.scene.camera(width as f32 / height as f32);
+        self.baseline.camera = self.player.scene.camera(width as f32 / height as f32);
     }
 
     /// Draws in the window's byte order (see [`Player::set_blue_first`]); kept across reloads.
@@ -194,13 +226,13 @@ impl LiveSession {
     /// The number of the next frame to draw (frames count from 0).
     #[must_use]
     pub fn frame(&self) -> u64 {
-        self.frame
+        self.playhead.frame
     }
 
     /// Simulated seconds of the last frame drawn.
     #[must_use]
     pub fn time(&self) -> f64 {
-        self.time
+        self.playhead.time
     }
 
     /// Whether the user asked to quit.
@@ -218,13 +250,13 @@ impl LiveSession {
     /// The debug view in use.
     #[must_use]
     pub fn view(&self) -> LiveView {
-        VIEWS[self.view_index]
+        VIEWS[self.modes.view_index]
     }
 
     /// The recording so far (with recording on).
     #[must_use]
     pub fn recording(&self) -> Option<&Script> {
-        self.recording.as_ref()
+        self.outputs.recording.as_ref()
     }
 
     /// Where the picking and the drags need the scene: CVs in window pixels and in the
@@ -241,7 +273,7 @@ impl LiveSession {
         // The simulation works in the lattice's space, which a bone may carry.
         let to_lattice = self.player.lattice_carrier().inverse();
         let [x, y] = controls::view_axes(&camera);
-        let pivot_distance = -camera.view.transform_point3(self.pivot).z;
+        let pivot_distance = -camera.view.transform_point3(self.baseline.pivot).z;
         let units_per_pixel =
             2.0 * pivot_distance.max(camera.near) * (camera.fov_y_degrees.to_radians() * 0.5).tan()
                 / height as f32;
@@ -262,8 +294,8 @@ impl LiveSession {
 
     /// Applies one input of the current frame (recorded when recording).
     pub fn apply(&mut self, input: &Input) -> Result<()> {
-        if let Some(script) = self.recording.as_mut() {
-            script.push(self.frame, ScriptEvent::Input(*input));
+        if let Some(script) = self.outputs.recording.as_mut() {
+            script.push(self.playhead.frame, ScriptEvent::Input(*input));
         }
         // Only presses pick and only moves drag, orbit or pan.
         let context = if matches!(input, Input::Press { .. } | Input::Move { .. }) {
@@ -275,23 +307,24 @@ impl LiveSession {
             return Ok(());
         };
         match command {
-            Command::Step => self.steps += 1,
+            Command::Step => self.playhead.steps += 1,
             Command::Reset => {
                 self.player.reset()?;
-                self.time = 0.0;
+                self.playhead.time = 0.0;
                 self.say("reset");
             }
             Command::CycleBlend(by) => {
-                let count = self.blends.len() as i64;
-                self.blend_index = (self.blend_index as i64 + by as i64).rem_euclid(count) as usize;
-                self.player.settings = self.blends[self.blend_index];
+                let count = self.modes.blends.len() as i64;
+                self.modes.blend_index =
+                    (self.modes.blend_index as i64 + by as i64).rem_euclid(count) as usize;
+                self.player.settings = self.modes.blends[self.modes.blend_index];
                 self.say(format!("blend {}", self.player.settings.blend));
             }
             Command::CycleView => {
-                self.view_index = (self.view_index + 1) % VIEWS.len();
+                self.modes.view_index = (self.modes.view_index + 1) % VIEWS.len();
                 self.show_view()?;
             }
-            Command::Screenshot => self.screenshot_pending = true,
+            Command::Screenshot => self.outputs.screenshot_pending = true,
             Command::WriteLattice => {
                 let path = self.next_file("lattice", "json");
                 output::write_bytes(&path, self.player.lattice_json().as_bytes())?;
@@ -318,15 +351,16 @@ impl LiveSession {
         };
         self.fit_camera();
         let [width, height] = self.player.size();
-        self.base_camera = self
-            .base_camera
+        self.baseline.camera = self
+            .baseline
+            .camera
             .framing(&bounds, width as f32 / height as f32);
-        self.pivot = bounds.center();
+        self.baseline.pivot = bounds.center();
     }
 
     /// Tells the user `message` on the HUD, for a few seconds.
     fn say(&mut self, message: impl Into<String>) {
-        self.message = Some((message.into(), std::time::Instant::now()));
+        self.outputs.message = Some((message.into(), std::time::Instant::now()));
     }
 
     fn show_view(&mut self) -> Result<()> {
@@ -334,7 +368,7 @@ impl LiveSession {
             LiveView::Shaded | LiveView::Normals => {
                 self.player.set_colors(None)?;
                 // "influence of CV 48" is over with the influence view.
-                self.message = None;
+                self.outputs.message = None;
             }
             LiveView::Influence => {
                 let cv = self.player.show_influence(None)?;
@@ -345,10 +379,10 @@ impl LiveSession {
     }
 
     fn next_file(&mut self, stem: &str, extension: &str) -> PathBuf {
-        self.files_written += 1;
+        self.outputs.files_written += 1;
         self.options.out_dir.join(format!(
             "crusher-{stem}-{:04}-{:02}.{extension}",
-            self.frame, self.files_written
+            self.playhead.frame, self.outputs.files_written
         ))
     }
 
@@ -364,42 +398,42 @@ impl LiveSession {
         let interval = 1.0 / self.player.scene.fps;
         let t = match time {
             Some(t) => t,
-            None if self.frame == 0 => 0.0,
+            None if self.playhead.frame == 0 => 0.0,
             None => {
                 let running = if self.controls.paused {
                     0.0
                 } else {
                     elapsed.unwrap_or(interval)
                 };
-                self.time + running + self.steps as f64 * interval
+                self.playhead.time + running + self.playhead.steps as f64 * interval
             }
         };
-        self.steps = 0;
-        if let Some(script) = self.recording.as_mut() {
-            script.push(self.frame, ScriptEvent::Time(t));
+        self.playhead.steps = 0;
+        if let Some(script) = self.outputs.recording.as_mut() {
+            script.push(self.playhead.frame, ScriptEvent::Time(t));
         }
         self.push_controls()?;
         let played = self.player.advance_live(t)?;
-        self.time = t;
+        self.playhead.time = t;
         let camera = self.camera();
         self.player.set_camera(camera);
-        let readback = if self.screenshot_pending {
+        let readback = if self.outputs.screenshot_pending {
             Readback::Image
         } else {
             readback
         };
         let output = self.player.render(readback)?;
         let image = (readback == Readback::Image).then_some(output.image);
-        if self.screenshot_pending
+        if self.outputs.screenshot_pending
             && let Some(image) = &image
         {
-            self.screenshot_pending = false;
+            self.outputs.screenshot_pending = false;
             let path = self.next_file("screenshot", "png");
             output::write_png(&path, image)?;
             self.say(format!("wrote {}", path.display()));
             log::info!("wrote {}", path.display());
         }
-        self.frame += 1;
+        self.playhead.frame += 1;
         Ok(LiveFrame {
             image,
             readback,
@@ -416,7 +450,9 @@ impl LiveSession {
 
     /// The scene's camera at the current size, moved by the user's orbit.
     fn camera(&self) -> Camera {
-        self.controls.orbit.apply(&self.base_camera, self.pivot)
+        self.controls
+            .orbit
+            .apply(&self.baseline.camera, self.baseline.pivot)
     }
 
     /// Grabs, gravity, friction, lattice, outlines and view into the player and simulation.
@@ -440,19 +476,19 @@ impl LiveSession {
             .collect();
         let (gravity, friction) = (
             if controls.gravity {
-                self.scene_gravity
+                self.baseline.gravity
             } else {
                 DVec3::ZERO
             },
             if controls.friction {
-                self.scene_friction
+                self.baseline.friction
             } else {
                 Friction::None
             },
         );
         self.player.scene.draw_lattice = controls.show_lattice;
         self.player.style.outline_width_px = if controls.outlines {
-            self.scene_style.outline_width_px
+            self.baseline.style.outline_width_px
         } else {
             0.0
         };
@@ -470,26 +506,32 @@ impl LiveSession {
         Ok(())
     }
 
-    /// The vertex error of the current mode against the exact FFD, on the CPU: the largest
-    /// and the mean vertex distance over the model's diagonal.
-    pub fn vertex_error(&self) -> Result<[f64; 2]> {
+    /// Applies `script`'s events of the frame about to be drawn, in file order, and returns the
+    /// frame's scripted simulated time where it gives one: the one reading of a script, for
+    /// the window and headless replays alike.
+    pub fn apply_script(&mut self, script: &Script) -> Result<Option<f64>> {
+        let mut time = None;
+        for event in script.at(self.playhead.frame) {
+            match event {
+                ScriptEvent::Input(input) => self.apply(input)?,
+                ScriptEvent::Time(t) => time = Some(*t),
+            }
+        }
+        Ok(time)
+    }
+
+    /// The vertex error of the current mode against the exact FFD, computed on the CPU
+    /// (what the GPU draws, `Player::cpu_surface`): `crusher compare`'s numbers
+    /// (`report::metrics::vertex_metrics`, fractions of the lattice box's diagonal).
+    pub fn vertex_error(&self) -> Result<VertexMetrics> {
         let settings = DeformSettings {
             capture: false,
             ..self.player.settings
         };
         let mode = self.player.cpu_surface(&settings)?;
         let exact = self.player.exact_surface()?;
-        let bounds = self.player.mesh().bounds();
-        let diagonal = (bounds.max - bounds.min).length().max(f32::MIN_POSITIVE) as f64;
-        let mut max = 0.0f64;
-        let mut sum = 0.0f64;
-        for (a, b) in mode.iter().zip(&exact) {
-            let d = (Vec3::from(a.position) - Vec3::from(b.position)).length() as f64;
-            max = max.max(d);
-            sum += d;
-        }
-        let mean = sum / mode.len().max(1) as f64;
-        Ok([max / diagonal, mean / diagonal])
+        let diagonal = self.player.scene.lattice.diagonal();
+        Ok(metrics::vertex_metrics(&mode, &exact, diagonal).1)
     }
 
     /// Reloads the scene if its file changed on disk since the last look. A bad edit keeps
@@ -523,7 +565,7 @@ impl LiveSession {
                 }
                 self.player = player;
                 self.adopt_player();
-                self.time = 0.0;
+                self.playhead.time = 0.0;
                 self.reload_error = None;
                 self.say(format!("reloaded {}", path.display()));
                 log::info!("reloaded {}", path.display());
@@ -617,13 +659,7 @@ pub fn replay(
     }
     let mut last = None;
     for frame in 0..count {
-        let mut time = None;
-        for event in script.at(frame) {
-            match event {
-                ScriptEvent::Input(input) => session.apply(input)?,
-                ScriptEvent::Time(t) => time = Some(*t),
-            }
-        }
+        let time = session.apply_script(script)?;
         let is_last = frame + 1 == count || session.quit_requested();
         let readback = if is_last {
             Readback::Image
