@@ -10,7 +10,9 @@ use std::path::{Path, PathBuf};
 
 use glam::{DMat4, DVec3};
 
-use crate::mesh::{self, LoadedMesh};
+use crate::gltf_io::model::GltfModel;
+use crate::mesh::obj_text::ObjScan;
+use crate::mesh::{self, LoadedMesh, Mesh};
 use crate::{Error, Result, gltf_io};
 
 /// The project's cartoon taxicab (see `tests/taxi_asset.rs`, which generates it).
@@ -170,7 +172,7 @@ fn gltf_source(spec: &Path) -> Result<Option<gltf_io::GltfFile>> {
 
 /// The glTF file `spec` names and its model, read once (`deform` writes a changed copy of the
 /// file), or `None` when `spec` names an OBJ model.
-pub fn load_gltf_model(spec: &Path) -> Result<Option<(gltf_io::GltfFile, LoadedMesh)>> {
+pub fn load_gltf_model(spec: &Path) -> Result<Option<(gltf_io::GltfFile, LoadedModel)>> {
     let Some(file) = gltf_source(spec)? else {
         return Ok(None);
     };
@@ -179,13 +181,53 @@ pub fn load_gltf_model(spec: &Path) -> Result<Option<(gltf_io::GltfFile, LoadedM
     Ok(Some((file, loaded)))
 }
 
-/// Loads a glTF model as a [`LoadedMesh`]: its rest positions in glTF order stand in for an
+/// A model as crusher loaded it, from either format: the mesh with the file's scan and the
+/// warnings its loading raised and, for a glTF model, everything else the file holds. It lives
+/// here, where both formats are known, so that `mesh` knows nothing of glTF.
+#[derive(Debug, Clone)]
+pub struct LoadedModel {
+    /// The validated mesh.
+    pub mesh: Mesh,
+    /// The file's positions in file order (an OBJ's `v` and `vn` lines; a glTF model's rest
+    /// positions in glTF order).
+    pub scan: ObjScan,
+    /// Every warning raised.
+    pub warnings: Vec<String>,
+    /// For a glTF model: its primitives, skeleton, skin and animations.
+    pub gltf: Option<Box<GltfModel>>,
+}
+
+impl LoadedModel {
+    /// The file's positions in f64, in file order: what a lattice box is fitted around, for
+    /// rendering and `deform` alike.
+    #[must_use]
+    pub fn lattice_points(&self) -> Vec<DVec3> {
+        self.scan
+            .positions
+            .iter()
+            .map(|&p| DVec3::from(p))
+            .collect()
+    }
+}
+
+impl From<LoadedMesh> for LoadedModel {
+    fn from(obj: LoadedMesh) -> Self {
+        Self {
+            mesh: obj.mesh,
+            scan: obj.scan,
+            warnings: obj.warnings,
+            gltf: None,
+        }
+    }
+}
+
+/// Loads a glTF model as a [`LoadedModel`]: its rest positions in glTF order stand in for an
 /// OBJ's `v` lines, and the model itself rides along.
-pub fn load_gltf(path: &Path) -> Result<LoadedMesh> {
+pub fn load_gltf(path: &Path) -> Result<LoadedModel> {
     gltf_loaded(&gltf_io::GltfFile::read(path)?)
 }
 
-fn gltf_loaded(file: &gltf_io::GltfFile) -> Result<LoadedMesh> {
+fn gltf_loaded(file: &gltf_io::GltfFile) -> Result<LoadedModel> {
     // A backstop, as for tobj: the gltf crate's accessors unwrap indices its validation is
     // trusted to have checked.
     let (mesh, model, warnings) =
@@ -196,9 +238,9 @@ fn gltf_loaded(file: &gltf_io::GltfFile) -> Result<LoadedMesh> {
                 reason: "glTF: the reader panicked on this file".into(),
             })??;
     report_warnings(&file.path, &warnings);
-    Ok(LoadedMesh {
+    Ok(LoadedModel {
         mesh,
-        scan: mesh::obj_text::ObjScan {
+        scan: ObjScan {
             positions: model.points.iter().map(|p| p.to_array()).collect(),
             ..Default::default()
         },
@@ -328,7 +370,7 @@ fn texture_maps(text: &str) -> Vec<String> {
 
 /// Loads the model `spec` names (see [`find_model`]) with its OBJ text (`deform` rewrites that
 /// text).
-pub fn load_model_text(spec: &Path, base: Option<&Path>) -> Result<(String, LoadedMesh)> {
+pub fn load_model_text(spec: &Path, base: Option<&Path>) -> Result<(String, LoadedModel)> {
     let loaded = match find_model(spec, base)? {
         ModelSource::Builtin(CESIUM_MAN_NAME) => (
             String::new(),
@@ -344,14 +386,14 @@ pub fn load_model_text(spec: &Path, base: Option<&Path>) -> Result<(String, Load
                 Ok((file == mtl_name).then(|| (mtl_path.clone(), mtl.clone())))
             })?;
             report_warnings(Path::new(name), &loaded.warnings);
-            (obj, loaded)
+            (obj, LoadedModel::from(loaded))
         }
         ModelSource::File(path) if gltf_io::is_gltf_path(&path) => {
             (String::new(), load_gltf(&path)?)
         }
         ModelSource::File(path) => {
             let text = mesh::read_text(&path)?;
-            let loaded = mesh::load_obj_from_text(&path, &text)?;
+            let loaded = LoadedModel::from(mesh::load_obj_from_text(&path, &text)?);
             report_warnings(&path, &loaded.warnings);
             (text, loaded)
         }
@@ -361,27 +403,27 @@ pub fn load_model_text(spec: &Path, base: Option<&Path>) -> Result<(String, Load
 }
 
 /// Loads the model `spec` names (see [`find_model`]).
-pub fn load_model_from(spec: &Path, base: Option<&Path>) -> Result<LoadedMesh> {
+pub fn load_model_from(spec: &Path, base: Option<&Path>) -> Result<LoadedModel> {
     load_model_text(spec, base).map(|(_, loaded)| loaded)
 }
 
 /// Loads `spec` from the working directory, `CRUSHER_MODEL_PATH` or the built-ins.
-pub fn load_model(spec: &Path) -> Result<LoadedMesh> {
+pub fn load_model(spec: &Path) -> Result<LoadedModel> {
     load_model_from(spec, None)
 }
 
 /// Loads the built-in taxicab.
-pub fn taxi() -> Result<LoadedMesh> {
+pub fn taxi() -> Result<LoadedModel> {
     load_model(Path::new(TAXI_NAME))
 }
 
 /// Generates the built-in arm.
-pub fn arm() -> Result<LoadedMesh> {
+pub fn arm() -> Result<LoadedModel> {
     load_model(Path::new(ARM_NAME))
 }
 
 /// Refuses a model whose vertices all sit at one point: nothing can frame, fit or deform it.
-fn check_extent(loaded: &LoadedMesh) -> Result<()> {
+fn check_extent(loaded: &LoadedModel) -> Result<()> {
     let extent =
         point_bounds(&loaded.lattice_points()).map_or(0.0, |(lo, hi)| (hi - lo).max_element());
     if extent > 0.0 {
@@ -406,7 +448,7 @@ pub fn point_bounds(points: &[DVec3]) -> Option<(DVec3, DVec3)> {
 }
 
 /// Turns every position and normal of `model` by `rotation` about the origin.
-fn rotate_model(model: &mut LoadedMesh, rotation: glam::DMat3) {
+fn rotate_model(model: &mut LoadedModel, rotation: glam::DMat3) {
     let turn = |p: [f64; 3]| (rotation * DVec3::from(p)).to_array();
     for p in model
         .scan
@@ -503,7 +545,7 @@ pub fn axis_rotation(from: DVec3, to: DVec3) -> glam::DMat3 {
 /// scaled to fit inside the place on every axis. Normals
 /// are unchanged by a uniform positive scale. Both models must have extent (see
 /// [`load_model_from`]).
-pub fn fit_into_place(model: &mut LoadedMesh, place: &[DVec3], fit: Fit) -> Result<Placement> {
+pub fn fit_into_place(model: &mut LoadedModel, place: &[DVec3], fit: Fit) -> Result<Placement> {
     if fit == Fit::Rotate
         && let Some(((lo, hi), (place_lo, place_hi))) =
             point_bounds(&model.lattice_points()).zip(point_bounds(place))

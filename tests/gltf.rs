@@ -268,7 +268,7 @@ impl Reference {
 
 /// Crusher's skinning of a loaded sample at `t`: Σ w·S_b·x over its own skin, after its
 /// morph targets (animation 0's weights).
-fn crusher_skinned(loaded: &crusher::mesh::LoadedMesh, t: f64) -> Vec<DVec3> {
+fn crusher_skinned(loaded: &crusher::assets::LoadedModel, t: f64) -> Vec<DVec3> {
     let model = loaded.gltf.as_ref().unwrap();
     let skeleton = model.skeleton_playing(None).unwrap().unwrap();
     let skinning = skeleton.skinning_matrices(t);

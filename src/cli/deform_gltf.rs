@@ -15,11 +15,12 @@ use glam::{DMat3, DMat4, DVec3};
 
 use super::deform_args::{DeformArgs, check_no_deform_options, deform_points, deforming_message};
 use super::session::Session;
+use crate::assets::LoadedModel;
 use crate::ffd::NormalMode;
 use crate::ffd::file::LatticeFile;
 use crate::gltf_io::GltfFile;
 use crate::gltf_io::model::GltfModel;
-use crate::mesh::{LoadedMesh, obj_text};
+use crate::mesh::obj_text;
 use crate::skeleton::Skeleton;
 use crate::{Error, Result, output};
 
@@ -88,7 +89,7 @@ pub(super) fn run(
     session: &Session,
     args: &DeformArgs,
     file: &GltfFile,
-    loaded: &LoadedMesh,
+    loaded: &LoadedModel,
     started: Instant,
     quiet: bool,
 ) -> Result<()> {

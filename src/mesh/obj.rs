@@ -23,22 +23,6 @@ pub struct LoadedMesh {
     pub scan: obj_text::ObjScan,
     /// Every warning raised, for the caller to report (`assets` logs them).
     pub warnings: Vec<String>,
-    /// For a glTF model: its primitives, skeleton, skin and animations (`scan.positions` then
-    /// holds its rest positions in glTF order).
-    pub gltf: Option<Box<crate::gltf_io::model::GltfModel>>,
-}
-
-impl LoadedMesh {
-    /// The file's `v` positions in f64, in file order: what a lattice box is fitted around, for
-    /// rendering and `deform` alike.
-    #[must_use]
-    pub fn lattice_points(&self) -> Vec<glam::DVec3> {
-        self.scan
-            .positions
-            .iter()
-            .map(|&p| glam::DVec3::from(p))
-            .collect()
-    }
 }
 
 /// Loads an OBJ file and the MTL files it names (looked up beside it).
@@ -149,7 +133,6 @@ pub fn load_obj_text(
         mesh,
         scan,
         warnings,
-        gltf: None,
     })
 }
 

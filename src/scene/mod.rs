@@ -231,7 +231,7 @@ impl Scene {
     /// Figure.gltf --frame 30`) plays its first animation, looping, with a 4×4×4 lattice at rest
     /// on the joint that owns most vertices, no simulation, and a camera fitted to it; 30 frames
     /// a second, as many as one pass of the animation takes.
-    pub fn for_model(model: &Path, loaded: crate::mesh::LoadedMesh) -> Result<Self> {
+    pub fn for_model(model: &Path, loaded: crate::assets::LoadedModel) -> Result<Self> {
         let duration = loaded
             .gltf
             .as_ref()
@@ -314,7 +314,7 @@ impl Scene {
         source: &str,
         directory: Option<&Path>,
         file: SceneFile,
-        loaded: crate::mesh::LoadedMesh,
+        loaded: crate::assets::LoadedModel,
     ) -> Result<Self> {
         let named = sections::named(source);
         let points = loaded.lattice_points();
@@ -443,10 +443,10 @@ impl Scene {
 
 /// `replacement` loaded and fitted into the place of the scene's own model `original`.
 fn replace_model(
-    original: &crate::mesh::LoadedMesh,
+    original: &crate::assets::LoadedModel,
     replacement: &Path,
     fit: assets::Fit,
-) -> Result<crate::mesh::LoadedMesh> {
+) -> Result<crate::assets::LoadedModel> {
     let mut model = assets::load_model(replacement)?;
     let placement = assets::fit_into_place(&mut model, &original.lattice_points(), fit)?;
     let o = placement.offset;
