@@ -524,3 +524,48 @@ fn on_a_bare_x_server_the_window_takes_the_keyboard_focus_itself() {
     drop(x);
     common::assert_clean_run(&output);
 }
+
+#[test]
+fn an_injected_device_loss_reaches_the_windows_own_submissions() {
+    if !window_tools() {
+        return;
+    }
+    let _serial = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    if common::gpu().is_none() {
+        return;
+    }
+    // Three frames are three renderer submissions: a headless replay never reaches the
+    // fourth. The window submits each frame's copy into the swapchain through the same
+    // command ring, so its fourth submission (frame 1's copy) is lost.
+    let dir = common::temp_dir("xvfb", "fault");
+    let script = dir.join("s.txt");
+    std::fs::write(&script, "0 key v\n").unwrap();
+    let headless = common::crusher_command()
+        .env("CRUSHER_INJECT_FAULT", "submit:4")
+        .args([
+            "view",
+            "--headless",
+            "--scene",
+            "lander",
+            "--size",
+            "160x120",
+        ])
+        .args(["--exit-after", "3", "--script"])
+        .arg(&script)
+        .output()
+        .unwrap();
+    common::assert_clean_run(&headless);
+    let x = Xvfb::start();
+    let windowed = common::crusher_command()
+        .env("DISPLAY", &x.display)
+        .env("CRUSHER_INJECT_FAULT", "submit:4")
+        .args(["view", "--scene", "lander", "--size", "160x120"])
+        .args(["--exit-after", "3"])
+        .output()
+        .unwrap();
+    drop(x);
+    let stderr = String::from_utf8_lossy(&windowed.stderr);
+    assert_eq!(windowed.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("the Vulkan device was lost"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}

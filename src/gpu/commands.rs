@@ -75,11 +75,24 @@ impl CommandRing {
 
     /// Ends recording and submits; the fence signals when the GPU is done.
     pub fn submit(&mut self) -> Result<()> {
+        self.submit_with(&[], &[])
+    }
+
+    /// As [`CommandRing::submit`], waiting on `waits` before the work and signalling
+    /// `signals` after it (a swapchain image's acquire and present semaphores).
+    pub fn submit_with(
+        &mut self,
+        waits: &[vk::SemaphoreSubmitInfo<'_>],
+        signals: &[vk::SemaphoreSubmitInfo<'_>],
+    ) -> Result<()> {
         let device = &self.ctx.device;
         // SAFETY: the buffer is recording (begin was called).
         unsafe { device.end_command_buffer(self.cmd) }.map_err(Error::vk("vkEndCommandBuffer"))?;
         let buffers = [vk::CommandBufferSubmitInfo::default().command_buffer(self.cmd)];
-        let submit = [vk::SubmitInfo2::default().command_buffer_infos(&buffers)];
+        let submit = [vk::SubmitInfo2::default()
+            .wait_semaphore_infos(waits)
+            .command_buffer_infos(&buffers)
+            .signal_semaphore_infos(signals)];
         // SAFETY: the fence is unsignalled (reset after the last wait) and the queue is locked.
         unsafe {
             device

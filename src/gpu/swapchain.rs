@@ -7,14 +7,16 @@
 //! box over its corner, and [`Swapchain::show`] presents it. So what the window shows is, pixel
 //! for pixel, what `render` writes, and a screenshot is a readback of the offscreen image.
 //!
-//! Ownership: a [`Swapchain`] owns the surface, the swapchain and its per-image semaphores, one
-//! command pool with one buffer, a fence, the acquire semaphore and the HUD staging buffer.
-//! `Drop` waits for the device to go idle, then destroys them in reverse order of creation,
-//! swapchain before surface.
+//! Ownership: a [`Swapchain`] owns the surface, the swapchain and its per-image semaphores, the
+//! acquire semaphore, the HUD staging buffer and a [`CommandRing`], through which it records
+//! and submits like every other GPU user (so fault injection covers the window too). `Drop`
+//! waits for the device to go idle, then destroys them in reverse order of creation, swapchain
+//! before surface; the ring goes last.
 //!
-//! Synchronisation: one image staged at a time. `stage` waits for its own previous copy before
-//! reusing the command buffer, the acquire semaphore and the HUD buffer, acquires, and submits
-//! the copy; `show` presents it and waits for the copy, so the caller may resize or redraw
+//! Synchronisation: one image staged at a time. `stage` waits for its own previous copy (the
+//! ring's fence) before reusing the command buffer, the acquire semaphore and the HUD buffer,
+//! acquires, and submits the copy; `show` presents it and waits for the copy, so the caller
+//! may resize or redraw
 //! the renderer's image once it returns (the renderer's first barrier on its colour image
 //! also waits for transfers, which keeps synchronisation validation exact). The "rendered"
 //! semaphore is per swapchain image, because the presentation engine may hold it until that
@@ -30,7 +32,7 @@ use std::sync::Arc;
 use ash::vk;
 use raw_window_handle::{RawDisplayHandle, RawWindowHandle};
 
-use super::{Access, Buffer, BufferDesc, Context, Image};
+use super::{Access, Buffer, BufferDesc, CommandRing, Context, Image};
 use crate::{Error, Result};
 
 /// How presents are paced.
@@ -67,6 +69,17 @@ pub enum Presented {
     SurfaceLost,
 }
 
+/// A swapchain image filled by [`Swapchain::stage`] and not yet shown.
+#[derive(Debug, Clone, Copy)]
+struct Staged {
+    /// Its index in the swapchain.
+    index: u32,
+    /// The acquire said the swapchain no longer matches the surface exactly.
+    suboptimal: bool,
+    /// The window's size when it was staged.
+    size: [u32; 2],
+}
+
 /// A window surface with its swapchain.
 pub struct Swapchain {
     images: Vec<vk::Image>,
@@ -77,13 +90,11 @@ pub struct Swapchain {
     present_mode: vk::PresentModeKHR,
     hud: Option<Buffer>,
     acquired: vk::Semaphore,
-    fence: vk::Fence,
-    in_flight: bool,
-    /// The image `stage` acquired and filled, waiting for `show`: (index, acquire said
-    /// suboptimal, the window size then).
-    staged: Option<(u32, bool, [u32; 2])>,
-    pool: vk::CommandPool,
-    cmd: vk::CommandBuffer,
+    /// The image `stage` acquired and filled, waiting for `show`.
+    staged: Option<Staged>,
+    /// The copies into the swapchain images: the `gpu` layer's one submit path (its fence,
+    /// and fault injection).
+    commands: CommandRing,
     recreations: u32,
     swapchain_loader: ash::khr::swapchain::Device,
     surface: vk::SurfaceKHR,
@@ -121,11 +132,8 @@ impl Swapchain {
             present_mode: vk::PresentModeKHR::FIFO,
             hud: None,
             acquired: vk::Semaphore::null(),
-            fence: vk::Fence::null(),
-            in_flight: false,
             staged: None,
-            pool: vk::CommandPool::null(),
-            cmd: vk::CommandBuffer::null(),
+            commands: CommandRing::new(ctx)?,
             recreations: 0,
             swapchain_loader,
             surface,
@@ -140,25 +148,6 @@ impl Swapchain {
             this.acquired = device
                 .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)
                 .map_err(Error::vk("vkCreateSemaphore"))?;
-            this.fence = device
-                .create_fence(&vk::FenceCreateInfo::default(), None)
-                .map_err(Error::vk("vkCreateFence"))?;
-            this.pool = device
-                .create_command_pool(
-                    &vk::CommandPoolCreateInfo::default()
-                        .queue_family_index(ctx.queue_family)
-                        .flags(vk::CommandPoolCreateFlags::RESET_COMMAND_BUFFER),
-                    None,
-                )
-                .map_err(Error::vk("vkCreateCommandPool"))?;
-            this.cmd = device
-                .allocate_command_buffers(
-                    &vk::CommandBufferAllocateInfo::default()
-                        .command_pool(this.pool)
-                        .level(vk::CommandBufferLevel::PRIMARY)
-                        .command_buffer_count(1),
-                )
-                .map_err(Error::vk("vkAllocateCommandBuffers"))?[0];
         }
         this.build(size)?;
         this.recreations = 0;
@@ -363,17 +352,7 @@ impl Swapchain {
     }
 
     fn wait(&mut self) -> Result<()> {
-        if self.in_flight {
-            // SAFETY: the fence belongs to this device and was submitted.
-            unsafe {
-                self.ctx
-                    .device
-                    .wait_for_fences(&[self.fence], true, u64::MAX)
-            }
-            .map_err(Error::vk("vkWaitForFences"))?;
-            self.in_flight = false;
-        }
-        Ok(())
+        self.commands.wait()
     }
 
     /// Copies `source` (the renderer's finished single-sample colour image, last used as
@@ -419,40 +398,31 @@ impl Swapchain {
             Err(e) => return Err(Error::vk("vkAcquireNextImageKHR")(e)),
         };
         let target = self.images[index as usize];
-        self.record(target, source, source_access, hud)?;
+        let cmd = self.commands.begin()?;
+        self.record(cmd, target, source, source_access, hud);
         let waits = [vk::SemaphoreSubmitInfo::default()
             .semaphore(self.acquired)
             .stage_mask(vk::PipelineStageFlags2::ALL_TRANSFER)];
         let signals = [vk::SemaphoreSubmitInfo::default()
             .semaphore(self.rendered[index as usize])
             .stage_mask(vk::PipelineStageFlags2::ALL_COMMANDS)];
-        let buffers = [vk::CommandBufferSubmitInfo::default().command_buffer(self.cmd)];
-        let submit = [vk::SubmitInfo2::default()
-            .wait_semaphore_infos(&waits)
-            .command_buffer_infos(&buffers)
-            .signal_semaphore_infos(&signals)];
-        let device = &self.ctx.device;
-        {
-            let queue = self.ctx.queue();
-            // SAFETY: the fence is unsignalled after the reset; the queue is locked; the
-            // command buffer finished recording.
-            unsafe {
-                device
-                    .reset_fences(&[self.fence])
-                    .map_err(Error::vk("vkResetFences"))?;
-                device
-                    .queue_submit2(*queue, &submit, self.fence)
-                    .map_err(Error::vk("vkQueueSubmit2"))?;
-            }
-        }
-        self.in_flight = true;
-        self.staged = Some((index, suboptimal, size));
+        self.commands.submit_with(&waits, &signals)?;
+        self.staged = Some(Staged {
+            index,
+            suboptimal,
+            size,
+        });
         Ok(Presented::Shown)
     }
 
     /// Presents the image [`Swapchain::stage`] prepared, if any.
     pub fn show(&mut self) -> Result<Presented> {
-        let Some((index, suboptimal, size)) = self.staged.take() else {
+        let Some(Staged {
+            index,
+            suboptimal,
+            size,
+        }) = self.staged.take()
+        else {
             return Ok(Presented::Skipped);
         };
         let swapchains = [self.swapchain];
@@ -497,15 +467,17 @@ impl Swapchain {
         Ok(())
     }
 
+    /// Records into `cmd` (recording, from the command ring) the copy of `source` into
+    /// `target` with the HUD box over it, and the transitions around it.
     fn record(
         &self,
+        cmd: vk::CommandBuffer,
         target: vk::Image,
         source: &Image,
         source_access: Access,
         hud: Option<HudBox>,
-    ) -> Result<()> {
+    ) {
         let device = &self.ctx.device;
-        let cmd = self.cmd;
         let color = vk::ImageSubresourceRange {
             aspect_mask: vk::ImageAspectFlags::COLOR,
             base_mip_level: 0,
@@ -535,19 +507,6 @@ impl Swapchain {
             .src_offsets(corners)
             .dst_subresource(layers)
             .dst_offsets(corners)];
-        // SAFETY: the buffer is not pending (the fence was waited); every handle is live.
-        unsafe {
-            device
-                .reset_command_buffer(cmd, vk::CommandBufferResetFlags::empty())
-                .map_err(Error::vk("vkResetCommandBuffer"))?;
-            device
-                .begin_command_buffer(
-                    cmd,
-                    &vk::CommandBufferBeginInfo::default()
-                        .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
-                )
-                .map_err(Error::vk("vkBeginCommandBuffer"))?;
-        }
         super::sync::record(
             device,
             cmd,
@@ -644,8 +603,6 @@ impl Swapchain {
                 Access::Present,
             )],
         );
-        // SAFETY: recording began above.
-        unsafe { device.end_command_buffer(cmd) }.map_err(Error::vk("vkEndCommandBuffer"))
     }
 }
 
@@ -663,8 +620,6 @@ impl Drop for Swapchain {
             self.swapchain_loader
                 .destroy_swapchain(self.swapchain, None);
             device.destroy_semaphore(self.acquired, None);
-            device.destroy_fence(self.fence, None);
-            device.destroy_command_pool(self.pool, None);
             self.surface_loader.destroy_surface(self.surface, None);
         }
         self.hud = None;
