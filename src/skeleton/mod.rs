@@ -1,7 +1,8 @@
 //! Skeletal animation: a bone hierarchy posed by keyframes, and linear-blend skin weights.
 //!
-//! Owns: [`Skeleton`] (bones with parents, rest transforms, inverse bind matrices, eased
-//! rotation keys from scene files and sampled channels from glTF animations), [`SkinWeights`]
+//! Owns: [`Skeleton`] (bones with parents, rest transforms, inverse bind matrices, and one
+//! animation system: sampled channels, from glTF animations and from a scene file's keys,
+//! which become eased rotation channels as they are added), [`SkinWeights`]
 //! (up to [`MAX_INFLUENCES`] bones per vertex) and their automatic fit. Poses are in [`pose`];
 //! the layered deformation that puts an FFD lattice on a bone is in [`layer`].
 //!
@@ -18,7 +19,7 @@
 pub mod layer;
 pub mod pose;
 
-use glam::{DMat4, DQuat, DVec3};
+use glam::{DMat4, DQuat, DVec3, DVec4};
 pub use pose::{Channel, ChannelTarget, Interpolation, Trs};
 
 use crate::{Error, Result};
@@ -54,13 +55,13 @@ pub struct BoneKey {
 pub struct Skeleton {
     /// Parents before children.
     pub bones: Vec<Bone>,
-    /// Per bone, its eased rotation keys in time order (scene files; none: the rest rotation).
-    pub keys: Vec<Vec<BoneKey>>,
     /// Per bone, its transform relative to its parent at rest.
     pub rest: Vec<Trs>,
     /// Per bone, the matrix from rest model space into its frame.
     pub inverse_binds: Vec<DMat4>,
-    /// Sampled channels (glTF animations), applied before `keys`.
+    /// Sampled channels, applied in order: a glTF animation's, then a scene file's keys (one
+    /// [`Interpolation::Eased`] rotation channel per keyed bone, made by
+    /// [`Skeleton::add_key`]).
     pub channels: Vec<Channel>,
     /// Whether the animation repeats over [0, [`Skeleton::duration`]].
     pub looping: bool,
@@ -115,10 +116,8 @@ impl Skeleton {
                 ));
             }
         }
-        let keys = vec![Vec::new(); bones.len()];
         Ok(Self {
             bones,
-            keys,
             rest,
             inverse_binds,
             channels: Vec::new(),
@@ -209,22 +208,36 @@ impl Skeleton {
                 "must be a finite rotation",
             ));
         }
-        let keys = &mut self.keys[bone];
-        if keys.iter().any(|k| k.time == key.time) {
+        let is_keys = |c: &Channel| {
+            c.bone == bone
+                && c.target == ChannelTarget::Rotation
+                && c.interpolation == Interpolation::Eased
+        };
+        let channel = match self.channels.iter().position(is_keys) {
+            Some(index) => &mut self.channels[index],
+            None => {
+                self.channels.push(Channel {
+                    bone,
+                    target: ChannelTarget::Rotation,
+                    interpolation: Interpolation::Eased,
+                    times: Vec::new(),
+                    values: Vec::new(),
+                });
+                self.channels.last_mut().expect("just pushed")
+            }
+        };
+        if channel.times.contains(&key.time) {
             return Err(Error::field(
                 "skeleton",
                 format!("key.{name}.time"),
                 format!("two keys at {} s", key.time),
             ));
         }
-        let at = keys.partition_point(|k| k.time < key.time);
-        keys.insert(
-            at,
-            BoneKey {
-                time: key.time,
-                rotation: key.rotation.normalize(),
-            },
-        );
+        let at = channel.times.partition_point(|&t| t < key.time);
+        channel.times.insert(at, key.time);
+        channel
+            .values
+            .insert(at, DVec4::from(key.rotation.normalize()));
         Ok(())
     }
 
@@ -241,20 +254,14 @@ impl Skeleton {
         }
     }
 
-    /// Each bone's transform relative to its parent at time `t`: the rest transform, with the
-    /// channels' parts, then the eased rotation keys (held before the first key and after the
-    /// last, spherically interpolated between keys).
+    /// Each bone's transform relative to its parent at time `t`: the rest transform with the
+    /// channels' parts, in order (each held before its first key and after its last).
     #[must_use]
     pub fn local_poses(&self, t: f64) -> Vec<Trs> {
         let t = self.animation_time(t);
         let mut poses = self.rest.clone();
         for channel in &self.channels {
             channel.apply(t, &mut poses[channel.bone]);
-        }
-        for (pose, keys) in poses.iter_mut().zip(&self.keys) {
-            if !keys.is_empty() {
-                pose.rotation = sample(keys, t);
-            }
         }
         poses
     }
@@ -358,38 +365,13 @@ impl Skeleton {
     /// The time of the last key of any bone or channel (0 without keys).
     #[must_use]
     pub fn duration(&self) -> f64 {
-        self.keys
-            .iter()
-            .filter_map(|k| k.last().map(|k| k.time))
-            .chain(self.channels.iter().map(Channel::end))
-            .fold(0.0, f64::max)
+        self.channels.iter().map(Channel::end).fold(0.0, f64::max)
     }
 }
 
 /// The most bones a skeleton may have (its matrices share the palette with the CVs; a glTF
 /// skin with more joints is refused).
 pub const MAX_BONES: usize = 256;
-
-fn sample(keys: &[BoneKey], t: f64) -> DQuat {
-    match keys {
-        [] => DQuat::IDENTITY,
-        [only] => only.rotation,
-        _ => {
-            let after = keys.partition_point(|k| k.time <= t);
-            if after == 0 {
-                return keys[0].rotation;
-            }
-            if after == keys.len() {
-                return keys[keys.len() - 1].rotation;
-            }
-            let (a, b) = (keys[after - 1], keys[after]);
-            let s = (t - a.time) / (b.time - a.time);
-            // Ease in and out, as an animator's default tangents do.
-            let s = s * s * (3.0 - 2.0 * s);
-            a.rotation.slerp(b.rotation, s)
-        }
-    }
-}
 
 /// The bones (at most [`MAX_INFLUENCES`]) and weights of one vertex; unused slots have weight
 /// zero.
@@ -592,7 +574,11 @@ pub(crate) mod tests {
                 },
             )
             .unwrap();
-        assert_eq!(skeleton.keys[1][0].time, 1.0, "keys are kept in time order");
+        assert_eq!(
+            skeleton.channels[0].times,
+            [1.0, 2.0],
+            "keys are one eased channel, in time order"
+        );
         assert!((skeleton.bend(1, 0.0)).abs() < 1e-12);
         assert!(
             (skeleton.bend(1, 1.5) - 0.6).abs() < 1e-9,

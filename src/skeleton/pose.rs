@@ -62,6 +62,10 @@ pub enum Interpolation {
     Linear,
     /// Cubic Hermite splines with the file's tangents (rotations normalised after).
     CubicSpline,
+    /// Straight lines (rotations by spherical interpolation) after easing in and out
+    /// (smoothstep), as an animator's default tangents do: a scene file's skeleton keys. Its
+    /// rotations are unit as given and as interpolated, and are left as they are.
+    Eased,
 }
 
 /// One animated property of one bone.
@@ -141,6 +145,15 @@ impl Channel {
                     DVec4::from(qa.slerp(qb, s))
                 }
                 Interpolation::Linear => value(a).lerp(value(b), s),
+                Interpolation::Eased => {
+                    let s = s * s * (3.0 - 2.0 * s);
+                    if rotation {
+                        let (qa, qb) = (DQuat::from_vec4(value(a)), DQuat::from_vec4(value(b)));
+                        DVec4::from(qa.slerp(qb, s))
+                    } else {
+                        value(a).lerp(value(b), s)
+                    }
+                }
                 Interpolation::CubicSpline => {
                     let out_tangent = self.values[3 * a + 2] * span;
                     let in_tangent = self.values[3 * b] * span;
@@ -152,7 +165,7 @@ impl Channel {
                 }
             }
         };
-        if rotation {
+        if rotation && self.interpolation != Interpolation::Eased {
             sampled.normalize_or(DVec4::W)
         } else {
             sampled
