@@ -189,39 +189,13 @@ pub(super) fn run(
             output::write_bytes(&args.out, obj.as_bytes())?;
         }
         OutKind::Gltf => {
-            let mut file_positions = Vec::with_capacity(positions.len());
-            let mut file_normals = Vec::with_capacity(positions.len());
-            for primitive in &model.primitives {
-                let unplace = primitive.node_matrix.inverse();
-                let range = primitive.first_vertex..primitive.first_vertex + primitive.vertex_count;
-                for v in range {
-                    let unpose = match &blends {
-                        Some(b) => b[v].inverse(),
-                        None => DMat4::IDENTITY,
-                    };
-                    if !unpose.is_finite() {
-                        return Err(Error::Invalid(format!(
-                            "vertex {v}'s skinning at --time cannot be undone (a singular blend of its bones); nothing was written"
-                        )));
-                    }
-                    let back = unplace * unpose;
-                    // The file adds its morph offsets again when it plays: take them off.
-                    let offset = match (&model.morph, &morph_weights) {
-                        (Some(morph), Some(w)) => morph
-                            .targets
-                            .iter()
-                            .map(|t| t.positions[v] * w.get(t.slot).copied().unwrap_or(0.0))
-                            .sum(),
-                        _ => DVec3::ZERO,
-                    };
-                    let unposed = unpose.transform_point3(positions[v]) - offset;
-                    file_positions.push(unplace.transform_point3(unposed));
-                    let linear = DMat3::from_mat4(back);
-                    file_normals.push(
-                        (linear.inverse().transpose() * new_normals[v]).normalize_or(DVec3::Z),
-                    );
-                }
-            }
+            let (file_positions, file_normals) = crate::gltf_io::unpose::unpose(
+                model,
+                positions,
+                new_normals,
+                blends.as_deref(),
+                morph_weights.as_deref(),
+            )?;
             crate::gltf_io::write::write_deformed(
                 file,
                 model,

@@ -3,7 +3,8 @@
 //! Owns: [`GltfFile`] (the validated document and its resolved buffers), accessor reading
 //! ([`accessor`]), the model it holds as crusher's domain objects ([`model`]: the default
 //! scene's triangles, materials, skeleton, skin and animations, from `nodes` (the walk of the
-//! node tree), `rig` and `morph`) and writing deformed copies
+//! node tree), `rig` and `morph`), the way back from scene space to the file's
+//! ([`unpose`]) and writing deformed copies
 //! back ([`mod@write`]). The document's JSON and validation come from the `gltf` crate; buffers and
 //! accessors are read here, so every byte range is checked and every error names the file and
 //! the glTF path (`meshes[0].primitives[1].attributes.POSITION`). Invariants: a buffer's URI
@@ -17,6 +18,7 @@ mod morph;
 mod nodes;
 mod rig;
 mod texture;
+pub mod unpose;
 pub mod write;
 
 use std::path::{Component, Path, PathBuf};
