@@ -12,6 +12,7 @@
 //! Every fallible function returns [`Result`] with the crate's one [`Error`] type.
 
 pub mod assets;
+pub mod channel;
 pub mod cli;
 pub mod deformable;
 pub mod error;

@@ -58,7 +58,8 @@ fn the_domain_knows_nothing_of_vulkan_or_the_renderer() {
         "overlay.rs",
         "deformable.rs",
         "shade.rs",
-        "assets.rs",
+        "assets",
+        "channel.rs",
     ];
     let forbidden = [
         "crate::render",

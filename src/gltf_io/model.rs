@@ -21,9 +21,10 @@ use gltf::mesh::{Mode, Semantic};
 use super::accessor::{Elements, read};
 use super::nodes::{bone_index_of_nodes, walk_scene};
 use super::{GltfFile, morph, rig, texture};
+use crate::channel::Channel;
 use crate::mesh::morph::MorphTargets;
 use crate::mesh::{Material, Mesh, MeshTexture, smooth_normals};
-use crate::skeleton::{Channel, Skeleton, SkinWeights};
+use crate::skeleton::{Skeleton, SkinWeights};
 use crate::{Error, Result};
 
 /// glTF's default material colour (a primitive without a material is white).

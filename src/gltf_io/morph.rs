@@ -12,8 +12,8 @@ use gltf::animation::Property;
 
 use super::GltfFile;
 use super::accessor::read;
+use crate::channel::{Channel, ChannelTarget, Interpolation};
 use crate::mesh::morph::{MorphTarget, MorphTargets};
-use crate::skeleton::{Channel, ChannelTarget, Interpolation};
 use crate::{Error, Result};
 
 /// Morph targets as they are collected while the primitives are read.
@@ -194,7 +194,7 @@ impl Collector {
                         })
                         .collect();
                     let c = Channel {
-                        bone: base + j,
+                        index: base + j,
                         target: ChannelTarget::MorphWeight,
                         interpolation,
                         times: times.values.clone(),

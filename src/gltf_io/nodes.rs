@@ -7,7 +7,8 @@ use glam::{DMat4, DQuat, DVec3};
 
 use super::GltfFile;
 use crate::Result;
-use crate::skeleton::{Interpolation, Trs};
+use crate::channel::Interpolation;
+use crate::skeleton::Trs;
 
 pub(super) fn animation_names(file: &GltfFile) -> Vec<String> {
     file.document

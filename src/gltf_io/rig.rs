@@ -12,9 +12,8 @@ use gltf::animation::Property;
 use super::GltfFile;
 use super::accessor::read;
 use super::nodes::{Walked, animation_names, bone_index_of_nodes, interpolation_of};
-use crate::skeleton::{
-    Bone, Channel, ChannelTarget, Influences, MAX_BONES, MAX_INFLUENCES, Skeleton, SkinWeights,
-};
+use crate::channel::{Channel, ChannelTarget};
+use crate::skeleton::{Bone, Influences, MAX_BONES, MAX_INFLUENCES, Skeleton, SkinWeights};
 use crate::{Error, Result};
 
 /// The skeleton of the scene's nodes, with the skin's inverse binds.
@@ -203,7 +202,7 @@ pub(super) fn clips_of(
                 .collect();
             // `bone` came from the walk of the scene, so only the keys need checking.
             let channel = Channel {
-                bone,
+                index: bone,
                 target,
                 interpolation,
                 times: times.values,

@@ -11,7 +11,7 @@
 
 use glam::DVec3;
 
-use crate::skeleton::{Channel, ChannelTarget};
+use crate::channel::{Channel, ChannelTarget};
 
 /// One morph target over the whole mesh.
 #[derive(Debug, Clone, PartialEq)]
@@ -43,7 +43,7 @@ impl MorphTargets {
         let mut weights = self.default_weights.clone();
         for channel in clip.and_then(|c| self.clips.get(c)).into_iter().flatten() {
             if channel.target == ChannelTarget::MorphWeight
-                && let Some(w) = weights.get_mut(channel.bone)
+                && let Some(w) = weights.get_mut(channel.index)
             {
                 *w = channel.sample(t).x;
             }
@@ -110,7 +110,7 @@ impl MorphTargets {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::skeleton::Interpolation;
+    use crate::channel::Interpolation;
     use glam::DVec4;
 
     #[test]
@@ -130,7 +130,7 @@ mod tests {
             ],
             default_weights: vec![0.5, 0.0],
             clips: vec![vec![Channel {
-                bone: 1,
+                index: 1,
                 target: ChannelTarget::MorphWeight,
                 interpolation: Interpolation::Linear,
                 times: vec![0.0, 1.0],

@@ -19,8 +19,9 @@
 pub mod layer;
 pub mod pose;
 
+pub use crate::channel::{Channel, ChannelTarget, Interpolation};
 use glam::{DMat4, DQuat, DVec3, DVec4};
-pub use pose::{Channel, ChannelTarget, Interpolation, Trs};
+pub use pose::Trs;
 
 use crate::{Error, Result};
 
@@ -177,7 +178,7 @@ impl Skeleton {
                 "morph weights are not a bone's",
             ));
         }
-        if channel.bone >= self.bones.len() {
+        if channel.index >= self.bones.len() {
             return Err(Error::field("animation", field, "targets no bone"));
         }
         channel.validate(field)?;
@@ -209,7 +210,7 @@ impl Skeleton {
             ));
         }
         let is_keys = |c: &Channel| {
-            c.bone == bone
+            c.index == bone
                 && c.target == ChannelTarget::Rotation
                 && c.interpolation == Interpolation::Eased
         };
@@ -217,7 +218,7 @@ impl Skeleton {
             Some(index) => &mut self.channels[index],
             None => {
                 self.channels.push(Channel {
-                    bone,
+                    index: bone,
                     target: ChannelTarget::Rotation,
                     interpolation: Interpolation::Eased,
                     times: Vec::new(),
@@ -261,7 +262,7 @@ impl Skeleton {
         let t = self.animation_time(t);
         let mut poses = self.rest.clone();
         for channel in &self.channels {
-            channel.apply(t, &mut poses[channel.bone]);
+            pose::apply(channel, t, &mut poses[channel.index]);
         }
         poses
     }
@@ -324,7 +325,7 @@ impl Skeleton {
         for channel in channels {
             if self
                 .bones
-                .get(channel.bone)
+                .get(channel.index)
                 .is_none_or(|b| b.parent.is_some())
             {
                 continue;
