@@ -113,9 +113,8 @@ pub fn axis_rotation(from: DVec3, to: DVec3) -> glam::DMat3 {
 /// Scales `model` uniformly and moves it so that it sits where a model with file positions
 /// `place` sat: the same centre across x and z, the same bottom (lowest y), and the same largest
 /// extent; with [`Fit::Rotate`] it is first turned by [`axis_rotation`] (normals too) and
-/// scaled to fit inside the place on every axis. Normals
-/// are unchanged by a uniform positive scale. Both models must have extent (see
-/// [`load_model_from`]).
+/// scaled to fit inside the place on every axis. Normals are unchanged by a uniform positive
+/// scale. Both models must have extent (see [`super::load_model_from`]).
 pub fn fit_into_place(model: &mut LoadedModel, place: &[DVec3], fit: Fit) -> Result<Placement> {
     if fit == Fit::Rotate
         && let Some(((lo, hi), (place_lo, place_hi))) =

@@ -3,13 +3,13 @@
 //! Owns: [`GltfFile`] (the validated document and its resolved buffers), accessor reading
 //! ([`accessor`]), the model it holds as crusher's domain objects ([`model`]: the default
 //! scene's triangles, materials, skeleton, skin and animations, from `nodes` (the walk of the
-//! node tree), `rig` and `morph`), the way back from scene space to the file's
-//! ([`unpose`]) and writing deformed copies
-//! back ([`mod@write`]). The document's JSON and validation come from the `gltf` crate; buffers and
-//! accessors are read here, so every byte range is checked and every error names the file and
-//! the glTF path (`meshes[0].primitives[1].attributes.POSITION`). Invariants: a buffer's URI
-//! may only name a file in the glTF file's folder or below it; every buffer holds at least its
-//! `byteLength` bytes. Nothing here panics on bad input.
+//! node tree), `rig` and `morph`), the way back from scene space to the file's ([`unpose`])
+//! and writing deformed copies back ([`mod@write`]). The document's JSON and validation come
+//! from the `gltf` crate; buffers and accessors are read here, so every byte range is checked
+//! and every error names the file and the glTF path
+//! (`meshes[0].primitives[1].attributes.POSITION`). Invariants: a buffer's URI may only name a
+//! file in the glTF file's folder or below it; every buffer holds at least its `byteLength`
+//! bytes. Nothing here panics on bad input.
 
 pub mod accessor;
 pub mod export;

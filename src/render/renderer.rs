@@ -19,9 +19,7 @@ use super::shader_interface::PaletteBinding;
 use super::target::{OffscreenTarget, RenderTarget, TargetDesc};
 use super::uniforms::{ComputePush, FrameUniforms};
 use super::{Frame, FrameOutput, FrameTimings, GpuMesh, MeshLayouts, Profiling, Readback};
-use crate::gpu::{
-    self, Access, Buffer, CommandRing, Context, DescriptorSetLayout, Image, PipelineLayout,
-};
+use crate::gpu::{self, Access, Buffer, CommandRing, Context, DescriptorSetLayout, PipelineLayout};
 use crate::view::{Style, View};
 use crate::{Error, Result};
 
@@ -224,7 +222,7 @@ impl Renderer {
     /// The last frame's finished single-sample colour image and how it was last used: copied
     /// to the readback buffer, or still a colour attachment when readback was skipped.
     #[cfg(feature = "view")]
-    pub(crate) fn finished_image(&self, readback: Readback) -> (&Image, Access) {
+    pub(crate) fn finished_image(&self, readback: Readback) -> (&gpu::Image, Access) {
         let access = match readback {
             Readback::Image => Access::TransferRead,
             Readback::Skip => Access::ColorAttachmentWrite,
