@@ -16,11 +16,10 @@
 //! Synchronisation: one image staged at a time. `stage` waits for its own previous copy (the
 //! ring's fence) before reusing the command buffer, the acquire semaphore and the HUD buffer,
 //! acquires, and submits the copy; `show` presents it and waits for the copy, so the caller
-//! may resize or redraw
-//! the renderer's image once it returns (the renderer's first barrier on its colour image
-//! also waits for transfers, which keeps synchronisation validation exact). The "rendered"
-//! semaphore is per swapchain image, because the presentation engine may hold it until that
-//! image comes round again.
+//! may resize or redraw the renderer's image once it returns (the renderer's first barrier on
+//! its colour image also waits for transfers, which keeps synchronisation validation exact).
+//! The "rendered" semaphore is per swapchain image, because the presentation engine may hold
+//! it until that image comes round again.
 //!
 //! Resizing: lavapipe's X11 path reports a resize as `SUBOPTIMAL` from acquire, never
 //! `OUT_OF_DATE`; both (and the window system's own resize event, through
@@ -116,6 +115,8 @@ impl Swapchain {
         pacing: Pacing,
         sources: &[vk::Format],
     ) -> Result<Self> {
+        // Made before the surface, so that a failure here leaves nothing to destroy.
+        let commands = CommandRing::new(ctx)?;
         // SAFETY: the handles come from a live window that outlives this swapchain (the
         // window shell drops the swapchain first); the instance has the surface extensions.
         let surface =
@@ -133,7 +134,7 @@ impl Swapchain {
             hud: None,
             acquired: vk::Semaphore::null(),
             staged: None,
-            commands: CommandRing::new(ctx)?,
+            commands,
             recreations: 0,
             swapchain_loader,
             surface,
