@@ -193,14 +193,7 @@ pub(super) fn deform_points(
                 blend: args.blend(),
                 normals: args.normals,
                 prepass: args.prepass,
-                full_path: super::BlendArgs {
-                    blend: None,
-                    normals: None,
-                    prepass: false,
-                    full64_path: args.full64_path,
-                }
-                .settings()?
-                .full_path,
+                full_path: args.full64_path,
                 capture: true,
             };
             settings.check()?;
