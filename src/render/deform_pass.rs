@@ -14,7 +14,7 @@ use ash::vk;
 use super::pipelines::ComputeKey;
 use super::renderer::Renderer;
 use super::shader_interface::{
-    DeformSpec, PREPASS_VERTICES_PER_INVOCATION, PaletteBinding, TopFormats, VertexBlend,
+    DeformSpec, PREPASS_VERTICES_PER_INVOCATION, PaletteBinding, SkinStep, TopFormats, VertexBlend,
 };
 use super::uniforms::ComputePush;
 use super::{BlendKey, DeformDraw};
@@ -73,7 +73,7 @@ pub(super) struct PreparedDeform {
     pub spec: DeformSpec,
     pub blend: VertexBlend,
     pub top: Option<TopFormats>,
-    pub skinned: bool,
+    pub skin: SkinStep,
     pub capture: bool,
     pub surface: vk::Buffer,
     pub colors: vk::Buffer,
@@ -111,16 +111,16 @@ impl Renderer {
         spec.implicit_last = blend.implicit_last;
         spec.full_sparse = blend.full_sparse;
         spec.bone_count = bone_count;
-        let (kind, set, vertex_blend, top, skinned) = (
+        let (kind, set, vertex_blend, top, skin) = (
             blend.compute_kind,
             blend.set,
             blend.blend,
             blend.top,
-            blend.skinned,
+            blend.skin,
         );
         let mut attributes: Vec<vk::Buffer> =
             blend.attribute_buffers.iter().map(|b| b.raw).collect();
-        if skinned {
+        if skin == SkinStep::Skinned {
             attributes.extend(mesh.skin_attributes.iter().map(|b| b.raw));
         }
         let normals_set = if plan.recompute_normals {
@@ -136,7 +136,7 @@ impl Renderer {
             let key = ComputeKey {
                 kind,
                 palette,
-                skinned,
+                skin,
                 spec,
             };
             self.record_prepass(cmd, key, set, &prepass_dispatch)?;
@@ -171,7 +171,7 @@ impl Renderer {
                 vertex_blend
             },
             top,
-            skinned: skinned && !passthrough,
+            skin: if passthrough { SkinStep::Rigid } else { skin },
             capture: plan.capture && !passthrough,
             surface: if passthrough {
                 mesh.deformed.raw

@@ -10,8 +10,8 @@ use ash::vk;
 
 use super::gpu_mesh::ColorVertex;
 use super::shader_interface::{
-    ComputeKind, DeformSpec, PREPASS_VERTICES_PER_INVOCATION, PaletteBinding, SpecConstant,
-    SurfaceOutput, TopFormats, VertexBlend, skin_location, uv_location,
+    ComputeKind, DeformSpec, PREPASS_VERTICES_PER_INVOCATION, PaletteBinding, SkinStep,
+    SpecConstant, SurfaceOutput, TopFormats, VertexBlend, skin_location, uv_location,
 };
 use super::shaders;
 use crate::Result;
@@ -38,7 +38,7 @@ pub struct SurfaceKey {
     pub spec: DeformSpec,
     pub top: Option<TopFormats>,
     /// The skin step after the lattice part (full and exact blends of skinned meshes).
-    pub skinned: bool,
+    pub skin: SkinStep,
 }
 
 /// Everything that selects one deformation compute pipeline.
@@ -47,7 +47,7 @@ pub struct ComputeKey {
     pub kind: ComputeKind,
     pub palette: PaletteBinding,
     /// Adds the skin step after the lattice blend (full and exact kinds of a skinned mesh).
-    pub skinned: bool,
+    pub skin: SkinStep,
     pub spec: DeformSpec,
 }
 
@@ -91,14 +91,14 @@ impl PipelineCache {
         let vertex = ShaderModule::new(
             &ctx,
             "surface.vert",
-            surface_spirv(key.blend, key.palette, key.output, key.skinned),
+            surface_spirv(key.blend, key.palette, key.output, key.skin),
         )?;
         let fragment_spirv = match key.pass {
             Pass::Toon => shaders::TOON_FRAG,
             Pass::Outline => shaders::OUTLINE_FRAG,
         };
         let fragment = ShaderModule::new(&ctx, "fragment", fragment_spirv)?;
-        let (bindings, attributes) = vertex_inputs(key.blend, key.top, key.skinned);
+        let (bindings, attributes) = vertex_inputs(key.blend, key.top, key.skin);
         let pass = match key.pass {
             Pass::Toon => 0,
             Pass::Outline => 1,
@@ -142,11 +142,15 @@ impl PipelineCache {
         if let Some(p) = self.compute.get(&key) {
             return Ok(p.raw);
         }
-        let spirv = match (key.palette, key.skinned) {
-            (PaletteBinding::Uniform, false) => shaders::DEFORM_COMP__PALETTE_UBO__RIGID,
-            (PaletteBinding::Uniform, true) => shaders::DEFORM_COMP__PALETTE_UBO__SKINNED,
-            (PaletteBinding::Storage, false) => shaders::DEFORM_COMP__PALETTE_SSBO__RIGID,
-            (PaletteBinding::Storage, true) => shaders::DEFORM_COMP__PALETTE_SSBO__SKINNED,
+        let spirv = match (key.palette, key.skin) {
+            (PaletteBinding::Uniform, SkinStep::Rigid) => shaders::DEFORM_COMP__PALETTE_UBO__RIGID,
+            (PaletteBinding::Uniform, SkinStep::Skinned) => {
+                shaders::DEFORM_COMP__PALETTE_UBO__SKINNED
+            }
+            (PaletteBinding::Storage, SkinStep::Rigid) => shaders::DEFORM_COMP__PALETTE_SSBO__RIGID,
+            (PaletteBinding::Storage, SkinStep::Skinned) => {
+                shaders::DEFORM_COMP__PALETTE_SSBO__SKINNED
+            }
         };
         let module = ShaderModule::new(&self.ctx, "deform.comp", spirv)?;
         let (entries, data) = key.spec.values(&[
@@ -245,21 +249,21 @@ fn surface_spirv(
     blend: VertexBlend,
     palette: PaletteBinding,
     output: SurfaceOutput,
-    skinned: bool,
+    skin: SkinStep,
 ) -> &'static [u8] {
     use shaders::*;
     macro_rules! pick {
         ($none:ident, $top4:ident, $top8:ident, $fa:ident, $fs:ident, $exact:ident, $fa_skin:ident, $fs_skin:ident, $exact_skin:ident) => {
-            match (blend, skinned) {
+            match (blend, skin) {
                 (VertexBlend::None, _) => $none,
                 (VertexBlend::Top4, _) => $top4,
                 (VertexBlend::Top8, _) => $top8,
-                (VertexBlend::FullAttributes, false) => $fa,
-                (VertexBlend::FullStorage, false) => $fs,
-                (VertexBlend::Exact, false) => $exact,
-                (VertexBlend::FullAttributes, true) => $fa_skin,
-                (VertexBlend::FullStorage, true) => $fs_skin,
-                (VertexBlend::Exact, true) => $exact_skin,
+                (VertexBlend::FullAttributes, SkinStep::Rigid) => $fa,
+                (VertexBlend::FullStorage, SkinStep::Rigid) => $fs,
+                (VertexBlend::Exact, SkinStep::Rigid) => $exact,
+                (VertexBlend::FullAttributes, SkinStep::Skinned) => $fa_skin,
+                (VertexBlend::FullStorage, SkinStep::Skinned) => $fs_skin,
+                (VertexBlend::Exact, SkinStep::Skinned) => $exact_skin,
             }
         };
     }
@@ -314,7 +318,7 @@ fn surface_spirv(
 fn vertex_inputs(
     blend: VertexBlend,
     top: Option<TopFormats>,
-    skinned: bool,
+    skin: SkinStep,
 ) -> (
     Vec<vk::VertexInputBindingDescription>,
     Vec<vk::VertexInputAttributeDescription>,
@@ -340,7 +344,7 @@ fn vertex_inputs(
         attribute(0, 0, vk::Format::R32G32B32_SFLOAT, 0),
         attribute(1, 0, vk::Format::R32G32B32_SFLOAT, 12),
         attribute(2, 1, vk::Format::R8G8B8A8_UNORM, 0),
-        attribute(uv_location(blend, skinned), 1, vk::Format::R32G32_SFLOAT, 4),
+        attribute(uv_location(blend, skin), 1, vk::Format::R32G32_SFLOAT, 4),
     ];
     match blend {
         VertexBlend::Top4 | VertexBlend::Top8 => {
@@ -372,7 +376,7 @@ fn vertex_inputs(
         }
         VertexBlend::None | VertexBlend::FullStorage | VertexBlend::Exact => {}
     }
-    if skinned {
+    if skin == SkinStep::Skinned {
         // The next two bindings (after the blend's own): the other bones' palette indices
         // (8 × u8) and weights (8 × f32), bound in that order after the blend's attribute
         // buffers; each is read as two four-wide attributes.

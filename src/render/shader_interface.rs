@@ -132,6 +132,14 @@ pub enum SurfaceOutput {
     Capture,
 }
 
+/// Whether a blend ends with the skin step (the other bones of a skinned mesh, after the
+/// lattice part: its full and exact blends), the `SKINNED` shader variants, or not (`RIGID`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum SkinStep {
+    Rigid,
+    Skinned,
+}
+
 /// How the vertex shader gets its deformed vertex.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum VertexBlend {
@@ -309,8 +317,12 @@ pub fn attribute_count(blend: VertexBlend) -> u32 {
 /// The location of the texture coordinate (`UV_LOCATION` in `shaders/surface.vert`): after
 /// every other attribute.
 #[must_use]
-pub fn uv_location(blend: VertexBlend, skinned: bool) -> u32 {
-    attribute_count(blend) - 1 + if skinned { SKIN_ATTRIBUTES } else { 0 }
+pub fn uv_location(blend: VertexBlend, skin: SkinStep) -> u32 {
+    attribute_count(blend) - 1
+        + match skin {
+            SkinStep::Skinned => SKIN_ATTRIBUTES,
+            SkinStep::Rigid => 0,
+        }
 }
 
 /// The skin step's attributes: two sets of four bone indices and four weights.

@@ -11,7 +11,7 @@ use ash::vk;
 use super::deform_pass::PreparedDeform;
 use super::pipelines::{Pass, SurfaceKey};
 use super::renderer::Renderer;
-use super::shader_interface::{DeformSpec, PaletteBinding, SurfaceOutput, VertexBlend};
+use super::shader_interface::{DeformSpec, PaletteBinding, SkinStep, SurfaceOutput, VertexBlend};
 use super::target::RenderTarget;
 use super::{Frame, GpuMesh};
 use crate::Result;
@@ -189,7 +189,7 @@ impl Renderer {
                 view: style.view_mode,
                 spec: DeformSpec::passthrough(),
                 top: None,
-                skinned: false,
+                skin: SkinStep::Rigid,
             };
             let statics = self
                 .pipelines
@@ -208,7 +208,7 @@ impl Renderer {
                         view: style.view_mode,
                         spec: d.spec,
                         top: d.top,
-                        skinned: d.skinned,
+                        skin: d.skin,
                     };
                     let layout = self.layouts.for_palette(d.palette);
                     Some((self.pipelines.surface(key, layout)?, layout.raw))

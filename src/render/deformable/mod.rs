@@ -18,7 +18,7 @@ use ash::vk;
 
 mod blend_buffers;
 
-use super::shader_interface::{ComputeKind, PaletteBinding, TopFormats, VertexBlend};
+use super::shader_interface::{ComputeKind, PaletteBinding, SkinStep, TopFormats, VertexBlend};
 use super::uniforms::LatticeUniforms;
 use crate::deformable::Deformable;
 use crate::ffd::{BlendMode, FullPath, Lattice, NormalMode, Palette};
@@ -216,7 +216,7 @@ pub struct BlendData {
     pub implicit_last: bool,
     /// Whether the vertex shader runs the skin step (full and exact blends of skinned meshes;
     /// pruned weights of skinned meshes already include the bones).
-    pub skinned: bool,
+    pub skin: SkinStep,
 }
 
 impl BlendData {
@@ -457,11 +457,15 @@ impl DeformableMesh {
         self.write_set(set, &buffers.words);
         // Pruned weights of a skinned mesh already include its bones: only the full and exact
         // vertex blends run the skin step.
-        let skinned = self.source.rig.is_some()
+        let skin = if self.source.rig.is_some()
             && matches!(
                 buffers.blend,
                 VertexBlend::FullAttributes | VertexBlend::FullStorage | VertexBlend::Exact
-            );
+            ) {
+            SkinStep::Skinned
+        } else {
+            SkinStep::Rigid
+        };
         Ok(BlendData {
             blend: buffers.blend,
             top: buffers.top,
@@ -472,7 +476,7 @@ impl DeformableMesh {
             top_k: buffers.top_k,
             implicit_last: buffers.implicit_last,
             full_sparse: buffers.full_sparse,
-            skinned,
+            skin,
         })
     }
 
