@@ -7,11 +7,13 @@
 //! box over its corner, and [`Swapchain::show`] presents it. So what the window shows is, pixel
 //! for pixel, what `render` writes, and a screenshot is a readback of the offscreen image.
 //!
-//! Ownership: a [`Swapchain`] owns the surface, the swapchain and its per-image semaphores, the
-//! acquire semaphore, the HUD staging buffer and a [`CommandRing`], through which it records
-//! and submits like every other GPU user (so fault injection covers the window too). `Drop`
-//! waits for the device to go idle, then destroys them in reverse order of creation, swapchain
-//! before surface; the ring goes last.
+//! Ownership: a [`Swapchain`] owns the surface, the swapchain (`None` until the window first
+//! has an area) and its per-image semaphores, the acquire semaphore, the HUD staging buffer and
+//! a [`CommandRing`], through which it records and submits like every other GPU user (so fault
+//! injection covers the window too). Every handle is made before the value that owns it, each
+//! in its own owner that destroys it when dropped, so a failure part-way leaks nothing and no
+//! handle is ever null. `Drop` waits for the device to go idle and destroys the swapchain;
+//! the fields then go in order, the surface after the swapchain.
 //!
 //! Synchronisation: one image staged at a time. `stage` waits for its own previous copy (the
 //! ring's fence) before reusing the command buffer, the acquire semaphore and the HUD buffer,
@@ -82,13 +84,14 @@ struct Staged {
 /// A window surface with its swapchain.
 pub struct Swapchain {
     images: Vec<vk::Image>,
-    rendered: Vec<vk::Semaphore>,
-    swapchain: vk::SwapchainKHR,
+    rendered: Vec<Semaphore>,
+    /// `None` until the window first has an area.
+    swapchain: Option<vk::SwapchainKHR>,
     extent: vk::Extent2D,
     format: vk::Format,
     present_mode: vk::PresentModeKHR,
     hud: Option<Buffer>,
-    acquired: vk::Semaphore,
+    acquired: Semaphore,
     /// The image `stage` acquired and filled, waiting for `show`.
     staged: Option<Staged>,
     /// The copies into the swapchain images: the `gpu` layer's one submit path (its fence,
@@ -96,9 +99,49 @@ pub struct Swapchain {
     commands: CommandRing,
     recreations: u32,
     swapchain_loader: ash::khr::swapchain::Device,
-    surface: vk::SurfaceKHR,
-    surface_loader: ash::khr::surface::Instance,
+    surface: Surface,
     ctx: Arc<Context>,
+}
+
+/// A window's surface, destroyed when dropped (after the swapchain made on it).
+struct Surface {
+    raw: vk::SurfaceKHR,
+    loader: ash::khr::surface::Instance,
+}
+
+impl Drop for Surface {
+    fn drop(&mut self) {
+        // SAFETY: the swapchain on it is destroyed first (`Swapchain::drop`), or none was made.
+        unsafe { self.loader.destroy_surface(self.raw, None) };
+    }
+}
+
+/// A binary semaphore, destroyed when dropped; its owner waits for the device first.
+struct Semaphore {
+    raw: vk::Semaphore,
+    ctx: Arc<Context>,
+}
+
+impl Semaphore {
+    fn new(ctx: &Arc<Context>) -> Result<Self> {
+        // SAFETY: a valid create info on a live device.
+        let raw = unsafe {
+            ctx.device
+                .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)
+        }
+        .map_err(Error::vk("vkCreateSemaphore"))?;
+        Ok(Self {
+            raw,
+            ctx: ctx.clone(),
+        })
+    }
+}
+
+impl Drop for Semaphore {
+    fn drop(&mut self) {
+        // SAFETY: no pending work uses it (the owner waited for the device).
+        unsafe { self.ctx.device.destroy_semaphore(self.raw, None) };
+    }
 }
 
 impl Swapchain {
@@ -122,34 +165,28 @@ impl Swapchain {
         let surface =
             unsafe { ash_window::create_surface(&ctx.entry, &ctx.instance, display, window, None) }
                 .map_err(Error::vk("vkCreate*SurfaceKHR"))?;
-        let surface_loader = ash::khr::surface::Instance::new(&ctx.entry, &ctx.instance);
+        let surface = Surface {
+            raw: surface,
+            loader: ash::khr::surface::Instance::new(&ctx.entry, &ctx.instance),
+        };
         let swapchain_loader = ash::khr::swapchain::Device::new(&ctx.instance, &ctx.device);
+        let (format, present_mode) = choose_format_and_mode(ctx, &surface, pacing, sources)?;
         let mut this = Self {
             images: Vec::new(),
             rendered: Vec::new(),
-            swapchain: vk::SwapchainKHR::null(),
+            swapchain: None,
             extent: vk::Extent2D::default(),
-            format: vk::Format::UNDEFINED,
-            present_mode: vk::PresentModeKHR::FIFO,
+            format,
+            present_mode,
             hud: None,
-            acquired: vk::Semaphore::null(),
+            acquired: Semaphore::new(ctx)?,
             staged: None,
             commands,
             recreations: 0,
             swapchain_loader,
             surface,
-            surface_loader,
             ctx: ctx.clone(),
         };
-        this.choose_format_and_mode(pacing, sources)?;
-        let device = &ctx.device;
-        // SAFETY: valid create infos on a live device; on error `this` drops and destroys
-        // whatever was created (null handles are ignored).
-        unsafe {
-            this.acquired = device
-                .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)
-                .map_err(Error::vk("vkCreateSemaphore"))?;
-        }
         this.build(size)?;
         this.recreations = 0;
         Ok(this)
@@ -189,95 +226,16 @@ impl Swapchain {
         Ok(())
     }
 
-    fn choose_format_and_mode(&mut self, pacing: Pacing, sources: &[vk::Format]) -> Result<()> {
-        let physical = self.ctx.physical_device;
-        // SAFETY: plain queries on a live surface of this instance.
-        let (supported, formats, modes) = unsafe {
-            (
-                self.surface_loader
-                    .get_physical_device_surface_support(
-                        physical,
-                        self.ctx.queue_family,
-                        self.surface,
-                    )
-                    .map_err(Error::vk("vkGetPhysicalDeviceSurfaceSupportKHR"))?,
-                self.surface_loader
-                    .get_physical_device_surface_formats(physical, self.surface)
-                    .map_err(Error::vk("vkGetPhysicalDeviceSurfaceFormatsKHR"))?,
-                self.surface_loader
-                    .get_physical_device_surface_present_modes(physical, self.surface)
-                    .map_err(Error::vk("vkGetPhysicalDeviceSurfacePresentModesKHR"))?,
-            )
-        };
-        if !supported {
-            return Err(Error::Limit(format!(
-                "{} cannot present to this window from its queue",
-                self.ctx.info.name
-            )));
-        }
-        let offered = |f: &vk::Format| formats.iter().any(|s| s.format == *f);
-        if let Some(&format) = sources.iter().find(|f| offered(f)) {
-            // The caller draws in this format: staging copies, no blit to check.
-            return self.choose_mode(pacing, modes, format);
-        }
-        let source = *sources
-            .first()
-            .ok_or_else(|| Error::Invalid("a swapchain needs a source format".into()))?;
-        // UNORM, not sRGB: the window shows the bytes a PNG of the same frame holds.
-        let format = [vk::Format::B8G8R8A8_UNORM, vk::Format::R8G8B8A8_UNORM]
-            .into_iter()
-            .find(|f| offered(f))
-            .ok_or_else(|| {
-                Error::Limit(format!(
-                    "the window offers no 8-bit UNORM BGRA or RGBA format (it offers {:?}); on Xvfb use a depth-24 screen (-screen 0 1024x768x24)",
-                    formats.iter().map(|f| f.format).collect::<Vec<_>>()
-                ))
-            })?;
-        let blit_dst = self.ctx.format_features(format);
-        let blit_src = self.ctx.format_features(source);
-        if !blit_dst.contains(vk::FormatFeatureFlags::BLIT_DST)
-            || !blit_src.contains(vk::FormatFeatureFlags::BLIT_SRC)
-        {
-            return Err(Error::Limit(format!(
-                "{} cannot blit {source:?} into the window's {format:?}",
-                self.ctx.info.name,
-            )));
-        }
-        self.choose_mode(pacing, modes, format)
-    }
-
-    /// Picks the present mode `pacing` asks for among `modes` and keeps `format`.
-    fn choose_mode(
-        &mut self,
-        pacing: Pacing,
-        modes: Vec<vk::PresentModeKHR>,
-        format: vk::Format,
-    ) -> Result<()> {
-        let preference: &[vk::PresentModeKHR] = match pacing {
-            Pacing::Vsync => &[vk::PresentModeKHR::FIFO],
-            Pacing::Uncapped => &[
-                vk::PresentModeKHR::MAILBOX,
-                vk::PresentModeKHR::IMMEDIATE,
-                vk::PresentModeKHR::FIFO,
-            ],
-        };
-        // FIFO is always supported.
-        self.present_mode = preference
-            .iter()
-            .copied()
-            .find(|m| modes.contains(m))
-            .unwrap_or(vk::PresentModeKHR::FIFO);
-        self.format = format;
-        Ok(())
-    }
-
     /// Creates the swapchain (retiring the old one), its images' semaphores and the extent.
     fn build(&mut self, size: [u32; 2]) -> Result<()> {
-        let device = &self.ctx.device;
         // SAFETY: a plain query on a live surface.
         let caps = unsafe {
-            self.surface_loader
-                .get_physical_device_surface_capabilities(self.ctx.physical_device, self.surface)
+            self.surface
+                .loader
+                .get_physical_device_surface_capabilities(
+                    self.ctx.physical_device,
+                    self.surface.raw,
+                )
         }
         .map_err(Error::vk("vkGetPhysicalDeviceSurfaceCapabilitiesKHR"))?;
         let extent = if caps.current_extent.width == u32::MAX {
@@ -297,13 +255,8 @@ impl Swapchain {
                     .into(),
             ));
         }
-        // SAFETY: the semaphores are idle: `recreate` waited for the device, and `new` made
-        // none yet.
-        unsafe {
-            for semaphore in self.rendered.drain(..) {
-                device.destroy_semaphore(semaphore, None);
-            }
-        }
+        // The semaphores are idle: `recreate` waited for the device, and `new` made none yet.
+        self.rendered.clear();
         self.images.clear();
         self.extent = extent;
         if extent.width == 0 || extent.height == 0 {
@@ -314,9 +267,10 @@ impl Swapchain {
         if caps.max_image_count > 0 {
             count = count.min(caps.max_image_count);
         }
-        let old = self.swapchain;
+        // Vulkan's "no old swapchain" is the null handle.
+        let old = self.swapchain.unwrap_or_default();
         let info = vk::SwapchainCreateInfoKHR::default()
-            .surface(self.surface)
+            .surface(self.surface.raw)
             .min_image_count(count)
             .image_format(self.format)
             .image_color_space(vk::ColorSpaceKHR::SRGB_NONLINEAR)
@@ -331,24 +285,22 @@ impl Swapchain {
             .old_swapchain(old);
         // SAFETY: a valid create info; the old swapchain is idle (the device waited) and is
         // destroyed right after its successor exists.
-        unsafe {
-            self.swapchain = self
+        let images = unsafe {
+            let swapchain = self
                 .swapchain_loader
                 .create_swapchain(&info, None)
                 .map_err(Error::vk("vkCreateSwapchainKHR"))?;
-            self.swapchain_loader.destroy_swapchain(old, None);
-            self.images = self
-                .swapchain_loader
-                .get_swapchain_images(self.swapchain)
-                .map_err(Error::vk("vkGetSwapchainImagesKHR"))?;
-            for _ in 0..self.images.len() {
-                self.rendered.push(
-                    device
-                        .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)
-                        .map_err(Error::vk("vkCreateSemaphore"))?,
-                );
+            if let Some(old) = self.swapchain.replace(swapchain) {
+                self.swapchain_loader.destroy_swapchain(old, None);
             }
+            self.swapchain_loader
+                .get_swapchain_images(swapchain)
+                .map_err(Error::vk("vkGetSwapchainImagesKHR"))?
+        };
+        for _ in 0..images.len() {
+            self.rendered.push(Semaphore::new(&self.ctx)?);
         }
+        self.images = images;
         Ok(())
     }
 
@@ -375,6 +327,9 @@ impl Swapchain {
                 return Ok(Presented::Skipped);
             }
         }
+        let Some(swapchain) = self.swapchain else {
+            return Ok(Presented::Skipped);
+        };
         self.wait()?;
         if let Some(hud) = hud {
             self.stage_hud(hud)?;
@@ -383,9 +338,9 @@ impl Swapchain {
         // wait completed with the fence above).
         let acquired = unsafe {
             self.swapchain_loader.acquire_next_image(
-                self.swapchain,
+                swapchain,
                 u64::MAX,
-                self.acquired,
+                self.acquired.raw,
                 vk::Fence::null(),
             )
         };
@@ -402,10 +357,10 @@ impl Swapchain {
         let cmd = self.commands.begin()?;
         self.record(cmd, target, source, source_access, hud);
         let waits = [vk::SemaphoreSubmitInfo::default()
-            .semaphore(self.acquired)
+            .semaphore(self.acquired.raw)
             .stage_mask(vk::PipelineStageFlags2::ALL_TRANSFER)];
         let signals = [vk::SemaphoreSubmitInfo::default()
-            .semaphore(self.rendered[index as usize])
+            .semaphore(self.rendered[index as usize].raw)
             .stage_mask(vk::PipelineStageFlags2::ALL_COMMANDS)];
         self.commands.submit_with(&waits, &signals)?;
         self.staged = Some(Staged {
@@ -426,9 +381,12 @@ impl Swapchain {
         else {
             return Ok(Presented::Skipped);
         };
-        let swapchains = [self.swapchain];
+        let Some(swapchain) = self.swapchain else {
+            return Ok(Presented::Skipped);
+        };
+        let swapchains = [swapchain];
         let indices = [index];
-        let wait_rendered = [self.rendered[index as usize]];
+        let wait_rendered = [self.rendered[index as usize].raw];
         let present_info = vk::PresentInfoKHR::default()
             .wait_semaphores(&wait_rendered)
             .swapchains(&swapchains)
@@ -612,17 +570,93 @@ impl Drop for Swapchain {
         if self.wait().is_err() || self.ctx.wait_idle().is_err() {
             log::warn!("waiting for the device failed while closing the window");
         }
-        // SAFETY: the device is idle; every handle was created here (null ones are ignored).
-        unsafe {
-            let device = &self.ctx.device;
-            for semaphore in self.rendered.drain(..) {
-                device.destroy_semaphore(semaphore, None);
-            }
-            self.swapchain_loader
-                .destroy_swapchain(self.swapchain, None);
-            device.destroy_semaphore(self.acquired, None);
-            self.surface_loader.destroy_surface(self.surface, None);
+        // The device is idle: the per-image semaphores, then the swapchain, go before the
+        // surface (a field, dropped after this).
+        self.rendered.clear();
+        if let Some(swapchain) = self.swapchain.take() {
+            // SAFETY: made here; nothing uses it any more.
+            unsafe { self.swapchain_loader.destroy_swapchain(swapchain, None) };
         }
         self.hud = None;
     }
+}
+
+/// The swapchain format (the first of `sources` the window offers, else an 8-bit UNORM one
+/// `sources[0]` blits into) and the present mode `pacing` asks for, on `surface`.
+fn choose_format_and_mode(
+    ctx: &Context,
+    surface: &Surface,
+    pacing: Pacing,
+    sources: &[vk::Format],
+) -> Result<(vk::Format, vk::PresentModeKHR)> {
+    let physical = ctx.physical_device;
+    // SAFETY: plain queries on a live surface of this instance.
+    let (supported, formats, modes) = unsafe {
+        (
+            surface
+                .loader
+                .get_physical_device_surface_support(physical, ctx.queue_family, surface.raw)
+                .map_err(Error::vk("vkGetPhysicalDeviceSurfaceSupportKHR"))?,
+            surface
+                .loader
+                .get_physical_device_surface_formats(physical, surface.raw)
+                .map_err(Error::vk("vkGetPhysicalDeviceSurfaceFormatsKHR"))?,
+            surface
+                .loader
+                .get_physical_device_surface_present_modes(physical, surface.raw)
+                .map_err(Error::vk("vkGetPhysicalDeviceSurfacePresentModesKHR"))?,
+        )
+    };
+    if !supported {
+        return Err(Error::Limit(format!(
+            "{} cannot present to this window from its queue",
+            ctx.info.name
+        )));
+    }
+    let offered = |f: &vk::Format| formats.iter().any(|s| s.format == *f);
+    if let Some(&format) = sources.iter().find(|f| offered(f)) {
+        // The caller draws in this format: staging copies, no blit to check.
+        return Ok((format, present_mode(pacing, &modes)));
+    }
+    let source = *sources
+        .first()
+        .ok_or_else(|| Error::Invalid("a swapchain needs a source format".into()))?;
+    // UNORM, not sRGB: the window shows the bytes a PNG of the same frame holds.
+    let format = [vk::Format::B8G8R8A8_UNORM, vk::Format::R8G8B8A8_UNORM]
+        .into_iter()
+        .find(|f| offered(f))
+        .ok_or_else(|| {
+            Error::Limit(format!(
+                "the window offers no 8-bit UNORM BGRA or RGBA format (it offers {:?}); on Xvfb use a depth-24 screen (-screen 0 1024x768x24)",
+                formats.iter().map(|f| f.format).collect::<Vec<_>>()
+            ))
+        })?;
+    let blit_dst = ctx.format_features(format);
+    let blit_src = ctx.format_features(source);
+    if !blit_dst.contains(vk::FormatFeatureFlags::BLIT_DST)
+        || !blit_src.contains(vk::FormatFeatureFlags::BLIT_SRC)
+    {
+        return Err(Error::Limit(format!(
+            "{} cannot blit {source:?} into the window's {format:?}",
+            ctx.info.name,
+        )));
+    }
+    Ok((format, present_mode(pacing, &modes)))
+}
+
+/// The present mode `pacing` asks for among `modes` (FIFO, always supported, otherwise).
+fn present_mode(pacing: Pacing, modes: &[vk::PresentModeKHR]) -> vk::PresentModeKHR {
+    let preference: &[vk::PresentModeKHR] = match pacing {
+        Pacing::Vsync => &[vk::PresentModeKHR::FIFO],
+        Pacing::Uncapped => &[
+            vk::PresentModeKHR::MAILBOX,
+            vk::PresentModeKHR::IMMEDIATE,
+            vk::PresentModeKHR::FIFO,
+        ],
+    };
+    preference
+        .iter()
+        .copied()
+        .find(|m| modes.contains(m))
+        .unwrap_or(vk::PresentModeKHR::FIFO)
 }
