@@ -196,11 +196,30 @@ fn bad_options_fail_before_writing() {
     let Some(ctx) = common::gpu() else { return };
     {
         let session = Session::with_context(ctx.clone());
-        let cases: [(&[&str], &str); 6] = [
+        // `--modes` is parsed by clap: a bad list is an argument error, before anything runs.
+        for (modes, needle) in [("top5", "top5"), ("top4+turbo", "+turbo"), (",", "--modes")] {
+            let dir = common::temp_path("profile", "bad-modes");
+            let argv = [
+                "crusher",
+                "profile",
+                "--scene",
+                "taxi-anvil",
+                "--modes",
+                modes,
+                "--out",
+                dir.to_str().unwrap(),
+            ];
+            let err = <crusher::cli::Cli as clap::Parser>::try_parse_from(argv)
+                .expect_err(needle)
+                .to_string();
+            assert!(
+                err.contains(needle),
+                "--modes {modes}: `{err}` does not name `{needle}`"
+            );
+            assert!(!dir.exists(), "--modes {modes} left {}", dir.display());
+        }
+        let cases: [(&[&str], &str); 3] = [
             (&["--frames", "0"], "--frames 0"),
-            (&["--modes", "top5"], "top5"),
-            (&["--modes", "top4+turbo"], "+turbo"),
-            (&["--modes", ","], "--modes"),
             (&["--vertices", "0"], "--vertices 0"),
             (&["--sweep-vertices", "100,0"], "--sweep-vertices 0"),
         ];

@@ -167,14 +167,6 @@ fn bad_render_input_is_a_clear_error() {
         ),
         (&["--out", "picture.jpg"], "must end in .png"),
         (
-            &["--shade", "nosuchtable", "--out", "x.png"],
-            "unknown shade table",
-        ),
-        (
-            &["--shade", "/nonexistent/x.shd", "--out", "x.png"],
-            "/nonexistent/x.shd",
-        ),
-        (
             &["--outline-width", "-1", "--out", "x.png"],
             "--outline-width",
         ),
@@ -185,6 +177,25 @@ fn bad_render_input_is_a_clear_error() {
         let error = crusher::cli::run_in(&session, render_args(args))
             .unwrap_err()
             .to_string();
+        assert!(
+            error.contains(expected),
+            "{args:?}: `{error}` should mention `{expected}`"
+        );
+    }
+    // A shade table is read as the command line is parsed: a bad one is an argument error.
+    for (args, expected) in [
+        (
+            &["--shade", "nosuchtable", "--out", "x.png"][..],
+            "unknown shade table",
+        ),
+        (
+            &["--shade", "/nonexistent/x.shd", "--out", "x.png"],
+            "/nonexistent/x.shd",
+        ),
+    ] {
+        let mut argv = vec!["crusher", "render"];
+        argv.extend_from_slice(args);
+        let error = Cli::try_parse_from(argv).unwrap_err().to_string();
         assert!(
             error.contains(expected),
             "{args:?}: `{error}` should mention `{expected}`"
