@@ -361,12 +361,17 @@ impl BlendArgs {
 
 /// Rejects an output path that cannot be a PNG before any work is done.
 pub fn check_png_path(path: &Path) -> Result<()> {
-    let is_png = path
+    check_output_extension(path, "png")
+}
+
+/// Rejects an output path that does not end in `.{extension}` (any case), and makes its folder.
+pub(super) fn check_output_extension(path: &Path, extension: &str) -> Result<()> {
+    let matches = path
         .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
-    if !is_png {
+        .is_some_and(|e| e.eq_ignore_ascii_case(extension));
+    if !matches {
         return Err(Error::Invalid(format!(
-            "output `{}` must end in .png",
+            "output `{}` must end in .{extension}",
             path.display()
         )));
     }

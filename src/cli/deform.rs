@@ -176,14 +176,5 @@ fn write_companions(companions: &[crate::assets::Companion], out: &Path) -> Resu
 }
 
 pub(super) fn check_obj_path(path: &Path) -> Result<()> {
-    let is_obj = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("obj"));
-    if !is_obj {
-        return Err(Error::Invalid(format!(
-            "output `{}` must end in .obj",
-            path.display()
-        )));
-    }
-    output::ensure_parent(path)
+    super::args::check_output_extension(path, "obj")
 }

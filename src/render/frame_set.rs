@@ -18,11 +18,11 @@ use crate::shade::{SHADE_TEXELS, ShadeTable};
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum FrameBinding {
     /// `FrameBlock`: matrices, light, outline, view mode.
-    Uniforms,
+    Uniforms = 0,
     /// The 1-D shade table the toon pass samples.
-    ShadeTable,
+    ShadeTable = 1,
     /// The model's base-colour texture.
-    BaseColour,
+    BaseColour = 2,
 }
 
 const FRAME_SET: [FrameBinding; 3] = [
@@ -32,8 +32,9 @@ const FRAME_SET: [FrameBinding; 3] = [
 ];
 
 impl FrameBinding {
+    /// Its binding number: its place in [`FRAME_SET`].
     fn index(self) -> u32 {
-        FRAME_SET.iter().position(|&b| b == self).unwrap_or(0) as u32
+        self as u32
     }
 
     fn descriptor_type(self) -> vk::DescriptorType {
@@ -231,4 +232,16 @@ fn write_frame_descriptors(
     // SAFETY: the set is not in use by any pending command buffer (none exist yet, or the
     // caller waited for the device to go idle).
     unsafe { ctx.device().update_descriptor_sets(&writes, &[]) };
+}
+
+#[cfg(test)]
+mod tests {
+    use super::FRAME_SET;
+
+    #[test]
+    fn each_binding_number_is_its_place_in_the_set() {
+        for (place, role) in FRAME_SET.iter().enumerate() {
+            assert_eq!(role.index() as usize, place, "{role:?}");
+        }
+    }
 }
