@@ -1,6 +1,10 @@
 //! Plays a scene: steps its simulation to each frame's time, turns the CV positions into a
 //! palette, poses its skeleton, moves the meteors and the anvil, and renders the frame.
 //!
+//! A scene of several objects plays each with its own deformable mesh and palette, in one
+//! world ([`Bodies`]); the first object is the scene's own (its skeleton, morph targets,
+//! highlights, colours and CPU references are the first object's).
+//!
 //! Ownership: a [`Player`] owns the simulation, the renderer and every GPU mesh of the scene.
 //! Frames must be requested in increasing order (the simulation only runs forward); asking for
 //! an earlier frame restarts the simulation from rest, so any frame can be rendered alone and
@@ -21,14 +25,14 @@ use crate::render::{
     DeformDraw, DeformableMesh, Frame, FrameOutput, GpuMesh, Readback, Renderer, TargetDesc,
 };
 use crate::report::influence;
+use crate::report::interpenetration::{self, Interpenetration, Surface};
 use crate::scene::Scene;
-use crate::sim::Simulation;
+use crate::sim::{Bodies, Simulation};
 use crate::skeleton::layer::LayeredRig;
 use crate::view::{Style, View, ViewMode};
 use crate::{Result, mesh};
 
-/// The colour the skeleton's bones are drawn in.
-const BONE_COLOR: [f32; 3] = [0.1, 0.75, 0.2];
+mod overlay;
 
 /// A moving object of the scene and its GPU mesh.
 struct MovingObject {
@@ -41,6 +45,14 @@ struct MovingObject {
 enum ObjectKind {
     Meteor(usize),
     Anvil(usize),
+}
+
+/// An object of the scene after the first: its GPU mesh and its pose.
+struct OtherObject {
+    deformable: DeformableMesh,
+    palette: Palette,
+    /// Its undeformed mesh for pass-through renders (built on first use).
+    rest_mesh: Option<GpuMesh>,
 }
 
 /// Options that override the scene's own.
@@ -74,7 +86,7 @@ pub struct Player {
     pub settings: DeformSettings,
     /// How frames look.
     pub style: Style,
-    simulation: Option<Simulation>,
+    simulation: Option<Bodies>,
     frame: Option<usize>,
     /// Simulated seconds of the current frame.
     time: f64,
@@ -91,6 +103,7 @@ pub struct Player {
     /// The undeformed mesh for pass-through renders (built on first use).
     rest_mesh: Option<GpuMesh>,
     deformable: DeformableMesh,
+    others: Vec<OtherObject>,
     renderer: Renderer,
     view: View,
 }
@@ -107,6 +120,11 @@ impl Player {
             }
             if let Some(morph) = scene.morph.as_mut() {
                 morph.targets.permute(&remap);
+            }
+        }
+        if !overrides.keep_vertex_order {
+            for other in &mut scene.others {
+                other.mesh.optimize_vertex_order();
             }
         }
         let [width, height] = overrides.size.unwrap_or(scene.size);
@@ -133,7 +151,18 @@ impl Player {
             Some(rig) => DeformableMesh::layered(ctx, &scene.mesh, &scene.lattice, rig)?,
             None => DeformableMesh::new(ctx, &scene.mesh, &scene.lattice)?,
         };
-        let simulation = scene.new_simulation()?;
+        let others = scene
+            .others
+            .iter()
+            .map(|o| {
+                Ok(OtherObject {
+                    deformable: DeformableMesh::new(ctx, &o.mesh, &o.lattice)?,
+                    palette: o.palette.clone(),
+                    rest_mesh: None,
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let simulation = scene.new_world()?;
         let mut objects = Vec::new();
         if let Some((_, world)) = &scene.simulation {
             for (i, meteor) in world.meteors.iter().enumerate() {
@@ -179,6 +208,7 @@ impl Player {
             objects,
             rest_mesh: None,
             deformable,
+            others,
             renderer,
             view,
             scene,
@@ -231,7 +261,7 @@ impl Player {
     pub fn advance(&mut self, k: usize) -> Result<PlayedFrame> {
         let mut played = PlayedFrame::default();
         if self.frame.is_some_and(|f| f > k) {
-            self.simulation = self.scene.new_simulation()?;
+            self.simulation = self.scene.new_world()?;
             self.frame = None;
         }
         self.scene.check_frame("frame", k)?;
@@ -245,9 +275,7 @@ impl Player {
                 sim.advance_to(j as f64 / fps)?;
             }
             played.simulate = started.elapsed();
-            let started = Instant::now();
-            self.palette = sim.palette()?;
-            played.palette = started.elapsed();
+            played.palette = self.update_palettes()?;
         }
         self.pose(k as f64 / fps)?;
         self.frame = Some(k);
@@ -265,21 +293,34 @@ impl Player {
             let started = Instant::now();
             sim.advance_to(t)?;
             played.simulate = started.elapsed();
-            let started = Instant::now();
-            self.palette = sim.palette()?;
-            played.palette = started.elapsed();
+            played.palette = self.update_palettes()?;
         }
         self.time = self.time.max(t);
         self.pose(self.time)?;
         Ok(played)
     }
 
+    /// Every object's palette from where the simulation has its CVs; returns the time taken.
+    fn update_palettes(&mut self) -> Result<Duration> {
+        let started = Instant::now();
+        if let Some(world) = &self.simulation {
+            self.palette = world.first().palette()?;
+            for (other, body) in self.others.iter_mut().zip(&world.bodies[1..]) {
+                other.palette = body.palette()?;
+            }
+        }
+        Ok(started.elapsed())
+    }
+
     /// Back to the scene's start: a new simulation at rest, time 0.
     pub fn reset(&mut self) -> Result<()> {
-        self.simulation = self.scene.new_simulation()?;
+        self.simulation = self.scene.new_world()?;
         self.frame = None;
         self.time = 0.0;
         self.palette = self.scene.palette.clone();
+        for (other, object) in self.others.iter_mut().zip(&self.scene.others) {
+            other.palette = object.palette.clone();
+        }
         self.pose(0.0)
     }
 
@@ -311,9 +352,36 @@ impl Player {
         self.view.camera = camera;
     }
 
-    /// The simulation, to change what acts on it (the viewer's grabs and toggles).
+    /// The first object's simulation, to change what acts on it (the viewer's grabs and
+    /// toggles).
     pub fn simulation_mut(&mut self) -> Option<&mut Simulation> {
-        self.simulation.as_mut()
+        self.simulation.as_mut().map(Bodies::first_mut)
+    }
+
+    /// Every object's simulation in one world, if the scene simulates.
+    #[must_use]
+    pub fn world(&self) -> Option<&Bodies> {
+        self.simulation.as_ref()
+    }
+
+    /// How many objects the scene has.
+    #[must_use]
+    pub fn object_count(&self) -> usize {
+        1 + self.others.len()
+    }
+
+    /// Each object's name and current lattice in the lattice-file format `deform` reads, in
+    /// the scene's order.
+    #[must_use]
+    pub fn object_lattices_json(&self) -> Vec<(String, String)> {
+        let mut out = vec![(self.scene.first_object.clone(), self.lattice_json())];
+        for (other, object) in self.others.iter().zip(&self.scene.others) {
+            out.push((
+                object.name.clone(),
+                LatticeFile::describe(&object.lattice, &other.palette).to_json(),
+            ));
+        }
+        out
     }
 
     /// Draws these CVs in their own colours from the next frame on, each with a line to the
@@ -351,10 +419,10 @@ impl Player {
         &self.renderer
     }
 
-    /// The simulation, if the scene has one.
+    /// The first object's simulation, if the scene has one.
     #[must_use]
     pub fn simulation(&self) -> Option<&Simulation> {
-        self.simulation.as_ref()
+        self.simulation.as_ref().map(Bodies::first)
     }
 
     /// The palette of the current frame.
@@ -398,15 +466,21 @@ impl Player {
         if self.rest_mesh.is_none() {
             self.rest_mesh = Some(GpuMesh::upload(self.renderer.context(), &self.scene.mesh)?);
         }
+        for (other, object) in self.others.iter_mut().zip(&self.scene.others) {
+            if other.rest_mesh.is_none() {
+                other.rest_mesh = Some(GpuMesh::upload(self.renderer.context(), &object.mesh)?);
+            }
+        }
         // The same furniture and lattice as a deformed frame, so the two differ only by the
         // deformation.
         let overlay = self.frame_overlay();
         let mut statics: Vec<&GpuMesh> = self.rest_mesh.iter().collect();
+        statics.extend(self.others.iter().filter_map(|o| o.rest_mesh.as_ref()));
         statics.extend(self.objects.iter().map(|o| &o.gpu));
         let style = self.style;
         self.renderer.render_frame(
             Frame {
-                deform: None,
+                deforms: Vec::new(),
                 statics: &statics,
                 overlay: Some(&overlay),
                 readback,
@@ -414,60 +488,6 @@ impl Player {
             &self.view,
             &style,
         )
-    }
-
-    /// The scene furniture plus, when the scene draws it, the current lattice: its springs
-    /// (or its grid edges without a simulation) and CVs.
-    fn frame_overlay(&self) -> Overlay {
-        let mut overlay = self.furniture.clone();
-        // A lattice on a bone is drawn where the bone carries it.
-        let positions = if self.scene.draw_lattice || !self.highlights.is_empty() {
-            self.cv_world_positions()
-        } else {
-            Vec::new()
-        };
-        if self.scene.draw_lattice {
-            let edges: Vec<(usize, usize)> = match &self.simulation {
-                // Doubled springs (the demo's 36) are drawn once.
-                Some(sim) => {
-                    let mut pairs: Vec<(usize, usize)> = sim
-                        .springs()
-                        .iter()
-                        .map(|s| (s.a.min(s.b), s.a.max(s.b)))
-                        .collect();
-                    pairs.sort_unstable();
-                    pairs.dedup();
-                    pairs
-                }
-                None => self.scene.lattice.edges(),
-            };
-            let first_cv_point = overlay.points.len();
-            overlay.lattice(&positions, &edges);
-            for &(cv, color, _) in &self.highlights {
-                if let Some(point) = overlay.points.get_mut(first_cv_point + cv) {
-                    point.color = crate::view::rgba8(color);
-                }
-            }
-        }
-        // The pull's line is drawn with or without the lattice: it is what the user is doing.
-        if !self.highlights.is_empty() {
-            let carrier = self.lattice_carrier();
-            for &(cv, color, target) in &self.highlights {
-                if let Some(&at) = positions.get(cv) {
-                    let target = carrier.transform_point3(target).as_vec3();
-                    overlay.line(at, target, color);
-                    overlay.point(target, color);
-                }
-            }
-        }
-        if let Some(spec) = self.scene.skeleton.as_ref().filter(|s| s.draw) {
-            let t = self.time;
-            for (head, tail) in spec.skeleton.posed_segments(t) {
-                overlay.line(head.as_vec3(), tail.as_vec3(), BONE_COLOR);
-                overlay.point(head.as_vec3(), BONE_COLOR);
-            }
-        }
-        overlay
     }
 
     /// Turns on vertex-shader counts (and timestamps where meaningful) for every frame.
@@ -485,7 +505,10 @@ impl Player {
         let t = self.time;
         let overlay = self.frame_overlay();
         let mut visible = Vec::new();
-        if let (Some((_, world)), Some(sim)) = (&self.scene.simulation, &self.simulation) {
+        if let (Some((_, world)), Some(sim)) = (
+            &self.scene.simulation,
+            self.simulation.as_ref().map(Bodies::first),
+        ) {
             for (index, object) in self.objects.iter_mut().enumerate() {
                 let placement = match object.kind {
                     ObjectKind::Meteor(i) => {
@@ -512,12 +535,19 @@ impl Player {
         let statics: Vec<&GpuMesh> = visible.iter().map(|&i| &self.objects[i].gpu).collect();
         self.renderer.render_frame(
             Frame {
-                deform: Some(DeformDraw {
+                deforms: std::iter::once(DeformDraw {
                     mesh: &mut self.deformable,
                     palette: &self.palette,
                     skinning: &self.skinning,
                     settings,
-                }),
+                })
+                .chain(self.others.iter_mut().map(|o| DeformDraw {
+                    mesh: &mut o.deformable,
+                    palette: &o.palette,
+                    skinning: &[],
+                    settings,
+                }))
+                .collect(),
                 statics: &statics,
                 overlay: Some(&overlay),
                 readback,
@@ -527,12 +557,65 @@ impl Player {
         )
     }
 
-    /// The current frame's deformed surface computed on the CPU with the semantics of
-    /// `settings` (for checks against the GPU).
+    /// The current frame's deformed surfaces computed on the CPU with the semantics of
+    /// `settings` (for checks against the GPU): every object's, in the scene's order, one
+    /// after another, as the GPU's capture returns them.
     pub fn cpu_surface(&self, settings: &DeformSettings) -> Result<Vec<SurfaceVertex>> {
-        self.deformable
-            .source
-            .surface(&self.palette, &self.skinning, settings)
+        let mut surface =
+            self.deformable
+                .source
+                .surface(&self.palette, &self.skinning, settings)?;
+        for other in &self.others {
+            surface.extend(
+                other
+                    .deformable
+                    .source
+                    .surface(&other.palette, &[], settings)?,
+            );
+        }
+        Ok(surface)
+    }
+
+    /// Each object's name and vertex count on the GPU, in the scene's order (how
+    /// [`Player::cpu_surface`] and a capture are split into objects).
+    #[must_use]
+    pub fn object_vertex_counts(&self) -> Vec<(String, usize)> {
+        let mut out = vec![(
+            self.scene.first_object.clone(),
+            self.deformable.vertex_count as usize,
+        )];
+        for (other, object) in self.others.iter().zip(&self.scene.others) {
+            out.push((object.name.clone(), other.deformable.vertex_count as usize));
+        }
+        out
+    }
+
+    /// How far the objects pass through each other now: each object's vertices inside
+    /// another's surface, deformed exactly (see [`crate::report::interpenetration`]).
+    pub fn interpenetration(&self) -> Result<Vec<Interpenetration>> {
+        let surface = self.exact_surface()?;
+        let meshes = std::iter::once((self.scene.first_object.as_str(), &self.scene.mesh))
+            .chain(self.scene.others.iter().map(|o| (o.name.as_str(), &o.mesh)));
+        let mut at = 0;
+        let mut surfaces = Vec::new();
+        for (name, mesh) in meshes {
+            let count = mesh.vertex_count();
+            let positions = surface
+                .get(at..at + count)
+                .ok_or_else(|| {
+                    crate::Error::Invalid("the surface is shorter than its meshes".into())
+                })?
+                .iter()
+                .map(|v| Vec3::from(v.position).as_dvec3())
+                .collect();
+            at += count;
+            surfaces.push(Surface {
+                name,
+                positions,
+                indices: &mesh.indices,
+            });
+        }
+        Ok(interpenetration::measure(&surfaces))
     }
 
     /// The scene's mesh.
@@ -542,9 +625,32 @@ impl Player {
     }
 
     /// Replaces the model's vertex colours (heatmap renders); `None` restores the materials.
+    /// The colours are every object's, one after another in the scene's order (as
+    /// [`Player::cpu_surface`] lists the vertices).
     pub fn set_colors(&mut self, colors: Option<&[[u8; 4]]>) -> Result<()> {
-        let stream = crate::render::color_stream(&self.scene.mesh, colors);
-        self.deformable.set_colors(&stream)
+        let first = self.scene.mesh.vertex_count();
+        let part = |at: usize, count: usize| -> Result<Option<&[[u8; 4]]>> {
+            colors
+                .map(|c| {
+                    c.get(at..at + count).ok_or_else(|| {
+                        crate::Error::Invalid(format!(
+                            "{} vertex colours for a scene of more vertices",
+                            c.len()
+                        ))
+                    })
+                })
+                .transpose()
+        };
+        let stream = crate::render::color_stream(&self.scene.mesh, part(0, first)?);
+        self.deformable.set_colors(&stream)?;
+        let mut at = first;
+        for (other, object) in self.others.iter_mut().zip(&self.scene.others) {
+            let count = object.mesh.vertex_count();
+            let stream = crate::render::color_stream(&object.mesh, part(at, count)?);
+            other.deformable.set_colors(&stream)?;
+            at += count;
+        }
+        Ok(())
     }
 
     /// Colours the model by each vertex's weight for `cv` (the influence debug view; the most
@@ -569,10 +675,18 @@ impl Player {
     /// The current frame deformed exactly (all weights, f64, Jacobian normals) on the CPU: the
     /// lattice's deformation, on its bone and then skinned for a skinned mesh.
     pub fn exact_surface(&self) -> Result<Vec<SurfaceVertex>> {
-        self.deformable.source.reference_surface(
-            &self.palette,
-            &self.skinning,
-            crate::ffd::NormalMode::Jacobian,
-        )
+        let jacobian = crate::ffd::NormalMode::Jacobian;
+        let mut surface =
+            self.deformable
+                .source
+                .reference_surface(&self.palette, &self.skinning, jacobian)?;
+        for other in &self.others {
+            surface.extend(other.deformable.source.reference_surface(
+                &other.palette,
+                &[],
+                jacobian,
+            )?);
+        }
+        Ok(surface)
     }
 }

@@ -167,10 +167,17 @@ pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
                     player.render(Readback::Image)?.image
                 };
                 if args.dump_lattice {
-                    output::write_bytes(
-                        &out.join(format!("lattice_{k:04}.json")),
-                        player.lattice_json().as_bytes(),
-                    )?;
+                    let lattices = player.object_lattices_json();
+                    let several = lattices.len() > 1;
+                    for (object, json) in lattices {
+                        // One object keeps the plain name; several are told apart by theirs.
+                        let file = if several {
+                            format!("lattice_{k:04}_{object}.json")
+                        } else {
+                            format!("lattice_{k:04}.json")
+                        };
+                        output::write_bytes(&out.join(file), json.as_bytes())?;
+                    }
                 }
                 if frames_out.send((k, image)).is_err() {
                     // The writer stopped on an error, which its join reports.
@@ -191,11 +198,28 @@ pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
         file.commit()?;
     }
     if let Some(export) = &args.export {
-        crate::gltf_io::export::write_animation(player.mesh(), &exported, fps, &name, export)?;
+        write_export(&player, &exported, fps, &name, export)?;
         log::info!(
             "{name}: {} frames of the deformed model -> {}",
             exported.len(),
             export.display()
+        );
+    }
+    if player.object_count() > 1 {
+        let figures = player.interpenetration()?;
+        let worst = figures
+            .iter()
+            .filter(|f| f.inside > 0)
+            .max_by(|a, b| a.share().total_cmp(&b.share()));
+        log::info!(
+            "{name}: at the last frame {:.2}% of the {} objects' vertices are inside another object{}",
+            100.0 * crate::report::interpenetration::overall_share(&figures),
+            figures.len(),
+            worst.map_or_else(String::new, |w| format!(
+                " (the most: {} {:.2}%)",
+                w.name,
+                100.0 * w.share()
+            ))
         );
     }
     let stats = player.simulation().map(|s| s.stats).unwrap_or_default();
@@ -208,15 +232,74 @@ pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
     Ok(())
 }
 
+/// Writes the captured `frames` (every object's surface, one after another) as glTF: the scene
+/// of one object as its animated mesh named `name`, a scene of several as a node per object.
+fn write_export(
+    player: &Player,
+    frames: &[Vec<crate::mesh::SurfaceVertex>],
+    fps: f64,
+    name: &str,
+    out: &std::path::Path,
+) -> Result<()> {
+    use crate::gltf_io::export::{ExportObject, write_objects};
+    let meshes: Vec<(&str, &crate::mesh::Mesh)> = std::iter::once((name, &player.scene.mesh))
+        .chain(
+            player
+                .scene
+                .others
+                .iter()
+                .map(|o| (o.name.as_str(), &o.mesh)),
+        )
+        .collect();
+    let several = meshes.len() > 1;
+    let mut per_object: Vec<Vec<Vec<crate::mesh::SurfaceVertex>>> = vec![Vec::new(); meshes.len()];
+    for frame in frames {
+        let mut at = 0;
+        for (object, (_, mesh)) in per_object.iter_mut().zip(&meshes) {
+            let count = mesh.vertex_count();
+            let part = frame.get(at..at + count).ok_or_else(|| {
+                Error::Invalid("a captured frame is shorter than the scene's meshes".into())
+            })?;
+            object.push(part.to_vec());
+            at += count;
+        }
+    }
+    let objects: Vec<ExportObject> = meshes
+        .iter()
+        .zip(&per_object)
+        .enumerate()
+        .map(|(i, ((object_name, mesh), frames))| ExportObject {
+            name: if several && i == 0 {
+                player.scene.first_object.as_str()
+            } else {
+                object_name
+            },
+            mesh,
+            frames,
+        })
+        .collect();
+    write_objects(&objects, fps, name, out)
+}
+
 /// Whether `name` is one of the files `animate` writes into its folder: `frame_NNNN.png`,
-/// `lattice_NNNN.json` (four or more digits) or `animation.gif`.
+/// `lattice_NNNN.json` or `lattice_NNNN_OBJECT.json` (four or more digits; an object name of
+/// letters, digits, `-` and `_`) or `animation.gif`.
 fn is_animate_output(name: &str) -> bool {
+    let digits = |d: &str| d.len() >= 4 && d.bytes().all(|b| b.is_ascii_digit());
     let numbered = |prefix: &str, suffix: &str| {
         name.strip_prefix(prefix)
             .and_then(|rest| rest.strip_suffix(suffix))
-            .is_some_and(|digits| digits.len() >= 4 && digits.bytes().all(|b| b.is_ascii_digit()))
+            .is_some_and(digits)
     };
-    name == "animation.gif" || numbered("frame_", ".png") || numbered("lattice_", ".json")
+    let object_lattice = name
+        .strip_prefix("lattice_")
+        .and_then(|rest| rest.strip_suffix(".json"))
+        .and_then(|rest| rest.split_once('_'))
+        .is_some_and(|(frame, object)| digits(frame) && crate::scene::is_object_name(object));
+    name == "animation.gif"
+        || numbered("frame_", ".png")
+        || numbered("lattice_", ".json")
+        || object_lattice
 }
 
 /// Frames rendered but not yet written, at most: enough to overlap encoding with rendering.
@@ -288,6 +371,7 @@ mod tests {
             "frame_0000.png",
             "frame_12345.png",
             "lattice_0239.json",
+            "lattice_0003_car-1.json",
             "animation.gif",
         ] {
             assert!(is_animate_output(name), "{name}");
@@ -298,6 +382,8 @@ mod tests {
             "frame_0001.png.bak",
             "notes.txt",
             "lattice_0001.toml",
+            "lattice_0001_.json",
+            "lattice_01_car.json",
             "animation.gif.tmp",
         ] {
             assert!(!is_animate_output(name), "{name}");

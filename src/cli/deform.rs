@@ -22,21 +22,24 @@ pub fn run(session: &Session, args: &DeformArgs, quiet: bool) -> Result<()> {
     if args.repeat == 0 {
         return Err(Error::Invalid("--repeat 0: deform at least once".into()));
     }
-    if let Some((file, loaded)) = crate::assets::load_gltf_model(&args.model)? {
+    if let Some(scene) = &args.scene {
+        return super::deform_scene::run(session, args, scene, quiet);
+    }
+    if let Some((file, loaded)) = crate::assets::load_gltf_model(args.model_path())? {
         return super::deform_gltf::run(session, args, &file, &loaded, started, quiet);
     }
-    let (text, loaded) = crate::assets::load_model_text(&args.model, None)?;
+    let (text, loaded) = crate::assets::load_model_text(args.model_path(), None)?;
     if args.time.is_some() {
         return Err(Error::Invalid(format!(
             "--time poses a glTF model's rig; {} is an OBJ model",
-            args.model.display()
+            args.model_path().display()
         )));
     }
     let Some(lattice_path) = &args.lattice else {
         return Err(Error::Invalid(format!(
             "--lattice: give a lattice file (or `lander`) to deform {}; only a rigged glTF model \
              posed at --time goes without one",
-            args.model.display()
+            args.model_path().display()
         )));
     };
     check_obj_path(&args.out)?;
@@ -55,7 +58,7 @@ pub fn run(session: &Session, args: &DeformArgs, quiet: bool) -> Result<()> {
         if shared > 0 {
             log::warn!(
                 "{}: {shared} `vn` line(s) pair with several positions; each is deformed at its first",
-                args.model.display()
+                args.model_path().display()
             );
         }
         for (k, first) in scan.normal_first_position.iter().enumerate() {
@@ -80,7 +83,7 @@ pub fn run(session: &Session, args: &DeformArgs, quiet: bool) -> Result<()> {
     {
         return Err(Error::Invalid(format!(
             "the lattice moves vertex {k} of {} to a non-finite position or normal; nothing was written",
-            args.model.display()
+            args.model_path().display()
         )));
     }
     let v_count = scan.positions.len();
@@ -95,7 +98,7 @@ pub fn run(session: &Session, args: &DeformArgs, quiet: bool) -> Result<()> {
     let rewritten = obj_text::rewrite_vertices(&text, &new_positions, new_normals.as_deref());
     // What the OBJ refers to goes first: a failure then leaves no OBJ that looks complete.
     write_companions(
-        &crate::assets::obj_companions(&args.model, &text)?,
+        &crate::assets::obj_companions(args.model_path(), &text)?,
         &args.out,
     )?;
     output::write_bytes(&args.out, rewritten.as_bytes())?;

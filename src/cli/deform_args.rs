@@ -34,8 +34,16 @@ pub enum Backend {
 pub struct DeformArgs {
     /// OBJ or glTF model to deform, or a built-in (`builtin:taxi`, `builtin:lander-car`,
     /// `builtin:arm`, `builtin:cesium-man`).
-    #[arg(long)]
-    pub model: PathBuf,
+    #[arg(long, required_unless_present = "scene", conflicts_with = "scene")]
+    pub model: Option<PathBuf>,
+    /// Instead of a model: a scene (built-in or TOML) whose every object is written deformed
+    /// as the simulation has it at --frame, in world space (OBJ: `o NAME` per object; glTF: a
+    /// node per object).
+    #[arg(long, conflicts_with_all = ["lattice", "time", "reference", "prepass"])]
+    pub scene: Option<String>,
+    /// With --scene: the frame (default 0).
+    #[arg(long, requires = "scene")]
+    pub frame: Option<usize>,
     /// Lattice file (crusher's JSON or PyGeM's .prm), or `lander` for the demo's lattice at
     /// rest. Optional for a rigged glTF model posed at --time: without it, the pose alone.
     #[arg(long)]
@@ -70,12 +78,21 @@ pub struct DeformArgs {
     /// glTF model: the animation `--time` poses by, by name or index (default the first).
     #[arg(long, value_name = "NAME|INDEX", requires = "time")]
     pub animation: Option<String>,
-    /// File to write: .obj for an OBJ model; .gltf, .glb or .obj for a glTF model.
+    /// File to write: .obj for an OBJ model; .gltf, .glb or .obj for a glTF model or a scene.
     #[arg(long)]
     pub out: PathBuf,
 }
 
 impl DeformArgs {
+    /// The model `--model` names (empty with `--scene`, which `crusher deform` takes
+    /// first).
+    #[must_use]
+    pub fn model_path(&self) -> &std::path::Path {
+        self.model
+            .as_deref()
+            .unwrap_or_else(|| std::path::Path::new(""))
+    }
+
     /// The blend mode: `--blend`, or exact.
     #[must_use]
     pub fn blend(&self) -> BlendMode {

@@ -102,7 +102,7 @@ pub(super) fn run(
         if args.time.is_none() {
             return Err(Error::Invalid(format!(
                 "nothing to do to {}: give --lattice to deform it, --time to pose its rig, or both",
-                args.model.display()
+                args.model_path().display()
             )));
         }
         check_no_deform_options(args)?;
@@ -165,7 +165,7 @@ pub(super) fn run(
     {
         return Err(Error::Invalid(format!(
             "the lattice moves vertex {k} of {} to a non-finite position or normal; nothing was written",
-            args.model.display()
+            args.model_path().display()
         )));
     }
     let rewrite_normals = args.normals != NormalMode::Rest;

@@ -13,6 +13,7 @@ mod compare;
 mod deform;
 mod deform_args;
 mod deform_gltf;
+mod deform_scene;
 mod generate;
 mod profile;
 mod render;

@@ -164,12 +164,12 @@ pub fn run(session: &Session, args: &RenderArgs, quiet: bool) -> Result<()> {
             overlay.lattice(&positions, &lattice.edges());
         }
         let frame = Frame {
-            deform: Some(DeformDraw {
+            deforms: vec![DeformDraw {
                 mesh: &mut deformable,
                 palette: &palette,
                 skinning: &[],
                 settings,
-            }),
+            }],
             statics: &[],
             overlay: Some(&overlay),
             readback: Readback::Image,

@@ -112,6 +112,17 @@ fn delta(frame: &[SurfaceVertex], base: &[SurfaceVertex], normal: bool) -> Vec<f
         .collect()
 }
 
+/// One object of an export: its model and its frames (each the model's deformed vertices, in
+/// its vertex order, scene space).
+pub struct ExportObject<'a> {
+    /// Names its node and mesh.
+    pub name: &'a str,
+    /// Its triangles, materials and texture.
+    pub mesh: &'a Mesh,
+    /// Its surface at each frame.
+    pub frames: &'a [Vec<SurfaceVertex>],
+}
+
 /// Writes `frames` (each the model's deformed vertices, in `mesh`'s vertex order) played at
 /// `fps` to `out` (`.gltf` or `.glb`); `name` names the node, mesh and animation.
 pub fn write_animation(
@@ -121,78 +132,103 @@ pub fn write_animation(
     name: &str,
     out: &Path,
 ) -> Result<()> {
-    let Some(base) = frames.first() else {
-        return Err(Error::Invalid("an export needs at least one frame".into()));
+    write_objects(&[ExportObject { name, mesh, frames }], fps, name, out)
+}
+
+/// Writes `objects`, a node and mesh each, played at `fps` by one animation named `name`
+/// (none for a single frame) to `out` (`.gltf` or `.glb`). Every object has the same number of
+/// frames.
+pub fn write_objects(objects: &[ExportObject], fps: f64, name: &str, out: &Path) -> Result<()> {
+    let Some(frame_count) = objects.first().map(|o| o.frames.len()) else {
+        return Err(Error::Invalid("an export needs at least one object".into()));
     };
-    if frames.len() > MAX_EXPORT_FRAMES {
+    if frame_count == 0 {
+        return Err(Error::Invalid("an export needs at least one frame".into()));
+    }
+    if frame_count > MAX_EXPORT_FRAMES {
         return Err(Error::Invalid(format!(
-            "--export of {} frames: crusher exports at most {MAX_EXPORT_FRAMES}",
-            frames.len()
+            "--export of {frame_count} frames: crusher exports at most {MAX_EXPORT_FRAMES}"
         )));
     }
-    if frames.iter().any(|f| f.len() != mesh.vertex_count()) {
-        return Err(Error::Invalid(
-            "every exported frame must have the model's vertices".into(),
-        ));
+    for object in objects {
+        if object.frames.len() != frame_count
+            || object
+                .frames
+                .iter()
+                .any(|f| f.len() != object.mesh.vertex_count())
+        {
+            return Err(Error::Invalid(format!(
+                "every exported frame of {} must have the model's vertices, and every object as many frames",
+                object.name
+            )));
+        }
     }
     let mut b = Builder {
         data: Vec::new(),
         views: Vec::new(),
         accessors: Vec::new(),
     };
-    let position = b.floats(&flat(base, false), 3, "VEC3", Some(34962));
-    let normal = b.floats(&flat(base, true), 3, "VEC3", Some(34962));
-    let targets: Vec<Value> = frames[1..]
-        .iter()
-        .map(|frame| {
-            let p = b.floats(&delta(frame, base, false), 3, "VEC3", Some(34962));
-            let n = b.floats(&delta(frame, base, true), 3, "VEC3", Some(34962));
-            json!({ "POSITION": p, "NORMAL": n })
-        })
-        .collect();
-    // The base-colour texture, re-encoded as PNG, and every vertex's coordinate in it.
-    let texcoord = match &mesh.texture {
-        Some(texture) => {
-            let uv: Vec<f32> = texture.texcoords.iter().flatten().copied().collect();
-            Some(b.floats(&uv, 2, "VEC2", Some(34962)))
-        }
-        None => None,
-    };
-    let image_view = match &mesh.texture {
-        Some(texture) => Some(b.png(texture)?),
-        None => None,
-    };
-    let mut primitives = Vec::new();
-    for (m, _) in mesh.materials.iter().enumerate() {
-        let indices: Vec<u32> = mesh
-            .indices
-            .chunks_exact(3)
-            .filter(|t| mesh.vertex_materials[t[0] as usize] as usize == m)
-            .flatten()
-            .copied()
+    let mut meshes = Vec::new();
+    let mut nodes = Vec::new();
+    let mut materials: Vec<Value> = Vec::new();
+    let mut images = Vec::new();
+    let mut target_counts = Vec::new();
+    for (index, object) in objects.iter().enumerate() {
+        let (mesh, frames) = (object.mesh, object.frames);
+        let base = &frames[0];
+        let position = b.floats(&flat(base, false), 3, "VEC3", Some(34962));
+        let normal = b.floats(&flat(base, true), 3, "VEC3", Some(34962));
+        let targets: Vec<Value> = frames[1..]
+            .iter()
+            .map(|frame| {
+                let p = b.floats(&delta(frame, base, false), 3, "VEC3", Some(34962));
+                let n = b.floats(&delta(frame, base, true), 3, "VEC3", Some(34962));
+                json!({ "POSITION": p, "NORMAL": n })
+            })
             .collect();
-        if indices.is_empty() {
-            continue;
+        // The base-colour texture, re-encoded as PNG, and every vertex's coordinate in it.
+        let texcoord = match &mesh.texture {
+            Some(texture) => {
+                let uv: Vec<f32> = texture.texcoords.iter().flatten().copied().collect();
+                Some(b.floats(&uv, 2, "VEC2", Some(34962)))
+            }
+            None => None,
+        };
+        let image = match &mesh.texture {
+            Some(texture) => {
+                images.push(b.png(texture)?);
+                Some(images.len() - 1)
+            }
+            None => None,
+        };
+        let first_material = materials.len();
+        let mut primitives = Vec::new();
+        for (m, _) in mesh.materials.iter().enumerate() {
+            let indices: Vec<u32> = mesh
+                .indices
+                .chunks_exact(3)
+                .filter(|t| mesh.vertex_materials[t[0] as usize] as usize == m)
+                .flatten()
+                .copied()
+                .collect();
+            if indices.is_empty() {
+                continue;
+            }
+            let accessor = b.indices(&indices);
+            let mut primitive = json!({
+                "attributes": { "POSITION": position, "NORMAL": normal },
+                "indices": accessor,
+                "material": first_material + m,
+            });
+            if let Some(uv) = texcoord {
+                primitive["attributes"]["TEXCOORD_0"] = json!(uv);
+            }
+            if !targets.is_empty() {
+                primitive["targets"] = json!(targets);
+            }
+            primitives.push(primitive);
         }
-        let accessor = b.indices(&indices);
-        let mut primitive = json!({
-            "attributes": { "POSITION": position, "NORMAL": normal },
-            "indices": accessor,
-            "material": m,
-        });
-        if let Some(uv) = texcoord {
-            primitive["attributes"]["TEXCOORD_0"] = json!(uv);
-        }
-        if !targets.is_empty() {
-            primitive["targets"] = json!(targets);
-        }
-        primitives.push(primitive);
-    }
-    let materials: Vec<Value> = mesh
-        .materials
-        .iter()
-        .enumerate()
-        .map(|(i, m)| {
+        materials.extend(mesh.materials.iter().enumerate().map(|(i, m)| {
             let mut material = json!({
                 "name": m.name,
                 "pbrMetallicRoughness": {
@@ -206,26 +242,31 @@ pub fn write_animation(
                 .texture
                 .as_ref()
                 .is_some_and(|t| t.textured.get(i).copied().unwrap_or(false));
-            if textured {
-                material["pbrMetallicRoughness"]["baseColorTexture"] = json!({ "index": 0 });
+            if let (true, Some(image)) = (textured, image) {
+                material["pbrMetallicRoughness"]["baseColorTexture"] = json!({ "index": image });
             }
             material
-        })
-        .collect();
-    let mut mesh_json = json!({ "name": name, "primitives": primitives });
+        }));
+        let mut mesh_json = json!({ "name": object.name, "primitives": primitives });
+        if !targets.is_empty() {
+            mesh_json["weights"] = json!(vec![0.0; targets.len()]);
+        }
+        meshes.push(mesh_json);
+        nodes.push(json!({ "name": object.name, "mesh": index }));
+        target_counts.push(targets.len());
+    }
     let mut doc = json!({
         "asset": { "version": "2.0", "generator": concat!("crusher ", env!("CARGO_PKG_VERSION")) },
         "scene": 0,
-        "scenes": [{ "nodes": [0] }],
-        "nodes": [{ "name": name, "mesh": 0 }],
+        "scenes": [{ "nodes": (0..objects.len()).collect::<Vec<_>>() }],
+        "nodes": nodes,
         "materials": materials,
     });
-    if !targets.is_empty() {
-        let count = targets.len();
-        mesh_json["weights"] = json!(vec![0.0; count]);
+    if frame_count > 1 {
+        let count = frame_count - 1;
         // Each key at or just before its frame's time in f32, so that a player sampling at the
         // frame's time in f64 is already on it.
-        let times: Vec<f32> = (0..frames.len())
+        let times: Vec<f32> = (0..frame_count)
             .map(|k| {
                 let t = k as f64 / fps;
                 let t32 = t as f32;
@@ -236,25 +277,40 @@ pub fn write_animation(
                 }
             })
             .collect();
-        let mut weights = vec![0.0f32; frames.len() * count];
-        for k in 1..frames.len() {
+        let mut weights = vec![0.0f32; frame_count * count];
+        for k in 1..frame_count {
             weights[k * count + (k - 1)] = 1.0;
         }
         let input = b.floats(&times, 1, "SCALAR", None);
+        // Every object's weights are the same keys: one sampler serves them all.
+        debug_assert!(target_counts.iter().all(|&c| c == count));
         let output = b.floats(&weights, 1, "SCALAR", None);
+        let samplers = vec![json!({ "input": input, "output": output, "interpolation": "STEP" })];
+        let channels: Vec<Value> = (0..objects.len())
+            .map(|node| json!({ "sampler": 0, "target": { "node": node, "path": "weights" } }))
+            .collect();
         doc["animations"] = json!([{
             "name": name,
-            "samplers": [{ "input": input, "output": output, "interpolation": "STEP" }],
-            "channels": [{ "sampler": 0, "target": { "node": 0, "path": "weights" } }],
+            "samplers": samplers,
+            "channels": channels,
         }]);
     }
-    if let Some(view) = image_view {
-        doc["images"] = json!([{ "bufferView": view, "mimeType": "image/png" }]);
+    if !images.is_empty() {
+        doc["images"] = json!(
+            images
+                .iter()
+                .map(|view| json!({ "bufferView": view, "mimeType": "image/png" }))
+                .collect::<Vec<_>>()
+        );
         doc["samplers"] =
             json!([{ "magFilter": 9729, "minFilter": 9729, "wrapS": 10497, "wrapT": 10497 }]);
-        doc["textures"] = json!([{ "source": 0, "sampler": 0 }]);
+        doc["textures"] = json!(
+            (0..images.len())
+                .map(|i| json!({ "source": i, "sampler": 0 }))
+                .collect::<Vec<_>>()
+        );
     }
-    doc["meshes"] = json!([mesh_json]);
+    doc["meshes"] = json!(meshes);
     doc["bufferViews"] = json!(b.views);
     doc["accessors"] = json!(b.accessors);
     pad_to(&mut b.data, 4);

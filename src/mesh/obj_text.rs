@@ -263,6 +263,18 @@ fn format_coordinate(value: f64) -> String {
     format!("{single}")
 }
 
+/// Each material's triangles (by index), in triangle order: a triangle is its first vertex's
+/// material's.
+#[must_use]
+pub fn triangles_by_material(mesh: &super::Mesh) -> Vec<Vec<usize>> {
+    let mut by_material: Vec<Vec<usize>> = vec![Vec::new(); mesh.materials.len()];
+    for (t, triangle) in mesh.indices.chunks_exact(3).enumerate() {
+        let material = mesh.vertex_materials[triangle[0] as usize] as usize;
+        by_material[material.min(mesh.materials.len() - 1)].push(t);
+    }
+    by_material
+}
+
 /// A mesh as OBJ text (positions, normals, faces grouped by material) and its MTL text;
 /// `mtl_name` is the file name the OBJ's `mtllib` line refers to.
 #[must_use]
@@ -283,12 +295,7 @@ pub fn write_obj(mesh: &super::Mesh, mtl_name: &str) -> (String, String) {
     for n in &mesh.normals {
         let _ = writeln!(obj, "vn {} {} {}", n.x, n.y, n.z);
     }
-    let mut by_material: Vec<Vec<usize>> = vec![Vec::new(); mesh.materials.len()];
-    for (t, triangle) in mesh.indices.chunks_exact(3).enumerate() {
-        let material = mesh.vertex_materials[triangle[0] as usize] as usize;
-        by_material[material.min(mesh.materials.len() - 1)].push(t);
-    }
-    for (material, triangles) in mesh.materials.iter().zip(&by_material) {
+    for (material, triangles) in mesh.materials.iter().zip(&triangles_by_material(mesh)) {
         if triangles.is_empty() {
             continue;
         }

@@ -56,12 +56,12 @@ pub fn capture_with(
     };
     let output = renderer.render_frame(
         Frame {
-            deform: Some(DeformDraw {
+            deforms: vec![DeformDraw {
                 mesh,
                 palette,
                 skinning,
                 settings,
-            }),
+            }],
             statics: &[],
             overlay: None,
             readback: Readback::Skip,

@@ -74,8 +74,8 @@ pub struct DeformDraw<'a> {
 /// What to draw in one frame.
 #[derive(Default)]
 pub struct Frame<'a> {
-    /// The deformable mesh, if any.
-    pub deform: Option<DeformDraw<'a>>,
+    /// The deformable meshes (a scene's objects, in its order), each with its own palette.
+    pub deforms: Vec<DeformDraw<'a>>,
     /// Meshes drawn as they are.
     pub statics: &'a [&'a GpuMesh],
     /// Unlit lines, points and triangles drawn after the surfaces.
@@ -128,7 +128,8 @@ pub struct Profiling {
 pub struct FrameOutput {
     /// The image (empty when readback was skipped).
     pub image: image::RgbaImage,
-    /// The deformed surface the GPU drew, when capture was asked for.
+    /// The deformed surfaces the GPU drew, when capture was asked for: every deformable
+    /// mesh's in the frame's order, one after another.
     pub captured: Option<Vec<SurfaceVertex>>,
     /// Where the frame's time went.
     pub timings: FrameTimings,

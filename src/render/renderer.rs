@@ -252,7 +252,7 @@ impl Renderer {
         Ok(self
             .render_frame(
                 Frame {
-                    deform: None,
+                    deforms: Vec::new(),
                     statics: meshes,
                     overlay: None,
                     readback: Readback::Image,
@@ -271,7 +271,7 @@ impl Renderer {
         view: &View,
         style: &Style,
     ) -> Result<FrameOutput> {
-        // `frame.deform`'s settings were checked where they entered (DeformSettings::check).
+        // `frame.deforms`' settings were checked where they entered (DeformSettings::check).
         let mut timings = FrameTimings::default();
         let inputs = self.write_inputs(&mut frame, view, style, &mut timings)?;
         let record_started = Instant::now();
@@ -321,14 +321,14 @@ impl Renderer {
             Some(overlay) if !overlay.is_empty() => Some(self.upload_overlay(overlay)?),
             _ => None,
         };
-        if let Some(draw) = frame.deform.as_mut() {
+        for draw in &mut frame.deforms {
             draw.mesh
                 .write_palette(draw.palette, draw.skinning, draw.settings.blend)?;
             if draw.settings.blend.deforms_on_host() {
                 let started = Instant::now();
                 draw.mesh
                     .deform_on_host(draw.palette, draw.skinning, draw.settings.normals)?;
-                timings.cpu_deform = started.elapsed();
+                timings.cpu_deform += started.elapsed();
             }
         }
         timings.upload = upload_started.elapsed() - timings.cpu_deform;
@@ -370,17 +370,17 @@ impl Renderer {
             self.record_image_upload(cmd, image, staging, Access::Nothing);
             self.frame.base_uploaded = true;
         }
-        let prepared = match frame.deform.as_mut() {
-            Some(draw) => Some(self.record_deformation(cmd, draw)?),
-            None => None,
-        };
+        let mut prepared = Vec::with_capacity(frame.deforms.len());
+        for draw in &mut frame.deforms {
+            prepared.push(self.record_deformation(cmd, draw)?);
+        }
         // Query 1 marks the end of the compute passes, query 2 that of the surface passes.
         self.write_timestamp(cmd, vk::PipelineStageFlags2::ALL_COMMANDS, 1);
-        self.record_passes(cmd, frame, prepared.as_ref(), inputs.overlay_ranges, style)?;
+        self.record_passes(cmd, frame, &prepared, inputs.overlay_ranges, style)?;
         self.write_timestamp(cmd, vk::PipelineStageFlags2::ALL_COMMANDS, 2);
         let device = self.ctx.device();
         self.target.record_after_passes(device, cmd, frame.readback);
-        let captured_by_gpu = frame.deform.as_ref().is_some_and(|d| d.settings.capture);
+        let captured_by_gpu = frame.deforms.iter().any(|d| d.settings.capture);
         gpu::sync::record(
             device,
             cmd,
@@ -423,10 +423,12 @@ impl Renderer {
             image::RgbaImage::from_raw(width, height, pixels)
                 .ok_or_else(|| Error::Invalid("read-back image has the wrong size".into()))?
         };
-        let captured = match &frame.deform {
-            Some(draw) if draw.settings.capture => Some(draw.mesh.read_deformed()?),
-            _ => None,
-        };
+        let mut captured: Option<Vec<_>> = None;
+        for draw in frame.deforms.iter().filter(|d| d.settings.capture) {
+            captured
+                .get_or_insert_with(Vec::new)
+                .extend(draw.mesh.read_deformed()?);
+        }
         timings.readback = readback_started.elapsed();
         timings.surface_passes = if style.outline_width_px > 0.0 { 2 } else { 1 };
         timings.surface_vertices = frame
@@ -435,9 +437,10 @@ impl Renderer {
             .map(|m| m.vertex_count as u64)
             .sum::<u64>()
             + frame
-                .deform
-                .as_ref()
-                .map_or(0, |d| d.mesh.vertex_count as u64);
+                .deforms
+                .iter()
+                .map(|d| d.mesh.vertex_count as u64)
+                .sum::<u64>();
         timings.overlay_vertices = inputs
             .overlay_ranges
             .map_or(0, |r| r.iter().map(|(_, count)| *count as u64).sum());

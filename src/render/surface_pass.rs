@@ -19,12 +19,12 @@ use crate::gpu::{self, Access, Buffer, BufferDesc};
 use crate::overlay::Overlay;
 use crate::view::Style;
 
-/// The pipelines of one surface pass: the static meshes' and the deformable mesh's (with its
-/// pipeline layout).
+/// The pipelines of one surface pass: the static meshes' and each deformable mesh's (with its
+/// pipeline layout), in the frame's order.
 struct PassPipelines {
     pass: Pass,
     statics: vk::Pipeline,
-    deform: Option<(vk::Pipeline, vk::PipelineLayout)>,
+    deforms: Vec<(vk::Pipeline, vk::PipelineLayout)>,
 }
 
 /// One overlay draw: pipeline, vertex buffer, first vertex and count.
@@ -123,12 +123,12 @@ impl Renderer {
         &mut self,
         cmd: vk::CommandBuffer,
         frame: &Frame,
-        deform: Option<&PreparedDeform>,
+        deforms: &[PreparedDeform],
         overlay: Option<[(u32, u32); 3]>,
         style: &Style,
     ) -> Result<()> {
         // Pipelines first: building one must not happen inside the rendering scope.
-        let passes = self.surface_pipelines(deform, style)?;
+        let passes = self.surface_pipelines(deforms, style)?;
         let overlay_draws = self.overlay_draws(overlay)?;
         let device = self.ctx.device();
         let statistics = self.statistics.as_ref().map(|p| p.raw);
@@ -150,7 +150,7 @@ impl Renderer {
             );
         }
         for pass in &passes {
-            draw_pass(device, cmd, pass, frame.statics, deform, style);
+            draw_pass(device, cmd, pass, frame.statics, deforms, style);
         }
         // SAFETY: recording inside the rendering scope; every handle is owned by this renderer
         // or by the meshes of `frame`, which outlive the submission (`render_frame` waits).
@@ -171,7 +171,7 @@ impl Renderer {
     /// The toon pass, and the outline pass when outlines are on, with their pipelines.
     fn surface_pipelines(
         &mut self,
-        deform: Option<&PreparedDeform>,
+        deforms: &[PreparedDeform],
         style: &Style,
     ) -> Result<Vec<PassPipelines>> {
         let passes: &[Pass] = if style.outline_width_px > 0.0 {
@@ -194,8 +194,9 @@ impl Renderer {
             let statics = self
                 .pipelines
                 .surface(static_key, &self.layouts.uniform_palette)?;
-            let deform = match deform {
-                Some(d) => {
+            let mut deform_pipelines = Vec::with_capacity(deforms.len());
+            for d in deforms {
+                {
                     let key = SurfaceKey {
                         blend: d.blend,
                         palette: d.palette,
@@ -211,14 +212,13 @@ impl Renderer {
                         skin: d.skin,
                     };
                     let layout = self.layouts.for_palette(d.palette);
-                    Some((self.pipelines.surface(key, layout)?, layout.raw))
+                    deform_pipelines.push((self.pipelines.surface(key, layout)?, layout.raw));
                 }
-                None => None,
-            };
+            }
             out.push(PassPipelines {
                 pass,
                 statics,
-                deform,
+                deforms: deform_pipelines,
             });
         }
         Ok(out)
@@ -342,13 +342,13 @@ fn begin_rendering(
     }
 }
 
-/// Draws one surface pass: every static mesh, then the deformable one.
+/// Draws one surface pass: every static mesh, then each deformable one.
 fn draw_pass(
     device: &ash::Device,
     cmd: vk::CommandBuffer,
     pipelines: &PassPipelines,
     statics: &[&GpuMesh],
-    deform: Option<&PreparedDeform>,
+    deforms: &[PreparedDeform],
     style: &Style,
 ) {
     let pass = pipelines.pass;
@@ -362,7 +362,7 @@ fn draw_pass(
             device.cmd_bind_index_buffer(cmd, mesh.indices.raw, 0, vk::IndexType::UINT32);
             device.cmd_draw_indexed(cmd, mesh.index_count, 1, 0, 0, 0);
         }
-        if let (Some(d), Some((pipeline, layout))) = (deform, pipelines.deform) {
+        for (d, &(pipeline, layout)) in deforms.iter().zip(&pipelines.deforms) {
             device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, pipeline);
             set_sidedness(device, cmd, pass, d.two_sided, style.outline_width_px);
             // Set 0 stays bound: both layouts share it (compatible up to set 0).

@@ -5,6 +5,7 @@ pub mod chart;
 pub mod colormap;
 pub mod compare;
 pub mod influence;
+pub mod interpenetration;
 pub mod metrics;
 pub mod profile;
 pub mod pruning;

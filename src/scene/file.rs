@@ -6,6 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::cv_selector::CvSelector;
 use super::field_lines::{line_at, line_of};
 use crate::ffd::OutsidePolicy;
 use crate::ffd::file::{Alignment, BoxSpec, Preset};
@@ -18,8 +19,13 @@ pub struct SceneFile {
     pub name: Option<String>,
     pub description: Option<String>,
     /// OBJ path (relative to the scene file, then on `CRUSHER_MODEL_PATH`) or a built-in model
-    /// (`builtin:lander-car`); see [`crate::assets::find_model`].
-    pub model: String,
+    /// (`builtin:lander-car`); see [`crate::assets::find_model`]. Required unless the scene
+    /// lists `[[object]]`s, each with its own (then it must be absent).
+    #[serde(default)]
+    pub model: Option<String>,
+    /// The objects of a scene of many (`[[object]]`); empty: the scene is one object, `model`.
+    #[serde(default, rename = "object")]
+    pub objects: Vec<ObjectSection>,
     #[serde(default)]
     pub lattice: LatticeSection,
     #[serde(default)]
@@ -42,6 +48,53 @@ pub struct SceneFile {
     pub render: RenderSection,
     #[serde(default)]
     pub animation: AnimationSection,
+}
+
+/// One `[[object]]` of a scene of many: its model, where it is placed, and what of the scene's
+/// `[lattice]` and `[simulation]` it changes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectSection {
+    /// Shown in reports, exports and the viewer (default `objectN`, N its index).
+    pub name: Option<String>,
+    /// Like the scene's `model`.
+    pub model: String,
+    /// Where the centre of the model's rest box goes (default: where the model has it).
+    pub position: Option<[f64; 3]>,
+    /// Degrees about x, then y, then z, about the rest box's centre.
+    #[serde(default)]
+    pub rotation: [f64; 3],
+    /// Uniform scale about the rest box's centre.
+    #[serde(default = "default_scale")]
+    pub scale: f64,
+    /// Fields of the scene's `[lattice]` this object sets otherwise (the box is the model's,
+    /// before placing: the lattice is placed with it).
+    #[serde(default)]
+    pub lattice: LatticeSection,
+    /// Fields of the scene's `[simulation]` this object sets otherwise (mass, ks, kd, ...).
+    #[serde(default)]
+    pub simulation: toml::Table,
+}
+
+fn default_scale() -> f64 {
+    1.0
+}
+
+impl LatticeSection {
+    /// This section with the fields `over` sets taken from it.
+    #[must_use]
+    pub fn overridden_by(&self, over: &LatticeSection) -> LatticeSection {
+        LatticeSection {
+            preset: over.preset.or(self.preset),
+            dims: over.dims.or(self.dims),
+            bounds: over.bounds.clone().or_else(|| self.bounds.clone()),
+            padding: over.padding.or(self.padding),
+            align: over.align.or(self.align),
+            outside: over.outside.or(self.outside),
+            basis: over.basis.or(self.basis),
+            strength: over.strength.or(self.strength),
+        }
+    }
 }
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -77,6 +130,9 @@ pub struct SimulationSection {
     pub substeps: Option<usize>,
     /// Mesh points that collide and push back onto the CVs (0 = off).
     pub proxies: usize,
+    /// In a scene of several `[[object]]`s: spheres spread over the mesh that the other
+    /// objects' spheres collide with (0: the others pass through this one).
+    pub contact_points: usize,
 }
 
 impl Default for SimulationSection {
@@ -98,6 +154,7 @@ impl Default for SimulationSection {
             max_step: d.max_step,
             substeps: d.substeps,
             proxies: 0,
+            contact_points: 160,
         }
     }
 }
@@ -148,98 +205,6 @@ pub struct PlaneSection {
 
 fn default_restitution() -> f64 {
     0.6
-}
-
-/// Which CVs: a list of indices, a name (`all`, `top`, `bottom`, `left`, `right`, `front`,
-/// `back`), or a grid range `{ i = 1, j = [2, 3] }` (omitted axes take every index).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
-pub enum CvSelector {
-    List(Vec<usize>),
-    Name(String),
-    Grid(GridSelector),
-}
-
-impl Default for CvSelector {
-    fn default() -> Self {
-        CvSelector::Name("all".into())
-    }
-}
-
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct GridSelector {
-    pub i: Option<IndexRange>,
-    pub j: Option<IndexRange>,
-    pub k: Option<IndexRange>,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
-pub enum IndexRange {
-    One(usize),
-    Span([usize; 2]),
-}
-
-impl CvSelector {
-    /// The selected CV indices of a lattice with `dims`, in index order.
-    pub fn resolve(&self, field: &str, dims: [usize; 3]) -> Result<Vec<usize>> {
-        let [nx, ny, nz] = dims;
-        let count = nx * ny * nz;
-        let ijk = |index: usize| crate::ffd::lattice::cv_ijk(dims, index);
-        let chosen: Vec<usize> = match self {
-            CvSelector::List(list) => {
-                if let Some(bad) = list.iter().find(|&&c| c >= count) {
-                    return Err(Error::field(
-                        "scene",
-                        field,
-                        format!("CV {bad} does not exist (the lattice has {count})"),
-                    ));
-                }
-                list.clone()
-            }
-            CvSelector::Name(name) => {
-                let pick = |axis: usize, value: usize| {
-                    (0..count).filter(|&c| ijk(c)[axis] == value).collect()
-                };
-                match name.as_str() {
-                    "all" => (0..count).collect(),
-                    "top" => pick(1, ny - 1),
-                    "bottom" => pick(1, 0),
-                    "left" => pick(0, 0),
-                    "right" => pick(0, nx - 1),
-                    "back" => pick(2, 0),
-                    "front" => pick(2, nz - 1),
-                    other => {
-                        return Err(Error::field(
-                            "scene",
-                            field,
-                            format!(
-                                "unknown CV set `{other}`: use all, top, bottom, left, right, front, back, a list or {{i, j, k}}"
-                            ),
-                        ));
-                    }
-                }
-            }
-            CvSelector::Grid(grid) => {
-                let within = |range: &Option<IndexRange>, value: usize| match range {
-                    None => true,
-                    Some(IndexRange::One(v)) => value == *v,
-                    Some(IndexRange::Span([a, b])) => (*a..=*b).contains(&value),
-                };
-                (0..count)
-                    .filter(|&c| {
-                        let [i, j, k] = ijk(c);
-                        within(&grid.i, i) && within(&grid.j, j) && within(&grid.k, k)
-                    })
-                    .collect()
-            }
-        };
-        if chosen.is_empty() {
-            return Err(Error::field("scene", field, "selects no CV"));
-        }
-        Ok(chosen)
-    }
 }
 
 /// A timed or scripted happening.
@@ -535,9 +500,50 @@ impl SceneFile {
     pub fn parse(source: &str, text: &str) -> Result<Self> {
         let deserializer =
             toml::Deserializer::parse(text).map_err(|e| toml_error(source, text, &e, None))?;
-        serde_path_to_error::deserialize(deserializer).map_err(|e| {
+        let file: Self = serde_path_to_error::deserialize(deserializer).map_err(|e| {
             let path = e.path().to_string();
             toml_error(source, text, e.inner(), Some(path))
+        })?;
+        let at = |field: &str| match line_of(text, field) {
+            Some(line) => format!("{source}:{line}"),
+            None => source.to_string(),
+        };
+        match (&file.model, file.objects.is_empty()) {
+            (None, true) => Err(Error::field(
+                at("model"),
+                "model",
+                "missing: name the scene's model, or list its objects as [[object]]s",
+            )),
+            (Some(_), false) => Err(Error::field(
+                at("model"),
+                "model",
+                "a scene of [[object]]s names each object's model: remove this one",
+            )),
+            _ => Ok(file),
+        }
+    }
+
+    /// The scene's simulation section with the fields of `overrides` (an object's
+    /// `[object.simulation]`) set otherwise; `field` names the table in errors.
+    pub fn simulation_with(
+        &self,
+        overrides: &toml::Table,
+        field: &str,
+    ) -> Result<SimulationSection> {
+        if overrides.is_empty() {
+            return Ok(self.simulation.clone());
+        }
+        let mut table = toml::Table::try_from(&self.simulation)
+            .map_err(|e| Error::field("scene", field, e.to_string()))?;
+        table.extend(overrides.iter().map(|(k, v)| (k.clone(), v.clone())));
+        serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+            let path = e.path().to_string();
+            let field = if path == "." {
+                field.to_string()
+            } else {
+                format!("{field}.{path}")
+            };
+            Error::field("scene", field, e.inner().to_string().replace('\n', " "))
         })
     }
 }
@@ -570,7 +576,7 @@ mod tests {
     #[test]
     fn minimal_scene_takes_defaults() {
         let scene = SceneFile::parse("s.toml", "model = \"builtin:taxi\"\n").unwrap();
-        assert_eq!(scene.model, "builtin:taxi");
+        assert_eq!(scene.model.as_deref(), Some("builtin:taxi"));
         assert!(scene.simulation.enabled);
         assert_eq!(scene.animation.frames, 120);
     }
@@ -616,34 +622,6 @@ mod tests {
         assert!(
             error.starts_with("s.toml:10: `event[1]`: missing field `position`"),
             "{error}"
-        );
-    }
-
-    #[test]
-    fn cv_selectors() {
-        let dims = [4, 4, 4];
-        assert_eq!(
-            CvSelector::Name("top".into())
-                .resolve("f", dims)
-                .unwrap()
-                .len(),
-            16
-        );
-        assert_eq!(
-            CvSelector::List(vec![1, 2]).resolve("f", dims).unwrap(),
-            vec![1, 2]
-        );
-        let grid = CvSelector::Grid(GridSelector {
-            i: Some(IndexRange::Span([1, 2])),
-            j: Some(IndexRange::One(3)),
-            k: None,
-        });
-        assert_eq!(grid.resolve("f", dims).unwrap().len(), 8);
-        assert!(CvSelector::List(vec![64]).resolve("f", dims).is_err());
-        assert!(
-            CvSelector::Name("middle".into())
-                .resolve("f", dims)
-                .is_err()
         );
     }
 }

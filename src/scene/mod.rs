@@ -4,10 +4,12 @@
 //! [`Scene::load`] resolves it into the domain objects the player runs. The built-in scenes are
 //! files in `assets/scenes/`, embedded in the binary.
 
+mod cv_selector;
 #[cfg(test)]
 mod example_file;
 mod field_lines;
 pub(crate) mod file;
+pub mod objects;
 pub mod sections;
 mod spec;
 pub mod world;
@@ -24,11 +26,12 @@ use crate::sim::{self, SimConfig, World};
 use crate::view::{Camera, Light, Style};
 use crate::{Error, Result, assets};
 use file::SceneFile;
+pub use objects::{Placement, SceneObject, is_object_name};
 use spec::check_frame_time;
 pub use spec::{CameraSpec, Floor, MAX_SCENE_SECONDS, SkeletonSpec};
 
 /// The built-in scenes: (name, description, TOML).
-pub const BUILTIN: [(&str, &str, &str); 6] = [
+pub const BUILTIN: [(&str, &str, &str); 7] = [
     (
         "meteor-storm",
         "the taxicab in a meteor storm, the article's Figure 4",
@@ -55,6 +58,11 @@ pub const BUILTIN: [(&str, &str, &str); 6] = [
         include_str!("../../assets/scenes/arm.toml"),
     ),
     (
+        "junkyard",
+        "a dozen cars dropped into a pile, then an anvil flattens it",
+        include_str!("../../assets/scenes/junkyard.toml"),
+    ),
+    (
         "cesium-walk",
         "Cesium's glTF man walks; a lattice on his head squashes with his stride",
         include_str!("../../assets/scenes/cesium-walk.toml"),
@@ -64,13 +72,19 @@ pub const BUILTIN: [(&str, &str, &str); 6] = [
 /// The scene `crusher animate` plays when none is named.
 pub const DEFAULT_SCENE: &str = "meteor-storm";
 
-/// A resolved, runnable scene.
+/// A resolved, runnable scene. Its `mesh`, `points`, `lattice`, `palette` and `simulation`
+/// are its first object's (named `first_object`); a scene of several `[[object]]`s has the
+/// rest in `others`, placed in the world, in file order.
 #[derive(Debug, Clone)]
 pub struct Scene {
     /// Shown in progress and reports.
     pub name: String,
     /// One line about it.
     pub description: String,
+    /// The first object's name (`object0` unless its `[[object]]` names it).
+    pub first_object: String,
+    /// The objects after the first (empty for a scene of one object).
+    pub others: Vec<SceneObject>,
     /// The model (possibly replaced by `--model`).
     pub mesh: Mesh,
     /// The model file's positions, which the lattice box is fitted around.
@@ -266,17 +280,105 @@ impl Scene {
         model: Option<(&Path, assets::Fit)>,
     ) -> Result<Self> {
         let file = SceneFile::parse(source, text)?;
-        let mut loaded = assets::load_model_from(Path::new(&file.model), directory)
-            .map_err(|e| Error::field(source, "model", e.to_string()))
-            .map_err(|e| field_lines::with_field_line(e, source, text))?;
-        if let Some((replacement, fit)) = model {
-            loaded = replace_model(&loaded, replacement, fit)?;
+        let lines = |e| field_lines::with_field_line(e, source, text);
+        if !file.objects.is_empty() {
+            return Self::from_objects(source, directory, &file, model).map_err(lines);
         }
-        let scene = Self::from_file(source, directory, file, loaded)
-            .map_err(|e| field_lines::with_field_line(e, source, text))?;
+        let scene = Self::one_object(source, directory, file, model, "model").map_err(lines)?;
         if let Some((replacement, fit)) = model {
             scene.warn_outside_box(replacement, fit);
         }
+        Ok(scene)
+    }
+
+    /// Resolves a scene `file` of one object: loads its model (`model_field` names it in
+    /// errors), replaced by `model` where given, and resolves every section around it.
+    fn one_object(
+        source: &str,
+        directory: Option<&Path>,
+        file: SceneFile,
+        model: Option<(&Path, assets::Fit)>,
+        model_field: &str,
+    ) -> Result<Self> {
+        let spec = file.model.clone().unwrap_or_default();
+        let mut loaded = assets::load_model_from(Path::new(&spec), directory)
+            .map_err(|e| Error::field(source, model_field, e.to_string()))?;
+        if let Some((replacement, fit)) = model {
+            loaded = replace_model(&loaded, replacement, fit)?;
+        }
+        Self::from_file(source, directory, file, loaded)
+    }
+
+    /// Resolves a scene of `[[object]]`s: each object's own scene file (see
+    /// [`objects::object_file`]) resolved like a scene of one and placed; the first object's
+    /// scene is the scene, with its look, camera and animation, and the others join it.
+    /// `model` replaces every object's model, fitted into its place.
+    fn from_objects(
+        source: &str,
+        directory: Option<&Path>,
+        file: &SceneFile,
+        model: Option<(&Path, assets::Fit)>,
+    ) -> Result<Self> {
+        let named = sections::named(source);
+        objects::check_many(file).map_err(&named)?;
+        let mut resolved: Vec<(String, Self)> = Vec::with_capacity(file.objects.len());
+        for index in 0..file.objects.len() {
+            let field = format!("object[{index}]");
+            let own = objects::object_file(file, index).map_err(&named)?;
+            let (contact_points, restitution, friction) = (
+                own.simulation.contact_points,
+                own.world.object_restitution,
+                own.world.friction,
+            );
+            let mut scene =
+                Self::one_object(source, directory, own, model, &format!("{field}.model"))
+                    .map_err(|e| objects::object_error(file, index, e))?;
+            if let Some((_, world)) = scene.simulation.as_mut()
+                && file.objects.len() > 1
+            {
+                world.shell = world::shell(
+                    &scene.lattice,
+                    &scene.mesh,
+                    contact_points,
+                    restitution,
+                    friction,
+                );
+            }
+            if scene.skeleton.is_some() || scene.morph.is_some() {
+                return Err(Error::field(
+                    source,
+                    format!("{field}.model"),
+                    "a rigged or morphing glTF model in a scene of several [[object]]s is not supported yet",
+                ));
+            }
+            let placement = objects::Placement::of(&file.objects[index], &scene.points, &field)
+                .map_err(&named)?;
+            if !placement.is_identity() {
+                scene.mesh = placement.mesh(&scene.mesh);
+                scene.points = scene.points.iter().map(|&p| placement.apply(p)).collect();
+                scene.lattice = placement.lattice(&scene.lattice);
+                scene.palette = placement.palette(&scene.palette);
+                if let Some((_, world)) = scene.simulation.as_mut() {
+                    placement.world(world);
+                }
+            }
+            resolved.push((objects::name_of(file, index), scene));
+        }
+        let mut rest = resolved.into_iter();
+        let Some((first_name, mut scene)) = rest.next() else {
+            return Err(Error::field(source, "object", "lists no object"));
+        };
+        scene.first_object = first_name;
+        scene.others = rest
+            .map(|(name, s)| SceneObject {
+                name,
+                mesh: s.mesh,
+                points: s.points,
+                lattice: s.lattice,
+                palette: s.palette,
+                simulation: s.simulation,
+            })
+            .collect();
         Ok(scene)
     }
 
@@ -369,6 +471,8 @@ impl Scene {
         Ok(Self {
             name: file.name.clone().unwrap_or_else(|| source.to_string()),
             description: file.description.clone().unwrap_or_default(),
+            first_object: "object0".to_string(),
+            others: Vec::new(),
             mesh: loaded.mesh,
             points,
             lattice,
@@ -408,7 +512,25 @@ impl Scene {
         }
     }
 
-    /// A fresh simulation of this scene, if it has one.
+    /// Every object's fresh simulation in one world, if the scene simulates.
+    pub fn new_world(&self) -> Result<Option<sim::Bodies>> {
+        let Some(first) = self.new_simulation()? else {
+            return Ok(None);
+        };
+        let mut bodies = vec![first];
+        for object in &self.others {
+            if let Some((config, world)) = &object.simulation {
+                bodies.push(sim::Simulation::new(
+                    &object.lattice,
+                    config.clone(),
+                    world.clone(),
+                )?);
+            }
+        }
+        sim::Bodies::new(bodies).map(Some)
+    }
+
+    /// A fresh simulation of this scene's first object, if it has one.
     pub fn new_simulation(&self) -> Result<Option<sim::Simulation>> {
         self.simulation
             .as_ref()

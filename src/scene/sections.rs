@@ -83,7 +83,13 @@ pub(super) fn lattice_of(
         outside_rule: false,
         cvs: Vec::new(),
     };
-    lattice_file.resolve(source, points).map_err(&named)
+    // The lattice file's fields are the scene's `[lattice]` fields.
+    lattice_file.resolve(source, points).map_err(|e| match e {
+        Error::Field { field, reason, .. } if !field.starts_with("lattice") => {
+            Error::field(source, format!("lattice.{field}"), reason)
+        }
+        other => named(other),
+    })
 }
 
 /// `[render]`: the blend settings, the style, and the image size.

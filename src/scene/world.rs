@@ -9,7 +9,8 @@ use super::spec::SkeletonSpec;
 use crate::ffd::Lattice;
 use crate::mesh::Mesh;
 use crate::sim::{
-    self, Anvil, Drag, Impulse, Meteor, Muscle, MuscleDrive, Pin, Plane, Proxies, SimConfig, World,
+    self, Anvil, Drag, Impulse, Meteor, Muscle, MuscleDrive, Pin, Plane, Proxies, Shell, SimConfig,
+    World,
 };
 use crate::skeleton::Skeleton;
 use crate::{Error, Result};
@@ -365,6 +366,61 @@ fn storm_meteors(storm: &file::StormEvent) -> Vec<Meteor> {
             }
         })
         .collect()
+}
+
+/// The shell of an object in a scene of several: `count` spheres centred on the mesh's
+/// vertices, chosen farthest-first from the first vertex (deterministic, and spread evenly
+/// over the surface however its vertices are spread), each as large as the farthest any vertex
+/// is from its nearest centre, so the spheres cover every vertex; with their FFD weights.
+/// Contacts between shells take the world's `restitution` and `friction`.
+pub(super) fn shell(
+    lattice: &Lattice,
+    mesh: &Mesh,
+    count: usize,
+    restitution: f64,
+    friction: f64,
+) -> Option<Shell> {
+    let points: Vec<DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
+    if count == 0 || points.is_empty() {
+        return None;
+    }
+    let mut nearest = vec![f64::INFINITY; points.len()];
+    let mut chosen = vec![0usize];
+    loop {
+        let last = points[chosen[chosen.len() - 1]];
+        for (d, p) in nearest.iter_mut().zip(&points) {
+            *d = d.min(p.distance_squared(last));
+        }
+        let (far, distance) =
+            nearest.iter().enumerate().fold(
+                (0, 0.0),
+                |best, (i, &d)| if d > best.1 { (i, d) } else { best },
+            );
+        if chosen.len() == count || distance == 0.0 {
+            let rest: Vec<DVec3> = chosen.iter().map(|&i| points[i]).collect();
+            let mut weights = vec![0.0; rest.len() * lattice.cv_count()];
+            for (p, w) in rest
+                .iter()
+                .zip(weights.chunks_exact_mut(lattice.cv_count()))
+            {
+                lattice.weights(*p, w);
+            }
+            // A mesh of one point gets spheres of a hundredth of its lattice.
+            let radius = if distance > 0.0 {
+                distance.sqrt()
+            } else {
+                0.01 * lattice.diagonal()
+            };
+            return Some(Shell {
+                rest,
+                weights,
+                radius,
+                restitution,
+                friction,
+            });
+        }
+        chosen.push(far);
+    }
 }
 
 /// `count` mesh vertices spread evenly through the vertex list, with their FFD weights.

@@ -12,12 +12,15 @@
 //! - [`world`]: what the lattice meets and what is done to it (planes, drags, impulses, pins,
 //!   meteors, anvils, muscles, proxies);
 //! - this module: the running [`Simulation`] and its step loop;
+//! - [`bodies`]: many simulations in one world, stepped together, and the contacts between
+//!   their shells;
 //! - [`contacts`]: collisions of CVs and mesh proxies with planes, meteors and anvils;
 //! - [`forces`]: the force field the integrators sample, and plastic yield;
 //! - [`stability`]: the largest stable sub-step of the linearised lattice;
 //! - [`integrate`], [`springs`], [`shape`], [`collide`]: integrators, spring topologies, shape
 //!   matching and contact geometry.
 
+pub mod bodies;
 pub mod collide;
 pub mod config;
 pub mod contacts;
@@ -32,6 +35,7 @@ use glam::DVec3;
 
 use crate::ffd::{Lattice, Palette};
 use crate::{Error, Result};
+pub use bodies::{Bodies, BodiesStats};
 pub use collide::{Anvil, Meteor, MeteorState, Plane};
 pub use config::{
     CollisionMode, Friction, MAX_ADVANCE_SECONDS, MAX_STEPS_PER_SECOND, MAX_SUBSTEPS_PER_FRAME,
@@ -39,7 +43,7 @@ pub use config::{
 };
 pub use integrate::{Integrator, State};
 pub use springs::{Spring, Topology};
-pub use world::{Drag, Impulse, Muscle, MuscleDrive, Pin, Proxies, World};
+pub use world::{Drag, Impulse, Muscle, MuscleDrive, Pin, Proxies, Shell, World};
 
 /// Counters of what happened, for reports.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -307,14 +311,7 @@ impl Simulation {
                 "cannot advance the simulation by {span} s at once (at most {MAX_ADVANCE_SECONDS} s)"
             )));
         }
-        let count = match self.config.substeps {
-            Some(n) => n.max(1),
-            None => {
-                let by_stability = (span / (0.9 * self.stable_step)).ceil();
-                let by_limit = (span / self.config.max_step).ceil();
-                by_stability.max(by_limit).max(1.0) as usize
-            }
-        };
+        let count = self.substeps_for(span);
         let h = span / count as f64;
         for i in 0..count {
             let target = if i + 1 == count { t } else { self.time + h };
@@ -325,6 +322,18 @@ impl Simulation {
         }
         self.time = t;
         Ok(())
+    }
+
+    /// The sub-steps this lattice needs to advance by `span` seconds.
+    pub(super) fn substeps_for(&self, span: f64) -> usize {
+        match self.config.substeps {
+            Some(n) => n.max(1),
+            None => {
+                let by_stability = (span / (0.9 * self.stable_step)).ceil();
+                let by_limit = (span / self.config.max_step).ceil();
+                by_stability.max(by_limit).max(1.0) as usize
+            }
+        }
     }
 
     fn begin_step(&mut self) {
@@ -377,7 +386,7 @@ impl Simulation {
             .collect()
     }
 
-    fn step_project(&mut self, h: f64) -> Result<()> {
+    pub(super) fn step_project(&mut self, h: f64) -> Result<()> {
         self.begin_step();
         self.state = self.integrate(h);
         self.step_meteors(h);
@@ -437,7 +446,7 @@ impl Simulation {
         Ok(())
     }
 
-    fn check(&self) -> Result<()> {
+    pub(super) fn check(&self) -> Result<()> {
         let limit = 1e4 * self.lattice.diagonal().max(1.0);
         for (i, (x, v)) in self.state.x.iter().zip(&self.state.v).enumerate() {
             if !x.is_finite() || !v.is_finite() || v.length() > limit {

@@ -151,6 +151,23 @@ pub struct Proxies {
     pub weights: Vec<f64>,
 }
 
+/// Points on the mesh, each the centre of a sphere, that collide with the other objects' shells
+/// in a scene of many objects (see [`super::bodies`]); carried by the CVs through their FFD
+/// weights, as [`Proxies`] are.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Shell {
+    /// Each sphere's centre at rest.
+    pub rest: Vec<DVec3>,
+    /// `cv_count` weights per sphere.
+    pub weights: Vec<f64>,
+    /// Every sphere's radius.
+    pub radius: f64,
+    /// Restitution of the contacts between shells (the smaller of the two objects' is used).
+    pub restitution: f64,
+    /// Coulomb friction of those contacts (the smaller of the two).
+    pub friction: f64,
+}
+
 /// Everything scripted or placed in the world.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct World {
@@ -170,6 +187,8 @@ pub struct World {
     pub muscles: Vec<Muscle>,
     /// Mesh points that collide too.
     pub proxies: Option<Proxies>,
+    /// The spheres other objects collide with (a scene of many objects).
+    pub shell: Option<Shell>,
     /// Restitution of CV contacts with meteors and the anvil.
     pub object_restitution: f64,
 }

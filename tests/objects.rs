@@ -1,0 +1,347 @@
+//! Scenes of several objects (`[[object]]`): each object's GPU surface equals the CPU's in
+//! every blend mode, two cars stacked come to rest one on the other with their surfaces
+//! apart, runs are bit-identical whatever the thread count, and a scene of one `[[object]]`
+//! is the scene of its model.
+#![allow(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on the first unexpected error"
+)]
+
+mod common;
+
+use crusher::ffd::{BlendMode, DeformSettings, FullPath, NormalMode, PruneMode};
+use crusher::player::{Player, PlayerOverrides};
+use crusher::scene::Scene;
+
+/// Two taxis, the second dropped onto the first turned a quarter, and a lander car beside them.
+const STACK: &str = r#"
+name = "stack"
+[lattice]
+dims = [4, 4, 4]
+padding = 0.03
+[simulation]
+integrator = "symplectic-euler"
+springs = "full"
+ks = 150.0
+kd = 1.5
+mass = 0.3
+gravity = [0.0, -16.0, 0.0]
+damping = 0.4
+friction = "contact"
+shape_matching = 8.0
+max_step = 0.005
+contact_points = 160
+[world]
+floor = -2.0
+restitution = 0.1
+friction = 0.6
+object_restitution = 0.0
+[[object]]
+name = "bottom"
+model = "builtin:taxi"
+position = [0.0, 0.0, 0.0]
+[[object]]
+name = "top"
+model = "builtin:taxi"
+position = [0.3, 5.0, 0.2]
+rotation = [0.0, 15.0, 0.0]
+[[object]]
+name = "beside"
+model = "builtin:lander-car"
+position = [12.0, 0.0, 0.0]
+scale = 0.8
+[camera]
+eye = [20.0, 10.0, 20.0]
+target = [0.0, 0.0, 0.0]
+[animation]
+frames = 240
+fps = 30.0
+"#;
+
+fn small() -> PlayerOverrides {
+    PlayerOverrides {
+        size: Some([64, 48]),
+        ..PlayerOverrides::default()
+    }
+}
+
+#[test]
+fn every_object_drawn_on_the_gpu_equals_the_cpu_in_every_mode() {
+    let Some(ctx) = common::gpu() else { return };
+    {
+        let scene = Scene::from_text("stack.toml", None, STACK).unwrap();
+        assert_eq!(scene.others.len(), 2);
+        let diagonal = std::iter::once(scene.lattice.diagonal())
+            .chain(scene.others.iter().map(|o| o.lattice.diagonal()))
+            .fold(0.0, f64::max);
+        let mut player = Player::new(&ctx, scene, small()).unwrap();
+        let rest: Vec<_> = std::iter::once(player.scene.mesh.surface())
+            .chain(player.scene.others.iter().map(|o| o.mesh.surface()))
+            .flatten()
+            .collect();
+        player.advance(25).unwrap();
+        let top = |k, mode| BlendMode::Top { k, mode };
+        let modes = [
+            (top(4, PruneMode::Renormalized), FullPath::Auto),
+            (top(8, PruneMode::Renormalized), FullPath::Auto),
+            (top(4, PruneMode::Continuous), FullPath::Auto),
+            (BlendMode::Full64, FullPath::Attributes),
+            (BlendMode::Full64, FullPath::Storage),
+            (BlendMode::Exact, FullPath::Auto),
+            (BlendMode::Cpu, FullPath::Auto),
+        ];
+        for (blend, full_path) in modes {
+            let mut normals = vec![NormalMode::Blended, NormalMode::Recompute];
+            if blend.has_weight_gradients() {
+                normals.push(NormalMode::Jacobian);
+            }
+            for normals in normals {
+                for prepass in [false, true] {
+                    if prepass && blend.deforms_on_host() {
+                        continue;
+                    }
+                    let settings = DeformSettings {
+                        blend,
+                        normals,
+                        prepass,
+                        full_path,
+                        capture: true,
+                    };
+                    let context =
+                        format!("{blend} {full_path:?} {} prepass {prepass}", normals.name());
+                    common::assert_gpu_equals_cpu(
+                        &mut player,
+                        settings,
+                        &rest,
+                        diagonal,
+                        1e-3,
+                        &context,
+                    );
+                }
+            }
+        }
+    }
+    common::finish_clean(ctx);
+}
+
+#[test]
+fn a_taxi_dropped_on_a_taxi_comes_to_rest_on_it_with_their_surfaces_apart() {
+    let Some(ctx) = common::gpu() else { return };
+    {
+        let scene = Scene::from_text("stack.toml", None, STACK).unwrap();
+        let mut player = Player::new(&ctx, scene, small()).unwrap();
+        let positions = |p: &Player| -> Vec<glam::DVec3> {
+            p.world()
+                .unwrap()
+                .bodies
+                .iter()
+                .flat_map(|b| b.positions().to_vec())
+                .collect()
+        };
+        let mut before = Vec::new();
+        let mut fastest = 0.0f64;
+        for frame in 0..240 {
+            player.advance(frame).unwrap();
+            let now = positions(&player);
+            if frame > 210 {
+                let moved = now.iter().zip(&before).map(|(a, b)| a.distance(*b));
+                fastest = fastest.max(moved.fold(0.0, f64::max) * 30.0);
+            }
+            before = now;
+        }
+        // Settled: over the last second no CV moves a tenth of a unit per second (the taxis
+        // are 9 units long; a CV's velocity just after a contact is not motion, so this is
+        // measured from positions).
+        assert!(fastest < 0.1, "the CVs still move at {fastest} units/s");
+        let world = player.world().unwrap();
+        let lowest = |i: usize| {
+            world.bodies[i]
+                .positions()
+                .iter()
+                .map(|p| p.y)
+                .fold(f64::INFINITY, f64::min)
+        };
+        // The top taxi lies on the bottom one, not beside it on the floor.
+        assert!(lowest(1) > lowest(0) + 2.0, "{} {}", lowest(1), lowest(0));
+        // Apart: fewer than 1% of either taxi's vertices are inside the other's surface.
+        let figures = player.interpenetration().unwrap();
+        for figure in &figures {
+            assert!(
+                figure.share() < 0.01,
+                "{}: {} of {} vertices inside another object",
+                figure.name,
+                figure.inside,
+                figure.vertices
+            );
+        }
+        assert_eq!(figures.len(), 3);
+    }
+    common::finish_clean(ctx);
+}
+
+/// Every file an `animate` of the junkyard writes, with `RAYON_NUM_THREADS` set to `threads`.
+fn junkyard_files(threads: &str) -> Vec<(String, Vec<u8>)> {
+    let out = common::temp_dir("objects", &format!("junkyard-{threads}"));
+    let output = common::crusher_command()
+        .env("RAYON_NUM_THREADS", threads)
+        .args([
+            "animate", "--scene", "junkyard", "--frames", "45", "--size", "80x60",
+        ])
+        .args(["--dump-lattice", "--no-gif", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    common::assert_clean_run(&output);
+    let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| {
+            let path = e.unwrap().path();
+            let name = path.file_name().unwrap().to_string_lossy().into_owned();
+            (name, std::fs::read(&path).unwrap())
+        })
+        .collect();
+    files.sort();
+    files
+}
+
+#[test]
+fn the_junkyard_is_bit_identical_whatever_the_thread_count() {
+    if common::gpu().is_none() {
+        return;
+    }
+    let one = junkyard_files("1");
+    // 45 frames, and a lattice per object per frame.
+    assert_eq!(one.len(), 45 * 13);
+    assert!(
+        one.iter()
+            .any(|(name, _)| name == "lattice_0044_car-6.json")
+    );
+    assert!(one == junkyard_files("2"), "1 and 2 threads differ");
+}
+
+#[test]
+fn a_scene_of_one_object_is_the_scene_of_its_model() {
+    if common::gpu().is_none() {
+        return;
+    }
+    let text = crusher::scene::builtin_text("taxi-anvil").unwrap();
+    let dir = common::temp_dir("objects", "one-object");
+    let as_object = text.replace(
+        "model = \"builtin:taxi\"",
+        "[[object]]\nmodel = \"builtin:taxi\"",
+    );
+    assert_ne!(text, as_object);
+    std::fs::write(dir.join("one.toml"), as_object).unwrap();
+    let render = |scene: &str, out: &str| {
+        let output = common::crusher_command()
+            .args([
+                "render", "--scene", scene, "--frame", "50", "--size", "96x72", "--out",
+            ])
+            .arg(dir.join(out))
+            .output()
+            .unwrap();
+        common::assert_clean_run(&output);
+        std::fs::read(dir.join(out)).unwrap()
+    };
+    let one = dir.join("one.toml");
+    assert!(render("taxi-anvil", "model.png") == render(one.to_str().unwrap(), "object.png"));
+}
+
+#[test]
+fn deform_of_a_scene_frame_writes_every_object_where_the_player_has_it() {
+    let Some(ctx) = common::gpu() else { return };
+    let dir = common::temp_dir("objects", "deform-scene");
+    let deform = |out: &str, extra: &[&str]| {
+        let output = common::crusher_command()
+            .args(["deform", "--scene", "junkyard", "--frame", "60", "--out"])
+            .arg(dir.join(out))
+            .args(extra)
+            .output()
+            .unwrap();
+        common::assert_clean_run(&output);
+    };
+    deform("pile.obj", &[]);
+    deform("pile.glb", &[]);
+    deform("pile-top4.gltf", &["--backend", "gpu", "--blend", "top4"]);
+    {
+        let scene = Scene::load("junkyard").unwrap();
+        let mut player = Player::new(
+            &ctx,
+            scene,
+            PlayerOverrides {
+                keep_vertex_order: true,
+                ..small()
+            },
+        )
+        .unwrap();
+        player.advance(60).unwrap();
+        let expected = player
+            .cpu_surface(&DeformSettings {
+                blend: BlendMode::Exact,
+                normals: NormalMode::Rest,
+                ..DeformSettings::default()
+            })
+            .unwrap();
+        let text = std::fs::read_to_string(dir.join("pile.obj")).unwrap();
+        let groups: Vec<&str> = text.lines().filter_map(|l| l.strip_prefix("o ")).collect();
+        let names: Vec<String> = player
+            .object_vertex_counts()
+            .into_iter()
+            .map(|(name, _)| name)
+            .collect();
+        assert_eq!(groups, names);
+        let positions: Vec<[f32; 3]> = text
+            .lines()
+            .filter_map(|l| l.strip_prefix("v "))
+            .map(|l| {
+                let v: Vec<f32> = l.split(' ').map(|x| x.parse().unwrap()).collect();
+                [v[0], v[1], v[2]]
+            })
+            .collect();
+        assert_eq!(positions.len(), expected.len());
+        for (written, drawn) in positions.iter().zip(&expected) {
+            assert_eq!(*written, drawn.position);
+        }
+        assert!(dir.join("pile.mtl").is_file());
+        // Both glTF files hold a node per object, and read back as the same triangles.
+        let obj = crusher::assets::load_model(&dir.join("pile.obj")).unwrap();
+        for file in ["pile.glb", "pile-top4.gltf"] {
+            let gltf = crusher::assets::load_model(&dir.join(file)).unwrap();
+            assert_eq!(
+                gltf.mesh.triangle_count(),
+                obj.mesh.triangle_count(),
+                "{file}"
+            );
+        }
+    }
+    common::finish_clean(ctx);
+    // An animation of the junkyard exported: a node per object, and every file valid.
+    let export = dir.join("junkyard.glb");
+    let output = common::crusher_command()
+        .args([
+            "animate", "--scene", "junkyard", "--frames", "3", "--size", "64x48",
+        ])
+        .args(["--no-gif", "--out"])
+        .arg(dir.join("frames"))
+        .arg("--export")
+        .arg(&export)
+        .output()
+        .unwrap();
+    common::assert_clean_run(&output);
+    let validator = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/gltf-validator");
+    if !validator.join("node_modules/gltf-validator").is_dir() {
+        assert!(
+            !common::in_ci(),
+            "CI must install tools/gltf-validator (npm ci)"
+        );
+        return;
+    }
+    let report = std::process::Command::new("node")
+        .arg(validator.join("validate.js"))
+        .args([dir.join("pile.glb"), dir.join("pile-top4.gltf"), export])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&report.stdout);
+    assert!(report.status.success(), "validator: {text}");
+    assert_eq!(text.matches("\"errors\":0").count(), 3, "{text}");
+}
