@@ -576,45 +576,43 @@ impl Player {
         Ok(surface)
     }
 
-    /// Each object's name and vertex count on the GPU, in the scene's order (how
-    /// [`Player::cpu_surface`] and a capture are split into objects).
-    #[must_use]
-    pub fn object_vertex_counts(&self) -> Vec<(String, usize)> {
-        let mut out = vec![(
-            self.scene.first_object.clone(),
-            self.deformable.vertex_count as usize,
-        )];
-        for (other, object) in self.others.iter().zip(&self.scene.others) {
-            out.push((object.name.clone(), other.deformable.vertex_count as usize));
+    /// Each object's name, mesh and part of `surface` (every object's vertices one after
+    /// another, as [`Player::cpu_surface`] and a capture list them), in the scene's order.
+    pub fn split_by_object<'a>(
+        &'a self,
+        surface: &'a [SurfaceVertex],
+    ) -> Result<Vec<(&'a str, &'a Mesh, &'a [SurfaceVertex])>> {
+        let meshes = std::iter::once((self.scene.first_object.as_str(), &self.scene.mesh))
+            .chain(self.scene.others.iter().map(|o| (o.name.as_str(), &o.mesh)));
+        let mut at = 0;
+        let mut out = Vec::new();
+        for (name, mesh) in meshes {
+            let count = mesh.vertex_count();
+            let part = surface.get(at..at + count).ok_or_else(|| {
+                crate::Error::Invalid("the surface is shorter than the scene's meshes".into())
+            })?;
+            out.push((name, mesh, part));
+            at += count;
         }
-        out
+        Ok(out)
     }
 
     /// How far the objects pass through each other now: each object's vertices inside
     /// another's surface, deformed exactly (see [`crate::report::interpenetration`]).
     pub fn interpenetration(&self) -> Result<Vec<Interpenetration>> {
         let surface = self.exact_surface()?;
-        let meshes = std::iter::once((self.scene.first_object.as_str(), &self.scene.mesh))
-            .chain(self.scene.others.iter().map(|o| (o.name.as_str(), &o.mesh)));
-        let mut at = 0;
-        let mut surfaces = Vec::new();
-        for (name, mesh) in meshes {
-            let count = mesh.vertex_count();
-            let positions = surface
-                .get(at..at + count)
-                .ok_or_else(|| {
-                    crate::Error::Invalid("the surface is shorter than its meshes".into())
-                })?
-                .iter()
-                .map(|v| Vec3::from(v.position).as_dvec3())
-                .collect();
-            at += count;
-            surfaces.push(Surface {
+        let surfaces: Vec<Surface> = self
+            .split_by_object(&surface)?
+            .into_iter()
+            .map(|(name, mesh, part)| Surface {
                 name,
-                positions,
+                positions: part
+                    .iter()
+                    .map(|v| Vec3::from(v.position).as_dvec3())
+                    .collect(),
                 indices: &mesh.indices,
-            });
-        }
+            })
+            .collect();
         Ok(interpenetration::measure(&surfaces))
     }
 

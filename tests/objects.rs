@@ -284,10 +284,11 @@ fn deform_of_a_scene_frame_writes_every_object_where_the_player_has_it() {
             .unwrap();
         let text = std::fs::read_to_string(dir.join("pile.obj")).unwrap();
         let groups: Vec<&str> = text.lines().filter_map(|l| l.strip_prefix("o ")).collect();
-        let names: Vec<String> = player
-            .object_vertex_counts()
+        let names: Vec<&str> = player
+            .split_by_object(&expected)
+            .unwrap()
             .into_iter()
-            .map(|(name, _)| name)
+            .map(|(name, _, _)| name)
             .collect();
         assert_eq!(groups, names);
         let positions: Vec<[f32; 3]> = text

@@ -242,38 +242,21 @@ fn write_export(
     out: &std::path::Path,
 ) -> Result<()> {
     use crate::gltf_io::export::{ExportObject, write_objects};
-    let meshes: Vec<(&str, &crate::mesh::Mesh)> = std::iter::once((name, &player.scene.mesh))
-        .chain(
-            player
-                .scene
-                .others
-                .iter()
-                .map(|o| (o.name.as_str(), &o.mesh)),
-        )
-        .collect();
-    let several = meshes.len() > 1;
-    let mut per_object: Vec<Vec<Vec<crate::mesh::SurfaceVertex>>> = vec![Vec::new(); meshes.len()];
+    let several = player.object_count() > 1;
+    let mut per_object: Vec<Vec<Vec<crate::mesh::SurfaceVertex>>> =
+        vec![Vec::new(); player.object_count()];
     for frame in frames {
-        let mut at = 0;
-        for (object, (_, mesh)) in per_object.iter_mut().zip(&meshes) {
-            let count = mesh.vertex_count();
-            let part = frame.get(at..at + count).ok_or_else(|| {
-                Error::Invalid("a captured frame is shorter than the scene's meshes".into())
-            })?;
+        for (object, (_, _, part)) in per_object.iter_mut().zip(player.split_by_object(frame)?) {
             object.push(part.to_vec());
-            at += count;
         }
     }
-    let objects: Vec<ExportObject> = meshes
-        .iter()
+    let parts = player.split_by_object(frames.first().map_or(&[][..], Vec::as_slice));
+    let objects: Vec<ExportObject> = parts?
+        .into_iter()
         .zip(&per_object)
-        .enumerate()
-        .map(|(i, ((object_name, mesh), frames))| ExportObject {
-            name: if several && i == 0 {
-                player.scene.first_object.as_str()
-            } else {
-                object_name
-            },
+        .map(|((object_name, mesh, _), frames)| ExportObject {
+            // One object keeps the scene's name, as its export always has.
+            name: if several { object_name } else { name },
             mesh,
             frames,
         })

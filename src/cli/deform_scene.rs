@@ -71,11 +71,11 @@ pub fn run(session: &Session, args: &DeformArgs, scene_name: &str, quiet: bool) 
         }
     };
     spinner.finish_and_clear();
-    let objects = split_objects(&player, &surface)?;
+    let objects = player.split_by_object(&surface)?;
     match kind {
         OutKind::Obj => write_obj(&args.out, &objects)?,
         OutKind::Gltf => {
-            let frames: Vec<Vec<SurfaceVertex>> = objects.iter().map(|o| o.2.clone()).collect();
+            let frames: Vec<Vec<SurfaceVertex>> = objects.iter().map(|o| o.2.to_vec()).collect();
             let exported: Vec<crate::gltf_io::export::ExportObject> = objects
                 .iter()
                 .zip(&frames)
@@ -130,31 +130,10 @@ fn out_kind(path: &std::path::Path) -> Result<OutKind> {
     Ok(kind)
 }
 
-/// Each object's name, mesh and part of `surface` (every object's vertices, one after another).
-fn split_objects<'a>(
-    player: &'a Player,
-    surface: &[SurfaceVertex],
-) -> Result<Vec<(&'a str, &'a Mesh, Vec<SurfaceVertex>)>> {
-    let scene = &player.scene;
-    let meshes = std::iter::once((scene.first_object.as_str(), &scene.mesh))
-        .chain(scene.others.iter().map(|o| (o.name.as_str(), &o.mesh)));
-    let mut at = 0;
-    let mut out = Vec::new();
-    for (name, mesh) in meshes {
-        let count = mesh.vertex_count();
-        let part = surface.get(at..at + count).ok_or_else(|| {
-            Error::Invalid("the deformed surface is shorter than the scene's meshes".into())
-        })?;
-        out.push((name, mesh, part.to_vec()));
-        at += count;
-    }
-    Ok(out)
-}
-
 /// Writes the objects as one OBJ (an `o NAME` group each, positions and normals deformed) and
 /// its MTL beside it (`NAME.mtl` for `NAME.obj`). A material name two models use with
 /// different colours is told apart by its object's name.
-fn write_obj(path: &std::path::Path, objects: &[(&str, &Mesh, Vec<SurfaceVertex>)]) -> Result<()> {
+fn write_obj(path: &std::path::Path, objects: &[(&str, &Mesh, &[SurfaceVertex])]) -> Result<()> {
     use std::fmt::Write as _;
     let mtl_path = path.with_extension("mtl");
     let mtl_name = mtl_path.file_name().map_or_else(
@@ -171,11 +150,11 @@ fn write_obj(path: &std::path::Path, objects: &[(&str, &Mesh, Vec<SurfaceVertex>
     let mut first_vertex = 1usize;
     for (name, mesh, surface) in objects {
         let _ = writeln!(obj, "o {name}");
-        for v in surface {
+        for v in surface.iter() {
             let [x, y, z] = v.position;
             let _ = writeln!(obj, "v {x} {y} {z}");
         }
-        for v in surface {
+        for v in surface.iter() {
             let [x, y, z] = v.normal;
             let _ = writeln!(obj, "vn {x} {y} {z}");
         }

@@ -28,9 +28,6 @@ use crate::{Error, Result};
 /// The fraction of the spheres' reach they may overlap by before their positions are corrected.
 const CONTACT_SLOP: f64 = 0.05;
 
-/// Rounds of contacts between objects, then with the planes, per sub-step.
-const CONTACT_ROUNDS: usize = 1;
-
 /// What the contacts between objects cost and did.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct BodiesStats {
@@ -95,12 +92,7 @@ impl Bodies {
         if span <= 0.0 {
             return Ok(());
         }
-        if !span.is_finite() || span > super::MAX_ADVANCE_SECONDS {
-            return Err(Error::Invalid(format!(
-                "cannot advance the simulation by {span} s at once (at most {} s)",
-                super::MAX_ADVANCE_SECONDS
-            )));
-        }
+        super::check_span(span)?;
         let count = self
             .bodies
             .iter()
@@ -116,13 +108,10 @@ impl Bodies {
                 .collect();
             results.into_iter().collect::<Result<()>>()?;
             let started = Instant::now();
-            // A contact may push an object into the floor: the planes are met again after each
-            // round, so a pile on the floor does not rock between the two.
-            for _ in 0..CONTACT_ROUNDS {
-                self.resolve_contacts(h);
-                for body in &mut self.bodies {
-                    body.resolve_planes_project();
-                }
+            self.resolve_contacts(h);
+            // A contact may push an object into the floor: the planes are met again.
+            for body in &mut self.bodies {
+                body.resolve_planes_project();
             }
             self.stats.contact_time += started.elapsed();
             for body in &self.bodies {

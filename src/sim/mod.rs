@@ -45,6 +45,16 @@ pub use integrate::{Integrator, State};
 pub use springs::{Spring, Topology};
 pub use world::{Drag, Impulse, Muscle, MuscleDrive, Pin, Proxies, Shell, World};
 
+/// Refuses a positive `span` that is not finite or longer than one advance may be.
+fn check_span(span: f64) -> Result<()> {
+    if !span.is_finite() || span > MAX_ADVANCE_SECONDS {
+        return Err(Error::Invalid(format!(
+            "cannot advance the simulation by {span} s at once (at most {MAX_ADVANCE_SECONDS} s)"
+        )));
+    }
+    Ok(())
+}
+
 /// Counters of what happened, for reports.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct SimStats {
@@ -306,11 +316,7 @@ impl Simulation {
         if span <= 0.0 {
             return Ok(());
         }
-        if !span.is_finite() || span > MAX_ADVANCE_SECONDS {
-            return Err(Error::Invalid(format!(
-                "cannot advance the simulation by {span} s at once (at most {MAX_ADVANCE_SECONDS} s)"
-            )));
-        }
+        check_span(span)?;
         let count = self.substeps_for(span);
         let h = span / count as f64;
         for i in 0..count {
