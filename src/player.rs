@@ -25,14 +25,16 @@ use crate::render::{
     DeformDraw, DeformableMesh, Frame, FrameOutput, GpuMesh, Readback, Renderer, TargetDesc,
 };
 use crate::report::influence;
-use crate::report::interpenetration::{self, Interpenetration, Surface};
 use crate::scene::Scene;
 use crate::sim::{Bodies, Simulation};
 use crate::skeleton::layer::LayeredRig;
 use crate::view::{Style, View, ViewMode};
 use crate::{Result, mesh};
 
+mod objects;
 mod overlay;
+
+pub use objects::ObjectCv;
 
 /// A moving object of the scene and its GPU mesh.
 struct MovingObject {
@@ -72,8 +74,11 @@ pub struct PlayerOverrides {
 /// Timings of one played frame, with the simulation's share.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct PlayedFrame {
-    /// Time spent stepping the simulation.
+    /// Time spent stepping the simulation: each object's own step (forces, springs, planes,
+    /// meteors, the anvil)...
     pub simulate: Duration,
+    /// ...and, in a scene of several objects, keeping them apart (`sim::Bodies`' contacts).
+    pub contacts: Duration,
     /// Time spent turning CV positions into the palette.
     pub palette: Duration,
 }
@@ -271,10 +276,12 @@ impl Player {
             let started = Instant::now();
             // Frame by frame, so that sub-steps (sized per frame interval) are the same however
             // the frames are requested.
+            let contacts_before = sim.stats.contact_time;
             for j in first..=k {
                 sim.advance_to(j as f64 / fps)?;
             }
-            played.simulate = started.elapsed();
+            played.contacts = sim.stats.contact_time - contacts_before;
+            played.simulate = started.elapsed().saturating_sub(played.contacts);
             played.palette = self.update_palettes()?;
         }
         self.pose(k as f64 / fps)?;
@@ -291,8 +298,10 @@ impl Player {
         let mut played = PlayedFrame::default();
         if let Some(sim) = self.simulation.as_mut() {
             let started = Instant::now();
+            let contacts_before = sim.stats.contact_time;
             sim.advance_to(t)?;
-            played.simulate = started.elapsed();
+            played.contacts = sim.stats.contact_time - contacts_before;
+            played.simulate = started.elapsed().saturating_sub(played.contacts);
             played.palette = self.update_palettes()?;
         }
         self.time = self.time.max(t);
@@ -352,40 +361,15 @@ impl Player {
         self.view.camera = camera;
     }
 
-    /// The first object's simulation, to change what acts on it (the viewer's grabs and
-    /// toggles).
-    pub fn simulation_mut(&mut self) -> Option<&mut Simulation> {
-        self.simulation.as_mut().map(Bodies::first_mut)
-    }
-
     /// Every object's simulation in one world, if the scene simulates.
     #[must_use]
     pub fn world(&self) -> Option<&Bodies> {
         self.simulation.as_ref()
     }
 
-    /// How many objects the scene has.
-    #[must_use]
-    pub fn object_count(&self) -> usize {
-        1 + self.others.len()
-    }
-
-    /// Each object's name and current lattice in the lattice-file format `deform` reads, in
-    /// the scene's order.
-    #[must_use]
-    pub fn object_lattices_json(&self) -> Vec<(String, String)> {
-        let mut out = vec![(self.scene.first_object.clone(), self.lattice_json())];
-        for (other, object) in self.others.iter().zip(&self.scene.others) {
-            out.push((
-                object.name.clone(),
-                LatticeFile::describe(&object.lattice, &other.palette).to_json(),
-            ));
-        }
-        out
-    }
-
-    /// Draws these CVs in their own colours from the next frame on, each with a line to the
-    /// point it is pulled to (lattice space), as the demo draws its drag (`g_MouseDragPos`).
+    /// Draws these CVs (numbered across every object, see [`Player::cv_object`]) in their own
+    /// colours from the next frame on, each with a line to the point it is pulled to (its
+    /// lattice's space), as the demo draws its drag (`g_MouseDragPos`).
     pub fn set_highlights(&mut self, highlights: Vec<(usize, [f32; 3], glam::DVec3)>) {
         self.highlights = highlights;
     }
@@ -574,46 +558,6 @@ impl Player {
             );
         }
         Ok(surface)
-    }
-
-    /// Each object's name, mesh and part of `surface` (every object's vertices one after
-    /// another, as [`Player::cpu_surface`] and a capture list them), in the scene's order.
-    pub fn split_by_object<'a>(
-        &'a self,
-        surface: &'a [SurfaceVertex],
-    ) -> Result<Vec<(&'a str, &'a Mesh, &'a [SurfaceVertex])>> {
-        let meshes = std::iter::once((self.scene.first_object.as_str(), &self.scene.mesh))
-            .chain(self.scene.others.iter().map(|o| (o.name.as_str(), &o.mesh)));
-        let mut at = 0;
-        let mut out = Vec::new();
-        for (name, mesh) in meshes {
-            let count = mesh.vertex_count();
-            let part = surface.get(at..at + count).ok_or_else(|| {
-                crate::Error::Invalid("the surface is shorter than the scene's meshes".into())
-            })?;
-            out.push((name, mesh, part));
-            at += count;
-        }
-        Ok(out)
-    }
-
-    /// How far the objects pass through each other now: each object's vertices inside
-    /// another's surface, deformed exactly (see [`crate::report::interpenetration`]).
-    pub fn interpenetration(&self) -> Result<Vec<Interpenetration>> {
-        let surface = self.exact_surface()?;
-        let surfaces: Vec<Surface> = self
-            .split_by_object(&surface)?
-            .into_iter()
-            .map(|(name, mesh, part)| Surface {
-                name,
-                positions: part
-                    .iter()
-                    .map(|v| Vec3::from(v.position).as_dvec3())
-                    .collect(),
-                indices: &mesh.indices,
-            })
-            .collect();
-        Ok(interpenetration::measure(&surfaces))
     }
 
     /// The scene's mesh.

@@ -374,7 +374,7 @@ impl WindowApp {
         };
         let drawn = self.live.draw(time, elapsed, readback)?;
         let draw_ms = draw_started.elapsed().as_secs_f64() * 1e3;
-        self.stats.sim_ms = drawn.played.simulate.as_secs_f64() * 1e3;
+        self.stats.sim_ms = (drawn.played.simulate + drawn.played.contacts).as_secs_f64() * 1e3;
         if last {
             self.last_image = drawn.image;
         }

@@ -1,7 +1,7 @@
 //! Scenes of several objects (`[[object]]`): each object's GPU surface equals the CPU's in
 //! every blend mode, two cars stacked come to rest one on the other with their surfaces
-//! apart, runs are bit-identical whatever the thread count, and a scene of one `[[object]]`
-//! is the scene of its model.
+//! apart, runs are bit-identical whatever the thread count, a scene of one `[[object]]`
+//! is the scene of its model, and `profile --objects` repeats a scene on a grid.
 #![allow(
     clippy::unwrap_used,
     reason = "a test fails loudly on the first unexpected error"
@@ -345,4 +345,91 @@ fn deform_of_a_scene_frame_writes_every_object_where_the_player_has_it() {
     let text = String::from_utf8_lossy(&report.stdout);
     assert!(report.status.success(), "validator: {text}");
     assert_eq!(text.matches("\"errors\":0").count(), 3, "{text}");
+}
+
+#[test]
+fn profile_objects_repeats_the_scene_on_a_grid_and_times_its_contacts_apart() {
+    if common::gpu().is_none() {
+        return;
+    }
+    let dir = common::temp_dir("objects", "profile-objects");
+    let profile = |count: &str| {
+        let out = dir.join(count);
+        let output = common::crusher_command()
+            .args(["profile", "--scene", "taxi-anvil", "--objects", count])
+            .args(["--modes", "rest,top4", "--frames", "3", "--warmup", "1"])
+            .args(["--size", "96x72", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        common::assert_clean_run(&output);
+        common::json(&out.join("profile.json"))
+    };
+    let median = |p: &serde_json::Value, phase: &str| {
+        let phases = p["modes"][1]["phases"].as_array().unwrap();
+        let entry = phases.iter().find(|e| e[0] == phase).unwrap();
+        entry[1]["median"].as_f64().unwrap()
+    };
+    let one = profile("1");
+    let five = profile("5");
+    assert_eq!(
+        (one["objects"].as_u64(), five["objects"].as_u64()),
+        (Some(1), Some(5))
+    );
+    let taxi = Scene::load("taxi-anvil").unwrap().mesh.vertex_count() as u64;
+    assert_eq!(one["vertices"].as_u64(), Some(taxi));
+    assert_eq!(five["vertices"].as_u64(), Some(5 * taxi));
+    // One object has no contacts to look for; five look for them every sub-step.
+    assert_eq!(median(&one, "contacts"), 0.0);
+    assert!(median(&five, "contacts") > 0.0);
+    // The copies stand apart: none is inside another.
+    let scene = Scene::load_replicated("taxi-anvil", None, Default::default(), 5).unwrap();
+    let boxes = scene.object_boxes();
+    for (i, a) in boxes.iter().enumerate() {
+        for b in &boxes[i + 1..] {
+            assert!(
+                a.max.x < b.min.x || b.max.x < a.min.x || a.max.z < b.min.z || b.max.z < a.min.z
+            );
+        }
+    }
+}
+
+#[test]
+fn compare_reports_every_object_against_its_own_lattice_and_overall() {
+    if common::gpu().is_none() {
+        return;
+    }
+    let dir = common::temp_dir("objects", "compare");
+    std::fs::write(dir.join("stack.toml"), STACK).unwrap();
+    let compare = |scene: &str, out: &str| {
+        let output = common::crusher_command()
+            .args(["compare", "--scene", scene, "--frame", "40"])
+            .args(["--modes", "top4,full64", "--size", "96x72", "--out"])
+            .arg(dir.join(out))
+            .output()
+            .unwrap();
+        common::assert_clean_run(&output);
+        (
+            String::from_utf8_lossy(&output.stdout).into_owned(),
+            common::json(&dir.join(out).join("metrics.json")),
+        )
+    };
+    let (table, report) = compare(dir.join("stack.toml").to_str().unwrap(), "stack");
+    for mode in report["modes"].as_array().unwrap() {
+        let objects = mode["objects"].as_array().unwrap();
+        let names: Vec<&str> = objects
+            .iter()
+            .map(|o| o["name"].as_str().unwrap())
+            .collect();
+        assert_eq!(names, ["bottom", "top", "beside"]);
+        let largest = objects
+            .iter()
+            .map(|o| o["vertex"]["max"].as_f64().unwrap())
+            .fold(0.0, f64::max);
+        assert_eq!(mode["vertex"]["max"].as_f64().unwrap(), largest);
+    }
+    assert!(table.contains("  beside "), "{table}");
+    // A scene of one object reports no per-object rows.
+    let (_, single) = compare("taxi-anvil", "single");
+    assert!(single["modes"][0].get("objects").is_none());
 }

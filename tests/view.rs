@@ -50,17 +50,24 @@ fn a_replay_without_input_equals_render_of_the_same_frame() {
 /// The pixel of a CV near the middle of the lattice's front face in the first frame, with no
 /// other CV within 8 pixels.
 fn pickable_cv(session: &LiveSession) -> (usize, [f32; 2]) {
+    pickable_cv_where(session, |_| true)
+}
+
+/// [`pickable_cv`] among the CVs (numbered across every object) that `wanted` takes.
+fn pickable_cv_where(session: &LiveSession, wanted: impl Fn(usize) -> bool) -> (usize, [f32; 2]) {
     let context = session.pick_context();
     let projected = &context.projected;
+    let size = session.player().size();
     let (cv, at) = projected
         .iter()
         .enumerate()
         .filter_map(|(i, p)| p.map(|p| (i, p)))
         .find(|(i, p)| {
-            p.x > 20.0
+            wanted(*i)
+                && p.x > 20.0
                 && p.y > 20.0
-                && p.x < SIZE[0] as f32 - 20.0
-                && p.y < SIZE[1] as f32 - 20.0
+                && p.x < size[0] as f32 - 20.0
+                && p.y < size[1] as f32 - 20.0
                 && projected
                     .iter()
                     .enumerate()
@@ -469,5 +476,84 @@ fn every_key_of_the_table_works_in_a_scripted_session() {
     // `J` wrote a lattice that `deform --lattice` reads.
     crusher::ffd::file::LatticeFile::load(&dir.join(lattice)).unwrap();
     drop(session);
+    common::finish_clean(ctx);
+}
+
+/// Two taxis side by side, weightless, their lattices drawn.
+const TWO_TAXIS: &str = r#"
+name = "two-taxis"
+[lattice]
+dims = [4, 4, 4]
+[simulation]
+gravity = [0.0, 0.0, 0.0]
+[world]
+floor = -10.0
+[[object]]
+name = "near"
+model = "builtin:taxi"
+position = [0.0, 0.0, -6.0]
+[[object]]
+name = "far"
+model = "builtin:taxi"
+position = [0.0, 0.0, 6.0]
+[camera]
+eye = [13.0, 8.0, 3.0]
+target = [0.0, 0.0, 0.0]
+[render]
+lattice = true
+"#;
+
+#[test]
+fn picking_takes_a_cv_of_any_object_and_the_hud_names_its_object() {
+    let Some(ctx) = common::gpu() else { return };
+    let dir = common::temp_dir("view", "two-taxis");
+    let path = dir.join("two-taxis.toml");
+    std::fs::write(&path, TWO_TAXIS).unwrap();
+    let two = || LiveOptions {
+        scene: path.to_str().unwrap().into(),
+        ..common::lander_live([320, 240], true, false)
+    };
+    let mut probe = LiveSession::new(&ctx, two()).unwrap();
+    probe.draw(None, None, Readback::Skip).unwrap();
+    let first = probe.player().scene.lattice.cv_count();
+    let (cv, at) = pickable_cv_where(&probe, |cv| cv >= first);
+    drop(probe);
+
+    // Dragged left, away from the other taxi (screen left is toward +z here).
+    let (dragged, _) = replay(&ctx, two(), &drag_script(at, -150.0), Some(70)).unwrap();
+    let (still, _) = replay(&ctx, two(), &drag_script(at, 0.0), Some(70)).unwrap();
+    let (moved_cvs, still_cvs) = (
+        dragged.player().every_cv_position(),
+        still.player().every_cv_position(),
+    );
+    let view_x = crusher::interact::controls::view_axes(&dragged.player().view().camera)[0];
+    let moved = moved_cvs[cv] - still_cvs[cv];
+    assert!(
+        moved.dot(view_x) < -0.3,
+        "CV {cv} (object far's {}) moved {moved} against the drag {view_x}",
+        cv - first
+    );
+    // The pull is the second object's alone: the first's CVs did not move.
+    let first_moved = moved_cvs[..first]
+        .iter()
+        .zip(&still_cvs[..first])
+        .map(|(a, b)| a.distance(*b))
+        .fold(0.0, f64::max);
+    assert!(
+        first_moved == 0.0,
+        "object near moved {first_moved}, far {moved}"
+    );
+
+    // While held, the HUD names the object and its own CV number.
+    let mut held = drag_script(at, 40.0);
+    held.events.retain(|(frame, _)| *frame < 5);
+    let (session, _) = replay(&ctx, two(), &held, Some(5)).unwrap();
+    let lines = session.hud_lines(1.0, 0.1, None).join("\n");
+    assert!(
+        lines.contains(&format!("far CV {} (green) pulled", cv - first)),
+        "{lines}"
+    );
+    assert!(lines.contains("2 objects"), "{lines}");
+    drop((dragged, still, session));
     common::finish_clean(ctx);
 }

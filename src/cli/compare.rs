@@ -13,7 +13,7 @@ use crate::ffd::{BlendMode, NormalMode};
 use crate::ffd::{DeformSettings, FullPath};
 use crate::player::{Player, PlayerOverrides};
 use crate::render::Readback;
-use crate::report::compare::{self, CompareReport, ModeResult};
+use crate::report::compare::{self, CompareReport, ModeResult, ObjectVertexMetrics};
 use crate::report::{colormap, metrics};
 use crate::scene::Scene;
 use crate::view::ViewMode;
@@ -262,10 +262,15 @@ fn measure(
 ) -> Result<Measured> {
     player.advance(frame)?;
     let exact = player.exact_surface()?;
-    let diagonal = player.scene.lattice.diagonal();
+    // Each object's vertices against its own lattice box.
+    let diagonals: Vec<f64> = std::iter::once(&player.scene.lattice)
+        .chain(player.scene.others.iter().map(|o| &o.lattice))
+        .map(crate::ffd::Lattice::diagonal)
+        .collect();
     let style = player.style;
     let mut images = Vec::new();
     let mut vertex = Vec::new();
+    let mut per_object = Vec::new();
     let mut vertex_errors = Vec::new();
     for &mode in context.modes {
         let output = player.render_with(settings_of(mode), &style, Readback::Image)?;
@@ -273,8 +278,28 @@ fn measure(
         let captured = output
             .captured
             .ok_or_else(|| Error::Invalid("no vertices were captured".into()))?;
-        let (errors, summary) = metrics::vertex_metrics(&captured, &exact, diagonal);
+        let tested = player.split_by_object(&captured)?;
+        let reference = player.split_by_object(&exact)?;
+        let parts: Vec<metrics::SurfacePart> = tested
+            .iter()
+            .zip(&reference)
+            .zip(&diagonals)
+            .map(|(((_, _, t), (_, _, e)), &d)| (*t, *e, d))
+            .collect();
+        let (errors, summary, each) = metrics::vertex_metrics_by_part(&parts);
         vertex.push(summary);
+        per_object.push(if tested.len() > 1 {
+            tested
+                .iter()
+                .zip(each)
+                .map(|((name, _, _), vertex)| ObjectVertexMetrics {
+                    name: (*name).to_string(),
+                    vertex,
+                })
+                .collect()
+        } else {
+            Vec::new()
+        });
         vertex_errors.push(errors);
     }
     let reference_index = context
@@ -300,6 +325,7 @@ fn measure(
             normals: settings_of(mode).normals.name().to_string(),
             image,
             vertex: Some(vertex[index]),
+            objects: std::mem::take(&mut per_object[index]),
         });
     }
     let (width, height) = images[0].dimensions();
@@ -537,6 +563,7 @@ fn compare_images(a: &Path, b: &Path, args: &CompareArgs) -> Result<()> {
             normals: "-".into(),
             image: Some(m),
             vertex: None,
+            objects: Vec::new(),
         }],
     };
     print!("{}", report.table());

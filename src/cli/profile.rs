@@ -11,7 +11,7 @@ use super::args::Size;
 use super::session::Session;
 use crate::ffd::BlendMode;
 use crate::ffd::{DeformSettings, FullPath};
-use crate::mesh::generate;
+use crate::mesh::{Mesh, generate};
 use crate::player::{Player, PlayerOverrides};
 use crate::render::{FrameOutput, Readback};
 use crate::report::profile::{
@@ -54,6 +54,10 @@ pub struct ProfileArgs {
     /// Make the scene's model at least this many vertices (see --shape).
     #[arg(long)]
     pub vertices: Option<usize>,
+    /// Repeat the scene's objects (or its one model) to this many objects, each in its own
+    /// cell of a grid on the floor, and report the simulation's contacts between them apart.
+    #[arg(long, value_name = "N")]
+    pub objects: Option<usize>,
     /// How --vertices is reached: subdivide the model (the fewest levels that reach the count)
     /// or replace it by an ellipsoid of at least that many vertices filling its bounds.
     #[arg(long, value_enum, default_value_t = super::generate::Shape::Subdivide)]
@@ -229,11 +233,20 @@ const DEFAULT_SWEEP: [usize; 3] = [10_000, 100_000, 1_000_000];
 
 /// The scene, with `--fps` applied.
 fn load_scene(args: &ProfileArgs) -> Result<Scene> {
-    let mut scene = Scene::load_with_model(
-        &args.scene,
-        args.model.as_deref(),
-        args.fit.unwrap_or_default(),
-    )?;
+    let (model, fit) = (args.model.as_deref(), args.fit.unwrap_or_default());
+    let mut scene = match args.objects {
+        Some(count) => Scene::load_replicated(&args.scene, model, fit, count)?,
+        None => Scene::load_with_model(&args.scene, model, fit)?,
+    };
+    if scene.object_count() > 1
+        && (args.vertices.is_some() || args.sweep || args.sweep_vertices.is_some())
+    {
+        return Err(Error::Invalid(format!(
+            "--vertices and --sweep remake one model; {} has {} objects (profile it without them, or with --objects 1)",
+            scene.name,
+            scene.object_count()
+        )));
+    }
     if let Some(fps) = args.fps {
         if !(fps.is_finite() && fps > 0.0 && fps <= 100_000.0) {
             return Err(Error::Invalid(format!(
@@ -309,12 +322,13 @@ fn measure(
         format!(
             "{}: preparing {} vertices for the GPU",
             scene.name,
-            scene.mesh.vertex_count()
+            scene.meshes().map(Mesh::vertex_count).sum::<usize>()
         ),
     );
     let mut player = Player::new(ctx, scene.clone(), overrides)?;
     let profiling = player.enable_profiling()?;
-    let vertices = player.mesh().vertex_count();
+    let vertices: usize = scene.meshes().map(Mesh::vertex_count).sum();
+    let triangles: usize = scene.meshes().map(Mesh::triangle_count).sum();
     // Vertex-cache efficiency in the file's order against the optimised order.
     let (cache_before, cache_after) = if profiling.vertex_invocations {
         let mut original = Player::new(
@@ -419,12 +433,14 @@ fn measure(
             let t = output.timings;
             let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
             let simulate = ms(played.simulate);
+            let contacts = ms(played.contacts);
             let palette = ms(played.palette);
             samples[recorded] = Sample {
                 frame: k,
                 mode: m,
                 ms: [
                     simulate,
+                    contacts,
                     palette,
                     ms(t.upload),
                     ms(t.cpu_deform),
@@ -433,7 +449,7 @@ fn measure(
                     ms(t.wait),
                     ms(t.readback),
                     ms(encode),
-                    simulate + palette + ms(render) + ms(encode),
+                    simulate + contacts + palette + ms(render) + ms(encode),
                 ],
                 vertex_invocations: t.vertex_invocations,
                 surface_passes: t.surface_passes,
@@ -477,8 +493,9 @@ fn measure(
     let size = args.size.map_or(scene.size, |s| [s.width, s.height]);
     Ok(Profile {
         scene: scene.name.clone(),
+        objects: scene.object_count(),
         vertices,
-        triangles: player.mesh().triangle_count(),
+        triangles,
         width: size[0],
         height: size[1],
         frames,

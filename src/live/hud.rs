@@ -31,12 +31,14 @@ impl LiveSession {
         } else {
             0.0
         };
+        let vertices: usize = player.scene.meshes().map(|m| m.positions.len()).sum();
+        let objects = match player.object_count() {
+            1 => String::new(),
+            n => format!("{n} objects, "),
+        };
         let mut lines = vec![format!(
-            "{} | {} | {frame_ms:.2} ms {fps:.0} fps | sim {sim_ms:.2} ms | {} GPU vertices | t {:.2} s",
-            player.scene.name,
-            player.settings.blend,
-            player.mesh().positions.len(),
-            self.playhead.time
+            "{} | {} | {frame_ms:.2} ms {fps:.0} fps | sim {sim_ms:.2} ms | {objects}{vertices} GPU vertices | t {:.2} s",
+            player.scene.name, player.settings.blend, self.playhead.time
         )];
         let mut state = Vec::new();
         if self.controls.paused {
@@ -52,7 +54,13 @@ impl LiveSession {
             state.push(format!("view {:?}", self.view()).to_lowercase());
         }
         for (grab, name) in self.controls.grabs.iter().zip(["green", "red"]) {
-            state.push(format!("CV {} ({name}) pulled {:.2}", grab.cv, grab.pull()));
+            let cv = match player.cv_object(grab.cv) {
+                Some(owner) if player.object_count() > 1 => {
+                    format!("{} CV {}", player.object_name(owner.object), owner.cv)
+                }
+                _ => format!("CV {}", grab.cv),
+            };
+            state.push(format!("{cv} ({name}) pulled {:.2}", grab.pull()));
         }
         let ks = self.controls.grab_ks(GRAB_KS);
         if ks != GRAB_KS || !self.controls.grabs.is_empty() {

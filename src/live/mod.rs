@@ -123,10 +123,10 @@ struct SceneBaseline {
     /// The scene's camera at the current size, before the user's orbit (fitting a camera to
     /// the model walks its vertices, so this is made on a new scene or size, not per frame).
     camera: Camera,
-    /// The model's centre, which the orbit turns about.
+    /// The models' centre, which the orbit turns about.
     pivot: Vec3,
-    gravity: DVec3,
-    friction: Friction,
+    /// Each object's gravity and friction, in the scene's order.
+    constants: Vec<(DVec3, Friction)>,
 }
 
 /// What the session writes and says: screenshots and lattice files, the recording, and the
@@ -161,8 +161,7 @@ impl LiveSession {
                 style: player.style,
                 camera: Camera::demo(),
                 pivot: Vec3::ZERO,
-                gravity: DVec3::ZERO,
-                friction: Friction::None,
+                constants: Vec::new(),
             },
             outputs: Outputs {
                 recording: options.record.then(Script::default),
@@ -195,12 +194,20 @@ impl LiveSession {
             .position(|s| *s == settings)
             .unwrap_or(0);
         self.baseline.style = self.player.scene.style;
-        if let Some(sim) = self.player.simulation() {
-            self.baseline.gravity = sim.config.gravity;
-            self.baseline.friction = sim.config.friction;
-        }
+        self.baseline.constants = self.player.world().map_or_else(Vec::new, |world| {
+            world
+                .bodies
+                .iter()
+                .map(|sim| (sim.config.gravity, sim.config.friction))
+                .collect()
+        });
         self.controls.grabs.clear();
-        let bounds = self.player.mesh().bounds();
+        let positions = self
+            .player
+            .scene
+            .meshes()
+            .flat_map(|m| m.positions.iter().copied());
+        let bounds = crate::mesh::Bounds::of(positions).unwrap_or(self.player.mesh().bounds());
         self.baseline.pivot = (bounds.min + bounds.max) * 0.5;
         self.fit_camera();
     }
@@ -265,7 +272,7 @@ impl LiveSession {
     pub fn pick_context(&self) -> PickContext {
         let [width, height] = self.player.size();
         let camera = self.player.view().camera;
-        let world = self.player.cv_world_positions();
+        let world = self.player.every_cv_world_position();
         let projected = world
             .iter()
             .map(|p| controls::project(&camera, *p, width, height))
@@ -279,11 +286,7 @@ impl LiveSession {
                 / height as f32;
         PickContext {
             projected,
-            world: self
-                .player
-                .palette()
-                .positions(&self.player.scene.lattice)
-                .to_vec(),
+            world: self.player.every_cv_position(),
             view_axes: [
                 to_lattice.transform_vector3(x).normalize_or_zero(),
                 to_lattice.transform_vector3(y).normalize_or_zero(),
@@ -327,9 +330,25 @@ impl LiveSession {
             Command::Screenshot => self.outputs.screenshot_pending = true,
             Command::WriteLattice => {
                 let path = self.next_file("lattice", "json");
-                output::write_bytes(&path, self.player.lattice_json().as_bytes())?;
-                self.say(format!("wrote {}", path.display()));
-                log::info!("wrote {}", path.display());
+                let lattices = self.player.object_lattices_json();
+                // Several objects: one file each, named after it.
+                let several = lattices.len() > 1;
+                for (name, json) in &lattices {
+                    let path = if several {
+                        path.with_extension(format!("{name}.json"))
+                    } else {
+                        path.clone()
+                    };
+                    output::write_bytes(&path, json.as_bytes())?;
+                    log::info!("wrote {}", path.display());
+                }
+                self.say(match lattices.len() {
+                    1 => format!("wrote {}", path.display()),
+                    n => format!(
+                        "wrote {n} lattices, {}",
+                        path.with_extension("*.json").display()
+                    ),
+                });
             }
             Command::Resize(width, height) => {
                 if width > 0 && height > 0 {
@@ -346,7 +365,7 @@ impl LiveSession {
     /// Moves the camera, along the scene camera's direction, to frame the model where it is
     /// now: the CVs' bounds, which hold the deformed model (it lies in their convex hull).
     fn frame_model(&mut self) {
-        let Some(bounds) = crate::mesh::Bounds::of(self.player.cv_world_positions()) else {
+        let Some(bounds) = crate::mesh::Bounds::of(self.player.every_cv_world_position()) else {
             return;
         };
         self.fit_camera();
@@ -459,33 +478,23 @@ impl LiveSession {
     fn push_controls(&mut self) -> Result<()> {
         let controls = &self.controls;
         let ks = controls.grab_ks(GRAB_KS);
-        let grabs: Vec<Grab> = controls
-            .grabs
-            .iter()
-            .map(|g| Grab {
-                cv: g.cv,
-                target: g.target,
-                ks,
-            })
-            .collect();
+        // Each object's grabs, by its own CV numbers.
+        let mut grabs: Vec<Vec<Grab>> = vec![Vec::new(); self.player.object_count()];
+        for g in &controls.grabs {
+            if let Some(owner) = self.player.cv_object(g.cv) {
+                grabs[owner.object].push(Grab {
+                    cv: owner.cv,
+                    target: g.target,
+                    ks,
+                });
+            }
+        }
         let highlights = controls
             .grabs
             .iter()
             .zip(GRAB_COLORS)
             .map(|(g, color)| (g.cv, color, g.target))
             .collect();
-        let (gravity, friction) = (
-            if controls.gravity {
-                self.baseline.gravity
-            } else {
-                DVec3::ZERO
-            },
-            if controls.friction {
-                self.baseline.friction
-            } else {
-                Friction::None
-            },
-        );
         self.player.scene.draw_lattice = controls.show_lattice;
         self.player.style.outline_width_px = if controls.outlines {
             self.baseline.style.outline_width_px
@@ -498,10 +507,20 @@ impl LiveSession {
             LiveView::Influence => ViewMode::Color,
         };
         self.player.set_highlights(highlights);
-        if let Some(sim) = self.player.simulation_mut() {
-            sim.set_grabs(&grabs)?;
-            sim.config.gravity = gravity;
-            sim.config.friction = friction;
+        let (gravity_on, friction_on) = (controls.gravity, controls.friction);
+        let constants = self.baseline.constants.clone();
+        if let Some(world) = self.player.world_mut() {
+            for ((sim, grabs), (gravity, friction)) in
+                world.bodies.iter_mut().zip(&grabs).zip(constants)
+            {
+                sim.set_grabs(grabs)?;
+                sim.config.gravity = if gravity_on { gravity } else { DVec3::ZERO };
+                sim.config.friction = if friction_on {
+                    friction
+                } else {
+                    Friction::None
+                };
+            }
         }
         Ok(())
     }

@@ -2,9 +2,7 @@
 //! (springs or grid edges, and CVs), the grabbed CVs with lines to their targets, and the
 //! skeleton's bones.
 
-use glam::Vec3;
-
-use super::Player;
+use super::{ObjectCv, Player};
 use crate::overlay::Overlay;
 
 /// The colour the skeleton's bones are drawn in.
@@ -17,7 +15,7 @@ impl Player {
         let mut overlay = self.furniture.clone();
         // A lattice on a bone is drawn where the bone carries it.
         let positions = if self.scene.draw_lattice || !self.highlights.is_empty() {
-            self.cv_world_positions()
+            self.every_cv_world_position()
         } else {
             Vec::new()
         };
@@ -39,30 +37,41 @@ impl Player {
                     None => lattice.edges(),
                 }
             };
-            // The other objects' lattices first, so the first object's CVs keep their place
-            // at the end of the points for its highlights.
-            for (index, (other, object)) in self.others.iter().zip(&self.scene.others).enumerate() {
-                let at: Vec<Vec3> = other
-                    .palette
-                    .positions(&object.lattice)
-                    .iter()
-                    .map(|p| p.as_vec3())
-                    .collect();
-                overlay.lattice(&at, &edges_of(index + 1, &object.lattice));
+            // Each object's CVs start at its first number across every object; its overlay
+            // points start where it was drawn.
+            let lattices: Vec<&crate::ffd::Lattice> = std::iter::once(&self.scene.lattice)
+                .chain(self.scene.others.iter().map(|o| &o.lattice))
+                .collect();
+            let starts: Vec<usize> = lattices
+                .iter()
+                .scan(0, |next, lattice| {
+                    let start = *next;
+                    *next += lattice.cv_count();
+                    Some(start)
+                })
+                .collect();
+            let mut first_point = Vec::with_capacity(lattices.len());
+            for (index, (lattice, start)) in lattices.iter().zip(&starts).enumerate() {
+                first_point.push(overlay.points.len());
+                let at = &positions[*start..start + lattice.cv_count()];
+                overlay.lattice(at, &edges_of(index, lattice));
             }
-            let edges = edges_of(0, &self.scene.lattice);
-            let first_cv_point = overlay.points.len();
-            overlay.lattice(&positions, &edges);
             for &(cv, color, _) in &self.highlights {
-                if let Some(point) = overlay.points.get_mut(first_cv_point + cv) {
+                let Some(owner) = self.cv_object(cv) else {
+                    continue;
+                };
+                if let Some(point) = overlay.points.get_mut(first_point[owner.object] + owner.cv) {
                     point.color = crate::view::rgba8(color);
                 }
             }
         }
         // The pull's line is drawn with or without the lattice: it is what the user is doing.
         if !self.highlights.is_empty() {
-            let carrier = self.lattice_carrier();
             for &(cv, color, target) in &self.highlights {
+                let carrier = match self.cv_object(cv) {
+                    Some(ObjectCv { object: 0, .. }) => self.lattice_carrier(),
+                    _ => glam::DMat4::IDENTITY,
+                };
                 if let Some(&at) = positions.get(cv) {
                     let target = carrier.transform_point3(target).as_vec3();
                     overlay.line(at, target, color);

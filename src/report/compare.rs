@@ -23,6 +23,18 @@ pub struct ModeResult {
     pub image: Option<ImageMetrics>,
     /// Against the exact deformation, from the vertices the GPU drew.
     pub vertex: Option<VertexMetrics>,
+    /// The same per object, each against its own lattice box, in a scene of several.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub objects: Vec<ObjectVertexMetrics>,
+}
+
+/// One object's vertex metrics in a mode.
+#[derive(Debug, Clone, Serialize)]
+pub struct ObjectVertexMetrics {
+    /// The object's name.
+    pub name: String,
+    /// Its vertices against the exact deformation.
+    pub vertex: VertexMetrics,
 }
 
 /// Everything `compare` measured for one frame.
@@ -100,6 +112,19 @@ impl CompareReport {
                 None => format!("{:>10}", "-"),
             };
             let _ = writeln!(out, "{:<11} {:<9} {image} | {vertex}", m.mode, m.normals);
+            for o in &m.objects {
+                let v = &o.vertex;
+                let _ = writeln!(
+                    out,
+                    "  {:<58} | {:>10.4} {:>10.4} {:>10.4} {:>8.2} {:>8.2}",
+                    o.name,
+                    v.max * 100.0,
+                    v.mean * 100.0,
+                    v.rms * 100.0,
+                    v.normal_max_deg,
+                    v.normal_mean_deg
+                );
+            }
         }
         let threshold = self
             .modes
@@ -108,7 +133,12 @@ impl CompareReport {
             .unwrap_or(0);
         let _ = writeln!(
             out,
-            "RMSE and max on 0..255; >thresh: pixels whose largest channel differs by more than {threshold}; FLIP: mean perceptual error 0..1; vertex errors in % of the lattice box diagonal."
+            "RMSE and max on 0..255; >thresh: pixels whose largest channel differs by more than {threshold}; FLIP: mean perceptual error 0..1; vertex errors in % of the lattice box diagonal{}.",
+            if self.modes.iter().any(|m| !m.objects.is_empty()) {
+                " (each object's own; the indented rows are per object)"
+            } else {
+                ""
+            }
         );
         out
     }

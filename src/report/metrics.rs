@@ -158,29 +158,75 @@ pub fn vertex_metrics(
     exact: &[SurfaceVertex],
     diagonal: f64,
 ) -> (Vec<f64>, VertexMetrics) {
-    let mut errors = Vec::with_capacity(test.len());
-    let mut m = VertexMetrics::default();
-    let (mut sum, mut squares, mut angle_sum) = (0.0, 0.0, 0.0);
-    for (t, e) in test.iter().zip(exact) {
-        let d = (glam::Vec3::from(t.position).as_dvec3() - glam::Vec3::from(e.position).as_dvec3())
+    let (errors, overall, _) = vertex_metrics_by_part(&[(test, exact, diagonal)]);
+    (errors, overall)
+}
+
+/// One part of a surface (an object of a scene): its vertices as tested, exactly, and its
+/// lattice box diagonal.
+pub type SurfacePart<'a> = (&'a [SurfaceVertex], &'a [SurfaceVertex], f64);
+
+/// [`vertex_metrics`] of a surface in parts, each measured against its own diagonal: every
+/// vertex's error (the parts one after another), the summary over all of them, and each
+/// part's.
+#[must_use]
+pub fn vertex_metrics_by_part(
+    parts: &[SurfacePart],
+) -> (Vec<f64>, VertexMetrics, Vec<VertexMetrics>) {
+    let mut errors = Vec::with_capacity(parts.iter().map(|p| p.0.len()).sum());
+    let mut overall = ErrorSums::default();
+    let mut each = Vec::with_capacity(parts.len());
+    for &(test, exact, diagonal) in parts {
+        let mut part = ErrorSums::default();
+        for (t, e) in test.iter().zip(exact) {
+            let d = (glam::Vec3::from(t.position).as_dvec3()
+                - glam::Vec3::from(e.position).as_dvec3())
             .length()
-            / diagonal;
-        errors.push(d);
-        m.max = m.max.max(d);
-        sum += d;
-        squares += d * d;
-        let dot = glam::Vec3::from(t.normal)
-            .as_dvec3()
-            .dot(glam::Vec3::from(e.normal).as_dvec3());
-        let angle = dot.clamp(-1.0, 1.0).acos().to_degrees();
-        m.normal_max_deg = m.normal_max_deg.max(angle);
-        angle_sum += angle;
+                / diagonal;
+            errors.push(d);
+            let dot = glam::Vec3::from(t.normal)
+                .as_dvec3()
+                .dot(glam::Vec3::from(e.normal).as_dvec3());
+            let angle = dot.clamp(-1.0, 1.0).acos().to_degrees();
+            part.add(d, angle);
+            overall.add(d, angle);
+        }
+        each.push(part.summary());
     }
-    let n = test.len().max(1) as f64;
-    m.mean = sum / n;
-    m.rms = (squares / n).sqrt();
-    m.normal_mean_deg = angle_sum / n;
-    (errors, m)
+    (errors, overall.summary(), each)
+}
+
+/// Running sums of position errors and normal angles, in the order the vertices come.
+#[derive(Debug, Default)]
+struct ErrorSums {
+    count: usize,
+    max: f64,
+    sum: f64,
+    squares: f64,
+    angle_max: f64,
+    angle_sum: f64,
+}
+
+impl ErrorSums {
+    fn add(&mut self, distance: f64, angle: f64) {
+        self.count += 1;
+        self.max = self.max.max(distance);
+        self.sum += distance;
+        self.squares += distance * distance;
+        self.angle_max = self.angle_max.max(angle);
+        self.angle_sum += angle;
+    }
+
+    fn summary(&self) -> VertexMetrics {
+        let n = self.count.max(1) as f64;
+        VertexMetrics {
+            max: self.max,
+            mean: self.sum / n,
+            rms: (self.squares / n).sqrt(),
+            normal_max_deg: self.angle_max,
+            normal_mean_deg: self.angle_sum / n,
+        }
+    }
 }
 
 #[cfg(test)]

@@ -67,6 +67,10 @@ pub struct ObjectSection {
     /// Uniform scale about the rest box's centre.
     #[serde(default = "default_scale")]
     pub scale: f64,
+    /// A move after the placement, not read from files: where `crusher profile --objects`
+    /// puts a copy in its grid cell.
+    #[serde(skip)]
+    pub offset: [f64; 3],
     /// Fields of the scene's `[lattice]` this object sets otherwise (the box is the model's,
     /// before placing: the lattice is placed with it).
     #[serde(default)]

@@ -133,6 +133,27 @@ pub struct SceneMorph {
     pub clip: Option<usize>,
 }
 
+/// A scene `spec`'s source name, the directory its relative paths are taken from, and its
+/// TOML text: a built-in's, or a file's.
+fn scene_text(
+    spec: &str,
+) -> Result<(
+    String,
+    Option<std::path::PathBuf>,
+    std::borrow::Cow<'static, str>,
+)> {
+    if let Some((name, _, text)) = BUILTIN.iter().find(|(n, _, _)| *n == spec) {
+        return Ok((format!("builtin:{name}"), None, (*text).into()));
+    }
+    let path = scene_path(spec)?;
+    let text = crate::mesh::read_text(&path)?;
+    Ok((
+        path.display().to_string(),
+        path.parent().map(Path::to_path_buf),
+        text.into(),
+    ))
+}
+
 /// The file a scene `spec` that is not a built-in name means: the path itself, or `SPEC.toml`
 /// where only that exists. Refuses a model file (use `--model`) and an unknown
 /// bare name, suggesting the nearest built-in.
@@ -223,22 +244,69 @@ impl Scene {
     /// like any model from the working directory) fitted into its place: see
     /// [`assets::fit_into_place`].
     pub fn load_with_model(spec: &str, model: Option<&Path>, fit: assets::Fit) -> Result<Self> {
-        if let Some((name, _, text)) = BUILTIN.iter().find(|(n, _, _)| *n == spec) {
-            return Self::from_text_with_model(
-                &format!("builtin:{name}"),
-                None,
-                text,
-                model.map(|m| (m, fit)),
-            );
-        }
-        let path = scene_path(spec)?;
-        let text = crate::mesh::read_text(&path)?;
+        let (source, directory, text) = scene_text(spec)?;
         Self::from_text_with_model(
-            &path.display().to_string(),
-            path.parent(),
+            &source,
+            directory.as_deref(),
             &text,
             model.map(|m| (m, fit)),
         )
+    }
+
+    /// [`Scene::load_with_model`] with the scene's objects repeated to `count` objects on a
+    /// grid, each in its own cell (see [`objects::replicated`]): what `crusher profile
+    /// --objects` measures. The camera frames every object; the drawn floor covers the grid.
+    pub fn load_replicated(
+        spec: &str,
+        model: Option<&Path>,
+        fit: assets::Fit,
+        count: usize,
+    ) -> Result<Self> {
+        let (source, directory, text) = scene_text(spec)?;
+        let model = model.map(|m| (m, fit));
+        let original = Self::from_text_with_model(&source, directory.as_deref(), &text, model)?;
+        let file = SceneFile::parse(&source, &text)?;
+        let replicas = objects::replicated(&file, &original.object_boxes(), count)?;
+        if replicas.walls_removed {
+            log::info!(
+                "--objects {count}: the grid is {:.1} units wide, wider than {}'s walls: they are taken down, the floor stays",
+                2.0 * replicas.half_extent,
+                original.name
+            );
+        }
+        let mut scene = Self::from_objects(&source, directory.as_deref(), &replicas.file, model)
+            .map_err(|e| Error::Invalid(format!("--objects {count}: {e}")))?;
+        if let Some(floor) = scene.floor.as_mut() {
+            floor.half = floor.half.max(replicas.half_extent as f32 * 1.2);
+        }
+        Ok(scene)
+    }
+
+    /// Every object's rest lattice box in the world, in the scene's order.
+    #[must_use]
+    pub fn object_boxes(&self) -> Vec<objects::ObjectBox> {
+        std::iter::once(&self.lattice)
+            .chain(self.others.iter().map(|o| &o.lattice))
+            .map(|lattice| {
+                let corners = lattice.rest_positions();
+                let (min, max) = corners.iter().fold(
+                    (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+                    |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+                );
+                objects::ObjectBox { min, max }
+            })
+            .collect()
+    }
+
+    /// The number of objects.
+    #[must_use]
+    pub fn object_count(&self) -> usize {
+        1 + self.others.len()
+    }
+
+    /// Every object's mesh, in the scene's order.
+    pub fn meshes(&self) -> impl Iterator<Item = &Mesh> {
+        std::iter::once(&self.mesh).chain(self.others.iter().map(|o| &o.mesh))
     }
 
     /// The own scene of `model`, already `loaded`: an animated glTF model (`render --model
@@ -496,13 +564,26 @@ impl Scene {
 
     /// The camera for an image of width/height `aspect`.
     #[must_use]
+    /// Fitted cameras frame every object.
     pub fn camera(&self, aspect: f32) -> Camera {
-        let bounds = self.mesh.bounds();
+        let every_object: Vec<Vec3>;
+        let positions: &[Vec3] = if self.others.is_empty() {
+            &self.mesh.positions
+        } else {
+            every_object = self
+                .meshes()
+                .flat_map(|m| m.positions.iter().copied())
+                .collect();
+            &every_object
+        };
         match self.camera {
             CameraSpec::Demo => Camera::demo(),
-            CameraSpec::Fit => Camera::fit(&bounds, aspect),
-            CameraSpec::ThreeQuarter => Camera::three_quarter(&self.mesh.positions, aspect),
-            CameraSpec::Auto => Camera::auto(&self.mesh.positions, aspect).0,
+            CameraSpec::Fit => Camera::fit(
+                &crate::mesh::Bounds::of(positions.iter().copied()).unwrap_or(self.mesh.bounds()),
+                aspect,
+            ),
+            CameraSpec::ThreeQuarter => Camera::three_quarter(positions, aspect),
+            CameraSpec::Auto => Camera::auto(positions, aspect).0,
             CameraSpec::LookAt {
                 eye,
                 target,

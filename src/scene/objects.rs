@@ -53,7 +53,7 @@ impl Placement {
             |(lo, hi), p| (lo.min(*p), hi.max(*p)),
         );
         let center = (min + max) * 0.5;
-        let position = object.position.map_or(center, DVec3::from);
+        let position = object.position.map_or(center, DVec3::from) + DVec3::from(object.offset);
         if !(position.is_finite() && object.rotation.iter().all(|a| a.is_finite())) {
             return Err(Error::field(
                 "scene",
@@ -157,6 +157,118 @@ pub(super) fn object_file(file: &SceneFile, index: usize) -> Result<SceneFile> {
     own.lattice = file.lattice.overridden_by(&object.lattice);
     own.simulation = file.simulation_with(&object.simulation, &format!("{field}.simulation"))?;
     Ok(own)
+}
+
+/// The most objects `crusher profile --objects` makes.
+pub const MAX_REPLICAS: usize = 4096;
+
+/// A resolved object's rest lattice box in the world: what its grid cell must hold.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObjectBox {
+    /// The box's lowest corner.
+    pub min: DVec3,
+    /// Its highest corner.
+    pub max: DVec3,
+}
+
+/// What [`replicated`] made.
+#[derive(Debug, Clone)]
+pub struct Replicas {
+    /// The scene file of `count` objects.
+    pub file: SceneFile,
+    /// Half the grid's width: the farthest any copy's box reaches from the origin in x or z.
+    pub half_extent: f64,
+    /// The world's walls were taken down (the floor kept): the grid is wider than they are.
+    pub walls_removed: bool,
+}
+
+/// `file` with its objects (or its one model, as an object) repeated in order to `count`
+/// objects, each copy in its own cell of a square grid in x and z centred on the origin, at
+/// its own height and turned as the original; `boxes` are the resolved originals' boxes, in
+/// order. Cells are a quarter wider than the widest box, so no two copies touch at rest.
+/// Copies after the first round are named `NAME-k`. The camera becomes the three-quarter view
+/// fitted over every object; walls the grid does not fit in are taken down.
+pub fn replicated(file: &SceneFile, boxes: &[ObjectBox], count: usize) -> Result<Replicas> {
+    if !(1..=MAX_REPLICAS).contains(&count) {
+        return Err(Error::Invalid(format!(
+            "--objects {count}: give 1 to {MAX_REPLICAS} objects"
+        )));
+    }
+    let originals: Vec<ObjectSection> = if file.objects.is_empty() {
+        let model = file.model.clone().unwrap_or_default();
+        vec![ObjectSection {
+            name: None,
+            model,
+            position: None,
+            rotation: [0.0; 3],
+            scale: 1.0,
+            offset: [0.0; 3],
+            lattice: super::file::LatticeSection::default(),
+            simulation: toml::Table::new(),
+        }]
+    } else {
+        file.objects.clone()
+    };
+    if boxes.len() != originals.len() {
+        return Err(Error::Invalid(format!(
+            "{} object boxes for {} objects",
+            boxes.len(),
+            originals.len()
+        )));
+    }
+    let widest = boxes
+        .iter()
+        .map(|b| (b.max.x - b.min.x).max(b.max.z - b.min.z))
+        .fold(0.0, f64::max);
+    let cell = widest.max(1e-6) * 1.25;
+    let columns = (count as f64).sqrt().ceil() as usize;
+    let rows = count.div_ceil(columns);
+    let mut objects = Vec::with_capacity(count);
+    let mut half_extent: f64 = 0.0;
+    for index in 0..count {
+        let original = index % originals.len();
+        let round = index / originals.len();
+        let mut copy = originals[original].clone();
+        let name = if file.objects.is_empty() {
+            format!("object{original}")
+        } else {
+            name_of(file, original)
+        };
+        copy.name = Some(match round {
+            0 => name,
+            k if name.len() + 1 + k.to_string().len() <= 64 => format!("{name}-{k}"),
+            _ => format!("object{index}"),
+        });
+        let (column, row) = (index % columns, index / columns);
+        let cell_x = (column as f64 - (columns - 1) as f64 / 2.0) * cell;
+        let cell_z = (row as f64 - (rows - 1) as f64 / 2.0) * cell;
+        let b = boxes[original];
+        let center = (b.min + b.max) * 0.5;
+        let shift = DVec3::new(cell_x - center.x, 0.0, cell_z - center.z);
+        copy.offset = (DVec3::from(copy.offset) + shift).to_array();
+        for corner in [b.min + shift, b.max + shift] {
+            half_extent = half_extent.max(corner.x.abs()).max(corner.z.abs());
+        }
+        objects.push(copy);
+    }
+    let mut out = file.clone();
+    out.model = None;
+    out.objects = objects;
+    out.camera = super::file::CameraSection {
+        preset: Some("three-quarter".into()),
+        ..super::file::CameraSection::default()
+    };
+    let walls_removed = out.world.size.is_some_and(|size| half_extent > size / 2.0);
+    if walls_removed {
+        out.world.floor = out.world.size.map(|size| -size / 2.0);
+        out.world.size = None;
+        out.world.draw_box = false;
+    }
+    Ok(Replicas {
+        file: out,
+        half_extent,
+        walls_removed,
+    })
 }
 
 /// Refuses what a scene of many objects cannot do yet, naming the field.
@@ -314,6 +426,73 @@ mod tests {
             let moved = placement.apply(lattice.rest_position(i));
             assert!((moved - placed.rest_position(i)).length() < 1e-10);
         }
+    }
+
+    #[test]
+    fn replicas_fill_a_grid_of_cells_apart_and_keep_their_heights() {
+        let text = "name = \"t\"\n[world]\nsize = 20.0\n[[object]]\nname = \"a\"\nmodel = \"m\"\nposition = [0.0, 3.0, 0.0]\n[[object]]\nmodel = \"m\"\nposition = [1.0, 9.0, 0.0]\n";
+        let file = SceneFile::parse("t.toml", text).unwrap();
+        let boxes = [
+            ObjectBox {
+                min: DVec3::new(-2.0, 1.0, -1.0),
+                max: DVec3::new(2.0, 5.0, 1.0),
+            },
+            ObjectBox {
+                min: DVec3::new(-1.0, 7.0, -1.0),
+                max: DVec3::new(3.0, 11.0, 1.0),
+            },
+        ];
+        let replicas = replicated(&file, &boxes, 7).unwrap();
+        let objects = &replicas.file.objects;
+        let names: Vec<&str> = objects.iter().map(|o| o.name.as_deref().unwrap()).collect();
+        assert_eq!(
+            names,
+            [
+                "a",
+                "object1",
+                "a-1",
+                "object1-1",
+                "a-2",
+                "object1-2",
+                "a-3"
+            ]
+        );
+        // Each copy's box, moved by its offset: 5 units wide cells (4 × 1.25), 3 columns.
+        let placed: Vec<ObjectBox> = objects
+            .iter()
+            .enumerate()
+            .map(|(i, o)| {
+                let shift = DVec3::from(o.offset);
+                ObjectBox {
+                    min: boxes[i % 2].min + shift,
+                    max: boxes[i % 2].max + shift,
+                }
+            })
+            .collect();
+        for (i, a) in placed.iter().enumerate() {
+            assert_eq!(a.min.y, boxes[i % 2].min.y, "heights are kept");
+            for b in &placed[i + 1..] {
+                let apart = a.max.x < b.min.x
+                    || b.max.x < a.min.x
+                    || a.max.z < b.min.z
+                    || b.max.z < a.min.z;
+                assert!(apart, "{a:?} {b:?}");
+            }
+        }
+        let center = |b: &ObjectBox| (b.min + b.max) * 0.5;
+        assert_eq!(center(&placed[0]).x, -5.0);
+        assert_eq!(center(&placed[4]).x, 0.0);
+        assert_eq!(center(&placed[4]).z, 0.0);
+        // Three cells of 5 units reach 7 units from the centre, inside walls 20 apart.
+        assert!(!replicas.walls_removed && replicas.file.world.size == Some(20.0));
+        let wide = replicated(&file, &boxes, 40).unwrap();
+        assert!(wide.walls_removed);
+        assert_eq!(
+            (wide.file.world.size, wide.file.world.floor),
+            (None, Some(-10.0))
+        );
+        assert!(replicated(&file, &boxes, 0).is_err());
+        assert!(replicated(&file, &boxes, MAX_REPLICAS + 1).is_err());
     }
 
     #[test]

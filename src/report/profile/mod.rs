@@ -13,9 +13,11 @@ use serde::Serialize;
 pub use super::stats::Stats;
 pub use sweep::{SweepPoint, sweep_chart, sweep_table};
 
-/// The phases of a frame, in the order they happen.
-pub const PHASES: [&str; 10] = [
+/// The phases of a frame, in the order they happen: `simulate` is each object's own step,
+/// `contacts` keeping several objects apart; `total` is the whole frame.
+pub const PHASES: [&str; 11] = [
     "simulate",
+    "contacts",
     "palette",
     "upload",
     "cpu_deform",
@@ -127,9 +129,11 @@ impl ModeSummary {
 pub struct Profile {
     /// The scene profiled.
     pub scene: String,
-    /// The mesh's vertex count.
+    /// Its objects.
+    pub objects: usize,
+    /// Vertices of every object's mesh.
     pub vertices: usize,
-    /// Its triangle count.
+    /// Their triangles.
     pub triangles: usize,
     /// Image width.
     pub width: u32,
@@ -251,8 +255,13 @@ impl Profile {
         let e = &self.environment;
         let _ = writeln!(
             out,
-            "profile: {} ({} vertices, {} triangles) at {}x{}, {} frames after {} warm-up, modes interleaved frame by frame{}",
+            "profile: {} ({}{} vertices, {} triangles) at {}x{}, {} frames after {} warm-up, modes interleaved frame by frame{}",
             self.scene,
+            if self.objects > 1 {
+                format!("{} objects, ", self.objects)
+            } else {
+                String::new()
+            },
             self.vertices,
             self.triangles,
             self.width,
