@@ -57,6 +57,16 @@ struct OtherObject {
     rest_mesh: Option<GpuMesh>,
 }
 
+/// How [`Player::render_rest`] draws the undeformed objects.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RestDraw {
+    /// One static mesh per object, a draw each per pass (as the deformed objects are drawn).
+    #[default]
+    PerObject,
+    /// Every object's mesh merged into one static mesh: one draw per pass.
+    Merged,
+}
+
 /// Options that override the scene's own.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct PlayerOverrides {
@@ -107,6 +117,8 @@ pub struct Player {
     objects: Vec<MovingObject>,
     /// The undeformed mesh for pass-through renders (built on first use).
     rest_mesh: Option<GpuMesh>,
+    /// Every object's undeformed mesh merged into one (built on first use).
+    merged_rest_mesh: Option<GpuMesh>,
     deformable: DeformableMesh,
     others: Vec<OtherObject>,
     renderer: Renderer,
@@ -212,6 +224,7 @@ impl Player {
             highlights: Vec::new(),
             objects,
             rest_mesh: None,
+            merged_rest_mesh: None,
             deformable,
             others,
             renderer,
@@ -444,22 +457,39 @@ impl Player {
         self.render_with(self.settings, &self.style.clone(), readback)
     }
 
-    /// Renders the current frame with the model undeformed, drawn as a static mesh: the
-    /// pass-through baseline of profiles.
-    pub fn render_rest(&mut self, readback: Readback) -> Result<FrameOutput> {
-        if self.rest_mesh.is_none() {
-            self.rest_mesh = Some(GpuMesh::upload(self.renderer.context(), &self.scene.mesh)?);
-        }
-        for (other, object) in self.others.iter_mut().zip(&self.scene.others) {
-            if other.rest_mesh.is_none() {
-                other.rest_mesh = Some(GpuMesh::upload(self.renderer.context(), &object.mesh)?);
+    /// Renders the current frame with the models undeformed, drawn as static meshes: the
+    /// pass-through baseline of profiles; `how` draws them one mesh per object or merged.
+    pub fn render_rest(&mut self, readback: Readback, how: RestDraw) -> Result<FrameOutput> {
+        let ctx = self.renderer.context().clone();
+        match how {
+            RestDraw::PerObject => {
+                if self.rest_mesh.is_none() {
+                    self.rest_mesh = Some(GpuMesh::upload(&ctx, &self.scene.mesh)?);
+                }
+                for (other, object) in self.others.iter_mut().zip(&self.scene.others) {
+                    if other.rest_mesh.is_none() {
+                        other.rest_mesh = Some(GpuMesh::upload(&ctx, &object.mesh)?);
+                    }
+                }
             }
+            RestDraw::Merged if self.merged_rest_mesh.is_none() => {
+                let meshes: Vec<&Mesh> = self.scene.meshes().collect();
+                let merged = Mesh::merged(&format!("{} merged", self.scene.name), &meshes)?;
+                self.merged_rest_mesh = Some(GpuMesh::upload(&ctx, &merged)?);
+            }
+            RestDraw::Merged => {}
         }
         // The same furniture and lattice as a deformed frame, so the two differ only by the
         // deformation.
         let overlay = self.frame_overlay();
-        let mut statics: Vec<&GpuMesh> = self.rest_mesh.iter().collect();
-        statics.extend(self.others.iter().filter_map(|o| o.rest_mesh.as_ref()));
+        let mut statics: Vec<&GpuMesh> = match how {
+            RestDraw::PerObject => self
+                .rest_mesh
+                .iter()
+                .chain(self.others.iter().filter_map(|o| o.rest_mesh.as_ref()))
+                .collect(),
+            RestDraw::Merged => self.merged_rest_mesh.iter().collect(),
+        };
         statics.extend(self.objects.iter().map(|o| &o.gpu));
         let style = self.style;
         self.renderer.render_frame(

@@ -12,8 +12,9 @@ use common::run_cli as run;
 
 use crusher::cli::Session;
 
-const MODES: [&str; 7] = [
+const MODES: [&str; 8] = [
     "rest",
+    "rest-merged",
     "top4",
     "top4+prepass",
     "full64",

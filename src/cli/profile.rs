@@ -12,7 +12,7 @@ use super::session::Session;
 use crate::ffd::BlendMode;
 use crate::ffd::{DeformSettings, FullPath};
 use crate::mesh::{Mesh, generate};
-use crate::player::{Player, PlayerOverrides};
+use crate::player::{Player, PlayerOverrides, RestDraw};
 use crate::render::{FrameOutput, Readback};
 use crate::report::profile::{
     self, Environment, MemoryUse, Profile, Sample, SkippedMode, SweepPoint,
@@ -35,7 +35,8 @@ pub struct ProfileArgs {
     pub fit: Option<crate::assets::Fit>,
     /// Comma-separated modes: blend modes (top4, top8, top4-cont, top8-cont, full64, exact,
     /// cpu), each optionally with `+prepass` (compute pre-pass) or `+storage` (full64 from a
-    /// storage buffer), and `rest` (the undeformed mesh, a pass-through baseline).
+    /// storage buffer), `rest` (the undeformed meshes, a pass-through baseline) and
+    /// `rest-merged` (every object's undeformed mesh merged into one: one draw per pass).
     #[arg(long, value_delimiter = ',', default_value = "top4,full64,exact,cpu")]
     pub modes: Vec<ProfileMode>,
     /// Measured frames per mode.
@@ -83,7 +84,7 @@ pub struct ProfileArgs {
 /// One profiled mode.
 #[derive(Debug, Clone, PartialEq)]
 enum Mode {
-    Rest,
+    Rest(RestDraw),
     Deform(DeformSettings),
 }
 
@@ -97,13 +98,19 @@ pub struct ProfileMode {
 impl std::str::FromStr for ProfileMode {
     type Err = Error;
 
-    /// `rest`, or a blend mode with `+prepass`, `+storage` or `+attributes` options.
+    /// `rest`, `rest-merged`, or a blend mode with `+prepass`, `+storage` or `+attributes`
+    /// options.
     fn from_str(name: &str) -> Result<Self> {
         let name = name.trim();
-        if name == "rest" {
+        let rest = match name {
+            "rest" => Some(RestDraw::PerObject),
+            "rest-merged" => Some(RestDraw::Merged),
+            _ => None,
+        };
+        if let Some(how) = rest {
             return Ok(Self {
                 name: name.to_string(),
-                mode: Mode::Rest,
+                mode: Mode::Rest(how),
             });
         }
         let mut parts = name.split('+');
@@ -342,7 +349,7 @@ fn measure(
         original.enable_profiling()?;
         let count = |p: &mut Player| -> Result<Option<f64>> {
             p.advance(0)?;
-            let out = p.render_rest(Readback::Skip)?;
+            let out = p.render_rest(Readback::Skip, RestDraw::PerObject)?;
             let t = out.timings;
             Ok(t.vertex_invocations.map(|v| {
                 v.saturating_sub(t.overlay_vertices) as f64
@@ -372,7 +379,7 @@ fn measure(
     };
     let draw_mode = |player: &mut Player, mode: &Mode| -> Result<FrameOutput> {
         match mode {
-            Mode::Rest => player.render_rest(readback),
+            Mode::Rest(how) => player.render_rest(readback, *how),
             Mode::Deform(settings) => {
                 let style = player.style;
                 player.render_with(*settings, &style, readback)

@@ -249,6 +249,45 @@ impl Mesh {
             .all(|&e| edges.binary_search(&e.rotate_right(32)).is_ok())
     }
 
+    /// `meshes` as one mesh named `name`: their vertices one after another, each triangle's
+    /// indices moved with its mesh's vertices, each mesh's materials after the ones before.
+    /// Refuses textured meshes (a mesh holds one texture) and more vertices than `u32` indexes.
+    pub fn merged(name: &str, meshes: &[&Mesh]) -> crate::Result<Mesh> {
+        if let Some(textured) = meshes.iter().find(|m| m.texture.is_some()) {
+            return Err(crate::Error::Invalid(format!(
+                "{}: a textured mesh cannot be merged with others (one mesh holds one texture)",
+                textured.name
+            )));
+        }
+        let vertices: usize = meshes.iter().map(|m| m.vertex_count()).sum();
+        if u32::try_from(vertices).is_err() {
+            return Err(crate::Error::Limit(format!(
+                "{name}: {vertices} vertices are more than 32-bit indices reach"
+            )));
+        }
+        let mut out = Mesh {
+            name: name.to_string(),
+            positions: Vec::with_capacity(vertices),
+            normals: Vec::with_capacity(vertices),
+            vertex_materials: Vec::with_capacity(vertices),
+            indices: Vec::with_capacity(meshes.iter().map(|m| m.indices.len()).sum()),
+            materials: Vec::new(),
+            texture: None,
+        };
+        for mesh in meshes {
+            let (first_vertex, first_material) =
+                (out.positions.len() as u32, out.materials.len() as u32);
+            out.positions.extend_from_slice(&mesh.positions);
+            out.normals.extend_from_slice(&mesh.normals);
+            out.vertex_materials
+                .extend(mesh.vertex_materials.iter().map(|m| m + first_material));
+            out.indices
+                .extend(mesh.indices.iter().map(|i| i + first_vertex));
+            out.materials.extend_from_slice(&mesh.materials);
+        }
+        Ok(out)
+    }
+
     /// The colour of each vertex, from its material.
     #[must_use]
     pub fn vertex_colors(&self) -> Vec<[f32; 3]> {
@@ -256,5 +295,33 @@ impl Mesh {
             .iter()
             .map(|&m| self.materials[m as usize].color)
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn merged_meshes_keep_every_triangle_and_colour_in_place() {
+        let a = generate::anvil(Vec3::ZERO, Vec3::ONE);
+        let mut b = generate::anvil(Vec3::new(5.0, 0.0, 0.0), Vec3::splat(0.5));
+        b.materials[0].color = [0.1, 0.9, 0.2];
+        let merged = Mesh::merged("ab", &[&a, &b]).unwrap();
+        assert_eq!(merged.vertex_count(), a.vertex_count() + b.vertex_count());
+        assert_eq!(
+            merged.triangle_count(),
+            a.triangle_count() + b.triangle_count()
+        );
+        let corner = |m: &Mesh, t: usize, k: usize| m.positions[m.indices[3 * t + k] as usize];
+        for t in 0..b.triangle_count() {
+            for k in 0..3 {
+                assert_eq!(corner(&merged, a.triangle_count() + t, k), corner(&b, t, k));
+            }
+        }
+        let colors = merged.vertex_colors();
+        assert_eq!(&colors[..a.vertex_count()], a.vertex_colors().as_slice());
+        assert_eq!(&colors[a.vertex_count()..], b.vertex_colors().as_slice());
+        assert!(merged.is_closed());
     }
 }
