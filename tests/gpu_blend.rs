@@ -57,28 +57,6 @@ fn capture_renderer(ctx: &std::sync::Arc<crusher::gpu::Context>) -> Renderer {
     .unwrap()
 }
 
-fn modes() -> Vec<(BlendMode, FullPath)> {
-    let top = |k, mode| BlendMode::Top { k, mode };
-    vec![
-        (top(4, PruneMode::Renormalized), FullPath::Auto),
-        (top(8, PruneMode::Renormalized), FullPath::Auto),
-        (top(4, PruneMode::Continuous), FullPath::Auto),
-        (top(8, PruneMode::Continuous), FullPath::Auto),
-        (BlendMode::Full64, FullPath::Attributes),
-        (BlendMode::Full64, FullPath::Storage),
-        (BlendMode::Exact, FullPath::Auto),
-        (BlendMode::Cpu, FullPath::Auto),
-    ]
-}
-
-fn normal_modes(blend: BlendMode) -> Vec<NormalMode> {
-    let mut modes = vec![NormalMode::Rest, NormalMode::Blended, NormalMode::Recompute];
-    if matches!(blend, BlendMode::Exact | BlendMode::Cpu) {
-        modes.push(NormalMode::Jacobian);
-    }
-    modes
-}
-
 fn check_mesh(name: &str, mesh: &Mesh, seeds: &[(u64, bool)], full: bool) {
     check_mesh_in(name, mesh, seeds, full, [4, 4, 4], [Basis::Bezier; 3], 1.0);
 }
@@ -114,13 +92,13 @@ fn check_mesh_in(
         let mut deformable = DeformableMesh::new(&ctx, mesh, &lattice).unwrap();
         for &(seed, rigid) in seeds {
             let palette = random_palette(&lattice, seed, rigid);
-            for (blend, full_path) in modes() {
+            for (blend, full_path) in common::blend_paths() {
                 // Sixteen attributes hold 64 weights at most.
                 if full_path == FullPath::Attributes && lattice.cv_count() > 64 {
                     continue;
                 }
                 let normals_list = if full {
-                    normal_modes(blend)
+                    common::normal_modes(blend)
                 } else if matches!(blend, BlendMode::Exact | BlendMode::Cpu) {
                     vec![NormalMode::Jacobian]
                 } else {

@@ -9,7 +9,7 @@
 
 mod common;
 
-use crusher::ffd::{BlendMode, DeformSettings, FullPath, NormalMode, PruneMode};
+use crusher::ffd::{BlendMode, DeformSettings, NormalMode};
 use crusher::player::{Player, PlayerOverrides};
 use crusher::scene::Scene;
 
@@ -80,21 +80,8 @@ fn every_object_drawn_on_the_gpu_equals_the_cpu_in_every_mode() {
             .flatten()
             .collect();
         player.advance(25).unwrap();
-        let top = |k, mode| BlendMode::Top { k, mode };
-        let modes = [
-            (top(4, PruneMode::Renormalized), FullPath::Auto),
-            (top(8, PruneMode::Renormalized), FullPath::Auto),
-            (top(4, PruneMode::Continuous), FullPath::Auto),
-            (BlendMode::Full64, FullPath::Attributes),
-            (BlendMode::Full64, FullPath::Storage),
-            (BlendMode::Exact, FullPath::Auto),
-            (BlendMode::Cpu, FullPath::Auto),
-        ];
-        for (blend, full_path) in modes {
-            let mut normals = vec![NormalMode::Blended, NormalMode::Recompute];
-            if blend.has_weight_gradients() {
-                normals.push(NormalMode::Jacobian);
-            }
+        for (blend, full_path) in common::blend_paths() {
+            let normals = common::normal_modes(blend);
             for normals in normals {
                 for prepass in [false, true] {
                     if prepass && blend.deforms_on_host() {

@@ -287,3 +287,29 @@ pub fn lander_live(size: [u32; 2], paused: bool, record: bool) -> crusher::live:
         paused,
     }
 }
+
+/// Every blend mode with each of its paths: what the GPU-against-CPU tests draw.
+pub fn blend_paths() -> Vec<(crusher::ffd::BlendMode, crusher::ffd::FullPath)> {
+    use crusher::ffd::{BlendMode, FullPath, PruneMode};
+    let top = |k, mode| BlendMode::Top { k, mode };
+    vec![
+        (top(4, PruneMode::Renormalized), FullPath::Auto),
+        (top(8, PruneMode::Renormalized), FullPath::Auto),
+        (top(4, PruneMode::Continuous), FullPath::Auto),
+        (top(8, PruneMode::Continuous), FullPath::Auto),
+        (BlendMode::Full64, FullPath::Attributes),
+        (BlendMode::Full64, FullPath::Storage),
+        (BlendMode::Exact, FullPath::Auto),
+        (BlendMode::Cpu, FullPath::Auto),
+    ]
+}
+
+/// Every normal mode `blend` draws (Jacobian normals where its weights have gradients).
+pub fn normal_modes(blend: crusher::ffd::BlendMode) -> Vec<crusher::ffd::NormalMode> {
+    use crusher::ffd::NormalMode;
+    let mut modes = vec![NormalMode::Rest, NormalMode::Blended, NormalMode::Recompute];
+    if blend.has_weight_gradients() {
+        modes.push(NormalMode::Jacobian);
+    }
+    modes
+}
