@@ -24,11 +24,10 @@ use crate::overlay::Overlay;
 use crate::render::{
     DeformDraw, DeformableMesh, Frame, FrameOutput, GpuMesh, Readback, Renderer, TargetDesc,
 };
-use crate::report::influence;
 use crate::scene::Scene;
 use crate::sim::{Bodies, Simulation};
 use crate::skeleton::layer::LayeredRig;
-use crate::view::{Style, View, ViewMode};
+use crate::view::{Style, View};
 use crate::{Result, mesh};
 
 mod objects;
@@ -623,25 +622,6 @@ impl Player {
             at += count;
         }
         Ok(())
-    }
-
-    /// Colours the model by each vertex's weight for `cv` (the influence debug view; the most
-    /// influential CV when `None`) and returns the CV shown.
-    pub fn show_influence(&mut self, cv: Option<usize>) -> Result<usize> {
-        let lattice = &self.scene.lattice;
-        if let Some(cv) = cv.filter(|&cv| cv >= lattice.cv_count()) {
-            return Err(crate::Error::Invalid(format!(
-                "--cv {cv}: the lattice has CVs 0 to {}",
-                lattice.cv_count() - 1
-            )));
-        }
-        let points = self.deformable.source.rest_points();
-        let cv = cv.unwrap_or_else(|| influence::most_influential_cv(lattice, &points));
-        let colors = influence::influence_colors(lattice, &points, cv);
-        let stream = crate::render::color_stream(&self.scene.mesh, Some(&colors));
-        self.deformable.set_colors(&stream)?;
-        self.style.view_mode = ViewMode::Color;
-        Ok(cv)
     }
 
     /// The current frame deformed exactly (all weights, f64, Jacobian normals) on the CPU: the

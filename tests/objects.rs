@@ -420,3 +420,43 @@ fn compare_reports_every_object_against_its_own_lattice_and_overall() {
     let (_, single) = compare("taxi-anvil", "single");
     assert!(single["modes"][0].get("objects").is_none());
 }
+
+#[test]
+fn the_influence_view_shows_a_cv_of_any_object() {
+    let Some(ctx) = common::gpu() else { return };
+    {
+        let scene = Scene::from_text("stack.toml", None, STACK).unwrap();
+        let first = scene.lattice.cv_count();
+        let total = first
+            + scene
+                .others
+                .iter()
+                .map(|o| o.lattice.cv_count())
+                .sum::<usize>();
+        let mut player = Player::new(&ctx, scene, small()).unwrap();
+        player.advance(0).unwrap();
+        let shown = player.show_influence(Some(first + 5)).unwrap();
+        assert_eq!((shown.object, shown.cv), (1, 5));
+        assert!(player.describe_cv(shown).starts_with("top CV 5 "));
+        let plain = player
+            .render(crusher::render::Readback::Image)
+            .unwrap()
+            .image;
+        let other = player.show_influence(Some(5)).unwrap();
+        assert_eq!((other.object, other.cv), (0, 5));
+        let first_cv = player
+            .render(crusher::render::Readback::Image)
+            .unwrap()
+            .image;
+        assert!(
+            plain != first_cv,
+            "the heatmap did not move to the other object"
+        );
+        let error = player.show_influence(Some(total)).unwrap_err().to_string();
+        assert!(
+            error.contains(&format!("CVs 0 to {}", total - 1)),
+            "{error}"
+        );
+    }
+    common::finish_clean(ctx);
+}

@@ -43,7 +43,8 @@ pub struct AnimateArgs {
     /// What the frames show.
     #[arg(long, value_enum, default_value_t = DebugView::Toon)]
     pub view: DebugView,
-    /// The CV whose influence `--view influence` shows (default: the most influential).
+    /// The CV whose influence `--view influence` shows (default: the most influential). In a
+    /// scene of several objects CVs are numbered one object after another, in the scene's order.
     #[arg(long)]
     pub cv: Option<usize>,
     /// Also write each frame's lattice as JSON, in the format `deform --lattice` reads.

@@ -60,7 +60,8 @@ pub struct RenderArgs {
     /// What to show.
     #[arg(long, value_enum, default_value_t = DebugView::Toon)]
     pub view: DebugView,
-    /// The CV whose influence `--view influence` shows (default: the most influential).
+    /// The CV whose influence `--view influence` shows (default: the most influential). In a
+    /// scene of several objects CVs are numbered one object after another, in the scene's order.
     #[arg(long)]
     pub cv: Option<usize>,
     /// Image size (default 1024x768, or the scene's).
@@ -272,7 +273,7 @@ pub(super) fn show_debug_view(
         DebugView::Normals => player.style.view_mode = ViewMode::Normals,
         DebugView::Influence => {
             let cv = player.show_influence(cv)?;
-            log::info!("influence of CV {cv} {:?}", player.scene.lattice.ijk(cv));
+            log::info!("influence of {}", player.describe_cv(cv));
         }
         DebugView::Lattice => player.scene.draw_lattice = true,
     }

@@ -391,7 +391,8 @@ impl LiveSession {
             }
             LiveView::Influence => {
                 let cv = self.player.show_influence(None)?;
-                self.say(format!("influence of CV {cv}"));
+                let message = format!("influence of {}", self.player.describe_cv(cv));
+                self.say(message);
             }
         }
         Ok(())

@@ -302,11 +302,30 @@ impl Mesh {
 mod tests {
     use super::*;
 
+    /// A closed tetrahedron at `offset` in one colour.
+    fn tetrahedron(offset: Vec3, color: [f32; 3]) -> Mesh {
+        let positions: Vec<Vec3> = [Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z]
+            .iter()
+            .map(|&p| p + offset)
+            .collect();
+        Mesh {
+            name: "tetrahedron".into(),
+            normals: vec![Vec3::Y; 4],
+            vertex_materials: vec![0; 4],
+            positions,
+            indices: vec![0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3],
+            materials: vec![Material {
+                name: "m".into(),
+                color,
+            }],
+            texture: None,
+        }
+    }
+
     #[test]
     fn merged_meshes_keep_every_triangle_and_colour_in_place() {
-        let a = generate::anvil(Vec3::ZERO, Vec3::ONE);
-        let mut b = generate::anvil(Vec3::new(5.0, 0.0, 0.0), Vec3::splat(0.5));
-        b.materials[0].color = [0.1, 0.9, 0.2];
+        let a = tetrahedron(Vec3::ZERO, [1.0, 0.0, 0.0]);
+        let b = tetrahedron(Vec3::new(5.0, 0.0, 0.0), [0.1, 0.9, 0.2]);
         let merged = Mesh::merged("ab", &[&a, &b]).unwrap();
         assert_eq!(merged.vertex_count(), a.vertex_count() + b.vertex_count());
         assert_eq!(
@@ -322,6 +341,6 @@ mod tests {
         let colors = merged.vertex_colors();
         assert_eq!(&colors[..a.vertex_count()], a.vertex_colors().as_slice());
         assert_eq!(&colors[a.vertex_count()..], b.vertex_colors().as_slice());
-        assert!(merged.is_closed());
+        assert!(a.is_closed() && merged.is_closed());
     }
 }

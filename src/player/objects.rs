@@ -9,8 +9,10 @@ use super::Player;
 use crate::Result;
 use crate::ffd::file::LatticeFile;
 use crate::mesh::{Mesh, SurfaceVertex};
+use crate::report::influence;
 use crate::report::interpenetration::{self, Interpenetration, Surface};
 use crate::sim::Bodies;
+use crate::view::ViewMode;
 
 /// A CV of one object: which object (in the scene's order) and which of its CVs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -90,6 +92,73 @@ impl Player {
             );
         }
         positions
+    }
+
+    /// Colours every object by each vertex's weight for `cv` (numbered across every object):
+    /// its own object's vertices as a heatmap, the others' as weight 0; the first object's most
+    /// influential CV when `None`. The influence debug view; returns the CV shown.
+    pub fn show_influence(&mut self, cv: Option<usize>) -> Result<ObjectCv> {
+        let total: usize = self.cv_counts().sum();
+        if let Some(cv) = cv.filter(|&cv| cv >= total) {
+            let whose = match self.object_count() {
+                1 => "the lattice has".to_string(),
+                n => format!("the scene's {n} lattices have, numbered one after another,"),
+            };
+            return Err(crate::Error::Invalid(format!(
+                "--cv {cv}: {whose} CVs 0 to {}",
+                total - 1
+            )));
+        }
+        let shown = match cv.and_then(|cv| self.cv_object(cv)) {
+            Some(owner) => owner,
+            None => ObjectCv {
+                object: 0,
+                cv: influence::most_influential_cv(
+                    &self.scene.lattice,
+                    &self.deformable.source.rest_points(),
+                ),
+            },
+        };
+        let sources = std::iter::once((&self.scene.lattice, &self.deformable.source)).chain(
+            self.scene
+                .others
+                .iter()
+                .zip(&self.others)
+                .map(|(object, other)| (&object.lattice, &other.deformable.source)),
+        );
+        let mut colors = Vec::new();
+        for (object, (lattice, source)) in sources.enumerate() {
+            if object == shown.object {
+                colors.extend(influence::influence_colors(
+                    lattice,
+                    &source.rest_points(),
+                    shown.cv,
+                ));
+            } else {
+                colors.extend(std::iter::repeat_n(
+                    influence::no_influence_color(),
+                    source.vertex_count(),
+                ));
+            }
+        }
+        self.set_colors(Some(&colors))?;
+        self.style.view_mode = ViewMode::Color;
+        Ok(shown)
+    }
+
+    /// `cv` as messages name it: `CV 12 (0, 3, 0)`, with its object's name first in a scene of
+    /// several (`car-1 CV 12 (0, 3, 0)`).
+    #[must_use]
+    pub fn describe_cv(&self, cv: ObjectCv) -> String {
+        let lattice = match cv.object {
+            0 => &self.scene.lattice,
+            i => &self.scene.others[i - 1].lattice,
+        };
+        let ijk = lattice.ijk(cv.cv);
+        match self.object_count() {
+            1 => format!("CV {} {ijk:?}", cv.cv),
+            _ => format!("{} CV {} {ijk:?}", self.object_name(cv.object), cv.cv),
+        }
     }
 
     /// Each object's name and current lattice in the lattice-file format `deform` reads, in

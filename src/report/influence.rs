@@ -23,6 +23,14 @@ pub fn most_influential_cv(lattice: &Lattice, points: &[DVec3]) -> usize {
         .map_or(0, |(i, _)| i)
 }
 
+/// The heatmap's colour for no weight at all (dark blue): what [`influence_colors`] gives a
+/// point the CV does not move.
+#[must_use]
+pub fn no_influence_color() -> [u8; 4] {
+    let [r, g, b] = crate::view::rgb8(colormap::turbo(0.0));
+    [r, g, b, 255]
+}
+
 /// Each point's weight for `cv`, as a turbo heatmap (RGBA8) scaled to the CV's largest weight.
 #[must_use]
 pub fn influence_colors(lattice: &Lattice, points: &[DVec3], cv: usize) -> Vec<[u8; 4]> {
