@@ -267,6 +267,8 @@ impl Scene {
         let original = Self::from_text_with_model(&source, directory.as_deref(), &text, model)?;
         let file = SceneFile::parse(&source, &text)?;
         let replicas = objects::replicated(&file, &original.object_boxes(), count)?;
+        let mut scene = Self::from_objects(&source, directory.as_deref(), &replicas.file, model)
+            .map_err(|e| Error::Invalid(format!("--objects {count}: {e}")))?;
         if replicas.walls_removed {
             log::info!(
                 "--objects {count}: the grid is {:.1} units wide, wider than {}'s walls: they are taken down, the floor stays",
@@ -274,8 +276,6 @@ impl Scene {
                 original.name
             );
         }
-        let mut scene = Self::from_objects(&source, directory.as_deref(), &replicas.file, model)
-            .map_err(|e| Error::Invalid(format!("--objects {count}: {e}")))?;
         if let Some(floor) = scene.floor.as_mut() {
             floor.half = floor.half.max(replicas.half_extent as f32 * 1.2);
         }
