@@ -105,15 +105,8 @@ fn gpu_matches_the_layered_cpu_reference_in_every_mode() {
         for (blend, full_path, normals_list, prepasses) in cases {
             for &normals in normals_list {
                 for &prepass in prepasses {
-                    let settings = DeformSettings {
-                        blend,
-                        normals,
-                        prepass,
-                        full_path,
-                        capture: true,
-                    };
-                    let context =
-                        format!("{blend} {full_path:?} {} prepass {prepass}", normals.name());
+                    let (settings, context) =
+                        common::blend_case(blend, full_path, normals, prepass);
                     common::assert_gpu_equals_cpu(
                         &mut player,
                         settings,

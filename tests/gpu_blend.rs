@@ -109,13 +109,7 @@ fn check_mesh_in(
                         if blend == BlendMode::Cpu && prepass {
                             continue;
                         }
-                        let settings = DeformSettings {
-                            blend,
-                            normals,
-                            prepass,
-                            full_path,
-                            capture: true,
-                        };
+                        let (settings, _) = common::blend_case(blend, full_path, normals, prepass);
                         let gpu =
                             capture_with(&mut renderer, &mut deformable, &palette, &[], settings)
                                 .unwrap();

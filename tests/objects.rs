@@ -87,15 +87,8 @@ fn every_object_drawn_on_the_gpu_equals_the_cpu_in_every_mode() {
                     if prepass && blend.deforms_on_host() {
                         continue;
                     }
-                    let settings = DeformSettings {
-                        blend,
-                        normals,
-                        prepass,
-                        full_path,
-                        capture: true,
-                    };
-                    let context =
-                        format!("{blend} {full_path:?} {} prepass {prepass}", normals.name());
+                    let (settings, context) =
+                        common::blend_case(blend, full_path, normals, prepass);
                     common::assert_gpu_equals_cpu(
                         &mut player,
                         settings,

@@ -509,10 +509,12 @@ impl LiveSession {
         };
         self.player.set_highlights(highlights);
         let (gravity_on, friction_on) = (controls.gravity, controls.friction);
-        let constants = self.baseline.constants.clone();
         if let Some(world) = self.player.world_mut() {
-            for ((sim, grabs), (gravity, friction)) in
-                world.bodies.iter_mut().zip(&grabs).zip(constants)
+            for ((sim, grabs), &(gravity, friction)) in world
+                .bodies
+                .iter_mut()
+                .zip(&grabs)
+                .zip(&self.baseline.constants)
             {
                 sim.set_grabs(grabs)?;
                 sim.config.gravity = if gravity_on { gravity } else { DVec3::ZERO };

@@ -229,11 +229,7 @@ pub fn replicated(file: &SceneFile, boxes: &[ObjectBox], count: usize) -> Result
         let original = index % originals.len();
         let round = index / originals.len();
         let mut copy = originals[original].clone();
-        let name = if file.objects.is_empty() {
-            format!("object{original}")
-        } else {
-            name_of(file, original)
-        };
+        let name = name_of(file, original);
         copy.name = Some(match round {
             0 => name,
             k if name.len() + 1 + k.to_string().len() <= 64 => format!("{name}-{k}"),

@@ -304,6 +304,24 @@ pub fn blend_paths() -> Vec<(crusher::ffd::BlendMode, crusher::ffd::FullPath)> {
     ]
 }
 
+/// One GPU-against-CPU case: its settings (capture on) and its name in messages.
+pub fn blend_case(
+    blend: crusher::ffd::BlendMode,
+    full_path: crusher::ffd::FullPath,
+    normals: crusher::ffd::NormalMode,
+    prepass: bool,
+) -> (crusher::ffd::DeformSettings, String) {
+    let settings = crusher::ffd::DeformSettings {
+        blend,
+        normals,
+        prepass,
+        full_path,
+        capture: true,
+    };
+    let name = format!("{blend} {full_path:?} {} prepass {prepass}", normals.name());
+    (settings, name)
+}
+
 /// Every normal mode `blend` draws (Jacobian normals where its weights have gradients).
 pub fn normal_modes(blend: crusher::ffd::BlendMode) -> Vec<crusher::ffd::NormalMode> {
     use crusher::ffd::NormalMode;
