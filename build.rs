@@ -185,6 +185,7 @@ fn shader_kind(path: &Path) -> Option<shaderc::ShaderKind> {
     match path.extension()?.to_str()? {
         "vert" => Some(shaderc::ShaderKind::Vertex),
         "frag" => Some(shaderc::ShaderKind::Fragment),
+        "geom" => Some(shaderc::ShaderKind::Geometry),
         "comp" => Some(shaderc::ShaderKind::Compute),
         _ => None,
     }

@@ -25,7 +25,7 @@
 
 #include "common.glsl"
 
-layout(constant_id = 10) const int PASS = 0; // 0 toon, 1 outline
+layout(constant_id = 10) const int PASS = 0; // 0 toon, 1 outline hull, 2 silhouette edges (edges.geom extrudes them)
 
 layout(location = 0) in vec3 in_position;
 layout(location = 1) in vec3 in_normal;
@@ -144,6 +144,17 @@ void main() {
     captured.v[base + 5] = v.normal.z;
 #endif
     vec4 eye = frame.view * vec4(v.position, 1.0);
+    if (PASS == 2) {
+        // Silhouette edges: only the position; edges.geom writes what the fragments get, and
+        // with the normal unused the compiler drops its blend.
+        out_color = vec3(0.0);
+        out_shade = 0.0;
+        out_shade_back = 0.0;
+        out_uv = vec2(0.0);
+        out_textured = 0.0;
+        gl_Position = frame.proj * eye;
+        return;
+    }
     vec3 normal_eye = unit_or(mat3(frame.view) * v.normal, vec3(0.0));
     vec4 clip = frame.proj * eye;
     if (PASS == 1) {

@@ -478,3 +478,123 @@ fn four_samples_change_only_band_edges_on_a_smooth_sphere() {
     drop(session);
     common::finish_clean(ctx);
 }
+
+/// A flat square sheet in the z = 0 plane, 2 units wide, split into an `n`×`n` grid of
+/// quads (interior edges that must not be outlined), facing +z.
+fn write_sheet(n: usize) -> PathBuf {
+    let mut obj = String::from("# a flat open sheet\n");
+    for j in 0..=n {
+        for i in 0..=n {
+            let (x, y) = (
+                -1.0 + 2.0 * i as f32 / n as f32,
+                -1.0 + 2.0 * j as f32 / n as f32,
+            );
+            obj.push_str(&format!("v {x} {y} 0\nvn 0 0 1\n"));
+        }
+    }
+    let at = |i: usize, j: usize| j * (n + 1) + i + 1;
+    for j in 0..n {
+        for i in 0..n {
+            let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
+            obj.push_str(&format!(
+                "f {a}//{a} {b}//{b} {c}//{c}\nf {a}//{a} {c}//{c} {d}//{d}\n"
+            ));
+        }
+    }
+    let path = temp_png("sheet").with_extension("obj");
+    std::fs::write(&path, obj).unwrap();
+    path
+}
+
+#[test]
+fn an_open_sheet_is_outlined_along_its_boundary_from_either_side_in_every_path() {
+    let Some(ctx) = common::gpu() else { return };
+    let sheet = write_sheet(4);
+    let sheet = sheet.to_str().unwrap();
+    let red = |p: &image::Rgb<u8>| p.0[0] > 200 && p.0[1] < 60 && p.0[2] < 60;
+    let background = |p: &image::Rgb<u8>| p.0 == [0, 0, 255];
+    {
+        let session = Session::with_context(ctx.clone());
+        for (eye, path) in [
+            ("0,0,4", &["--blend", "top4"][..]),
+            ("0,0,-4", &["--blend", "exact"]),
+            ("0,0,4", &["--blend", "cpu"]),
+            ("0,0,-4", &["--blend", "top4", "--prepass"]),
+        ] {
+            let mut args = vec![
+                "--model",
+                sheet,
+                "--size",
+                "200x200",
+                "--samples",
+                "1",
+                "--eye",
+                eye,
+                "--target",
+                "0,0,0",
+                "--outline-color",
+                "1,0,0",
+                "--background",
+                "0,0,1",
+            ];
+            args.extend_from_slice(path);
+            let image = render_png(&session, "sheet", &args);
+            // The sheet is the box of what is not background; its ring of outline lies on
+            // the box's edge, 2 px wide (the default), and nowhere inside.
+            let drawn: Vec<(u32, u32)> = image
+                .enumerate_pixels()
+                .filter(|(_, _, p)| !background(p))
+                .map(|(x, y, _)| (x, y))
+                .collect();
+            let (x0, x1) = (
+                drawn.iter().map(|p| p.0).min().unwrap(),
+                drawn.iter().map(|p| p.0).max().unwrap(),
+            );
+            let (y0, y1) = (
+                drawn.iter().map(|p| p.1).min().unwrap(),
+                drawn.iter().map(|p| p.1).max().unwrap(),
+            );
+            let side = (x1 - x0).min(y1 - y0);
+            assert!(
+                side > 60,
+                "{eye} {path:?}: the sheet fills the middle ({side} px)"
+            );
+            let from_edge = |x: u32, y: u32| (x - x0).min(x1 - x).min(y - y0).min(y1 - y);
+            let outline: Vec<(u32, u32)> = image
+                .enumerate_pixels()
+                .filter(|(_, _, p)| red(p))
+                .map(|(x, y, _)| (x, y))
+                .collect();
+            assert!(
+                outline.len() as u32 > 4 * side,
+                "{eye} {path:?}: {} outline pixels round a {side}-px sheet",
+                outline.len()
+            );
+            let inside = outline
+                .iter()
+                .filter(|&&(x, y)| from_edge(x, y) > 3)
+                .count();
+            assert_eq!(inside, 0, "{eye} {path:?}: outline inside the flat sheet");
+            // The ring is closed: every row and column through the sheet crosses it twice.
+            let middle = (y0 + y1) / 2;
+            let row_hits = (x0..=x1)
+                .filter(|&x| red(image.get_pixel(x, middle)))
+                .count();
+            assert!(
+                row_hits >= 2,
+                "{eye} {path:?}: the middle row meets the outline {row_hits}×"
+            );
+        }
+        let mut off = vec![
+            "--model", sheet, "--size", "200x200", "--eye", "0,0,4", "--target", "0,0,0",
+        ];
+        off.extend_from_slice(&["--outline-color", "1,0,0", "--outline-width", "0"]);
+        let image = render_png(&session, "sheet-no-outline", &off);
+        assert_eq!(
+            image.pixels().filter(|p| red(p)).count(),
+            0,
+            "outlines off draw none"
+        );
+    }
+    common::finish_clean(ctx);
+}

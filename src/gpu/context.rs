@@ -112,6 +112,8 @@ pub struct OptionalFeatures {
     pub large_points: bool,
     /// Relaxed stage interfaces (the outline pass ignores the surface shader's outputs).
     pub maintenance4: bool,
+    /// Geometry shaders (the silhouette edges of open meshes).
+    pub geometry_shader: bool,
 }
 
 /// What the chosen device is.
@@ -512,6 +514,7 @@ impl PartialInstance {
             vertex_pipeline_stores_and_atomics: core.vertex_pipeline_stores_and_atomics == vk::TRUE,
             large_points: core.large_points == vk::TRUE,
             maintenance4: features13.maintenance4 == vk::TRUE,
+            geometry_shader: core.geometry_shader == vk::TRUE,
         };
         let c_string = |bytes: Result<&CStr, _>| {
             bytes
@@ -549,7 +552,9 @@ impl PartialInstance {
             .pipeline_statistics_query(optional.pipeline_statistics_query)
             .vertex_pipeline_stores_and_atomics(optional.vertex_pipeline_stores_and_atomics)
             // Control vertices are drawn as points wider than one pixel.
-            .large_points(optional.large_points);
+            .large_points(optional.large_points)
+            // Open meshes' silhouette edges are extruded by a geometry shader.
+            .geometry_shader(optional.geometry_shader);
         let mut features13 = vk::PhysicalDeviceVulkan13Features::default()
             .dynamic_rendering(true)
             .synchronization2(true)

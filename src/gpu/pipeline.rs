@@ -243,6 +243,9 @@ pub struct GraphicsPipelineDesc<'a> {
     pub vertex_specialization: Option<&'a vk::SpecializationInfo<'a>>,
     /// Discard primitives after the vertex stage (capture-only draws).
     pub rasterizer_discard: bool,
+    /// A geometry stage between the vertex and fragment stages (the device must have enabled
+    /// the `geometryShader` feature: [`crate::gpu::OptionalFeatures::geometry_shader`]).
+    pub geometry: Option<&'a ShaderModule>,
 }
 
 /// A graphics or compute pipeline.
@@ -268,13 +271,21 @@ impl Pipeline {
         if let Some(specialization) = desc.vertex_specialization {
             vertex_stage = vertex_stage.specialization_info(specialization);
         }
-        let stages = [
-            vertex_stage,
+        let mut stages = vec![vertex_stage];
+        if let Some(geometry) = desc.geometry {
+            stages.push(
+                vk::PipelineShaderStageCreateInfo::default()
+                    .stage(vk::ShaderStageFlags::GEOMETRY)
+                    .module(geometry.raw)
+                    .name(ENTRY_POINT),
+            );
+        }
+        stages.push(
             vk::PipelineShaderStageCreateInfo::default()
                 .stage(vk::ShaderStageFlags::FRAGMENT)
                 .module(fragment.raw)
                 .name(ENTRY_POINT),
-        ];
+        );
         let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
             .vertex_binding_descriptions(desc.vertex_bindings)
             .vertex_attribute_descriptions(desc.vertex_attributes);

@@ -7,6 +7,7 @@
 //! line-accurate errors (see [`obj_text`]), MTL colour lines are checked before tobj sees them
 //! (tobj 4.0.5 panics on `Ka 1 0`), and tobj itself runs under `catch_unwind` as a backstop.
 
+pub mod edges;
 pub mod generate;
 pub mod morph;
 pub mod normals;
@@ -217,21 +218,7 @@ impl Mesh {
     /// shell with holes, a triangle turned inside out) is drawn two-sided.
     #[must_use]
     pub fn is_closed(&self) -> bool {
-        let bounds = self.bounds();
-        let cell = (bounds.diagonal() * WELD_TOLERANCE).max(f32::MIN_POSITIVE);
-        let mut welded: HashMap<[i64; 3], u32> = HashMap::with_capacity(self.positions.len());
-        let ids: Vec<u64> = self
-            .positions
-            .iter()
-            .map(|p| {
-                let key = ((*p - bounds.min) / cell)
-                    .round()
-                    .to_array()
-                    .map(|c| c as i64);
-                let next = welded.len() as u32;
-                u64::from(*welded.entry(key).or_insert(next))
-            })
-            .collect();
+        let ids: Vec<u64> = self.welded_ids().into_iter().map(u64::from).collect();
         let mut edges: Vec<u64> = Vec::with_capacity(self.indices.len());
         for t in self.indices.chunks_exact(3) {
             let [a, b, c] = [0, 1, 2].map(|k| ids[t[k] as usize]);
@@ -247,6 +234,27 @@ impl Mesh {
         edges
             .iter()
             .all(|&e| edges.binary_search(&e.rotate_right(32)).is_ok())
+    }
+
+    /// One id per vertex, equal for vertices within [`WELD_TOLERANCE`] of the diagonal of each
+    /// other (a position split by normals, materials or a UV seam is one point of the surface).
+    /// Ids are numbered in the order positions first appear.
+    #[must_use]
+    pub fn welded_ids(&self) -> Vec<u32> {
+        let bounds = self.bounds();
+        let cell = (bounds.diagonal() * WELD_TOLERANCE).max(f32::MIN_POSITIVE);
+        let mut welded: HashMap<[i64; 3], u32> = HashMap::with_capacity(self.positions.len());
+        self.positions
+            .iter()
+            .map(|p| {
+                let key = ((*p - bounds.min) / cell)
+                    .round()
+                    .to_array()
+                    .map(|c| c as i64);
+                let next = welded.len() as u32;
+                *welded.entry(key).or_insert(next)
+            })
+            .collect()
     }
 
     /// `meshes` as one mesh named `name`: their vertices one after another, each triangle's

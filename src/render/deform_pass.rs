@@ -82,6 +82,8 @@ pub(super) struct PreparedDeform {
     pub attributes: Vec<vk::Buffer>,
     pub indices: vk::Buffer,
     pub index_count: u32,
+    /// The triangles with adjacency and their index count, for an open mesh's silhouette edges.
+    pub silhouette: Option<(vk::Buffer, u32)>,
 }
 
 impl Renderer {
@@ -183,6 +185,7 @@ impl Renderer {
             attributes: if passthrough { Vec::new() } else { attributes },
             indices: mesh.index_buffer.raw,
             index_count: mesh.index_count,
+            silhouette: mesh.silhouette.as_ref().map(|(b, count)| (b.raw, *count)),
         })
     }
 

@@ -46,8 +46,16 @@ impl FrameBinding {
         }
     }
 
-    fn stages(self) -> vk::ShaderStageFlags {
+    /// The stages that read it; `geometry`: the device has geometry shaders (the silhouette
+    /// edges read the viewport and outline width).
+    fn stages(self, geometry: bool) -> vk::ShaderStageFlags {
         match self {
+            FrameBinding::Uniforms if geometry => {
+                vk::ShaderStageFlags::VERTEX
+                    | vk::ShaderStageFlags::GEOMETRY
+                    | vk::ShaderStageFlags::FRAGMENT
+                    | vk::ShaderStageFlags::COMPUTE
+            }
             FrameBinding::Uniforms => {
                 vk::ShaderStageFlags::VERTEX
                     | vk::ShaderStageFlags::FRAGMENT
@@ -58,9 +66,9 @@ impl FrameBinding {
     }
 }
 
-/// Set 0's layout bindings.
+/// Set 0's layout bindings; `geometry`: the device has geometry shaders.
 #[must_use]
-pub(super) fn frame_set_bindings() -> Vec<vk::DescriptorSetLayoutBinding<'static>> {
+pub(super) fn frame_set_bindings(geometry: bool) -> Vec<vk::DescriptorSetLayoutBinding<'static>> {
     FRAME_SET
         .iter()
         .map(|&role| {
@@ -68,7 +76,7 @@ pub(super) fn frame_set_bindings() -> Vec<vk::DescriptorSetLayoutBinding<'static
                 .binding(role.index())
                 .descriptor_type(role.descriptor_type())
                 .descriptor_count(1)
-                .stage_flags(role.stages())
+                .stage_flags(role.stages(geometry))
         })
         .collect()
 }
@@ -120,7 +128,8 @@ fn base_texture(
 
 impl FrameResources {
     pub(super) fn new(ctx: &Arc<Context>, layout: &DescriptorSetLayout) -> Result<Self> {
-        let pool = DescriptorPool::new(ctx, 1, &gpu::pool_sizes(&[(&frame_set_bindings(), 1)]))?;
+        let pool =
+            DescriptorPool::new(ctx, 1, &gpu::pool_sizes(&[(&frame_set_bindings(false), 1)]))?;
         let set = pool.allocate(layout)?;
         let uniforms = Buffer::new(
             ctx,

@@ -24,7 +24,11 @@ use crate::view::ViewMode;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Pass {
     Toon,
+    /// The inverted hull.
     Outline,
+    /// An open mesh's silhouette edges, extruded by `edges.geom` from triangles with
+    /// adjacency (`Mesh::adjacency_indices`); only where the device has geometry shaders.
+    Edges,
 }
 
 /// Everything that selects one surface pipeline.
@@ -95,13 +99,18 @@ impl PipelineCache {
         )?;
         let fragment_spirv = match key.pass {
             Pass::Toon => shaders::TOON_FRAG,
-            Pass::Outline => shaders::OUTLINE_FRAG,
+            Pass::Outline | Pass::Edges => shaders::OUTLINE_FRAG,
         };
         let fragment = ShaderModule::new(&ctx, "fragment", fragment_spirv)?;
+        let geometry = match key.pass {
+            Pass::Edges => Some(ShaderModule::new(&ctx, "edges.geom", shaders::EDGES_GEOM)?),
+            Pass::Toon | Pass::Outline => None,
+        };
         let (bindings, attributes) = vertex_inputs(key.blend, key.top, key.skin);
         let pass = match key.pass {
             Pass::Toon => 0,
             Pass::Outline => 1,
+            Pass::Edges => 2,
         };
         let (entries, data) = key.spec.values(&[
             (SpecConstant::Pass, pass),
@@ -113,7 +122,10 @@ impl PipelineCache {
         let desc = GraphicsPipelineDesc {
             vertex_bindings: &bindings,
             vertex_attributes: &attributes,
-            topology: vk::PrimitiveTopology::TRIANGLE_LIST,
+            topology: match key.pass {
+                Pass::Edges => vk::PrimitiveTopology::TRIANGLE_LIST_WITH_ADJACENCY,
+                Pass::Toon | Pass::Outline => vk::PrimitiveTopology::TRIANGLE_LIST,
+            },
             polygon_mode: vk::PolygonMode::FILL,
             // Set per mesh at draw time (`set_sidedness`): closed meshes cull back faces, and the
             // outline is the inverted hull, where only back faces, pushed out, show.
@@ -130,6 +142,7 @@ impl PipelineCache {
             samples: self.samples,
             vertex_specialization: Some(&specialization),
             rasterizer_discard: false,
+            geometry: geometry.as_ref(),
         };
         let pipeline = Pipeline::graphics(&ctx, "surface", &vertex, &fragment, layout, &desc)?;
         let raw = pipeline.raw;
@@ -237,6 +250,7 @@ impl PipelineCache {
             samples: self.samples,
             vertex_specialization: None,
             rasterizer_discard: false,
+            geometry: None,
         };
         let pipeline = Pipeline::graphics(&self.ctx, "overlay", &vertex, &fragment, layout, &desc)?;
         let raw = pipeline.raw;

@@ -38,7 +38,8 @@ pub(super) struct Layouts {
 
 impl Layouts {
     fn new(ctx: &Arc<Context>) -> Result<Self> {
-        let frame_set = DescriptorSetLayout::new(ctx, &frame_set_bindings())?;
+        let frame_set =
+            DescriptorSetLayout::new(ctx, &frame_set_bindings(ctx.info.features.geometry_shader))?;
         let mesh_set_uniform = DescriptorSetLayout::new(
             ctx,
             &super::deformable::mesh_set_bindings(PaletteBinding::Uniform),

@@ -3,7 +3,9 @@
 //! dynamic-rendering scope on the target's attachments; and the shade table's upload.
 //!
 //! Culling is dynamic state set per mesh (`set_sidedness`): closed meshes cull back
-//! faces, open ones are drawn two-sided. One pipeline-statistics query brackets the whole
+//! faces, open ones are drawn two-sided. An open deformable mesh has no inside for the
+//! inverted hull to outline, so with outlines on a third pass draws its silhouette edges
+//! (boundary and fold edges, `edges.geom`) where the device has geometry shaders. One pipeline-statistics query brackets the whole
 //! rendering scope (lavapipe 22.3 crashes on queries begun inside one).
 
 use ash::vk;
@@ -20,11 +22,12 @@ use crate::overlay::Overlay;
 use crate::view::Style;
 
 /// The pipelines of one surface pass: the static meshes' and each deformable mesh's (with its
-/// pipeline layout), in the frame's order.
+/// pipeline layout), in the frame's order; `None` where the pass draws nothing of it (the
+/// silhouette edges draw only open deformable meshes).
 struct PassPipelines {
     pass: Pass,
-    statics: vk::Pipeline,
-    deforms: Vec<(vk::Pipeline, vk::PipelineLayout)>,
+    statics: Option<vk::Pipeline>,
+    deforms: Vec<Option<(vk::Pipeline, vk::PipelineLayout)>>,
 }
 
 /// One overlay draw: pipeline, vertex buffer, first vertex and count.
@@ -168,16 +171,18 @@ impl Renderer {
         Ok(())
     }
 
-    /// The toon pass, and the outline pass when outlines are on, with their pipelines.
+    /// The toon pass, and when outlines are on the outline pass (the inverted hull) and, where
+    /// a deformable mesh is open, the silhouette-edge pass, with their pipelines.
     fn surface_pipelines(
         &mut self,
         deforms: &[PreparedDeform],
         style: &Style,
     ) -> Result<Vec<PassPipelines>> {
-        let passes: &[Pass] = if style.outline_width_px > 0.0 {
-            &[Pass::Toon, Pass::Outline]
-        } else {
-            &[Pass::Toon]
+        let open_meshes = deforms.iter().any(|d| d.silhouette.is_some());
+        let passes: &[Pass] = match (style.outline_width_px > 0.0, open_meshes) {
+            (false, _) => &[Pass::Toon],
+            (true, false) => &[Pass::Toon, Pass::Outline],
+            (true, true) => &[Pass::Toon, Pass::Outline, Pass::Edges],
         };
         let mut out = Vec::with_capacity(passes.len());
         for &pass in passes {
@@ -191,12 +196,18 @@ impl Renderer {
                 top: None,
                 skin: SkinStep::Rigid,
             };
-            let statics = self
-                .pipelines
-                .surface(static_key, &self.layouts.uniform_palette)?;
+            let statics = match pass {
+                Pass::Edges => None,
+                Pass::Toon | Pass::Outline => Some(
+                    self.pipelines
+                        .surface(static_key, &self.layouts.uniform_palette)?,
+                ),
+            };
             let mut deform_pipelines = Vec::with_capacity(deforms.len());
             for d in deforms {
-                {
+                if pass == Pass::Edges && d.silhouette.is_none() {
+                    deform_pipelines.push(None);
+                } else {
                     let key = SurfaceKey {
                         blend: d.blend,
                         palette: d.palette,
@@ -212,7 +223,7 @@ impl Renderer {
                         skin: d.skin,
                     };
                     let layout = self.layouts.for_palette(d.palette);
-                    deform_pipelines.push((self.pipelines.surface(key, layout)?, layout.raw));
+                    deform_pipelines.push(Some((self.pipelines.surface(key, layout)?, layout.raw)));
                 }
             }
             out.push(PassPipelines {
@@ -355,14 +366,29 @@ fn draw_pass(
     // SAFETY: recording inside the rendering scope with set 0 bound; the meshes outlive the
     // submission (`render_frame` waits for it).
     unsafe {
-        device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, pipelines.statics);
-        for mesh in statics {
-            set_sidedness(device, cmd, pass, mesh.two_sided, style.outline_width_px);
-            device.cmd_bind_vertex_buffers(cmd, 0, &[mesh.surface.raw, mesh.colors.raw], &[0, 0]);
-            device.cmd_bind_index_buffer(cmd, mesh.indices.raw, 0, vk::IndexType::UINT32);
-            device.cmd_draw_indexed(cmd, mesh.index_count, 1, 0, 0, 0);
+        if let Some(pipeline) = pipelines.statics {
+            device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, pipeline);
+            for mesh in statics {
+                set_sidedness(device, cmd, pass, mesh.two_sided, style.outline_width_px);
+                device.cmd_bind_vertex_buffers(
+                    cmd,
+                    0,
+                    &[mesh.surface.raw, mesh.colors.raw],
+                    &[0, 0],
+                );
+                device.cmd_bind_index_buffer(cmd, mesh.indices.raw, 0, vk::IndexType::UINT32);
+                device.cmd_draw_indexed(cmd, mesh.index_count, 1, 0, 0, 0);
+            }
         }
-        for (d, &(pipeline, layout)) in deforms.iter().zip(&pipelines.deforms) {
+        for (d, pipeline) in deforms.iter().zip(&pipelines.deforms) {
+            let Some((pipeline, layout)) = *pipeline else {
+                continue;
+            };
+            let (indices, index_count) = match (pass, d.silhouette) {
+                (Pass::Edges, Some(silhouette)) => silhouette,
+                (Pass::Edges, None) => continue,
+                (Pass::Toon | Pass::Outline, _) => (d.indices, d.index_count),
+            };
             device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, pipeline);
             set_sidedness(device, cmd, pass, d.two_sided, style.outline_width_px);
             // Set 0 stays bound: both layouts share it (compatible up to set 0).
@@ -378,8 +404,8 @@ fn draw_pass(
             buffers.extend_from_slice(&d.attributes);
             let offsets = vec![0u64; buffers.len()];
             device.cmd_bind_vertex_buffers(cmd, 0, &buffers, &offsets);
-            device.cmd_bind_index_buffer(cmd, d.indices, 0, vk::IndexType::UINT32);
-            device.cmd_draw_indexed(cmd, d.index_count, 1, 0, 0, 0);
+            device.cmd_bind_index_buffer(cmd, indices, 0, vk::IndexType::UINT32);
+            device.cmd_draw_indexed(cmd, index_count, 1, 0, 0, 0);
         }
     }
 }
@@ -404,6 +430,8 @@ unsafe fn set_sidedness(
         (Pass::Toon, false) => (vk::CullModeFlags::BACK, false),
         (Pass::Toon, true) => (vk::CullModeFlags::NONE, false),
         (Pass::Outline, two_sided) => (vk::CullModeFlags::FRONT, two_sided),
+        // The edges' quads face either way; they lie at their edge's depth.
+        (Pass::Edges, _) => (vk::CullModeFlags::NONE, false),
     };
     // SAFETY: dynamic states of the bound pipeline, set while recording (caller's contract).
     unsafe {

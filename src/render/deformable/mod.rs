@@ -2,7 +2,8 @@
 //!
 //! Ownership: a [`DeformableMesh`] owns its vertex buffers, the palette, displacement and
 //! lattice uniform buffers, the deformed-surface buffer (written by the CPU path, the compute
-//! pre-pass or a capturing vertex shader, and read back for capture), the blend data of every
+//! pre-pass or a capturing vertex shader, and read back for capture), an open mesh's
+//! triangles with adjacency (its silhouette edges), the blend data of every
 //! mode drawn so far (built on first use) and the descriptor sets that bind them (set 1).
 //! The renderer waits for its fence before writing any of these, so nothing is written while
 //! the GPU reads it.
@@ -266,6 +267,10 @@ pub struct DeformableMesh {
     pub colors: Buffer,
     /// The triangle indices (also read by the normals pass).
     pub index_buffer: Buffer,
+    /// An open mesh's triangles with adjacency (`Mesh::adjacency_indices`) and their index
+    /// count, for its silhouette edges; `None` for a closed mesh or a device without geometry
+    /// shaders.
+    pub silhouette: Option<(Buffer, u32)>,
     /// The deformed surface: CPU-written, pre-pass output, or capture target.
     pub deformed: Buffer,
     /// The CV (and bone) matrices.
@@ -329,12 +334,13 @@ impl DeformableMesh {
                 (&normals_set_bindings(), 1),
             ]),
         )?;
+        let two_sided = !mesh.is_closed();
         let mut this = Self {
             source,
             vertex_count: mesh.vertex_count() as u32,
             index_count: mesh.indices.len() as u32,
             palette_binding,
-            two_sided: !mesh.is_closed(),
+            two_sided,
             skin_attributes,
             blends: HashMap::new(),
             normals_set: None,
@@ -350,6 +356,7 @@ impl DeformableMesh {
                 vk::BufferUsageFlags::INDEX_BUFFER | vk::BufferUsageFlags::STORAGE_BUFFER,
                 &mesh.indices,
             )?,
+            silhouette: silhouette_indices(ctx, mesh, two_sided)?,
             surface,
             deformed,
             palette: Buffer::new(
@@ -557,4 +564,38 @@ impl DeformableMesh {
         let bytes = self.deformed.mapped()?;
         Ok(bytemuck::pod_collect_to_vec(bytes))
     }
+}
+
+/// The silhouette index buffer of an open mesh (`two_sided`) where the device can draw it
+/// (geometry shaders), with its index count; `None` otherwise. A mesh whose every triangle is
+/// degenerate has none either.
+fn silhouette_indices(
+    ctx: &Arc<Context>,
+    mesh: &Mesh,
+    two_sided: bool,
+) -> Result<Option<(Buffer, u32)>> {
+    if !two_sided {
+        return Ok(None);
+    }
+    if !ctx.info.features.geometry_shader {
+        static SAID: std::sync::Once = std::sync::Once::new();
+        SAID.call_once(|| {
+            log::info!(
+                "{} has no geometry shaders: open meshes are outlined by their hull alone, without silhouette edges",
+                ctx.info.name
+            );
+        });
+        return Ok(None);
+    }
+    let indices = mesh.adjacency_indices();
+    if indices.is_empty() {
+        return Ok(None);
+    }
+    let buffer = Buffer::with_data(
+        ctx,
+        "silhouette indices",
+        vk::BufferUsageFlags::INDEX_BUFFER,
+        &indices,
+    )?;
+    Ok(Some((buffer, indices.len() as u32)))
 }
