@@ -1,7 +1,8 @@
 //! Scenes of several objects (`[[object]]`): each object's GPU surface equals the CPU's in
 //! every blend mode, two cars stacked come to rest one on the other with their surfaces
 //! apart, runs are bit-identical whatever the thread count, a scene of one `[[object]]`
-//! is the scene of its model, and `profile --objects` repeats a scene on a grid.
+//! is the scene of its model, a meteor hits whichever object it falls on, and `profile
+//! --objects` repeats a scene on a grid.
 #![allow(
     clippy::unwrap_used,
     reason = "a test fails loudly on the first unexpected error"
@@ -155,6 +156,94 @@ fn a_taxi_dropped_on_a_taxi_comes_to_rest_on_it_with_their_surfaces_apart() {
             );
         }
         assert_eq!(figures.len(), 3);
+    }
+    common::finish_clean(ctx);
+}
+
+/// Two taxis far apart; with `meteor`, a rock dropped onto the second one's roof.
+fn two_taxis(meteor: bool) -> String {
+    let mut text = STACK
+        .replace(
+            "position = [0.3, 5.0, 0.2]\nrotation = [0.0, 15.0, 0.0]",
+            "position = [14.0, 0.0, 0.0]",
+        )
+        .replace("model = \"builtin:lander-car\"", "model = \"builtin:taxi\"")
+        .replace(
+            "position = [12.0, 0.0, 0.0]\nscale = 0.8",
+            "position = [-14.0, 0.0, 0.0]",
+        );
+    // Mesh points that meet the rock (it would fall between the CVs).
+    text = text.replace("max_step = 0.005\n", "max_step = 0.005\nproxies = 400\n");
+    if meteor {
+        text.push_str(
+            "[[event]]\nkind = \"meteor\"\ntime = 0.2\nposition = [14.0, 9.0, 0.0]\nvelocity = [0.0, -6.0, 0.0]\nradius = 1.2\n",
+        );
+    }
+    text
+}
+
+#[test]
+fn a_meteor_dents_the_object_it_falls_on_and_no_other() {
+    let Some(ctx) = common::gpu() else { return };
+    {
+        let play = |meteor: bool| {
+            let scene = Scene::from_text("pelted.toml", None, &two_taxis(meteor)).unwrap();
+            let mut player = Player::new(&ctx, scene, small()).unwrap();
+            let mut lowest_meteor = f64::INFINITY;
+            for frame in 0..45 {
+                player.advance(frame).unwrap();
+                let world = player.world().unwrap();
+                if meteor {
+                    // One set of meteors: every object's copy is the same after each step.
+                    let first = world.bodies[0].meteors();
+                    assert!(
+                        world.bodies.iter().all(|b| b.meteors() == first),
+                        "frame {frame}"
+                    );
+                    if first[0].active {
+                        lowest_meteor = lowest_meteor.min(first[0].position.y);
+                    }
+                }
+            }
+            let world = player.world().unwrap();
+            let cvs: Vec<Vec<glam::DVec3>> = world
+                .bodies
+                .iter()
+                .map(|b| b.positions().to_vec())
+                .collect();
+            (cvs, lowest_meteor)
+        };
+        let (calm, _) = play(false);
+        let (pelted, lowest_meteor) = play(true);
+        // The taxi at x = 14 is hit; the others never meet the rock and step exactly as before.
+        let moved = |i: usize| {
+            calm[i]
+                .iter()
+                .zip(&pelted[i])
+                .map(|(a, b)| a.distance(*b))
+                .fold(0.0, f64::max)
+        };
+        assert_eq!(
+            moved(0),
+            0.0,
+            "the first taxi felt a meteor that fell elsewhere"
+        );
+        assert_eq!(
+            moved(2),
+            0.0,
+            "the third taxi felt a meteor that fell elsewhere"
+        );
+        assert!(moved(1) > 0.05, "the hit taxi moved only {}", moved(1));
+        // The rock drawn (the first object's copy) stopped on the hit taxi's roof: it never
+        // fell to the floor it would reach if only the first taxi's contacts moved it.
+        let roof = calm[1]
+            .iter()
+            .map(|p| p.y)
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert!(
+            lowest_meteor > roof - 1.5,
+            "the meteor fell to {lowest_meteor}, through a roof at {roof}"
+        );
     }
     common::finish_clean(ctx);
 }

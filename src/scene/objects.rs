@@ -5,7 +5,7 @@
 //! Invariants: a placement is a rotation, a uniform scale and a translation, so an object's
 //! FFD weights are the same before and after placing (its lattice moves with it); an error
 //! about a field an object sets names it as `object[N].field`; what a scene of many objects
-//! cannot do yet (meteors, muscles, skeletons, the demo's collision mode) is refused by name.
+//! cannot do yet (muscles, skeletons, the demo's collision mode) is refused by name.
 
 use glam::{DQuat, DVec3};
 
@@ -290,14 +290,10 @@ pub(super) fn check_many(file: &SceneFile) -> Result<()> {
             format!("{what} in a scene of several [[object]]s is not supported yet"),
         ))
     };
-    for (i, event) in file.events.iter().enumerate() {
-        if matches!(event, Event::Meteor(_) | Event::Storm(_)) {
-            return refuse(
-                format!("event[{i}]"),
-                "a meteor (whose flight would be each object's own)",
-            );
-        }
-    }
+    let meteors = file
+        .events
+        .iter()
+        .any(|event| matches!(event, Event::Meteor(_) | Event::Storm(_)));
     if !file.muscles.is_empty() {
         return refuse("muscle".into(), "a muscle");
     }
@@ -312,6 +308,13 @@ pub(super) fn check_many(file: &SceneFile) -> Result<()> {
                 "scene",
                 format!("{field}.simulation.enabled"),
                 "every object of a scene simulates, or none does",
+            ));
+        }
+        if meteors && own.simulation.gravity != file.simulation.gravity {
+            return Err(Error::field(
+                "scene",
+                format!("{field}.simulation.gravity"),
+                "meteors fall with the scene's gravity, which every object of a scene with meteors shares",
             ));
         }
         if own.simulation.enabled && own.simulation.collision == CollisionMode::Lander {

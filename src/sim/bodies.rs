@@ -14,7 +14,8 @@
 //! with several, every object takes the same sub-steps (the most any of them needs), each
 //! object's own step runs on its own thread (rayon) and touches only its state, and contacts
 //! are found by a broad phase (boxes swept along x) and resolved in a fixed order, so a run is
-//! bit-identical whatever the thread count.
+//! bit-identical whatever the thread count. The scene's meteors are one set: each object
+//! steps its own copy, and after every sub-step the copies are merged (`share_meteors`).
 
 use std::time::{Duration, Instant};
 
@@ -107,6 +108,7 @@ impl Bodies {
                 .map(|body| body.step_project(h))
                 .collect();
             results.into_iter().collect::<Result<()>>()?;
+            self.share_meteors();
             let started = Instant::now();
             self.resolve_contacts(h);
             // A contact may push an object into the floor: the planes are met again.
@@ -123,6 +125,29 @@ impl Bodies {
             body.time = t;
         }
         Ok(())
+    }
+
+    /// Makes the scene's meteors one set again after a sub-step. Every object holds a copy of
+    /// them; each copy flew alike (the same meteors, gravity and planes: the scene checks that
+    /// every object shares its gravity) and was then moved by that object's own contacts. The
+    /// meteors take the flight plus every object's change, added in object order (so a meteor
+    /// between two cars feels both), and every copy becomes that.
+    fn share_meteors(&mut self) {
+        let Some(first) = self.bodies.first() else {
+            return;
+        };
+        let mut shared = first.meteors_flown.clone();
+        for (m, state) in shared.iter_mut().enumerate() {
+            let flown = *state;
+            for body in &self.bodies {
+                let moved = body.meteors[m];
+                state.position += moved.position - flown.position;
+                state.velocity += moved.velocity - flown.velocity;
+            }
+        }
+        for body in &mut self.bodies {
+            body.meteors.clone_from(&shared);
+        }
     }
 
     /// Finds the pairs of objects whose shells' boxes overlap (sweeping the boxes along x) and

@@ -88,6 +88,9 @@ pub struct Simulation {
     pub(super) muscle_springs: Vec<Vec<usize>>,
     pub(super) shape: Option<shape::ShapeMatching>,
     pub(super) meteors: Vec<MeteorState>,
+    /// The meteors after this step's flight, before this object's contacts moved them: what
+    /// [`Bodies`] adds every object's contacts to (a scene's meteors are shared by all).
+    pub(super) meteors_flown: Vec<MeteorState>,
     pub(super) impulses_applied: usize,
     pub(super) stable_step: f64,
     /// CVs pulled by hand (the viewer's mouse drags), in the force field until released.
@@ -197,6 +200,7 @@ impl Simulation {
                     active: false,
                 })
                 .collect(),
+            meteors_flown: Vec::new(),
             impulses_applied: 0,
             stable_step: 0.0,
             grabs: Vec::new(),
@@ -396,6 +400,7 @@ impl Simulation {
         self.begin_step();
         self.state = self.integrate(h);
         self.step_meteors(h);
+        self.meteors_flown.clone_from(&self.meteors);
         self.time += h;
         self.resolve_objects();
         self.resolve_planes_project();
