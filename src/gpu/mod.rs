@@ -20,6 +20,7 @@
 // tools and stay inside the crate.
 pub(crate) mod commands;
 pub mod context;
+pub mod device_info;
 pub mod fault;
 pub(crate) mod memory;
 pub(crate) mod pipeline;
@@ -29,7 +30,8 @@ pub(crate) mod swapchain;
 pub(crate) mod sync;
 
 pub(crate) use commands::CommandRing;
-pub use context::{Context, ContextDesc, DeviceInfo, Limits, ValidationReport, loader_version};
+pub use context::{Context, ContextDesc, ValidationReport, loader_version};
+pub use device_info::{DeviceInfo, Limits, OptionalFeatures};
 pub use fault::{FaultPlan, FaultPoint};
 pub(crate) use memory::{Buffer, BufferDesc, Image, ImageDesc};
 pub(crate) use pipeline::{
