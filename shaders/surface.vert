@@ -146,7 +146,7 @@ void main() {
     vec4 eye = frame.view * vec4(v.position, 1.0);
     if (PASS == 2) {
         // Silhouette edges: only the position; edges.geom writes what the fragments get, and
-        // with the normal unused the compiler drops its blend.
+        // with the normal unused the compiler may drop its blend.
         out_color = vec3(0.0);
         out_shade = 0.0;
         out_shade_back = 0.0;

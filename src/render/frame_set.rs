@@ -128,6 +128,7 @@ fn base_texture(
 
 impl FrameResources {
     pub(super) fn new(ctx: &Arc<Context>, layout: &DescriptorSetLayout) -> Result<Self> {
+        // The pool counts descriptors by type; the stages that read them do not matter.
         let pool =
             DescriptorPool::new(ctx, 1, &gpu::pool_sizes(&[(&frame_set_bindings(false), 1)]))?;
         let set = pool.allocate(layout)?;

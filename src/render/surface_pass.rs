@@ -5,8 +5,9 @@
 //! Culling is dynamic state set per mesh (`set_sidedness`): closed meshes cull back
 //! faces, open ones are drawn two-sided. An open deformable mesh has no inside for the
 //! inverted hull to outline, so with outlines on a third pass draws its silhouette edges
-//! (boundary and fold edges, `edges.geom`) where the device has geometry shaders. One pipeline-statistics query brackets the whole
-//! rendering scope (lavapipe 22.3 crashes on queries begun inside one).
+//! (boundary and fold edges, `edges.geom`) where the device has geometry shaders. One
+//! pipeline-statistics query brackets the whole rendering scope (lavapipe 22.3 crashes on
+//! queries begun inside one).
 
 use ash::vk;
 
