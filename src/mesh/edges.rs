@@ -93,17 +93,20 @@ mod tests {
         assert_eq!(m.adjacency_indices(), vec![0, 0, 1, 1, 2, 2]);
     }
 
+    /// A unit square's corners:
+    /// 0 1
+    /// 3 2
+    const SQUARE: [[f32; 3]; 4] = [
+        [0.0, 1.0, 0.0],
+        [1.0, 1.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+    ];
+
     #[test]
     fn two_triangles_of_a_square_see_each_other_across_the_diagonal() {
-        // 0 1
-        // 3 2, triangles 0-3-2 and 0-2-1 share 0-2.
-        let p = [
-            [0.0, 1.0, 0.0],
-            [1.0, 1.0, 0.0],
-            [1.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0],
-        ];
-        let m = mesh(&p, &[0, 3, 2, 0, 2, 1]);
+        // Triangles 0-3-2 and 0-2-1 share 0-2.
+        let m = mesh(&SQUARE, &[0, 3, 2, 0, 2, 1]);
         assert_eq!(
             m.adjacency_indices(),
             vec![0, 0, 3, 3, 2, 1, /* second */ 0, 3, 2, 2, 1, 1]
@@ -113,13 +116,8 @@ mod tests {
     #[test]
     fn split_vertices_are_welded_and_degenerate_triangles_dropped() {
         // The square again with vertex 0 split (4 is 0's twin) and a welded-degenerate triangle.
-        let p = [
-            [0.0, 1.0, 0.0],
-            [1.0, 1.0, 0.0],
-            [1.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0],
-            [0.0, 1.0, 0.0],
-        ];
+        let mut p = SQUARE.to_vec();
+        p.push(SQUARE[0]);
         let m = mesh(&p, &[0, 3, 2, 4, 2, 1, 0, 4, 1]);
         let adjacency = m.adjacency_indices();
         assert_eq!(adjacency.len(), 12);
