@@ -12,6 +12,7 @@
 //! a Python exception (`OSError` for files, `ValueError` for everything else) carrying
 //! crusher's message; nothing panics into the interpreter.
 
+use std::mem::MaybeUninit;
 use std::sync::{Arc, Mutex};
 
 use glam::{DQuat, DVec3};
@@ -154,6 +155,31 @@ where
     let out: &mut [[T; 3]] = bytemuck::cast_slice_mut(flat);
     py.detach(|| deform(points, out))
         .map_err(|e| non_finite(points).unwrap_or_else(|| python_error(e)))
+}
+
+/// `points` deformed in f64 into a new array that is never zeroed: the kernel writes every
+/// element, so a fresh result costs no pass over its memory of its own (zeroing 24 MB for a
+/// million points took about a quarter of a call), with the GIL released.
+fn deformed_f64<'py>(
+    py: Python<'py>,
+    points: &[[f64; 3]],
+    deformer: &PreciseDeformer,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let n = points.len();
+    // SAFETY: nothing reads the new array's elements before `deform_points_uninit` has written
+    // every one (it does whenever the lengths agree, as here, error or not), and on an error
+    // the array is dropped unread.
+    let result = unsafe { PyArray2::<f64>::new(py, [n, 3], false) };
+    let out: &mut [MaybeUninit<[f64; 3]>] = if n == 0 {
+        &mut []
+    } else {
+        // SAFETY: a new C-order (n, 3) float64 array is n rows of three f64s at `data()`,
+        // owned by `result`, which outlives this borrow, and nothing else refers to it yet.
+        unsafe { std::slice::from_raw_parts_mut(result.data().cast(), n) }
+    };
+    py.detach(|| deformer.deform_points_uninit(points, out))
+        .map_err(|e| non_finite(points).unwrap_or_else(|| python_error(e)))?;
+    Ok(result)
 }
 
 /// One Vulkan device for the process, opened on the first GPU call.
@@ -327,6 +353,11 @@ impl NativeLattice {
             let array = array.readonly();
             let points = points_of(&array)?;
             let points = points.slice();
+            if !gpu && !blend.is_pruned() && out.is_none() {
+                let deformer =
+                    PreciseDeformer::new(&self.lattice, &self.palette).map_err(python_error)?;
+                return Ok(deformed_f64(py, points, &deformer)?.into_any());
+            }
             let result = result_array::<f64>(py, points.len(), out, "float64")?;
             if !gpu && !blend.is_pruned() {
                 let deformer =

@@ -55,6 +55,25 @@ def test_a_rigid_move_of_every_cv_moves_every_point_inside():
     np.testing.assert_allclose(lattice.deform(points), points + (0.25, -0.5, 1.0), atol=1e-13)
 
 
+def test_no_points_give_no_points():
+    for dtype in (np.float64, np.float32):
+        out = crusher.Lattice().deform(np.zeros((0, 3), dtype=dtype))
+        assert out.shape == (0, 3) and out.dtype == dtype
+
+
+def test_a_new_result_holds_exactly_what_out_receives():
+    # A new float64 result is written by the kernel into memory never zeroed: every element,
+    # inside the box, outside it and in a short last group, is the deformation itself.
+    lattice = crusher.Lattice()
+    lattice.offsets[...] = np.random.default_rng(5).uniform(-0.2, 0.2, lattice.offsets.shape)
+    for n in (1, 3, 4, 5, 4099):
+        points = np.random.default_rng(n).uniform(-0.5, 1.5, size=(n, 3))
+        out = np.full_like(points, np.nan)
+        lattice.deform(points, out=out)
+        for _ in range(3):
+            np.testing.assert_array_equal(lattice.deform(points), out)
+
+
 def test_offsets_are_read_where_they_are_edited():
     lattice = crusher.Lattice()
     points = rng_points(10, 0.1, 0.9)

@@ -151,6 +151,7 @@ impl FastDeformer {
     pub fn deform_points(&self, points: &[[f32; 3]], out: &mut [[f32; 3]]) -> Result<()> {
         deform_points_checked(points, out, CHUNK, |points, out| {
             self.chunk(points, KernelNormals::Keep, out);
+            out.iter().position(|p| !p.iter().all(|c| c.is_finite()))
         })
     }
 
@@ -298,13 +299,14 @@ pub(super) fn wide_kernel_available() -> bool {
 }
 
 /// `points` into `out` (the same length) chunk by chunk on every thread, each chunk deformed by
-/// `deform` and then checked while it is in cache: an error names the first point whose result
-/// is not finite. A caller's input needs no pass of its own.
-pub(super) fn deform_points_checked<F: Real>(
+/// `deform`, which returns the offset of the chunk's first result that is not finite (checked
+/// while the chunk is in cache): an error names the first such point overall. A caller's input
+/// needs no pass of its own. `O` is the output's element: a point, or one not yet written.
+pub(super) fn deform_points_checked<F: Real, O: Send>(
     points: &[[F; 3]],
-    out: &mut [[F; 3]],
+    out: &mut [O],
     chunk: usize,
-    deform: impl Fn(&[[F; 3]], &mut [[F; 3]]) + Sync,
+    deform: impl Fn(&[[F; 3]], &mut [O]) -> Option<usize> + Sync,
 ) -> Result<()> {
     if points.len() != out.len() {
         return Err(Error::Invalid(format!(
@@ -317,12 +319,7 @@ pub(super) fn deform_points_checked<F: Real>(
         .par_chunks_mut(chunk)
         .zip(points.par_chunks(chunk))
         .enumerate()
-        .filter_map(|(index, (out, points))| {
-            deform(points, out);
-            out.iter()
-                .position(|p| !p.iter().all(|c| c.is_finite()))
-                .map(|k| index * chunk + k)
-        })
+        .filter_map(|(index, (out, points))| deform(points, out).map(|k| index * chunk + k))
         .min();
     match first_bad {
         Some(k) => Err(Error::Invalid(format!(
