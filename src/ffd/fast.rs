@@ -72,9 +72,10 @@ impl FastPalette {
 #[derive(Debug, Clone)]
 pub struct FastDeformer {
     kernel: Kernel,
-    /// Per CV: the translation (translation-only palettes).
+    /// Per CV: the translation (translation-only palettes); for the windowed kernel, laid out
+    /// by [`SupportLattice::grid`].
     translations: Vec<[f32; 3]>,
-    /// Per CV: A − I column-major, then b (affine palettes).
+    /// Per CV: A − I column-major, then b (affine palettes), laid out alike.
     affines: Vec<[f32; 12]>,
     translation_only: bool,
     /// Whether the AVX2 + FMA build of the kernel runs on this CPU.
@@ -97,8 +98,11 @@ impl FastDeformer {
     /// A deformer for `lattice` posed by `palette`.
     pub fn new(lattice: &Lattice, palette: &Palette) -> Result<Self> {
         let fast = FastPalette::new(lattice, palette)?;
-        let translations = fast.translation.iter().map(|t| t.to_array()).collect();
-        let affines = fast
+        if palette.transforms.len() != lattice.cv_count() {
+            return Err(palette_size(palette, lattice));
+        }
+        let translations: Vec<[f32; 3]> = fast.translation.iter().map(|t| t.to_array()).collect();
+        let affines: Vec<[f32; 12]> = fast
             .linear_minus_identity
             .iter()
             .zip(&fast.translation)
@@ -109,10 +113,19 @@ impl FastDeformer {
                 c
             })
             .collect();
-        let kernel = if lattice.is_plain_bezier() {
-            Kernel::Bezier(KernelLattice::new(lattice))
+        let (kernel, translations, affines) = if lattice.is_plain_bezier() {
+            (
+                Kernel::Bezier(KernelLattice::new(lattice)),
+                translations,
+                affines,
+            )
         } else {
-            Kernel::Windowed(SupportLattice::new(lattice))
+            let windowed = SupportLattice::new(lattice);
+            let grids = windowed.grid(&translations).zip(windowed.grid(&affines));
+            let Some((translations, affines)) = grids else {
+                return Err(palette_size(palette, lattice));
+            };
+            (Kernel::Windowed(windowed), translations, affines)
         };
         Ok(Self {
             kernel,
@@ -284,6 +297,15 @@ impl FastDeformer {
             ),
         }
     }
+}
+
+/// The error for a palette without one transform per CV of its lattice.
+pub(super) fn palette_size(palette: &Palette, lattice: &Lattice) -> Error {
+    Error::Invalid(format!(
+        "a palette of {} transforms for a lattice of {} CVs",
+        palette.transforms.len(),
+        lattice.cv_count()
+    ))
 }
 
 /// Whether the AVX2 + FMA kernel can run here.

@@ -14,11 +14,11 @@ use std::mem::MaybeUninit;
 use glam::DMat3;
 
 use self::cubic::CubicBezier;
+use crate::Result;
 use crate::ffd::kernel::{Batch, GENERAL_TERMS, KernelNormals, LANES};
 use crate::ffd::lattice::Lattice;
 use crate::ffd::palette::Palette;
 use crate::ffd::support::{self, Fused, SupportLattice};
-use crate::{Error, Result};
 
 /// Points per parallel task.
 const CHUNK: usize = 4096;
@@ -27,9 +27,10 @@ const CHUNK: usize = 4096;
 #[derive(Debug, Clone)]
 pub struct PreciseDeformer {
     lattice: SupportLattice<f64>,
-    /// Per CV: its translation (translation-only palettes).
+    /// Per CV: its translation (translation-only palettes), laid out by
+    /// [`SupportLattice::grid`].
     translations: Vec<[f64; 3]>,
-    /// Per CV: A − I column-major, then b (affine palettes).
+    /// Per CV: A − I column-major, then b (affine palettes), laid out alike.
     affines: Vec<[f64; 12]>,
     translation_only: bool,
     /// The 4×4×4 Bézier lattice's own path, where it applies and the CPU runs it.
@@ -43,11 +44,7 @@ impl PreciseDeformer {
     pub fn new(lattice: &Lattice, palette: &Palette) -> Result<Self> {
         palette.validate()?;
         if palette.transforms.len() != lattice.cv_count() {
-            return Err(Error::Invalid(format!(
-                "a palette of {} transforms for a lattice of {} CVs",
-                palette.transforms.len(),
-                lattice.cv_count()
-            )));
+            return Err(crate::ffd::fast::palette_size(palette, lattice));
         }
         let affines = palette.affines(lattice);
         let translations: Vec<[f64; 3]> =
@@ -59,18 +56,24 @@ impl PreciseDeformer {
         } else {
             None
         };
+        let affines: Vec<[f64; 12]> = affines
+            .iter()
+            .map(|a| {
+                let mut c = [0.0; 12];
+                c[..9].copy_from_slice(&(a.linear - DMat3::IDENTITY).to_cols_array());
+                c[9..].copy_from_slice(&a.translation.to_array());
+                c
+            })
+            .collect();
+        let windowed = SupportLattice::new(lattice);
+        let grids = windowed.grid(&translations).zip(windowed.grid(&affines));
+        let Some((translations, affines)) = grids else {
+            return Err(crate::ffd::fast::palette_size(palette, lattice));
+        };
         Ok(Self {
-            lattice: SupportLattice::new(lattice),
+            lattice: windowed,
             translations,
-            affines: affines
-                .iter()
-                .map(|a| {
-                    let mut c = [0.0; 12];
-                    c[..9].copy_from_slice(&(a.linear - DMat3::IDENTITY).to_cols_array());
-                    c[9..].copy_from_slice(&a.translation.to_array());
-                    c
-                })
-                .collect(),
+            affines,
             translation_only,
             cubic,
             wide,

@@ -2,10 +2,13 @@
 //! Σ w·c over one window's CVs for all eight lanes, the coefficients broadcast, portable (with
 //! the derivative sums and the lander rule) and with AVX2 and FMA.
 //!
-//! A window that runs past an end of the lattice has slots on the same (clamped) point; they
-//! are merged first, as the reference's [`crate::ffd::basis::evaluate_local`] does, so every
-//! contraction walks consecutive CVs: row (j, k) of a window is `len[0]` CVs in a row of the
-//! lattice. Every lane sums in the same fixed order whichever path runs.
+//! A window that runs past an end of the lattice has slots on the same (clamped) point. The
+//! coefficient grid repeats each local axis's end points ([`super::SupportLattice::grid`]), so
+//! such a window reads the end point's coefficient in every slot beyond it and is contracted
+//! whole, like any other: the reference's index clamp ([`crate::ffd::basis::evaluate_local`]
+//! adds those slots' weights first instead, the same sum rounded otherwise). Every contraction
+//! walks consecutive coefficients: row (j, k) of a window is `len[0]` entries in a row of the
+//! grid. Every lane sums in the same fixed order whichever path runs.
 
 use crate::ffd::basis::Real;
 use crate::ffd::kernel::{LANES, Lane, fmadd, mul, splat};
@@ -110,8 +113,11 @@ impl Fused for f64 {
 
 /// One batch's contraction: its coefficients, windows and how to sum.
 pub(super) struct Contraction<'a, F, const PLANES: usize, const TERMS: usize> {
+    /// The coefficient grid ([`super::SupportLattice::grid`]).
     pub(super) coefficients: &'a [[F; PLANES]],
+    /// The lattice's CVs per axis, and the points the grid repeats beyond each end.
     pub(super) dims: [usize; 3],
+    pub(super) pads: [usize; 3],
     pub(super) windows: &'a [AxisWindow<F, TERMS>; 3],
     /// AVX2 and FMA checked, no derivatives, no lander rule: [`Fused::contract_fused`].
     pub(super) fused: bool,
@@ -124,39 +130,21 @@ impl<F: Fused, const PLANES: usize, const TERMS: usize> Contraction<'_, F, PLANE
     /// closure, so that inlined into the AVX2 build it keeps that build's target features.
     #[inline(always)]
     pub(super) fn run(&self, start: [i32; 3], out: &mut Sums<F, PLANES>) {
-        let dims = self.dims;
+        let (dims, pads) = (self.dims, self.pads);
+        let grid = [0, 1, 2].map(|axis| dims[axis] + 2 * pads[axis]);
         let mut block = WindowBlock {
             first: [0; 3],
             lens: [0; 3],
-            strides: [dims[0], dims[0] * dims[1]],
+            strides: [grid[0], grid[0] * grid[1]],
         };
-        let mut merged = None;
         for axis in 0..3 {
-            let len = self.windows[axis].len;
-            let last = dims[axis] as i32 - 1;
-            let first = start[axis].clamp(0, last);
-            let end = (start[axis] + len as i32 - 1).clamp(0, last);
-            block.first[axis] = first as usize;
-            block.lens[axis] = (end - first + 1) as usize;
-            if block.lens[axis] != len {
-                // Slots on one clamped point add up on it.
-                let windows = merged.get_or_insert(*self.windows);
-                let window = &mut windows[axis];
-                let (value, slope) = (window.value, window.slope);
-                window.value = [splat(F::ZERO); TERMS];
-                window.slope = [splat(F::ZERO); TERMS];
-                for slot in 0..len {
-                    let point = (start[axis] + slot as i32).clamp(0, last) - first;
-                    let point = point as usize;
-                    for l in 0..LANES {
-                        window.value[point][l] += value[slot][l];
-                        window.slope[point][l] += slope[slot][l];
-                    }
-                }
-                window.len = block.lens[axis];
-            }
+            // The grid repeats a local axis's end points: its window is read whole, as it
+            // stands (its start is at least −pad, its end at most the last point + pad). A
+            // Bézier or one-point axis has no pad and its window starts at 0.
+            block.first[axis] = (start[axis] + pads[axis] as i32) as usize;
+            block.lens[axis] = self.windows[axis].len;
         }
-        let windows = merged.as_ref().unwrap_or(self.windows);
+        let windows = self.windows;
         if self.fused && F::contract_fused(self.coefficients, &block, windows, &mut out.acc) {
             return;
         }
@@ -180,37 +168,34 @@ impl<F: Fused, const PLANES: usize, const TERMS: usize> Contraction<'_, F, PLANE
     }
 }
 
-/// What a contraction sums: Σ w·c, then its derivatives along u, v, w (Jacobian only).
+/// What a contraction sums: Σ w·c, and for Jacobian normals its derivatives along u, v, w
+/// (`None` otherwise, so a batch without them neither zeroes nor copies them).
 pub(super) struct Sums<F, const PLANES: usize> {
     pub(super) acc: [Lane<F>; PLANES],
-    pub(super) acc_u: [Lane<F>; PLANES],
-    pub(super) acc_v: [Lane<F>; PLANES],
-    pub(super) acc_w: [Lane<F>; PLANES],
+    pub(super) derivatives: Option<[[Lane<F>; PLANES]; 3]>,
 }
 
 impl<F: Real, const PLANES: usize> Sums<F, PLANES> {
     #[inline(always)]
-    pub(super) fn zero() -> Self {
+    pub(super) fn zero(jacobian: bool) -> Self {
         let zero = [splat(F::ZERO); PLANES];
         Self {
             acc: zero,
-            acc_u: zero,
-            acc_v: zero,
-            acc_w: zero,
+            derivatives: jacobian.then_some([zero; 3]),
         }
     }
 
-    /// Lane `l` of `other`'s sums into this one's (the derivatives' only with `jacobian`).
+    /// Lane `l` of `other`'s sums into this one's (the derivatives' where both have them).
     #[inline(always)]
-    pub(super) fn take_lane(&mut self, other: &Self, l: usize, jacobian: bool) {
+    pub(super) fn take_lane(&mut self, other: &Self, l: usize) {
         for p in 0..PLANES {
             self.acc[p][l] = other.acc[p][l];
         }
-        if jacobian {
-            for p in 0..PLANES {
-                self.acc_u[p][l] = other.acc_u[p][l];
-                self.acc_v[p][l] = other.acc_v[p][l];
-                self.acc_w[p][l] = other.acc_w[p][l];
+        if let (Some(mine), Some(theirs)) = (&mut self.derivatives, &other.derivatives) {
+            for (mine, theirs) in mine.iter_mut().zip(theirs) {
+                for p in 0..PLANES {
+                    mine[p][l] = theirs[p][l];
+                }
             }
         }
     }
@@ -226,18 +211,10 @@ fn contract<F: Real, const PLANES: usize, const TERMS: usize, const JACOBIAN: bo
     skip_negative: bool,
     out: &mut Sums<F, PLANES>,
 ) {
-    let Sums {
-        acc,
-        acc_u,
-        acc_v,
-        acc_w,
-    } = out;
-    *acc = [splat(F::ZERO); PLANES];
-    if JACOBIAN {
-        *acc_u = [splat(F::ZERO); PLANES];
-        *acc_v = [splat(F::ZERO); PLANES];
-        *acc_w = [splat(F::ZERO); PLANES];
-    }
+    let Sums { acc, derivatives } = out;
+    let zero = [splat(F::ZERO); PLANES];
+    *acc = zero;
+    let mut derivatives = JACOBIAN.then(|| derivatives.insert([zero; 3]));
     let [nu, nv, nw] = block.lens;
     for k in 0..nw {
         for j in 0..nv {
@@ -265,7 +242,7 @@ fn contract<F: Real, const PLANES: usize, const TERMS: usize, const JACOBIAN: bo
                 for p in 0..PLANES {
                     acc[p] = fmadd(w, c[p], acc[p]);
                 }
-                if JACOBIAN {
+                if let Some([acc_u, acc_v, acc_w]) = derivatives.as_deref_mut() {
                     let wu = mul(mul(bu.slope[i], vw), alive);
                     let wv = mul(mul(bu.value[i], dvw), alive);
                     let ww = mul(mul(bu.value[i], vdw), alive);

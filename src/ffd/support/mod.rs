@@ -49,6 +49,12 @@ pub struct SupportLattice<F = f32> {
     fixed: bool,
     /// The widest window: what the `TERMS` of [`deform_batch`] must hold.
     pub widest: usize,
+    /// Points the coefficient grid repeats beyond each end of an axis (see [`Self::grid`]):
+    /// a local basis's window length less one, so every window lies inside the grid; none on
+    /// a Bézier or one-point axis, whose window is the whole axis. (The lander rule, which
+    /// clips each point's weight and so would need a window's slots on one point added
+    /// first, is refused for local bases by [`Lattice`].)
+    pads: [usize; 3],
 }
 
 impl<F: Real> SupportLattice<F> {
@@ -73,13 +79,49 @@ impl<F: Real> SupportLattice<F> {
             })
             .max()
             .unwrap_or(1);
+        let pads = rules.map(|rule| match rule {
+            AxisRule::Local { len, .. } => len - 1,
+            AxisRule::Whole => 0,
+        });
         Self {
             kernel: KernelLattice::new(lattice),
             rules,
             strength: F::from_f64(lattice.strength),
             fixed: lattice.outside == OutsidePolicy::Fixed,
             widest,
+            pads,
         }
+    }
+
+    /// The CV counts per axis of the coefficient grid the kernel reads.
+    fn grid_dims(&self) -> [usize; 3] {
+        [0, 1, 2].map(|axis| self.kernel.dims[axis] + 2 * self.pads[axis])
+    }
+
+    /// The per-CV `coefficients` (one per CV of the lattice, in CV order) laid out as the
+    /// kernel reads them: each padded axis extended by its end points repeated, so a window
+    /// that runs past an end reads the end point's coefficient in each slot beyond it, which is
+    /// the reference's index clamp, and no window needs clamping or merging per batch. `None`
+    /// if there is not one coefficient per CV.
+    #[must_use]
+    pub fn grid<T: Copy>(&self, coefficients: &[T]) -> Option<Vec<T>> {
+        let dims = self.kernel.dims;
+        if coefficients.len() != dims.iter().product::<usize>() {
+            return None;
+        }
+        let [g0, g1, g2] = self.grid_dims();
+        let source = |axis: usize, g: usize| g.saturating_sub(self.pads[axis]).min(dims[axis] - 1);
+        let mut grid = Vec::with_capacity(g0 * g1 * g2);
+        for k in 0..g2 {
+            let k = source(2, k);
+            for j in 0..g1 {
+                let j = source(1, j);
+                for i in 0..g0 {
+                    grid.push(coefficients[source(0, i) + dims[0] * (j + dims[1] * k)]);
+                }
+            }
+        }
+        Some(grid)
     }
 }
 
@@ -109,9 +151,9 @@ lanewise!(Mul, mul, *);
 
 /// The local basis's window at box coordinates `s`, lane by lane: u = s·(n − 1), cell ⌊u⌋,
 /// t = u − cell, the four weights of points cell − 1 ..= cell + 2 (linear: cell, cell + 1).
-/// Starts are clamped where every index of the window already clamps to one end point (u three
-/// cells beyond either end), which changes no index but lets far-outside vertices share a
-/// window and keeps ⌊u⌋ in i32's range.
+/// Starts are clamped to −(len − 1) ..= n − 1, where every index of the window already clamps
+/// to one end point, which changes no index but lets far-outside vertices share a window, keeps
+/// every window inside the padded grid ([`SupportLattice::grid`]) and ⌊u⌋ in i32's range.
 #[inline(always)]
 fn local_window<F: Real, const TERMS: usize>(
     basis: Basis,
@@ -150,6 +192,10 @@ fn local_window<F: Real, const TERMS: usize>(
         }
         0
     };
+    let (lowest_start, highest_start) = (1 - len as i32, points as i32 - 1);
+    for start in &mut window.start {
+        *start = (*start).clamp(lowest_start, highest_start);
+    }
     for slot in 0..TERMS.min(4) {
         window.value[slot] = w[(first + slot).min(3)].0;
         if derivatives {
@@ -159,7 +205,8 @@ fn local_window<F: Real, const TERMS: usize>(
 }
 
 /// Deforms one batch with the lattice's local windows; `coefficients` as in
-/// [`super::kernel::deform_batch`]. `TERMS` is at least [`SupportLattice::widest`].
+/// [`super::kernel::deform_batch`], laid out by [`SupportLattice::grid`]. `TERMS` is at least
+/// [`SupportLattice::widest`].
 #[inline(always)]
 #[must_use]
 pub fn deform_batch<F: Fused, const PLANES: usize, const TERMS: usize>(
@@ -169,8 +216,25 @@ pub fn deform_batch<F: Fused, const PLANES: usize, const TERMS: usize>(
     batch: &Batch<F>,
     wide: bool,
 ) -> Batch<F> {
+    // Compiled twice, so that without Jacobian normals no derivative is formed or kept.
+    if normals == KernelNormals::Jacobian {
+        batch_with::<F, PLANES, TERMS, true>(lattice, coefficients, normals, batch, wide)
+    } else {
+        batch_with::<F, PLANES, TERMS, false>(lattice, coefficients, normals, batch, wide)
+    }
+}
+
+/// [`deform_batch`] with `JACOBIAN` known at compile time.
+#[inline(always)]
+fn batch_with<F: Fused, const PLANES: usize, const TERMS: usize, const JACOBIAN: bool>(
+    lattice: &SupportLattice<F>,
+    coefficients: &[[F; PLANES]],
+    normals: KernelNormals,
+    batch: &Batch<F>,
+    wide: bool,
+) -> Batch<F> {
     let kernel = &lattice.kernel;
-    let jacobian = normals == KernelNormals::Jacobian;
+    let jacobian = JACOBIAN;
     let box_coordinates = box_coordinates(kernel, &batch.position);
     let mut windows = [
         AxisWindow::<F, TERMS>::zero(),
@@ -216,13 +280,15 @@ pub fn deform_batch<F: Fused, const PLANES: usize, const TERMS: usize>(
         let first = &mut windows[0];
         for slot in 0..first.len {
             first.value[slot] = mul(first.value[slot], scale);
-            first.slope[slot] = mul(first.slope[slot], scale);
+            if jacobian {
+                first.slope[slot] = mul(first.slope[slot], scale);
+            }
         }
     }
     let skip_negative = kernel.outside == OutsidePolicy::Lander;
     let fused = wide && !jacobian && !skip_negative;
 
-    let mut sums = Sums::<F, PLANES>::zero();
+    let mut sums = Sums::<F, PLANES>::zero(jacobian);
     let start_of = |l: usize| {
         [
             windows[0].start[l],
@@ -233,43 +299,43 @@ pub fn deform_batch<F: Fused, const PLANES: usize, const TERMS: usize>(
     let contraction = Contraction {
         coefficients,
         dims: kernel.dims,
+        pads: lattice.pads,
         windows: &windows,
         fused,
         jacobian,
         skip_negative,
     };
     // One window at a time, the first lane not yet summed choosing it; in the common case
-    // the whole batch shares one window, summed straight into `sums`, once. One call site, so
-    // the contraction inlines.
+    // the whole batch shares one window, summed straight into `sums`, once (and `group` is
+    // never made). One call site, so the contraction inlines.
     let uniform = windows
         .iter()
         .all(|window| window.start == [window.start[0]; LANES]);
-    let mut group = Sums::<F, PLANES>::zero();
+    let mut group = None;
     let mut done = [false; LANES];
     let mut first = 0;
     while first < LANES {
         let start = start_of(first);
-        contraction.run(start, if uniform { &mut sums } else { &mut group });
-        if uniform {
-            break;
-        }
+        let into = match uniform {
+            true => &mut sums,
+            false => group.get_or_insert_with(|| Sums::<F, PLANES>::zero(jacobian)),
+        };
+        contraction.run(start, into);
+        let Some(group) = &group else { break };
         for (l, done) in done.iter_mut().enumerate().skip(first) {
             if start_of(l) == start {
                 *done = true;
-                sums.take_lane(&group, l, jacobian);
+                sums.take_lane(group, l);
             }
         }
         first = done.iter().position(|d| !d).unwrap_or(LANES);
     }
-    finish(
-        kernel,
-        normals,
-        batch,
-        &sums.acc,
-        &sums.acc_u,
-        &sums.acc_v,
-        &sums.acc_w,
-    )
+    // Without Jacobian normals `finish` reads no derivatives; any lanes stand in for them.
+    let [acc_u, acc_v, acc_w] = match &sums.derivatives {
+        Some([u, v, w]) => [u, v, w],
+        None => [&sums.acc; 3],
+    };
+    finish(kernel, normals, batch, &sums.acc, acc_u, acc_v, acc_w)
 }
 
 #[cfg(test)]

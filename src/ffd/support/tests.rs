@@ -185,3 +185,37 @@ fn each_vertex_is_computed_alone() {
         }
     }
 }
+
+/// The padded grid repeats each local axis's end points (three beyond a cubic axis, one
+/// beyond a linear one, none on Bézier or one-point axes), and a palette without one
+/// transform per CV is an error, not a panic.
+#[test]
+fn the_grid_repeats_each_local_axis_end_points() {
+    use crate::ffd::support::SupportLattice;
+    use Basis::*;
+    let lattice = rotated_lattice([4, 3, 2], [Bspline, Bezier, Linear], OutsidePolicy::Clamp);
+    let windowed = SupportLattice::<f32>::new(&lattice);
+    let ids: Vec<usize> = (0..lattice.cv_count()).collect();
+    let grid = windowed.grid(&ids).unwrap();
+    let (g0, g1, g2) = (4 + 6, 3, 2 + 2);
+    assert_eq!(grid.len(), g0 * g1 * g2);
+    for k in 0..g2 {
+        for j in 0..g1 {
+            for i in 0..g0 {
+                let source = [i.saturating_sub(3).min(3), j, k.saturating_sub(1).min(1)];
+                let expected = source[0] + 4 * (source[1] + 3 * source[2]);
+                assert_eq!(grid[i + g0 * (j + g1 * k)], expected, "({i}, {j}, {k})");
+            }
+        }
+    }
+    assert!(windowed.grid(&ids[1..]).is_none());
+    let bezier = rotated_lattice([4, 3, 2], [Bezier; 3], OutsidePolicy::Fixed);
+    assert_eq!(SupportLattice::<f32>::new(&bezier).grid(&ids).unwrap(), ids);
+    let mut short = palette(&lattice, 1, true);
+    short.transforms.pop();
+    let error = FastDeformer::new(&lattice, &short).unwrap_err().to_string();
+    assert!(
+        error.contains("23 transforms for a lattice of 24 CVs"),
+        "{error}"
+    );
+}
