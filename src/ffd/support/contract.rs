@@ -35,17 +35,17 @@ impl<F: Real, const TERMS: usize> AxisWindow<F, TERMS> {
     }
 }
 
-/// Where a window's CVs are: its first point on each axis (clamped to the lattice) and its
-/// points per axis after merging the clamped slots.
+/// Where a window's coefficients are in the grid ([`super::SupportLattice::grid`]): its first
+/// point on each axis and its points per axis.
 pub(crate) struct WindowBlock {
     first: [usize; 3],
     lens: [usize; 3],
-    /// CVs between consecutive points along y and z.
+    /// Grid entries between consecutive points along y and z.
     strides: [usize; 2],
 }
 
 impl WindowBlock {
-    /// The CV index of the window's point (0, j, k).
+    /// The grid index of the window's point (0, j, k).
     #[inline(always)]
     fn row(&self, j: usize, k: usize) -> usize {
         self.first[0]
