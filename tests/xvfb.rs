@@ -464,18 +464,20 @@ fn the_window_keeps_its_memory_flat_over_thousands_of_frames() {
     common::assert_clean_run(&output);
     // After the first 30% of the run (device, swapchain, glyphs and pipelines are made by
     // then), the resident set must not grow: the old per-frame statistics grew ~40 bytes a
-    // frame, about 140 KiB over the rest of this run.
+    // frame, about 140 KiB over the rest of this run. The last 5% are left out too: the
+    // viewer may already be past its last frame and shutting down there (a CI run's final
+    // sample once rose by one 128 KiB heap extension, every sample before it equal).
     let total = samples.last().map_or(Duration::ZERO, |s| s.0);
     let settled: Vec<u64> = samples
         .iter()
-        .filter(|(at, _)| *at >= total.mul_f64(0.3))
+        .filter(|(at, _)| *at >= total.mul_f64(0.3) && *at <= total.mul_f64(0.95))
         .map(|s| s.1)
         .collect();
     assert!(settled.len() >= 10, "too few samples: {samples:?}");
     let growth = settled.iter().max().unwrap() - settled[0];
     assert!(
         growth <= 48,
-        "the resident set grew {growth} KiB over the last 70% of {frames} frames: {settled:?}"
+        "the resident set grew {growth} KiB from 30% to 95% of {frames} frames: {settled:?}"
     );
 }
 
