@@ -16,8 +16,9 @@ use std::mem::MaybeUninit;
 use crate::ffd::basis::Basis;
 use crate::ffd::lattice::{Lattice, OutsidePolicy};
 
-/// CVs per axis on this path.
+/// CVs per axis on this path, and in all.
 const POINTS: usize = 4;
+const CVS: usize = POINTS * POINTS * POINTS;
 
 /// One value in every lane of a 256-bit register, aligned as one.
 #[derive(Debug, Clone, Copy)]
@@ -34,7 +35,7 @@ pub(super) struct CubicBezier {
     outside: OutsidePolicy,
     strength: f64,
     /// Per CV in index order (i fastest), its translation's x, y and z, each in four lanes.
-    translations: Vec<[Broadcast; 3]>,
+    translations: Box<[[Broadcast; 3]; CVS]>,
 }
 
 impl CubicBezier {
@@ -43,11 +44,14 @@ impl CubicBezier {
     pub(super) fn new(lattice: &Lattice, translations: &[[f64; 3]]) -> Option<Self> {
         let applies = lattice.dims == [POINTS; 3]
             && lattice.bases == [Basis::Bezier; 3]
-            && lattice.outside != OutsidePolicy::Lander
-            && translations.len() == POINTS * POINTS * POINTS;
+            && lattice.outside != OutsidePolicy::Lander;
         if !applies {
             return None;
         }
+        let broadcast: Box<[[Broadcast; 3]]> = translations
+            .iter()
+            .map(|t| t.map(|c| Broadcast([c; 4])))
+            .collect();
         let r = lattice.axes();
         Some(Self {
             inverse_rotation: [r.x_axis, r.y_axis, r.z_axis].map(|c| c.to_array()),
@@ -55,10 +59,8 @@ impl CubicBezier {
             inverse_extent: lattice.extent.recip().to_array(),
             outside: lattice.outside,
             strength: lattice.strength,
-            translations: translations
-                .iter()
-                .map(|t| t.map(|c| Broadcast([c; 4])))
-                .collect(),
+            // Not one translation per CV: not this path.
+            translations: broadcast.try_into().ok()?,
         })
     }
 
@@ -75,12 +77,7 @@ impl CubicBezier {
         out: &mut [MaybeUninit<[f64; 3]>],
     ) -> Option<usize> {
         use std::arch::x86_64::*;
-        const CELLS: usize = POINTS * POINTS * POINTS;
-        let translations: &[[Broadcast; 3]; CELLS] = self
-            .translations
-            .as_slice()
-            .try_into()
-            .expect("a 4x4x4 lattice has 64 CVs");
+        let translations = &*self.translations;
         let splat = _mm256_set1_pd;
         let (zero, one, three) = (splat(0.0), splat(1.0), splat(3.0));
         // SAFETY: a Broadcast is four aligned f64s, what an aligned 256-bit load reads.
