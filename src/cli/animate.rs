@@ -222,6 +222,15 @@ pub fn run(session: &Session, args: &AnimateArgs, quiet: bool) -> Result<()> {
                 100.0 * w.share()
             ))
         );
+        if let Some(world) = player.world() {
+            let asleep = (0..world.bodies.len()).filter(|&i| world.asleep(i)).count();
+            log::info!(
+                "{name}: at the last frame {asleep} of the {} objects are asleep (fell asleep {} times, woken {} times)",
+                world.bodies.len(),
+                world.stats.sleeps,
+                world.stats.wakes
+            );
+        }
     }
     let stats = player.simulation().map(|s| s.stats).unwrap_or_default();
     log::info!(

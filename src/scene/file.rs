@@ -10,7 +10,7 @@ use super::cv_selector::CvSelector;
 use super::field_lines::{line_at, line_of};
 use crate::ffd::OutsidePolicy;
 use crate::ffd::file::{Alignment, BoxSpec, Preset};
-use crate::sim::{CollisionMode, Friction, Integrator, Plasticity, Topology};
+use crate::sim::{CollisionMode, Friction, Integrator, Plasticity, Sleep, Topology};
 use crate::{Error, Result};
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -137,6 +137,9 @@ pub struct SimulationSection {
     /// In a scene of several `[[object]]`s: spheres spread over the mesh that the other
     /// objects' spheres collide with (0: the others pass through this one).
     pub contact_points: usize,
+    /// In a scene of several `[[object]]`s: when an object falls asleep (refused in a scene of
+    /// one, whose object never sleeps).
+    pub sleep: Option<Sleep>,
 }
 
 impl Default for SimulationSection {
@@ -159,6 +162,7 @@ impl Default for SimulationSection {
             substeps: d.substeps,
             proxies: 0,
             contact_points: 160,
+            sleep: None,
         }
     }
 }

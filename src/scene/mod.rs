@@ -352,6 +352,7 @@ impl Scene {
         if !file.objects.is_empty() {
             return Self::from_objects(source, directory, &file, model).map_err(lines);
         }
+        objects::refuse_sleep(&file, source).map_err(lines)?;
         let scene = Self::one_object(source, directory, file, model, "model").map_err(lines)?;
         if let Some((replacement, fit)) = model {
             scene.warn_outside_box(replacement, fit);

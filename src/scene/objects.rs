@@ -281,7 +281,7 @@ pub(super) fn check_many(file: &SceneFile) -> Result<()> {
         }
     }
     if file.objects.len() < 2 {
-        return Ok(());
+        return refuse_sleep(file, "scene");
     }
     let refuse = |field: String, what: &str| {
         Err(Error::field(
@@ -338,6 +338,27 @@ pub(super) fn check_many(file: &SceneFile) -> Result<()> {
         ));
     }
     Ok(())
+}
+
+/// Refuses `sleep` in a scene of one object (with or without `[[object]]`), which never sleeps;
+/// the error names `source`.
+pub(super) fn refuse_sleep(file: &SceneFile, source: &str) -> Result<()> {
+    let field = if file.simulation.sleep.is_some() {
+        Some("simulation.sleep".to_string())
+    } else {
+        file.objects
+            .iter()
+            .position(|o| o.simulation.contains_key("sleep"))
+            .map(|i| format!("object[{i}].simulation.sleep"))
+    };
+    match field {
+        Some(field) => Err(Error::field(
+            source,
+            field,
+            "objects sleep only in a scene of several [[object]]s: a lone object never does",
+        )),
+        None => Ok(()),
+    }
 }
 
 /// Whether `name` may name an object: 1 to 64 ASCII letters, digits, `-` and `_`, as it

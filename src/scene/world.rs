@@ -57,6 +57,7 @@ fn config_of(s: &file::SimulationSection) -> Result<SimConfig> {
         plasticity: s.plasticity,
         max_step: s.max_step,
         substeps: s.substeps,
+        sleep: s.sleep.unwrap_or_default(),
     };
     config.validate()?;
     Ok(config)

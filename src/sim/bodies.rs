@@ -10,12 +10,17 @@
 //! deformed triangles because a sphere's position is one weighted sum of CVs, so the contact
 //! acts on the lattice exactly where it is, and it costs the same however the lattice bends.
 //!
-//! Invariants: one object alone steps exactly as [`Simulation::advance_to`] does (bit for bit);
-//! with several, every object takes the same sub-steps (the most any of them needs), each
-//! object's own step runs on its own thread (rayon) and touches only its state, and contacts
-//! are found by a broad phase (boxes swept along x) and resolved in a fixed order, so a run is
-//! bit-identical whatever the thread count. The scene's meteors are one set: each object
-//! steps its own copy, and after every sub-step the copies are merged (`share_meteors`).
+//! Objects that lie still fall asleep ([`super::sleep`]): they are not stepped until something
+//! disturbs them, an awake object meets a sleeping one as immovable unless it strikes it hard
+//! enough to wake it, and two sleeping objects skip their contacts.
+//!
+//! Invariants: one object alone steps exactly as [`Simulation::advance_to`] does (bit for bit,
+//! and never sleeps); with several, every object takes the same sub-steps (the most any of
+//! them needs), each object's own step runs on its own thread (rayon) and touches only its
+//! state, and contacts are found by a broad phase (boxes swept along x) and resolved in a fixed
+//! order, as sleep and waking are decided, so a run is bit-identical whatever the thread count.
+//! The scene's meteors are one set: each object steps its own copy (a sleeping object's copy
+//! flies on), and after every sub-step the copies are merged (`share_meteors`).
 
 use std::time::{Duration, Instant};
 
@@ -23,6 +28,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use super::Simulation;
+use super::sleep::{SleepState, Touching, WAKE_FACTOR};
 use super::world::Shell;
 use crate::{Error, Result};
 
@@ -38,6 +44,10 @@ pub struct BodiesStats {
     pub contacts: u64,
     /// Time spent finding and resolving them.
     pub contact_time: Duration,
+    /// Times an object fell asleep.
+    pub sleeps: u64,
+    /// Times a sleeping object was woken.
+    pub wakes: u64,
 }
 
 /// The objects of one world.
@@ -49,6 +59,8 @@ pub struct Bodies {
     pub time: f64,
     /// What the contacts between objects did.
     pub stats: BodiesStats,
+    /// Each object's sleep, in the objects' order.
+    sleep: Vec<SleepState>,
 }
 
 /// One object's shell where the CVs have it now.
@@ -64,10 +76,12 @@ impl Bodies {
         if bodies.is_empty() {
             return Err(Error::Invalid("a world needs at least one object".into()));
         }
+        let sleep = bodies.iter().map(SleepState::new).collect();
         Ok(Self {
             bodies,
             time: 0.0,
             stats: BodiesStats::default(),
+            sleep,
         })
     }
 
@@ -75,6 +89,12 @@ impl Bodies {
     #[must_use]
     pub fn first(&self) -> &Simulation {
         &self.bodies[0]
+    }
+
+    /// Whether object `index` sleeps now.
+    #[must_use]
+    pub fn asleep(&self, index: usize) -> bool {
+        self.sleep.get(index).is_some_and(SleepState::asleep)
     }
 
     /// The first object's simulation, to change what acts on it.
@@ -101,24 +121,39 @@ impl Bodies {
             .max()
             .unwrap_or(1);
         let h = span / count as f64;
-        for _ in 0..count {
+        for step in 0..count {
+            let start = self.time + h * step as f64;
+            self.stats.wakes +=
+                super::sleep::wake_disturbed(&self.bodies, &mut self.sleep, start, h);
             let results: Vec<Result<()>> = self
                 .bodies
                 .par_iter_mut()
-                .map(|body| body.step_project(h))
+                .zip(&self.sleep)
+                .map(|(body, sleep)| {
+                    if sleep.asleep() {
+                        body.step_asleep(h);
+                        Ok(())
+                    } else {
+                        body.step_project(h)
+                    }
+                })
                 .collect();
             results.into_iter().collect::<Result<()>>()?;
             self.share_meteors();
             let started = Instant::now();
-            self.resolve_contacts(h);
+            let touching = self.resolve_contacts(h, start);
             // A contact may push an object into the floor: the planes are met again.
-            for body in &mut self.bodies {
-                body.resolve_planes_project();
+            for (body, sleep) in self.bodies.iter_mut().zip(&self.sleep) {
+                if !sleep.asleep() {
+                    body.resolve_planes_project();
+                }
             }
             self.stats.contact_time += started.elapsed();
             for body in &self.bodies {
                 body.check()?;
             }
+            self.stats.sleeps +=
+                super::sleep::settle(&mut self.bodies, &mut self.sleep, &touching, start + h);
         }
         self.time = t;
         for body in &mut self.bodies {
@@ -151,8 +186,10 @@ impl Bodies {
     }
 
     /// Finds the pairs of objects whose shells' boxes overlap (sweeping the boxes along x) and
-    /// resolves their sphere contacts, pair by pair in index order.
-    fn resolve_contacts(&mut self, h: f64) {
+    /// resolves their sphere contacts, pair by pair in index order; a sleeping object is
+    /// immovable unless struck faster than its wake speed, which wakes it (at `start`, the
+    /// sub-step's beginning). Returns the pairs of objects whose spheres touched.
+    fn resolve_contacts(&mut self, h: f64, start: f64) -> Touching {
         let placed: Vec<Option<PlacedShell>> = self.bodies.par_iter().map(placed_shell).collect();
         let mut order: Vec<usize> = (0..placed.len()).filter(|&i| placed[i].is_some()).collect();
         order.sort_by(|&a, &b| {
@@ -168,13 +205,15 @@ impl Bodies {
                 if sb.min.x > sa.max.x {
                     break;
                 }
-                if sa.min.cmple(sb.max).all() && sb.min.cmple(sa.max).all() {
+                let both_asleep = self.sleep[a].asleep() && self.sleep[b].asleep();
+                if !both_asleep && sa.min.cmple(sb.max).all() && sb.min.cmple(sa.max).all() {
                     pairs.push((a.min(b), a.max(b)));
                 }
             }
         }
         pairs.sort_unstable();
         self.stats.pairs += pairs.len() as u64;
+        let mut touching = Touching::default();
         for (a, b) in pairs {
             let (Some(sa), Some(sb)) = (&placed[a], &placed[b]) else {
                 continue;
@@ -212,12 +251,31 @@ impl Bodies {
             }
             let (left, right) = self.bodies.split_at_mut(b);
             let (body_a, body_b) = (&mut left[a], &mut right[0]);
+            let wake_speed = [&*body_a, &*body_b]
+                .map(|body| WAKE_FACTOR * body.config.sleep.speed * body.lattice.diagonal());
+            let mut touched = false;
             for (i, j) in candidates {
-                if resolve_pair(body_a, i, body_b, j, reach, h) {
+                let frozen = [self.sleep[a].asleep(), self.sleep[b].asleep()];
+                let mut outcome = resolve_pair(body_a, i, body_b, j, reach, h, frozen, wake_speed);
+                if outcome == Contact::Wakes {
+                    for (side, body) in [(a, &*body_a), (b, &*body_b)] {
+                        if self.sleep[side].asleep() {
+                            self.sleep[side].wake(body, start);
+                            self.stats.wakes += 1;
+                        }
+                    }
+                    outcome = resolve_pair(body_a, i, body_b, j, reach, h, [false; 2], wake_speed);
+                }
+                if outcome == Contact::Resolved {
                     self.stats.contacts += 1;
+                    touched = true;
                 }
             }
+            if touched {
+                touching.push((a, b));
+            }
         }
+        touching
     }
 
     /// Every object's shell sphere centres where the CVs have them now (empty for an object
@@ -290,8 +348,22 @@ fn push_sphere(body: &mut Simulation, i: usize, freedom: f64, delta: DVec3, dv: 
     body.world.shell = Some(shell);
 }
 
+/// What a sphere contact came to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Contact {
+    /// The spheres do not overlap (or neither side can move).
+    Apart,
+    /// They did, and were pushed apart.
+    Resolved,
+    /// A frozen (sleeping) side is struck faster than its wake speed: nothing was moved.
+    Wakes,
+}
+
 /// Resolves the contact of sphere `i` of `a` with sphere `j` of `b` if they overlap (centres
-/// closer than `reach`) after a sub-step of `h` seconds; returns whether they did.
+/// closer than `reach`) after a sub-step of `h` seconds. A `frozen` side (asleep) does not
+/// move and the other takes the whole correction, unless the spheres close faster than that
+/// side's `wake_speed`.
+#[allow(clippy::too_many_arguments)]
 fn resolve_pair(
     a: &mut Simulation,
     i: usize,
@@ -299,34 +371,42 @@ fn resolve_pair(
     j: usize,
     reach: f64,
     h: f64,
-) -> bool {
+    frozen: [bool; 2],
+    wake_speed: [f64; 2],
+) -> Contact {
     let (Some(shell_a), Some(shell_b)) = (a.world.shell.as_ref(), b.world.shell.as_ref()) else {
-        return false;
+        return Contact::Apart;
     };
     let (pa, pb) = (sphere_center(a, shell_a, i), sphere_center(b, shell_b, j));
     let d = pa - pb;
     let distance = d.length();
     if distance >= reach {
-        return false;
+        return Contact::Apart;
     }
     let (va, wa) = sphere_motion(a, shell_a, i);
     let (vb, wb) = sphere_motion(b, shell_b, j);
-    let total = wa + wb;
-    if total < 1e-12 {
-        return false;
-    }
-    let restitution = shell_a.restitution.min(shell_b.restitution);
-    let friction = shell_a.friction.min(shell_b.friction);
     // Coincident centres: push along y, as the meteors' contacts do.
     let normal = if distance > 1e-12 {
         d / distance
     } else {
         DVec3::Y
     };
+    let relative = va - vb;
+    let closing = -relative.dot(normal);
+    if (frozen[0] && closing > wake_speed[0]) || (frozen[1] && closing > wake_speed[1]) {
+        return Contact::Wakes;
+    }
+    let wa = if frozen[0] { 0.0 } else { wa };
+    let wb = if frozen[1] { 0.0 } else { wb };
+    let total = wa + wb;
+    if total < 1e-12 {
+        return Contact::Apart;
+    }
+    let restitution = shell_a.restitution.min(shell_b.restitution);
+    let friction = shell_a.friction.min(shell_b.friction);
     // Overlap within the slop is left alone: correcting every sliver of it makes a resting
     // pile buzz (the springs throw back each push).
     let depth = (reach - distance - CONTACT_SLOP * reach).max(0.0);
-    let relative = va - vb;
     let vn = relative.dot(normal).min(0.0);
     // Velocity changes of the spheres, per unit of W (an impulse J changes sphere a's
     // velocity by J·Wa).
@@ -353,20 +433,24 @@ fn resolve_pair(
         DVec3::ZERO
     };
     let correction = normal * depth + slip_back;
-    push_sphere(a, i, wa, correction * (wa / total), impulse * wa);
-    push_sphere(b, j, wb, -correction * (wb / total), -impulse * wb);
-    true
+    if !frozen[0] {
+        push_sphere(a, i, wa, correction * (wa / total), impulse * wa);
+    }
+    if !frozen[1] {
+        push_sphere(b, j, wb, -correction * (wb / total), -impulse * wb);
+    }
+    Contact::Resolved
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use crate::ffd::{Lattice, LatticeBox, OutsidePolicy};
     use crate::sim::collide::world_planes;
     use crate::sim::{Friction, SimConfig, Topology, World};
 
     /// A 4×4×4 lattice (a unit cube scaled by `size`) at `center`, with a shell on its faces.
-    fn cube(center: DVec3, size: f64, config: &SimConfig) -> Simulation {
+    pub(in crate::sim) fn cube(center: DVec3, size: f64, config: &SimConfig) -> Simulation {
         let half = DVec3::splat(size / 2.0);
         let lattice = Lattice::new(
             [4, 4, 4],
@@ -407,7 +491,7 @@ mod tests {
         Simulation::new(&lattice, config.clone(), world).unwrap()
     }
 
-    fn config() -> SimConfig {
+    pub(in crate::sim) fn config() -> SimConfig {
         SimConfig {
             topology: Topology::Full,
             ks: 150.0,
@@ -422,21 +506,21 @@ mod tests {
         }
     }
 
-    fn lowest(sim: &Simulation) -> f64 {
+    pub(in crate::sim) fn lowest(sim: &Simulation) -> f64 {
         sim.positions()
             .iter()
             .map(|p| p.y)
             .fold(f64::INFINITY, f64::min)
     }
 
-    fn highest(sim: &Simulation) -> f64 {
+    pub(in crate::sim) fn highest(sim: &Simulation) -> f64 {
         sim.positions()
             .iter()
             .map(|p| p.y)
             .fold(f64::NEG_INFINITY, f64::max)
     }
 
-    fn stack() -> Bodies {
+    pub(in crate::sim) fn stack() -> Bodies {
         let floor = -20.0;
         Bodies::new(vec![
             cube(DVec3::new(0.0, floor + 1.0, 0.0), 2.0, &config()),

@@ -44,7 +44,28 @@ pub struct Plasticity {
     pub creep: f64,
 }
 
-/// Everything about the simulation that is not scripted.
+/// When an object of a world of several falls asleep (see [`super::sleep`]): once every CV has
+/// stayed within `speed × after` lattice diagonals of where it was `after` seconds before. A
+/// lone object never sleeps: it steps exactly as a scene of one always has.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Sleep {
+    /// Lattice diagonals per second the CVs must stay below (0: never sleeps).
+    pub speed: f64,
+    /// Seconds they must stay below it.
+    pub after: f64,
+}
+
+impl Default for Sleep {
+    /// 2% of the diagonal per second for a second: under 0.3 units/s for the built-in cars.
+    fn default() -> Self {
+        Self {
+            speed: 0.02,
+            after: 1.0,
+        }
+    }
+}
+
 /// The shortest sub-step is 1 / this many seconds; a stiffer lattice is refused.
 pub const MAX_STEPS_PER_SECOND: f64 = 1e6;
 /// The most fixed sub-steps per frame a scene may ask for.
@@ -81,6 +102,8 @@ pub struct SimConfig {
     pub max_step: f64,
     /// A fixed sub-step count per frame instead of automatic sub-stepping.
     pub substeps: Option<usize>,
+    /// When an object among several sleeps.
+    pub sleep: Sleep,
 }
 
 impl SimConfig {
@@ -116,6 +139,16 @@ impl SimConfig {
                 "simulation",
                 "plasticity",
                 "yield_strain and creep must be finite and not negative",
+            ));
+        }
+        let sleep = self.sleep;
+        if !(sleep.speed.is_finite() && sleep.speed >= 0.0 && sleep.after.is_finite())
+            || sleep.after <= 0.0
+        {
+            return Err(Error::field(
+                "simulation",
+                "sleep",
+                "speed must be finite and not negative, after finite and positive",
             ));
         }
         if self.substeps == Some(0) {
@@ -160,6 +193,7 @@ impl Default for SimConfig {
             plasticity: None,
             max_step: 0.01,
             substeps: None,
+            sleep: Sleep::default(),
         }
     }
 }

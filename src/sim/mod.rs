@@ -13,7 +13,7 @@
 //!   meteors, anvils, muscles, proxies);
 //! - this module: the running [`Simulation`] and its step loop;
 //! - [`bodies`]: many simulations in one world, stepped together, and the contacts between
-//!   their shells;
+//!   their shells; [`sleep`]: objects among several frozen once they lie still;
 //! - [`contacts`]: collisions of CVs and mesh proxies with planes, meteors and anvils;
 //! - [`forces`]: the force field the integrators sample, and plastic yield;
 //! - [`stability`]: the largest stable sub-step of the linearised lattice;
@@ -27,6 +27,7 @@ pub mod contacts;
 pub mod forces;
 pub mod integrate;
 pub mod shape;
+pub mod sleep;
 pub mod springs;
 pub mod stability;
 pub mod world;
@@ -39,7 +40,7 @@ pub use bodies::{Bodies, BodiesStats};
 pub use collide::{Anvil, Meteor, MeteorState, Plane};
 pub use config::{
     CollisionMode, Friction, MAX_ADVANCE_SECONDS, MAX_STEPS_PER_SECOND, MAX_SUBSTEPS_PER_FRAME,
-    Plasticity, SimConfig,
+    Plasticity, SimConfig, Sleep,
 };
 pub use integrate::{Integrator, State};
 pub use springs::{Spring, Topology};
@@ -364,11 +365,7 @@ impl Simulation {
             }
             self.impulses_applied += 1;
         }
-        for (state, meteor) in self.meteors.iter_mut().zip(&self.world.meteors) {
-            if !state.active && meteor.spawn_time <= self.time {
-                state.active = true;
-            }
-        }
+        self.activate_meteors();
         // Drags remember where their CVs were when they started.
         for drag in &mut self.world.drags {
             if drag.anchors.is_none() && drag.keys.first().is_some_and(|k| k.0 <= self.time) {
@@ -385,6 +382,25 @@ impl Simulation {
         if let Some(shape) = self.shape.as_mut() {
             shape.update_rotations(&self.state.x);
         }
+    }
+
+    /// Meteors whose time has come start to fly.
+    fn activate_meteors(&mut self) {
+        for (state, meteor) in self.meteors.iter_mut().zip(&self.world.meteors) {
+            if !state.active && meteor.spawn_time <= self.time {
+                state.active = true;
+            }
+        }
+    }
+
+    /// A sub-step of `h` seconds of an object asleep among several ([`sleep`]): nothing of its
+    /// own moves, while its copy of the scene's meteors flies on, so that the set every object
+    /// shares stays whole.
+    pub(super) fn step_asleep(&mut self, h: f64) {
+        self.activate_meteors();
+        self.step_meteors(h);
+        self.meteors_flown.clone_from(&self.meteors);
+        self.time += h;
     }
 
     fn pinned(&self, t: f64) -> Vec<usize> {
