@@ -98,9 +98,7 @@ impl FastDeformer {
     /// A deformer for `lattice` posed by `palette`.
     pub fn new(lattice: &Lattice, palette: &Palette) -> Result<Self> {
         let fast = FastPalette::new(lattice, palette)?;
-        if palette.transforms.len() != lattice.cv_count() {
-            return Err(palette_size(palette, lattice));
-        }
+        palette.check_fits(lattice)?;
         let translations: Vec<[f32; 3]> = fast.translation.iter().map(|t| t.to_array()).collect();
         let affines: Vec<[f32; 12]> = fast
             .linear_minus_identity
@@ -123,7 +121,7 @@ impl FastDeformer {
             let windowed = SupportLattice::new(lattice);
             let grids = windowed.grid(&translations).zip(windowed.grid(&affines));
             let Some((translations, affines)) = grids else {
-                return Err(palette_size(palette, lattice));
+                return Err(grid_error());
             };
             (Kernel::Windowed(windowed), translations, affines)
         };
@@ -299,13 +297,10 @@ impl FastDeformer {
     }
 }
 
-/// The error for a palette without one transform per CV of its lattice.
-pub(super) fn palette_size(palette: &Palette, lattice: &Lattice) -> Error {
-    Error::Invalid(format!(
-        "a palette of {} transforms for a lattice of {} CVs",
-        palette.transforms.len(),
-        lattice.cv_count()
-    ))
+/// What a failed [`SupportLattice::grid`] means; it cannot fail after
+/// [`Palette::check_fits`], but stays an error rather than a panic.
+pub(super) fn grid_error() -> Error {
+    Error::Invalid("the coefficient grid needs one coefficient per CV".into())
 }
 
 /// Whether the AVX2 + FMA kernel can run here.

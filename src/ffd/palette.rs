@@ -111,6 +111,18 @@ impl Palette {
         Ok(palette)
     }
 
+    /// Checks that there is one transform per CV of `lattice`.
+    pub fn check_fits(&self, lattice: &Lattice) -> Result<()> {
+        if self.transforms.len() == lattice.cv_count() {
+            return Ok(());
+        }
+        Err(Error::Invalid(format!(
+            "a palette of {} transforms for a lattice of {} CVs",
+            self.transforms.len(),
+            lattice.cv_count()
+        )))
+    }
+
     /// Checks that every transform is finite and every rotation is a unit quaternion.
     pub fn validate(&self) -> Result<()> {
         for (i, t) in self.transforms.iter().enumerate() {

@@ -28,7 +28,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use super::Simulation;
-use super::sleep::{SleepState, Touching, WAKE_FACTOR};
+use super::sleep::{SleepState, Touching};
 use super::world::Shell;
 use crate::{Error, Result};
 
@@ -251,8 +251,7 @@ impl Bodies {
             }
             let (left, right) = self.bodies.split_at_mut(b);
             let (body_a, body_b) = (&mut left[a], &mut right[0]);
-            let wake_speed = [&*body_a, &*body_b]
-                .map(|body| WAKE_FACTOR * body.config.sleep.speed * body.lattice.diagonal());
+            let wake_speed = [&*body_a, &*body_b].map(super::sleep::wake_speed);
             let mut touched = false;
             for (i, j) in candidates {
                 let frozen = [self.sleep[a].asleep(), self.sleep[b].asleep()];

@@ -43,9 +43,7 @@ impl PreciseDeformer {
     /// A deformer for `lattice` posed by `palette` (checked: finite, one transform per CV).
     pub fn new(lattice: &Lattice, palette: &Palette) -> Result<Self> {
         palette.validate()?;
-        if palette.transforms.len() != lattice.cv_count() {
-            return Err(crate::ffd::fast::palette_size(palette, lattice));
-        }
+        palette.check_fits(lattice)?;
         let affines = palette.affines(lattice);
         let translations: Vec<[f64; 3]> =
             affines.iter().map(|a| a.translation.to_array()).collect();
@@ -68,7 +66,7 @@ impl PreciseDeformer {
         let windowed = SupportLattice::new(lattice);
         let grids = windowed.grid(&translations).zip(windowed.grid(&affines));
         let Some((translations, affines)) = grids else {
-            return Err(crate::ffd::fast::palette_size(palette, lattice));
+            return Err(crate::ffd::fast::grid_error());
         };
         Ok(Self {
             lattice: windowed,

@@ -393,13 +393,7 @@ impl DeformableMesh {
         mode: BlendMode,
     ) -> Result<()> {
         let lattice = &self.source.lattice;
-        if palette.transforms.len() != lattice.cv_count() {
-            return Err(Error::Invalid(format!(
-                "a palette of {} CVs for a lattice of {}",
-                palette.transforms.len(),
-                lattice.cv_count()
-            )));
-        }
+        palette.check_fits(lattice)?;
         palette.validate()?;
         if self.source.rig.is_some() {
             let composed = self.source.rig_palette(palette, skinning, mode)?;

@@ -7,7 +7,7 @@
 //! `speed × after` lattice diagonals of where it was `after` seconds before (the clock restarts
 //! whenever one strays further). Asleep, it is not stepped, its velocities are zero, and the
 //! other objects meet it as immovable. It wakes when another object's sphere strikes one of its
-//! own faster than [`WAKE_FACTOR`] × its sleep speed, when an object it touched as it fell
+//! own faster than `WAKE_FACTOR` (4) × its sleep speed, when an object it touched as it fell
 //! asleep (what it rests on, or what rests on it) moves away from where it was then by more
 //! than that radius, when a hand grab holds one of its CVs, a drag or impulse of its own is due
 //! or a pin of its own lets go, or when a moving anvil or a meteor comes near its box. So a pile sleeps object by
@@ -25,11 +25,23 @@ use super::Simulation;
 pub type Touching = Vec<(usize, usize)>;
 
 /// A sleeping object is woken when struck this many times faster than its sleep speed.
-pub const WAKE_FACTOR: f64 = 4.0;
+const WAKE_FACTOR: f64 = 4.0;
 
 /// Room around a sleeping object's box, in lattice diagonals, inside which a moving anvil or a
 /// meteor wakes it.
 const WAKE_MARGIN: f64 = 0.05;
+
+/// How far `body`'s CVs may stray while it stays calm: `speed × after` lattice diagonals.
+fn calm_radius(body: &Simulation) -> f64 {
+    let sleep = body.config.sleep;
+    sleep.speed * sleep.after * body.lattice.diagonal()
+}
+
+/// How fast another object's sphere must close on one of `body`'s to wake it.
+#[must_use]
+pub fn wake_speed(body: &Simulation) -> f64 {
+    WAKE_FACTOR * body.config.sleep.speed * body.lattice.diagonal()
+}
 
 /// One object's sleep: how long it has been calm, and whether it sleeps.
 #[derive(Debug, Clone)]
@@ -75,7 +87,7 @@ impl SleepState {
         if sleep.speed <= 0.0 || !body.world.muscles.is_empty() {
             return false;
         }
-        let radius = sleep.speed * sleep.after * body.lattice.diagonal();
+        let radius = calm_radius(body);
         let strayed = body
             .state
             .x
@@ -112,8 +124,7 @@ impl SleepState {
     /// Whether anything but another object's strike disturbs a sleeping object during the
     /// sub-step of `h` seconds from `t` (`bodies` are every object, this one among them).
     fn disturbed(&self, body: &Simulation, bodies: &[Simulation], t: f64, h: f64) -> bool {
-        let sleep = body.config.sleep;
-        let radius = sleep.speed * sleep.after * body.lattice.diagonal();
+        let radius = calm_radius(body);
         let moved_away = self.touched.iter().any(|(other, then)| {
             bodies[*other]
                 .state
@@ -162,15 +173,10 @@ impl SleepState {
             .zip(&world.meteors)
             .any(|(state, meteor)| {
                 let flying = state.active || meteor.spawn_time <= t + h;
-                let position = if state.active {
-                    state.position
+                let (position, velocity) = if state.active {
+                    (state.position, state.velocity)
                 } else {
-                    meteor.start
-                };
-                let velocity = if state.active {
-                    state.velocity
-                } else {
-                    meteor.velocity
+                    (meteor.start, meteor.velocity)
                 };
                 let reach =
                     meteor.radius + (velocity.length() + body.config.gravity.length() * h) * h;
