@@ -18,6 +18,9 @@
 // after unrolling: each invocation deforms VERTICES_PER_INVOCATION vertices, 64 apart, from
 // one copy of the displacement palette and the lattice frame loaded at the top, reads past the
 // last vertex clamped to it and writes under the only branch, around the stores.
+//
+// Instances of a shared mesh (INSTANCED): the grid's third dimension is the instance; each
+// places the shared rest surface and writes its own part of the deformed surface.
 
 layout(local_size_x = 64) in;
 
@@ -80,7 +83,9 @@ Deformed deform_vertex(uint vertex, vec3 x, vec3 n) {
 }
 
 void main() {
+    select_instance(int(gl_WorkGroupID.z));
     load_palette_cache();
+    uint out_first = instance_first_vertex();
     // Dispatches are 2-D past maxComputeWorkGroupCount[0] groups: rows of gl_NumWorkGroups.x.
     uint group = gl_WorkGroupID.x + gl_WorkGroupID.y * gl_NumWorkGroups.x;
     uint first = group * uint(64 * VERTICES_PER_INVOCATION) + gl_LocalInvocationID.x;
@@ -93,9 +98,12 @@ void main() {
         vec2 r0 = rest.v[base];
         vec2 r1 = rest.v[base + 1u];
         vec2 r2 = rest.v[base + 2u];
-        Deformed result = deform_vertex(source, vec3(r0, r1.x), vec3(r1.y, r2));
+        vec3 x = vec3(r0, r1.x);
+        vec3 n = vec3(r1.y, r2);
+        place_instance(x, n);
+        Deformed result = deform_vertex(source, x, n);
         if (vertex <= last) {
-            uint out_base = vertex * 3u;
+            uint out_base = (out_first + vertex) * 3u;
             deformed.v[out_base] = result.position.xy;
             deformed.v[out_base + 1u] = vec2(result.position.z, result.normal.x);
             deformed.v[out_base + 2u] = result.normal.yz;

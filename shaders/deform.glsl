@@ -35,6 +35,10 @@ layout(constant_id = 17) const float STRENGTH = 1.0;
 layout(constant_id = 18) const bool FULL_SPARSE = false;
 const int FULL_STRIDE = FULL_SPARSE ? 128 : CV_COUNT;
 const int PALETTE_SIZE = CV_COUNT + BONE_COUNT;
+// Instances of one shared mesh (src/render/deformable): each instance places the shared rest
+// surface with its own matrix and reads its own palette, displacements and lattice frame (set
+// 1, binding 8), its palette in storage buffers, PALETTE_SIZE entries apart.
+layout(constant_id = 20) const bool INSTANCED = false;
 
 const int NORMALS_REST = 0;
 const int NORMALS_BLENDED = 1;
@@ -61,6 +65,43 @@ layout(set = 1, binding = 2, std140) uniform LatticeBlock {
     mat4 to_world_gradient; // upper 3x3: d/d(u,v,w) -> d/dx, the frame rotation times 1/extent
 } lattice;
 
+// One record per instance (InstanceRecord in src/render/uniforms.rs); read only when INSTANCED.
+struct Instance {
+    mat4 to_instance;       // the shared rest surface to this instance: rotation, uniform scale, translation
+    mat4 to_local;          // as LatticeBlock's, for this instance's lattice
+    mat4 to_world_gradient;
+    uvec4 first_vertex;     // x: where this instance's vertices start in the deformed surface
+};
+layout(set = 1, binding = 8, std430) readonly buffer InstanceBlock { Instance i[]; } instances;
+
+// The instance being deformed and where its palette and displacements start: all 0 unless
+// INSTANCED (select_instance sets them before anything reads the palette).
+int instance_index = 0;
+int palette_base = 0;
+int displacement_base = 0;
+
+void select_instance(int instance) {
+    instance_index = INSTANCED ? instance : 0;
+    palette_base = instance_index * PALETTE_SIZE;
+    displacement_base = instance_index * CV_COUNT;
+}
+
+// The instance's first vertex in the deformed surface (0 for a mesh of one).
+uint instance_first_vertex() {
+    return INSTANCED ? instances.i[instance_index].first_vertex.x : 0u;
+}
+
+// A rest vertex of the shared surface placed as the instance is (unchanged for a mesh of one).
+void place_instance(inout vec3 x, inout vec3 n) {
+    if (INSTANCED) {
+        mat4 m = instances.i[instance_index].to_instance;
+        x = (m * vec4(x, 1.0)).xyz;
+        vec3 turned = mat3(m) * n;
+        float len = length(turned);
+        n = len > 1e-30 ? turned / len : n;
+    }
+}
+
 // The lattice frame and, where every palette index is a compile-time constant (dense Bezier
 // bases, displacements only, at most 64 CVs), the displacements: the compute pre-pass loads
 // them once per invocation (load_palette_cache) for all the vertices it deforms; the vertex
@@ -76,19 +117,21 @@ vec3 palette_cache[CACHE_SIZE];
 mat4 to_local_cache;
 mat4 to_world_gradient_cache;
 void load_palette_cache() {
-    to_local_cache = lattice.to_local;
-    to_world_gradient_cache = lattice.to_world_gradient;
+    to_local_cache = INSTANCED ? instances.i[instance_index].to_local : lattice.to_local;
+    to_world_gradient_cache =
+        INSTANCED ? instances.i[instance_index].to_world_gradient : lattice.to_world_gradient;
     if (CACHED_PALETTE) {
         [[unroll]] for (int i = 0; i < CACHE_SIZE; ++i) {
-            palette_cache[i] = displacement.d[i].xyz;
+            palette_cache[i] = displacement.d[displacement_base + i].xyz;
         }
     }
 }
 #define LATTICE_TO_LOCAL to_local_cache
 #define LATTICE_TO_WORLD_GRADIENT to_world_gradient_cache
 #else
-#define LATTICE_TO_LOCAL lattice.to_local
-#define LATTICE_TO_WORLD_GRADIENT lattice.to_world_gradient
+#define LATTICE_TO_LOCAL (INSTANCED ? instances.i[instance_index].to_local : lattice.to_local)
+#define LATTICE_TO_WORLD_GRADIENT \
+    (INSTANCED ? instances.i[instance_index].to_world_gradient : lattice.to_world_gradient)
 #endif
 
 struct Deformed {
@@ -101,9 +144,9 @@ struct Deformed {
 
 vec3 cv_displacement(int i, vec3 x) {
     if (MATRIX_PALETTE) {
-        return (palette.cv[i] * vec4(x, 1.0)).xyz - x;
+        return (palette.cv[palette_base + i] * vec4(x, 1.0)).xyz - x;
     }
-    return displacement.d[i].xyz;
+    return displacement.d[displacement_base + i].xyz;
 }
 
 // cv_displacement for an index that is a compile-time constant once the loops are unrolled:
@@ -118,7 +161,7 @@ vec3 cv_displacement_fixed(int i, vec3 x) {
 }
 
 mat3 cv_linear_minus_identity(int i) {
-    return mat3(palette.cv[i]) - mat3(1.0);
+    return mat3(palette.cv[palette_base + i]) - mat3(1.0);
 }
 
 // cof(m) * n: the transformed normal without a division, finite when m is singular.
@@ -425,7 +468,7 @@ Deformed skin_step(vec3 x, vec3 n, Deformed lattice_part, uvec4 bones0, vec4 wei
     [[unroll]] for (int s = 0; s < 8; ++s) {
         float w = s < 4 ? weights0[s] : weights1[s - 4];
         if (w > 0.0) {
-            mat4 bone = palette.cv[s < 4 ? bones0[s] : bones1[s - 4]];
+            mat4 bone = palette.cv[palette_base + int(s < 4 ? bones0[s] : bones1[s - 4])];
             p += w * ((bone * vec4(x, 1.0)).xyz - x);
             m += w * mat3(bone);
         }

@@ -2,7 +2,8 @@
 // Recomputed normals (the article's suggested fix): each vertex's normal becomes the sum of
 // the area-weighted face normals around its position, normalised. Vertices at the same rest
 // position share one neighbourhood (as at load time), listed on the CPU, so there are no
-// atomics and the sum order is fixed.
+// atomics and the sum order is fixed. Instances of a shared mesh lie one after another in the
+// surface, vertex_count apart: the grid's third dimension is the instance.
 
 layout(local_size_x = 64) in;
 
@@ -16,8 +17,11 @@ layout(push_constant) uniform Push {
     uint vertex_count;
 } push;
 
+// The first vertex of the instance this invocation works on.
+uint first = 0u;
+
 vec3 position(uint vertex) {
-    uint base = vertex * 6u;
+    uint base = (first + vertex) * 6u;
     return vec3(surface.v[base], surface.v[base + 1u], surface.v[base + 2u]);
 }
 
@@ -27,6 +31,7 @@ void main() {
     if (vertex >= push.vertex_count) {
         return;
     }
+    first = gl_WorkGroupID.z * push.vertex_count;
     uint group = group_of_vertex.g[vertex];
     vec3 sum = vec3(0.0);
     for (uint k = group_start.s[group]; k < group_start.s[group + 1u]; ++k) {
@@ -38,7 +43,7 @@ void main() {
     }
     float len = length(sum);
     vec3 normal = len > 1e-30 ? sum / len : vec3(0.0, 1.0, 0.0);
-    uint base = vertex * 6u;
+    uint base = (first + vertex) * 6u;
     surface.v[base + 3u] = normal.x;
     surface.v[base + 4u] = normal.y;
     surface.v[base + 5u] = normal.z;

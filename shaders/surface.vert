@@ -5,12 +5,18 @@
 // pushes it out for the outline pass. With CAPTURE it also stores the deformed vertex, so the
 // GPU path actually drawn can be read back.
 //
-// @variants BLEND_NONE BLEND_TOP4 BLEND_TOP8 BLEND_FULL_ATTR BLEND_FULL_SSBO BLEND_EXACT BLEND_FULL_ATTR_SKIN BLEND_FULL_SSBO_SKIN BLEND_EXACT_SKIN
+// @variants BLEND_NONE BLEND_TOP4 BLEND_TOP8 BLEND_FULL_ATTR BLEND_FULL_SSBO BLEND_EXACT BLEND_FULL_ATTR_SKIN BLEND_FULL_SSBO_SKIN BLEND_EXACT_SKIN BLEND_PLACED BLEND_INSTANCES
 // @variants PALETTE_UBO PALETTE_SSBO
 // @variants DRAW CAPTURE
 //
 // The _SKIN blends are the same deformations followed by the skin step of a skinned mesh
 // (its lattice rides a bone): pruned modes need none, their weights already include bones.
+//
+// Instances of a shared mesh (INSTANCED, drawn with one instance per object): the blends
+// place each rest vertex as its instance is before deforming it with the instance's palette;
+// BLEND_PLACED only places it (the rest mode), and BLEND_INSTANCES draws each instance's part
+// of the deformed surface (written by the CPU or the pre-pass). BLEND_NONE, which static
+// meshes draw with, reads nothing of set 1.
 
 #if defined(BLEND_FULL_ATTR_SKIN)
 #define BLEND_FULL_ATTR
@@ -27,8 +33,10 @@
 
 layout(constant_id = 10) const int PASS = 0; // 0 toon, 1 outline hull, 2 silhouette edges (edges.geom extrudes them)
 
+#if !defined(BLEND_INSTANCES)
 layout(location = 0) in vec3 in_position;
 layout(location = 1) in vec3 in_normal;
+#endif
 layout(location = 2) in vec4 in_color;
 
 #if defined(BLEND_TOP4) || defined(BLEND_TOP8)
@@ -86,9 +94,16 @@ const int UV_LOCATION = 3;
 #endif
 layout(location = UV_LOCATION) in vec2 in_uv;
 
-#ifdef CAPTURE
+#if defined(CAPTURE) && defined(BLEND_INSTANCES)
+// (Never drawn: a surface drawn from the deformed buffer is not captured again.)
+layout(set = 1, binding = 3, std430) buffer Captured { float v[]; } captured;
+#define DEFORMED_SURFACE captured
+#elif defined(CAPTURE)
 // The deformed surface, six floats per vertex (position, normal): SurfaceVertex on the CPU.
 layout(set = 1, binding = 3, std430) writeonly buffer Captured { float v[]; } captured;
+#elif defined(BLEND_INSTANCES)
+layout(set = 1, binding = 3, std430) readonly buffer DeformedSurface { float v[]; } deformed_surface;
+#define DEFORMED_SURFACE deformed_surface
 #endif
 
 layout(location = 0) out vec3 out_color;
@@ -133,9 +148,28 @@ Deformed deform(vec3 x, vec3 n) {
 }
 
 void main() {
-    Deformed v = deform(in_position, in_normal);
+#if defined(BLEND_INSTANCES)
+    select_instance(gl_InstanceIndex);
+    uint source = (instance_first_vertex() + uint(gl_VertexIndex)) * 6u;
+    vec3 rest_position = vec3(DEFORMED_SURFACE.v[source], DEFORMED_SURFACE.v[source + 1u],
+                              DEFORMED_SURFACE.v[source + 2u]);
+    vec3 rest_normal = vec3(DEFORMED_SURFACE.v[source + 3u], DEFORMED_SURFACE.v[source + 4u],
+                            DEFORMED_SURFACE.v[source + 5u]);
+#else
+    vec3 rest_position = in_position;
+    vec3 rest_normal = in_normal;
+#if !defined(BLEND_NONE)
+    select_instance(gl_InstanceIndex);
+    place_instance(rest_position, rest_normal);
+#endif
+#endif
+    Deformed v = deform(rest_position, rest_normal);
 #ifdef CAPTURE
+#if defined(BLEND_NONE)
     int base = gl_VertexIndex * 6;
+#else
+    int base = (int(instance_first_vertex()) + gl_VertexIndex) * 6;
+#endif
     captured.v[base + 0] = v.position.x;
     captured.v[base + 1] = v.position.y;
     captured.v[base + 2] = v.position.z;

@@ -39,7 +39,15 @@ pub struct Deformable {
     /// Pruned weights by mode, packed as the GPU stores them (and the packed bytes), built on
     /// first use.
     pruned: HashMap<BlendMode, (PrunedWeights, PackedWeights)>,
+    /// For an instance of a shared mesh: the first instance's lattice and rest points, which
+    /// its pruned weights are made from (the GPU draws every instance with the first one's),
+    /// so that near-equal weights are pruned alike on both.
+    pruned_from: Option<Box<(Lattice, Vec<DVec3>)>>,
 }
+
+/// How close an instance's rest positions must lie to the first instance's, placed, in
+/// lattice diagonals: f32 rounding of placed coordinates, with room to spare.
+const INSTANCE_TOLERANCE: f64 = 1e-5;
 
 impl Deformable {
     /// `mesh` in `lattice`, skinned by `rig` when it has one.
@@ -61,6 +69,7 @@ impl Deformable {
             groups: PositionGroups::new(&mesh.positions, &mesh.indices),
             rig: rig.cloned(),
             pruned: HashMap::new(),
+            pruned_from: None,
         })
     }
 
@@ -75,7 +84,52 @@ impl Deformable {
             indices: Vec::new(),
             rig: None,
             pruned: HashMap::new(),
+            pruned_from: None,
         }
+    }
+
+    /// Whether this mesh is `first` placed by a rotation, a uniform scale and a translation
+    /// (the same triangles, a lattice of the same kind moved with it, every rest vertex where
+    /// the placement takes `first`'s, within f32 rounding), and if so that placement: it can
+    /// then be drawn as an instance of `first`, with `first`'s vertex and weight buffers.
+    #[must_use]
+    pub fn placement_from(&self, first: &Deformable) -> Option<DMat4> {
+        let (a, b) = (&first.lattice, &self.lattice);
+        let same_kind = a.dims == b.dims
+            && a.bases == b.bases
+            && a.outside == b.outside
+            && a.strength == b.strength;
+        if !same_kind
+            || self.rig.is_some()
+            || first.rig.is_some()
+            || self.indices != first.indices
+            || self.rest.len() != first.rest.len()
+        {
+            return None;
+        }
+        let scale = b.extent / a.extent;
+        if (scale - DVec3::splat(scale.x)).abs().max_element() > 1e-9 * scale.x {
+            return None;
+        }
+        // x ↦ world_b(local_a(x)): R_b (min_b + s (R_a⁻¹ x − min_a)).
+        let turn = (b.rotation * a.rotation.inverse()).normalize();
+        let shift = b.rotation * (b.min - a.min * scale.x);
+        let placement = DMat4::from_scale_rotation_translation(DVec3::splat(scale.x), turn, shift);
+        let tolerance = INSTANCE_TOLERANCE * b.diagonal();
+        let fits = first.rest.iter().zip(&self.rest).all(|(from, to)| {
+            let placed = placement.transform_point3(glam::Vec3::from(from.position).as_dvec3());
+            let turned = turn * glam::Vec3::from(from.normal).as_dvec3();
+            placed.distance(glam::Vec3::from(to.position).as_dvec3()) <= tolerance
+                && turned.distance(glam::Vec3::from(to.normal).as_dvec3()) <= 1e-4
+        });
+        fits.then_some(placement)
+    }
+
+    /// Makes this mesh prune its weights from `first`'s rest points in `first`'s lattice, as
+    /// the GPU does when it draws this mesh as an instance of `first`.
+    pub fn prune_as(&mut self, first: &Deformable) {
+        self.pruned_from = Some(Box::new((first.lattice, first.rest_points())));
+        self.pruned.clear();
     }
 
     /// The number of vertices.
@@ -123,6 +177,16 @@ impl Deformable {
     /// The pruned weights of `mode` (top-K, or joints for a skinned mesh), unpacked: a plain
     /// mesh's K largest FFD weights, a skinned one's K largest combined CV and bone weights.
     pub fn prune(&self, mode: BlendMode) -> Result<PrunedWeights> {
+        if let Some(first) = &self.pruned_from {
+            let (lattice, points) = &**first;
+            let (k, prune) = mode
+                .pruning()
+                .ok_or_else(|| Error::Invalid(format!("{mode} does not prune its weights")))?;
+            if mode.deforms_joints() {
+                return Err(joints_need_a_skeleton());
+            }
+            return PrunedWeights::new(lattice, points, k, prune);
+        }
         let points = self.rest_points();
         let cv_count = self.lattice.cv_count();
         let (k, prune) = mode

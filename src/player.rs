@@ -1,9 +1,11 @@
 //! Plays a scene: steps its simulation to each frame's time, turns the CV positions into a
 //! palette, poses its skeleton, moves the meteors and the anvil, and renders the frame.
 //!
-//! A scene of several objects plays each with its own deformable mesh and palette, in one
-//! world ([`Bodies`]); the first object is the scene's own (its skeleton, morph targets,
-//! highlights, colours and CPU references are the first object's).
+//! A scene of several objects plays each with its own palette, in one world ([`Bodies`]);
+//! objects that are copies of one model in one kind of lattice, placed, are drawn as instances
+//! of one deformable mesh (the first such object's), every other object as its own mesh. The
+//! first object is the scene's own (its skeleton, morph targets and highlights are the first
+//! object's).
 //!
 //! Ownership: a [`Player`] owns the simulation, the renderer and every GPU mesh of the scene.
 //! Frames must be requested in increasing order (the simulation only runs forward); asking for
@@ -15,6 +17,7 @@ use std::time::{Duration, Instant};
 
 use glam::{DMat4, Vec3};
 
+use crate::deformable::Deformable;
 use crate::ffd::DeformSettings;
 use crate::ffd::Palette;
 use crate::ffd::file::LatticeFile;
@@ -30,9 +33,12 @@ use crate::skeleton::layer::LayeredRig;
 use crate::view::{Style, View};
 use crate::{Result, mesh};
 
+mod meshes;
 mod objects;
 mod overlay;
 
+pub use meshes::Instancing;
+use meshes::{DrawnAs, upload_objects};
 pub use objects::ObjectCv;
 
 /// A moving object of the scene and its GPU mesh.
@@ -48,9 +54,8 @@ enum ObjectKind {
     Anvil(usize),
 }
 
-/// An object of the scene after the first: its GPU mesh and its pose.
+/// An object of the scene after the first: its pose.
 struct OtherObject {
-    deformable: DeformableMesh,
     palette: Palette,
     /// Its undeformed mesh for pass-through renders (built on first use).
     rest_mesh: Option<GpuMesh>,
@@ -59,11 +64,14 @@ struct OtherObject {
 /// How [`Player::render_rest`] draws the undeformed objects.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum RestDraw {
-    /// One static mesh per object, a draw each per pass (as the deformed objects are drawn).
+    /// One static mesh per object, a draw each per pass.
     #[default]
     PerObject,
     /// Every object's mesh merged into one static mesh: one draw per pass.
     Merged,
+    /// As the deformed objects are drawn, undeformed: objects that share a model as instances
+    /// of one mesh, one draw per mesh and pass.
+    Instanced,
 }
 
 /// Options that override the scene's own.
@@ -78,6 +86,8 @@ pub struct PlayerOverrides {
     /// Keep the model file's triangle and vertex order instead of reordering for the vertex
     /// cache (see [`Mesh::optimize_vertex_order`]).
     pub keep_vertex_order: bool,
+    /// Whether objects that share a model are drawn as instances of one mesh.
+    pub instancing: Instancing,
 }
 
 /// Timings of one played frame, with the simulation's share.
@@ -118,7 +128,11 @@ pub struct Player {
     rest_mesh: Option<GpuMesh>,
     /// Every object's undeformed mesh merged into one (built on first use).
     merged_rest_mesh: Option<GpuMesh>,
-    deformable: DeformableMesh,
+    /// The deformable meshes: the first object's first, then each object's that is not an
+    /// instance of an earlier one.
+    meshes: Vec<DeformableMesh>,
+    /// Each object's mesh and instance in it, in the scene's order.
+    drawn_as: Vec<DrawnAs>,
     others: Vec<OtherObject>,
     renderer: Renderer,
     view: View,
@@ -163,21 +177,20 @@ impl Player {
             Some(spec) => Some(spec.rig_for(&scene.mesh)?),
             None => None,
         };
-        let deformable = match &rig {
-            Some(rig) => DeformableMesh::layered(ctx, &scene.mesh, &scene.lattice, rig)?,
-            None => DeformableMesh::new(ctx, &scene.mesh, &scene.lattice)?,
-        };
+        let (meshes, drawn_as) = upload_objects(
+            ctx,
+            &scene,
+            rig.as_ref(),
+            overrides.instancing.instanced(ctx),
+        )?;
         let others = scene
             .others
             .iter()
-            .map(|o| {
-                Ok(OtherObject {
-                    deformable: DeformableMesh::new(ctx, &o.mesh, &o.lattice)?,
-                    palette: o.palette.clone(),
-                    rest_mesh: None,
-                })
+            .map(|o| OtherObject {
+                palette: o.palette.clone(),
+                rest_mesh: None,
             })
-            .collect::<Result<Vec<_>>>()?;
+            .collect();
         let simulation = scene.new_world()?;
         let mut objects = Vec::new();
         if let Some((_, world)) = &scene.simulation {
@@ -224,7 +237,8 @@ impl Player {
             objects,
             rest_mesh: None,
             merged_rest_mesh: None,
-            deformable,
+            meshes,
+            drawn_as,
             others,
             renderer,
             view,
@@ -262,8 +276,7 @@ impl Player {
         let points: Vec<glam::DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
         let normals: Vec<glam::DVec3> = mesh.normals.iter().map(|n| n.as_dvec3()).collect();
         let (p, n) = morph.targets.apply(&weights, &points, &normals);
-        self.deformable
-            .set_shape(&SurfaceVertex::from_f64(&p, &n))?;
+        self.meshes[0].set_shape(&SurfaceVertex::from_f64(&p, &n))?;
         self.morph_weights = weights;
         Ok(())
     }
@@ -445,10 +458,27 @@ impl Player {
         &self.view
     }
 
-    /// The deformable mesh (for CPU references).
+    /// The first object's deformable mesh (for CPU references).
     #[must_use]
     pub fn deformable(&self) -> &DeformableMesh {
-        &self.deformable
+        &self.meshes[0]
+    }
+
+    /// Object `object`'s mesh to deform on the CPU (its own copy where it is an instance).
+    fn source(&self, object: usize) -> &Deformable {
+        let DrawnAs { mesh, instance } = self.drawn_as[object];
+        let mesh = &self.meshes[mesh];
+        match instance {
+            0 => &mesh.source,
+            i => &mesh.instances[i - 1].source,
+        }
+    }
+
+    /// How many deformable meshes draw the scene's objects (those that share a model are
+    /// instances of one).
+    #[must_use]
+    pub fn mesh_count(&self) -> usize {
+        self.meshes.len()
     }
 
     /// Renders the current frame (call [`Player::advance`] first).
@@ -456,11 +486,16 @@ impl Player {
         self.render_with(self.settings, &self.style.clone(), readback)
     }
 
-    /// Renders the current frame with the models undeformed, drawn as static meshes: the
-    /// pass-through baseline of profiles; `how` draws them one mesh per object or merged.
+    /// Renders the current frame with the models undeformed: the pass-through baseline of
+    /// profiles; `how` draws them as static meshes (one per object, or merged) or as the
+    /// deformed objects are drawn (instanced).
     pub fn render_rest(&mut self, readback: Readback, how: RestDraw) -> Result<FrameOutput> {
         let ctx = self.renderer.context().clone();
         match how {
+            RestDraw::Instanced => {
+                let style = self.style;
+                return self.draw_objects(self.settings, &style, readback, true);
+            }
             RestDraw::PerObject => {
                 if self.rest_mesh.is_none() {
                     self.rest_mesh = Some(GpuMesh::upload(&ctx, &self.scene.mesh)?);
@@ -488,6 +523,7 @@ impl Player {
                 .chain(self.others.iter().filter_map(|o| o.rest_mesh.as_ref()))
                 .collect(),
             RestDraw::Merged => self.merged_rest_mesh.iter().collect(),
+            RestDraw::Instanced => Vec::new(),
         };
         statics.extend(self.objects.iter().map(|o| &o.gpu));
         let style = self.style;
@@ -514,6 +550,18 @@ impl Player {
         settings: DeformSettings,
         style: &Style,
         readback: Readback,
+    ) -> Result<FrameOutput> {
+        self.draw_objects(settings, style, readback, false)
+    }
+
+    /// Renders the current frame's objects as deformable meshes, deformed as `settings` say or
+    /// `undeformed` (each instance placed, the pass-through baseline).
+    fn draw_objects(
+        &mut self,
+        settings: DeformSettings,
+        style: &Style,
+        readback: Readback,
+        undeformed: bool,
     ) -> Result<FrameOutput> {
         let t = self.time;
         let overlay = self.frame_overlay();
@@ -546,47 +594,46 @@ impl Player {
             }
         }
         let statics: Vec<&GpuMesh> = visible.iter().map(|&i| &self.objects[i].gpu).collect();
-        self.renderer.render_frame(
+        let palettes: Vec<&Palette> = std::iter::once(&self.palette)
+            .chain(self.others.iter().map(|o| &o.palette))
+            .collect();
+        let mut by_mesh: Vec<Vec<&Palette>> = vec![Vec::new(); self.meshes.len()];
+        for (drawn, palette) in self.drawn_as.iter().zip(&palettes) {
+            by_mesh[drawn.mesh].push(palette);
+        }
+        let skinning = &self.skinning;
+        let deforms = self
+            .meshes
+            .iter_mut()
+            .zip(by_mesh)
+            .zip(0..)
+            .map(|((mesh, palettes), index)| DeformDraw {
+                mesh,
+                palettes,
+                // Only the first object has a skeleton.
+                skinning: if index == 0 { skinning } else { &[] },
+                settings,
+                undeformed,
+            })
+            .collect();
+        let mut output = self.renderer.render_frame(
             Frame {
-                deforms: std::iter::once(DeformDraw {
-                    mesh: &mut self.deformable,
-                    palette: &self.palette,
-                    skinning: &self.skinning,
-                    settings,
-                })
-                .chain(self.others.iter_mut().map(|o| DeformDraw {
-                    mesh: &mut o.deformable,
-                    palette: &o.palette,
-                    skinning: &[],
-                    settings,
-                }))
-                .collect(),
+                deforms,
                 statics: &statics,
                 overlay: Some(&overlay),
                 readback,
             },
             &self.view,
             style,
-        )
-    }
-
-    /// The current frame's deformed surfaces computed on the CPU with the semantics of
-    /// `settings` (for checks against the GPU): every object's, in the scene's order, one
-    /// after another, as the GPU's capture returns them.
-    pub fn cpu_surface(&self, settings: &DeformSettings) -> Result<Vec<SurfaceVertex>> {
-        let mut surface =
-            self.deformable
-                .source
-                .surface(&self.palette, &self.skinning, settings)?;
-        for other in &self.others {
-            surface.extend(
-                other
-                    .deformable
-                    .source
-                    .surface(&other.palette, &[], settings)?,
-            );
+        )?;
+        if let Some(captured) = output.captured.take() {
+            output.captured = Some(meshes::in_object_order(
+                &self.meshes,
+                &self.drawn_as,
+                &captured,
+            )?);
         }
-        Ok(surface)
+        Ok(output)
     }
 
     /// The scene's mesh.
@@ -613,32 +660,14 @@ impl Player {
                 .transpose()
         };
         let stream = crate::render::color_stream(&self.scene.mesh, part(0, first)?);
-        self.deformable.set_colors(&stream)?;
+        self.meshes[0].set_colors(0, &stream)?;
         let mut at = first;
-        for (other, object) in self.others.iter_mut().zip(&self.scene.others) {
+        for (drawn, object) in self.drawn_as[1..].iter().zip(&self.scene.others) {
             let count = object.mesh.vertex_count();
             let stream = crate::render::color_stream(&object.mesh, part(at, count)?);
-            other.deformable.set_colors(&stream)?;
+            self.meshes[drawn.mesh].set_colors(drawn.instance, &stream)?;
             at += count;
         }
         Ok(())
-    }
-
-    /// The current frame deformed exactly (all weights, f64, Jacobian normals) on the CPU: the
-    /// lattice's deformation, on its bone and then skinned for a skinned mesh.
-    pub fn exact_surface(&self) -> Result<Vec<SurfaceVertex>> {
-        let jacobian = crate::ffd::NormalMode::Jacobian;
-        let mut surface =
-            self.deformable
-                .source
-                .reference_surface(&self.palette, &self.skinning, jacobian)?;
-        for other in &self.others {
-            surface.extend(other.deformable.source.reference_surface(
-                &other.palette,
-                &[],
-                jacobian,
-            )?);
-        }
-        Ok(surface)
     }
 }

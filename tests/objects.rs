@@ -11,7 +11,7 @@
 mod common;
 
 use crusher::ffd::{BlendMode, DeformSettings, NormalMode};
-use crusher::player::{Player, PlayerOverrides};
+use crusher::player::{Instancing, Player, PlayerOverrides};
 use crusher::scene::Scene;
 
 /// Two taxis, the second dropped onto the first turned a quarter, and a lander car beside them.
@@ -69,13 +69,35 @@ fn small() -> PlayerOverrides {
 #[test]
 fn every_object_drawn_on_the_gpu_equals_the_cpu_in_every_mode() {
     let Some(ctx) = common::gpu() else { return };
-    {
+    for instancing in [Instancing::On, Instancing::Off] {
         let scene = Scene::from_text("stack.toml", None, STACK).unwrap();
         assert_eq!(scene.others.len(), 2);
         let diagonal = std::iter::once(scene.lattice.diagonal())
             .chain(scene.others.iter().map(|o| o.lattice.diagonal()))
             .fold(0.0, f64::max);
-        let mut player = Player::new(&ctx, scene, small()).unwrap();
+        let overrides = PlayerOverrides {
+            instancing,
+            ..small()
+        };
+        let mut player = Player::new(&ctx, scene, overrides).unwrap();
+        // Instanced, the two taxis are one mesh and the car a mesh of its own: two draws a
+        // pass, and one per object while one object's colours differ (a heatmap of its CV).
+        let (meshes, heatmap_draws) = match instancing {
+            Instancing::Off => (3, 3),
+            _ => (2, 3),
+        };
+        assert_eq!(player.mesh_count(), meshes, "{instancing:?}");
+        let draws = |player: &mut Player| {
+            let output = player.render(crusher::render::Readback::Skip).unwrap();
+            output.timings.deform_draws
+        };
+        assert_eq!(draws(&mut player), meshes as u32);
+        let style = player.style;
+        player.show_influence(Some(70)).unwrap();
+        assert_eq!(draws(&mut player), heatmap_draws);
+        player.set_colors(None).unwrap();
+        player.style = style;
+        assert_eq!(draws(&mut player), meshes as u32);
         let rest: Vec<_> = std::iter::once(player.scene.mesh.surface())
             .chain(player.scene.others.iter().map(|o| o.mesh.surface()))
             .flatten()
@@ -426,6 +448,7 @@ fn profile_objects_repeats_the_scene_on_a_grid_and_times_its_contacts_apart() {
         let out = dir.join(count);
         let output = common::crusher_command()
             .args(["profile", "--scene", "taxi-anvil", "--objects", count])
+            .args(["--instancing", "on"])
             .args(["--modes", "rest,top4", "--frames", "3", "--warmup", "1"])
             .args(["--size", "96x72", "--out"])
             .arg(&out)
@@ -445,6 +468,8 @@ fn profile_objects_repeats_the_scene_on_a_grid_and_times_its_contacts_apart() {
         (one["objects"].as_u64(), five["objects"].as_u64()),
         (Some(1), Some(5))
     );
+    // The five copies of the taxi are instances of one mesh.
+    assert_eq!(five["meshes"].as_u64(), Some(1));
     let taxi = Scene::load("taxi-anvil").unwrap().mesh.vertex_count() as u64;
     assert_eq!(one["vertices"].as_u64(), Some(taxi));
     assert_eq!(five["vertices"].as_u64(), Some(5 * taxi));

@@ -55,6 +55,7 @@ pub fn run(session: &Session, args: &DeformArgs, scene_name: &str, quiet: bool) 
         settings: Some(settings),
         samples: Some(1),
         keep_vertex_order: true,
+        instancing: crate::player::Instancing::Auto,
     };
     let name = scene.name.clone();
     let mut player = Player::new(session.context()?, scene, overrides)?;

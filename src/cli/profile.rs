@@ -35,8 +35,10 @@ pub struct ProfileArgs {
     pub fit: Option<crate::assets::Fit>,
     /// Comma-separated modes: blend modes (top4, top8, top4-cont, top8-cont, full64, exact,
     /// cpu), each optionally with `+prepass` (compute pre-pass) or `+storage` (full64 from a
-    /// storage buffer), `rest` (the undeformed meshes, a pass-through baseline) and
-    /// `rest-merged` (every object's undeformed mesh merged into one: one draw per pass).
+    /// storage buffer), `rest` (the undeformed meshes, a pass-through baseline, one static
+    /// mesh per object), `rest-merged` (every object's undeformed mesh merged into one: one
+    /// draw per pass) and `rest-instanced` (undeformed as the deformed objects are drawn:
+    /// objects that share a model as instances, one draw per model and pass).
     #[arg(long, value_delimiter = ',', default_value = "top4,full64,exact,cpu")]
     pub modes: Vec<ProfileMode>,
     /// Measured frames per mode.
@@ -76,6 +78,10 @@ pub struct ProfileArgs {
     /// Keep the model's own triangle order instead of optimising it for the vertex cache.
     #[arg(long)]
     pub keep_vertex_order: bool,
+    /// Draw objects that share a model as instances of one mesh (on), each as a mesh of its
+    /// own (off), or as the device is best at (auto: instanced on a GPU, not on a CPU device).
+    #[arg(long, value_enum, default_value_t = crate::player::Instancing::Auto)]
+    pub instancing: crate::player::Instancing,
     /// Output directory for profile.csv, profile.json and profile.png (and sweep files).
     #[arg(long)]
     pub out: PathBuf,
@@ -98,13 +104,14 @@ pub struct ProfileMode {
 impl std::str::FromStr for ProfileMode {
     type Err = Error;
 
-    /// `rest`, `rest-merged`, or a blend mode with `+prepass`, `+storage` or `+attributes`
-    /// options.
+    /// `rest`, `rest-merged`, `rest-instanced`, or a blend mode with `+prepass`, `+storage` or
+    /// `+attributes` options.
     fn from_str(name: &str) -> Result<Self> {
         let name = name.trim();
         let rest = match name {
             "rest" => Some(RestDraw::PerObject),
             "rest-merged" => Some(RestDraw::Merged),
+            "rest-instanced" => Some(RestDraw::Instanced),
             _ => None,
         };
         if let Some(how) = rest {
@@ -321,6 +328,7 @@ fn measure(
     let overrides = PlayerOverrides {
         size: args.size.map(|s| [s.width, s.height]),
         keep_vertex_order: args.keep_vertex_order,
+        instancing: args.instancing,
         ..PlayerOverrides::default()
     };
     // Weights, vertex order and pipelines take seconds on a dense mesh, before any frame.
@@ -501,6 +509,7 @@ fn measure(
     Ok(Profile {
         scene: scene.name.clone(),
         objects: scene.object_count(),
+        meshes: player.mesh_count(),
         vertices,
         triangles,
         width: size[0],

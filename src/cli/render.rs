@@ -152,7 +152,7 @@ pub fn run(session: &Session, args: &RenderArgs, quiet: bool) -> Result<()> {
                 .cv
                 .unwrap_or_else(|| influence::most_influential_cv(&lattice, &points));
             let colors = influence::influence_colors(&lattice, &points, cv);
-            deformable.set_colors(&crate::render::color_stream(mesh, Some(&colors)))?;
+            deformable.set_colors(0, &crate::render::color_stream(mesh, Some(&colors)))?;
             log::info!("influence of CV {cv} {:?}", lattice.ijk(cv));
         }
         let mut overlay = Overlay::default();
@@ -167,9 +167,10 @@ pub fn run(session: &Session, args: &RenderArgs, quiet: bool) -> Result<()> {
         let frame = Frame {
             deforms: vec![DeformDraw {
                 mesh: &mut deformable,
-                palette: &palette,
+                palettes: vec![&palette],
                 skinning: &[],
                 settings,
+                undeformed: false,
             }],
             statics: &[],
             overlay: Some(&overlay),

@@ -423,6 +423,7 @@ impl PartialInstance {
             max_vertex_input_attributes: l.max_vertex_input_attributes,
             max_compute_work_group_count_x: l.max_compute_work_group_count[0],
             max_compute_work_group_count_y: l.max_compute_work_group_count[1],
+            max_compute_work_group_count_z: l.max_compute_work_group_count[2],
             optimal_buffer_copy_row_pitch_alignment: l.optimal_buffer_copy_row_pitch_alignment,
             color_sample_counts: l.framebuffer_color_sample_counts,
             depth_sample_counts: l.framebuffer_depth_sample_counts,

@@ -20,6 +20,9 @@ pub struct Limits {
     pub max_compute_work_group_count_x: u32,
     /// `maxComputeWorkGroupCount[1]`.
     pub max_compute_work_group_count_y: u32,
+    /// `maxComputeWorkGroupCount[2]`: the instances of one mesh (the pre-pass's third
+    /// dimension).
+    pub max_compute_work_group_count_z: u32,
     /// `optimalBufferCopyRowPitchAlignment`.
     pub optimal_buffer_copy_row_pitch_alignment: u64,
     /// `framebufferColorSampleCounts`.

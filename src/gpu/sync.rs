@@ -24,6 +24,9 @@ pub enum Access {
     VertexShaderWrite,
     /// Read as vertex or index data by the input assembler.
     VertexInput,
+    /// Read as a storage buffer by the vertex shader (instances drawn from the deformed
+    /// surface).
+    VertexShaderRead,
     ComputeShaderWrite,
     /// A swapchain image just acquired: the acquire semaphore's wait happens at the transfer
     /// stages, so the transition out of it chains after the wait.
@@ -75,6 +78,7 @@ impl Access {
                 A::VERTEX_ATTRIBUTE_READ | A::INDEX_READ,
                 L::UNDEFINED,
             ),
+            Access::VertexShaderRead => (S::VERTEX_SHADER, A::SHADER_STORAGE_READ, L::GENERAL),
             Access::ComputeShaderWrite => (
                 S::COMPUTE_SHADER,
                 A::SHADER_STORAGE_WRITE | A::SHADER_STORAGE_READ,

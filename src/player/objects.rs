@@ -7,6 +7,7 @@ use glam::{DVec3, Vec3};
 
 use super::Player;
 use crate::Result;
+use crate::ffd::DeformSettings;
 use crate::ffd::file::LatticeFile;
 use crate::mesh::{Mesh, SurfaceVertex};
 use crate::report::influence;
@@ -24,6 +25,39 @@ pub struct ObjectCv {
 }
 
 impl Player {
+    /// The current frame's deformed surfaces computed on the CPU with the semantics of
+    /// `settings` (for checks against the GPU): every object's, in the scene's order, one
+    /// after another, as the GPU's capture returns them.
+    pub fn cpu_surface(&self, settings: &DeformSettings) -> Result<Vec<SurfaceVertex>> {
+        let mut surface = self
+            .source(0)
+            .surface(&self.palette, &self.skinning, settings)?;
+        for (object, other) in self.others.iter().enumerate() {
+            surface.extend(
+                self.source(object + 1)
+                    .surface(&other.palette, &[], settings)?,
+            );
+        }
+        Ok(surface)
+    }
+
+    /// The current frame deformed exactly (all weights, f64, Jacobian normals) on the CPU: the
+    /// lattice's deformation, on its bone and then skinned for a skinned mesh.
+    pub fn exact_surface(&self) -> Result<Vec<SurfaceVertex>> {
+        let jacobian = crate::ffd::NormalMode::Jacobian;
+        let mut surface =
+            self.source(0)
+                .reference_surface(&self.palette, &self.skinning, jacobian)?;
+        for (object, other) in self.others.iter().enumerate() {
+            surface.extend(self.source(object + 1).reference_surface(
+                &other.palette,
+                &[],
+                jacobian,
+            )?);
+        }
+        Ok(surface)
+    }
+
     /// How many objects the scene has.
     #[must_use]
     pub fn object_count(&self) -> usize {
@@ -115,17 +149,14 @@ impl Player {
                 object: 0,
                 cv: influence::most_influential_cv(
                     &self.scene.lattice,
-                    &self.deformable.source.rest_points(),
+                    &self.source(0).rest_points(),
                 ),
             },
         };
-        let sources = std::iter::once((&self.scene.lattice, &self.deformable.source)).chain(
-            self.scene
-                .others
-                .iter()
-                .zip(&self.others)
-                .map(|(object, other)| (&object.lattice, &other.deformable.source)),
-        );
+        let sources = std::iter::once(&self.scene.lattice)
+            .chain(self.scene.others.iter().map(|o| &o.lattice))
+            .enumerate()
+            .map(|(object, lattice)| (lattice, self.source(object)));
         let mut colors = Vec::new();
         for (object, (lattice, source)) in sources.enumerate() {
             if object == shown.object {

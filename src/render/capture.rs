@@ -58,9 +58,10 @@ pub fn capture_with(
         Frame {
             deforms: vec![DeformDraw {
                 mesh,
-                palette,
+                palettes: vec![palette],
                 skinning,
                 settings,
+                undeformed: false,
             }],
             statics: &[],
             overlay: None,

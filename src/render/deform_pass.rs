@@ -49,6 +49,21 @@ impl BlendPlan {
     #[must_use]
     pub fn of(draw: &DeformDraw, vertex_stores: bool) -> Self {
         let settings: DeformSettings = draw.settings;
+        if draw.undeformed {
+            // The rest surface as it is: no weights (the host mode's blend data is none), no
+            // pass, and nothing written.
+            return Self {
+                key: BlendKey {
+                    mode: crate::ffd::BlendMode::Cpu,
+                    full_path: settings.full_path,
+                },
+                draws_deformed_buffer: false,
+                prepass: false,
+                recompute_normals: false,
+                matrix_palette: false,
+                capture: false,
+            };
+        }
         let capture_in_prepass = settings.capture && !vertex_stores;
         let draws_deformed_buffer = settings.draws_deformed_buffer() || capture_in_prepass;
         Self {
@@ -60,7 +75,8 @@ impl BlendPlan {
             prepass: draws_deformed_buffer && !settings.blend.deforms_on_host(),
             recompute_normals: settings.normals == NormalMode::Recompute,
             // Bones rotate: a skinned mesh always blends matrices.
-            matrix_palette: draw.mesh.source.rig.is_some() || !draw.palette.is_translation_only(),
+            matrix_palette: draw.mesh.source.rig.is_some()
+                || draw.palettes.iter().any(|p| !p.is_translation_only()),
             capture: settings.capture,
         }
     }
@@ -77,6 +93,10 @@ pub(super) struct PreparedDeform {
     pub capture: bool,
     pub surface: vk::Buffer,
     pub colors: vk::Buffer,
+    /// How many instances of the mesh to draw.
+    pub instances: u32,
+    /// Each instance's own colours, where they differ: the instances are then drawn one by one.
+    pub colors_apart: Option<Vec<vk::Buffer>>,
     /// The mesh is open: see [`super::surface_pass`]'s sidedness.
     pub two_sided: bool,
     pub attributes: Vec<vk::Buffer>,
@@ -101,6 +121,8 @@ impl Renderer {
         let lattice = mesh.source.lattice;
         let vertex_count = mesh.vertex_count;
         let bone_count = mesh.source.rig.as_ref().map_or(0, |r| r.bone_count());
+        let instances = mesh.instance_count() as u32;
+        let instanced = instances > 1;
         let blend = mesh.blend(plan.key, &layouts)?;
         if plan.prepass && !blend.prepass_ready(vertex_count, lattice.cv_count()) {
             return Err(Error::Limit(format!(
@@ -113,6 +135,7 @@ impl Renderer {
         spec.implicit_last = blend.implicit_last;
         spec.full_sparse = blend.full_sparse;
         spec.bone_count = bone_count;
+        spec.instanced = instanced;
         let (kind, set, vertex_blend, top, skin) = (
             blend.compute_kind,
             blend.set,
@@ -131,10 +154,14 @@ impl Renderer {
             None
         };
         let limits = &self.ctx.info.limits;
-        let dispatch = Dispatch::over(vertex_count, 1, limits)?;
+        let dispatch = Dispatch::over(vertex_count, 1, instances, limits)?;
         if plan.prepass {
-            let prepass_dispatch =
-                Dispatch::over(vertex_count, PREPASS_VERTICES_PER_INVOCATION, limits)?;
+            let prepass_dispatch = Dispatch::over(
+                vertex_count,
+                PREPASS_VERTICES_PER_INVOCATION,
+                instances,
+                limits,
+            )?;
             let key = ComputeKey {
                 kind,
                 palette,
@@ -149,29 +176,39 @@ impl Renderer {
         // Drawing the deformed buffer, the surface passes only pass it through.
         let passthrough = plan.draws_deformed_buffer;
         if passthrough {
+            // Instances read their part of it as storage in the vertex shader.
+            let to = if instanced {
+                Access::VertexShaderRead
+            } else {
+                Access::VertexInput
+            };
             gpu::sync::record(
                 self.ctx.device(),
                 cmd,
-                &[gpu::sync::memory_barrier(
-                    Access::ComputeShaderWrite,
-                    Access::VertexInput,
-                )],
+                &[gpu::sync::memory_barrier(Access::ComputeShaderWrite, to)],
                 &[],
             );
         }
+        // Instances of a shared mesh place their rest vertices (the rest mode too) or read
+        // their own part of the deformed buffer.
+        let blend = match (passthrough, instanced) {
+            (true, false) => VertexBlend::None,
+            (true, true) => VertexBlend::Instances,
+            (false, true) if vertex_blend == VertexBlend::None => VertexBlend::Placed,
+            (false, _) => vertex_blend,
+        };
         Ok(PreparedDeform {
             set,
             palette,
             spec: if passthrough {
-                DeformSpec::passthrough()
+                DeformSpec {
+                    instanced,
+                    ..DeformSpec::passthrough()
+                }
             } else {
                 spec
             },
-            blend: if passthrough {
-                VertexBlend::None
-            } else {
-                vertex_blend
-            },
+            blend,
             top,
             skin: if passthrough { SkinStep::Rigid } else { skin },
             capture: plan.capture && !passthrough,
@@ -181,6 +218,8 @@ impl Renderer {
                 mesh.surface.raw
             },
             colors: mesh.colors.raw,
+            instances,
+            colors_apart: mesh.colors_apart(),
             two_sided: mesh.two_sided,
             attributes: if passthrough { Vec::new() } else { attributes },
             indices: mesh.index_buffer.raw,
@@ -239,16 +278,23 @@ impl Renderer {
     }
 }
 
-/// A grid of 64-invocation groups over every vertex: the push constants and the group grid.
+/// A grid of 64-invocation groups over every vertex of every instance (the third dimension):
+/// the push constants and the group grid.
 struct Dispatch {
     push: ComputePush,
-    groups: [u32; 2],
+    groups: [u32; 3],
 }
 
 impl Dispatch {
-    /// Each invocation deforms `per_invocation` vertices.
-    fn over(vertex_count: u32, per_invocation: u32, limits: &gpu::Limits) -> Result<Self> {
-        let groups = dispatch_grid(
+    /// Each invocation deforms `per_invocation` vertices of one of `instances` instances (their
+    /// count is checked against the limit where the mesh is made).
+    fn over(
+        vertex_count: u32,
+        per_invocation: u32,
+        instances: u32,
+        limits: &gpu::Limits,
+    ) -> Result<Self> {
+        let [x, y] = dispatch_grid(
             vertex_count.div_ceil(per_invocation),
             [
                 limits.max_compute_work_group_count_x,
@@ -257,7 +303,7 @@ impl Dispatch {
         )?;
         Ok(Self {
             push: ComputePush { vertex_count },
-            groups,
+            groups: [x, y, instances],
         })
     }
 }
@@ -292,7 +338,8 @@ fn record_dispatch(
             0,
             bytemuck::bytes_of(&dispatch.push),
         );
-        device.cmd_dispatch(cmd, dispatch.groups[0], dispatch.groups[1], 1);
+        let [x, y, z] = dispatch.groups;
+        device.cmd_dispatch(cmd, x, y, z);
     }
 }
 

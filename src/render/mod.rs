@@ -44,7 +44,7 @@ use crate::ffd::{DeformSettings, Palette};
 use crate::mesh::SurfaceVertex;
 use crate::overlay::Overlay;
 pub use capture::{capture_deformed, capture_with};
-pub use deformable::{BlendKey, DeformableMesh, MeshLayouts};
+pub use deformable::{BlendKey, DeformableMesh, MeshInstance, MeshLayouts};
 pub use gpu_mesh::{ColorVertex, GpuMesh, color_stream};
 pub use renderer::Renderer;
 pub use target::{OffscreenTarget, RenderTarget, TargetDesc};
@@ -63,12 +63,15 @@ pub enum Readback {
 pub struct DeformDraw<'a> {
     /// The mesh to deform.
     pub mesh: &'a mut DeformableMesh,
-    /// The lattice's pose this frame.
-    pub palette: &'a Palette,
+    /// The lattice's pose this frame: one palette per instance of the mesh, in its order.
+    pub palettes: Vec<&'a Palette>,
     /// One skinning matrix per bone of a skinned mesh's skeleton (empty for a plain mesh).
     pub skinning: &'a [glam::DMat4],
     /// How it is deformed and drawn.
     pub settings: DeformSettings,
+    /// Draw the rest surface undeformed instead (each instance placed): the pass-through
+    /// baseline of profiles, drawn as the deformed meshes are.
+    pub undeformed: bool,
 }
 
 /// What to draw in one frame.
@@ -106,8 +109,12 @@ pub struct FrameTimings {
     pub vertex_invocations: Option<u64>,
     /// Surface passes drawn (toon, plus outline when on).
     pub surface_passes: u32,
-    /// Vertices of the meshes each surface pass draws (deformable and static).
+    /// Vertices of the meshes each surface pass draws (deformable, every instance, and
+    /// static).
     pub surface_vertices: u64,
+    /// Draws of deformable meshes in each surface pass: one per mesh, however many instances
+    /// it has (one per instance while their colours differ).
+    pub deform_draws: u32,
     /// Overlay vertices drawn (each invokes the vertex shader once: non-indexed).
     pub overlay_vertices: u64,
     /// GPU time of the compute passes and of the surface passes in ms, where the device's
@@ -129,7 +136,7 @@ pub struct FrameOutput {
     /// The image (empty when readback was skipped).
     pub image: image::RgbaImage,
     /// The deformed surfaces the GPU drew, when capture was asked for: every deformable
-    /// mesh's in the frame's order, one after another.
+    /// mesh's in the frame's order (each mesh's instances in its order), one after another.
     pub captured: Option<Vec<SurfaceVertex>>,
     /// Where the frame's time went.
     pub timings: FrameTimings,

@@ -267,9 +267,11 @@ fn surface_spirv(
 ) -> &'static [u8] {
     use shaders::*;
     macro_rules! pick {
-        ($none:ident, $top4:ident, $top8:ident, $fa:ident, $fs:ident, $exact:ident, $fa_skin:ident, $fs_skin:ident, $exact_skin:ident) => {
+        ($none:ident, $top4:ident, $top8:ident, $fa:ident, $fs:ident, $exact:ident, $fa_skin:ident, $fs_skin:ident, $exact_skin:ident, $placed:ident, $instances:ident) => {
             match (blend, skin) {
                 (VertexBlend::None, _) => $none,
+                (VertexBlend::Placed, _) => $placed,
+                (VertexBlend::Instances, _) => $instances,
                 (VertexBlend::Top4, _) => $top4,
                 (VertexBlend::Top8, _) => $top8,
                 (VertexBlend::FullAttributes, SkinStep::Rigid) => $fa,
@@ -291,7 +293,9 @@ fn surface_spirv(
             SURFACE_VERT__BLEND_EXACT__PALETTE_UBO__DRAW,
             SURFACE_VERT__BLEND_FULL_ATTR_SKIN__PALETTE_UBO__DRAW,
             SURFACE_VERT__BLEND_FULL_SSBO_SKIN__PALETTE_UBO__DRAW,
-            SURFACE_VERT__BLEND_EXACT_SKIN__PALETTE_UBO__DRAW
+            SURFACE_VERT__BLEND_EXACT_SKIN__PALETTE_UBO__DRAW,
+            SURFACE_VERT__BLEND_PLACED__PALETTE_UBO__DRAW,
+            SURFACE_VERT__BLEND_INSTANCES__PALETTE_UBO__DRAW
         ),
         (PaletteBinding::Uniform, SurfaceOutput::Capture) => pick!(
             SURFACE_VERT__BLEND_NONE__PALETTE_UBO__CAPTURE,
@@ -302,7 +306,9 @@ fn surface_spirv(
             SURFACE_VERT__BLEND_EXACT__PALETTE_UBO__CAPTURE,
             SURFACE_VERT__BLEND_FULL_ATTR_SKIN__PALETTE_UBO__CAPTURE,
             SURFACE_VERT__BLEND_FULL_SSBO_SKIN__PALETTE_UBO__CAPTURE,
-            SURFACE_VERT__BLEND_EXACT_SKIN__PALETTE_UBO__CAPTURE
+            SURFACE_VERT__BLEND_EXACT_SKIN__PALETTE_UBO__CAPTURE,
+            SURFACE_VERT__BLEND_PLACED__PALETTE_UBO__CAPTURE,
+            SURFACE_VERT__BLEND_INSTANCES__PALETTE_UBO__CAPTURE
         ),
         (PaletteBinding::Storage, SurfaceOutput::Draw) => pick!(
             SURFACE_VERT__BLEND_NONE__PALETTE_SSBO__DRAW,
@@ -313,7 +319,9 @@ fn surface_spirv(
             SURFACE_VERT__BLEND_EXACT__PALETTE_SSBO__DRAW,
             SURFACE_VERT__BLEND_FULL_ATTR_SKIN__PALETTE_SSBO__DRAW,
             SURFACE_VERT__BLEND_FULL_SSBO_SKIN__PALETTE_SSBO__DRAW,
-            SURFACE_VERT__BLEND_EXACT_SKIN__PALETTE_SSBO__DRAW
+            SURFACE_VERT__BLEND_EXACT_SKIN__PALETTE_SSBO__DRAW,
+            SURFACE_VERT__BLEND_PLACED__PALETTE_SSBO__DRAW,
+            SURFACE_VERT__BLEND_INSTANCES__PALETTE_SSBO__DRAW
         ),
         (PaletteBinding::Storage, SurfaceOutput::Capture) => pick!(
             SURFACE_VERT__BLEND_NONE__PALETTE_SSBO__CAPTURE,
@@ -324,7 +332,9 @@ fn surface_spirv(
             SURFACE_VERT__BLEND_EXACT__PALETTE_SSBO__CAPTURE,
             SURFACE_VERT__BLEND_FULL_ATTR_SKIN__PALETTE_SSBO__CAPTURE,
             SURFACE_VERT__BLEND_FULL_SSBO_SKIN__PALETTE_SSBO__CAPTURE,
-            SURFACE_VERT__BLEND_EXACT_SKIN__PALETTE_SSBO__CAPTURE
+            SURFACE_VERT__BLEND_EXACT_SKIN__PALETTE_SSBO__CAPTURE,
+            SURFACE_VERT__BLEND_PLACED__PALETTE_SSBO__CAPTURE,
+            SURFACE_VERT__BLEND_INSTANCES__PALETTE_SSBO__CAPTURE
         ),
     }
 }
@@ -355,11 +365,19 @@ fn vertex_inputs(
         binding(1, std::mem::size_of::<ColorVertex>() as u32),
     ];
     let mut attributes = vec![
-        attribute(0, 0, vk::Format::R32G32B32_SFLOAT, 0),
-        attribute(1, 0, vk::Format::R32G32B32_SFLOAT, 12),
         attribute(2, 1, vk::Format::R8G8B8A8_UNORM, 0),
         attribute(uv_location(blend, skin), 1, vk::Format::R32G32_SFLOAT, 4),
     ];
+    if blend != VertexBlend::Instances {
+        // Instances read their deformed surface from storage instead.
+        attributes.splice(
+            0..0,
+            [
+                attribute(0, 0, vk::Format::R32G32B32_SFLOAT, 0),
+                attribute(1, 0, vk::Format::R32G32B32_SFLOAT, 12),
+            ],
+        );
+    }
     match blend {
         VertexBlend::Top4 | VertexBlend::Top8 => {
             let sets = if blend == VertexBlend::Top8 { 2 } else { 1 };
@@ -388,7 +406,11 @@ fn vertex_inputs(
                 attributes.push(attribute(3 + i, 2, vk::Format::R32G32B32A32_SFLOAT, i * 16));
             }
         }
-        VertexBlend::None | VertexBlend::FullStorage | VertexBlend::Exact => {}
+        VertexBlend::None
+        | VertexBlend::FullStorage
+        | VertexBlend::Exact
+        | VertexBlend::Placed
+        | VertexBlend::Instances => {}
     }
     if skin == SkinStep::Skinned {
         // The next two bindings (after the blend's own): the other bones' palette indices

@@ -324,11 +324,11 @@ impl Renderer {
         };
         for draw in &mut frame.deforms {
             draw.mesh
-                .write_palette(draw.palette, draw.skinning, draw.settings.blend)?;
-            if draw.settings.blend.deforms_on_host() {
+                .write_palette(&draw.palettes, draw.skinning, draw.settings.blend)?;
+            if draw.settings.blend.deforms_on_host() && !draw.undeformed {
                 let started = Instant::now();
                 draw.mesh
-                    .deform_on_host(draw.palette, draw.skinning, draw.settings.normals)?;
+                    .deform_on_host(&draw.palettes, draw.skinning, draw.settings.normals)?;
                 timings.cpu_deform += started.elapsed();
             }
         }
@@ -381,7 +381,10 @@ impl Renderer {
         self.write_timestamp(cmd, vk::PipelineStageFlags2::ALL_COMMANDS, 2);
         let device = self.ctx.device();
         self.target.record_after_passes(device, cmd, frame.readback);
-        let captured_by_gpu = frame.deforms.iter().any(|d| d.settings.capture);
+        let captured_by_gpu = frame
+            .deforms
+            .iter()
+            .any(|d| d.settings.capture && !d.undeformed);
         gpu::sync::record(
             device,
             cmd,
@@ -425,7 +428,11 @@ impl Renderer {
                 .ok_or_else(|| Error::Invalid("read-back image has the wrong size".into()))?
         };
         let mut captured: Option<Vec<_>> = None;
-        for draw in frame.deforms.iter().filter(|d| d.settings.capture) {
+        for draw in frame
+            .deforms
+            .iter()
+            .filter(|d| d.settings.capture && !d.undeformed)
+        {
             captured
                 .get_or_insert_with(Vec::new)
                 .extend(draw.mesh.read_deformed()?);
@@ -440,8 +447,16 @@ impl Renderer {
             + frame
                 .deforms
                 .iter()
-                .map(|d| d.mesh.vertex_count as u64)
+                .map(|d| d.mesh.vertex_count as u64 * d.mesh.instance_count() as u64)
                 .sum::<u64>();
+        timings.deform_draws = frame
+            .deforms
+            .iter()
+            .map(|d| match d.mesh.colors_apart() {
+                Some(_) => d.mesh.instance_count() as u32,
+                None => 1,
+            })
+            .sum();
         timings.overlay_vertices = inputs
             .overlay_ranges
             .map_or(0, |r| r.iter().map(|(_, count)| *count as u64).sum());

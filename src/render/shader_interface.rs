@@ -42,12 +42,13 @@ pub enum SpecConstant {
     Strength = 17,
     FullSparse = 18,
     VerticesPerInvocation = 19,
+    Instanced = 20,
 }
 
 impl SpecConstant {
     /// Every constant, in id order.
     #[cfg(test)]
-    pub const ALL: [SpecConstant; 20] = [
+    pub const ALL: [SpecConstant; 21] = [
         Self::Normals,
         Self::MatrixPalette,
         Self::CvCount,
@@ -68,6 +69,7 @@ impl SpecConstant {
         Self::Strength,
         Self::FullSparse,
         Self::VerticesPerInvocation,
+        Self::Instanced,
     ];
 
     /// Its `constant_id`.
@@ -101,6 +103,7 @@ impl SpecConstant {
             Self::Strength => "STRENGTH",
             Self::FullSparse => "FULL_SPARSE",
             Self::VerticesPerInvocation => "VERTICES_PER_INVOCATION",
+            Self::Instanced => "INSTANCED",
         }
     }
 }
@@ -153,6 +156,11 @@ pub enum VertexBlend {
     FullStorage,
     /// (u, v, w) from the rest position; Bernstein basis in the shader.
     Exact,
+    /// An instance of a shared mesh undeformed: the rest surface placed as the instance is.
+    Placed,
+    /// An instance of a shared mesh from its part of the deformed buffer (CPU-deformed or
+    /// pre-passed).
+    Instances,
 }
 
 /// Which deformation the compute pre-pass runs: `BLEND_KIND` in `shaders/deform.comp`.
@@ -188,6 +196,9 @@ pub struct DeformSpec {
     pub strength_bits: u32,
     /// full64's weights are stored as 64 (index, weight) pairs per vertex.
     pub full_sparse: bool,
+    /// The mesh is drawn as instances, each placed and deformed by its own records (set 1,
+    /// binding 8) and palette.
+    pub instanced: bool,
 }
 
 impl DeformSpec {
@@ -209,6 +220,7 @@ impl DeformSpec {
             bases: lattice.bases,
             strength_bits: (lattice.strength as f32).to_bits(),
             full_sparse: false,
+            instanced: false,
         }
     }
 
@@ -227,6 +239,7 @@ impl DeformSpec {
             bases: [Basis::Bezier; 3],
             strength_bits: 1.0f32.to_bits(),
             full_sparse: false,
+            instanced: false,
         }
     }
 
@@ -278,6 +291,7 @@ impl DeformSpec {
             // A float constant: the same 32 bits.
             (SpecConstant::Strength, self.strength_bits as i32),
             (SpecConstant::FullSparse, self.full_sparse as i32),
+            (SpecConstant::Instanced, self.instanced as i32),
         ];
         pairs.extend_from_slice(extra);
         let entries = pairs
@@ -307,7 +321,11 @@ pub struct TopFormats {
 pub fn attribute_count(blend: VertexBlend) -> u32 {
     // Position, normal, colour, the blend's own, and the texture coordinate.
     1 + match blend {
-        VertexBlend::None | VertexBlend::FullStorage | VertexBlend::Exact => 3,
+        VertexBlend::None
+        | VertexBlend::FullStorage
+        | VertexBlend::Exact
+        | VertexBlend::Placed
+        | VertexBlend::Instances => 3,
         VertexBlend::Top4 => 5,
         VertexBlend::Top8 => 7,
         VertexBlend::FullAttributes => 3 + 16,

@@ -354,7 +354,8 @@ fn begin_rendering(
     }
 }
 
-/// Draws one surface pass: every static mesh, then each deformable one.
+/// Draws one surface pass: every static mesh, then each deformable one with all its
+/// instances.
 fn draw_pass(
     device: &ash::Device,
     cmd: vk::CommandBuffer,
@@ -406,7 +407,16 @@ fn draw_pass(
             let offsets = vec![0u64; buffers.len()];
             device.cmd_bind_vertex_buffers(cmd, 0, &buffers, &offsets);
             device.cmd_bind_index_buffer(cmd, indices, 0, vk::IndexType::UINT32);
-            device.cmd_draw_indexed(cmd, index_count, 1, 0, 0, 0);
+            match &d.colors_apart {
+                // Every instance in one draw, each reading its own palette (gl_InstanceIndex).
+                None => device.cmd_draw_indexed(cmd, index_count, d.instances, 0, 0, 0),
+                Some(colors) => {
+                    for (colors, instance) in colors.iter().zip(0u32..) {
+                        device.cmd_bind_vertex_buffers(cmd, 1, &[*colors], &[0]);
+                        device.cmd_draw_indexed(cmd, index_count, 1, 0, 0, instance);
+                    }
+                }
+            }
         }
     }
 }

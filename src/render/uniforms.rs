@@ -54,6 +54,20 @@ impl LatticeUniforms {
     }
 }
 
+/// One instance of a shared mesh (`Instance` in `shaders/deform.glsl`, std430): where it is
+/// placed and its lattice's frame.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct InstanceRecord {
+    /// The shared rest surface (the first instance's) to this instance's.
+    pub to_instance: Mat4,
+    /// This instance's lattice, as [`LatticeUniforms`].
+    pub lattice: LatticeUniforms,
+    /// x: the instance's first vertex in the deformed surface.
+    pub first_vertex: [u32; 4],
+}
+const _: () = assert!(std::mem::size_of::<InstanceRecord>() == 3 * 64 + 16);
+
 /// Push constants of the compute passes.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]

@@ -11,6 +11,11 @@
 //! A skinned mesh (its lattice rides a bone, see [`crate::skeleton::layer`]) also owns its rig
 //! and the skin attributes; its palette holds the CV (or inner-joint) block, then one
 //! skinning matrix per bone.
+//!
+//! A mesh may be drawn as several instances (the objects of a scene that share a model, see
+//! `instances`): one set of vertex, index and weight buffers, the first instance's, and per
+//! instance a placement, a lattice frame, a palette (in storage buffers, one after another)
+//! and its part of the deformed surface (vertex_count vertices each, in instance order).
 
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -18,6 +23,10 @@ use std::sync::Arc;
 use ash::vk;
 
 mod blend_buffers;
+mod instance_writes;
+mod instances;
+
+pub use instances::MeshInstance;
 
 use super::shader_interface::{ComputeKind, PaletteBinding, SkinStep, TopFormats, VertexBlend};
 use super::uniforms::LatticeUniforms;
@@ -51,9 +60,11 @@ enum MeshBinding {
     /// A skinned mesh's other-bone indices and weights, for its compute pre-pass.
     SkinBones,
     SkinWeights,
+    /// Each instance's placement and lattice frame (read by instanced meshes only).
+    Instances,
 }
 
-const MESH_SET: [MeshBinding; 8] = [
+const MESH_SET: [MeshBinding; 9] = [
     MeshBinding::Palette,
     MeshBinding::Displacement,
     MeshBinding::Lattice,
@@ -62,6 +73,7 @@ const MESH_SET: [MeshBinding; 8] = [
     MeshBinding::Rest,
     MeshBinding::SkinBones,
     MeshBinding::SkinWeights,
+    MeshBinding::Instances,
 ];
 
 impl MeshBinding {
@@ -113,13 +125,15 @@ pub fn mesh_set_bindings(palette: PaletteBinding) -> Vec<vk::DescriptorSetLayout
         .collect()
 }
 
-/// The palette's size in bytes and how it is bound (a storage buffer past
-/// `maxUniformBufferRange`), after checking it and the deformed surface against the limits.
+/// One instance's palette size in bytes and how the palettes are bound (a storage buffer past
+/// `maxUniformBufferRange`, or for several instances), after checking every instance's
+/// palette and deformed surface against the limits.
 fn palette_size(
     ctx: &Context,
     mesh: &Mesh,
     cv_count: usize,
     rig: Option<&LayeredRig>,
+    instances: usize,
 ) -> Result<(u64, PaletteBinding)> {
     let limits = &ctx.info.limits;
     if let Some(rig) = rig
@@ -133,29 +147,35 @@ fn palette_size(
     }
     let entries = cv_count + rig.map_or(0, LayeredRig::bone_count);
     let palette_bytes = (entries * 64) as u64;
-    let palette = if palette_bytes > limits.max_uniform_buffer_range as u64 {
+    let all_bytes = palette_bytes * instances as u64;
+    let palette = if instances > 1 || palette_bytes > limits.max_uniform_buffer_range as u64 {
         PaletteBinding::Storage
     } else {
         PaletteBinding::Uniform
     };
-    if palette == PaletteBinding::Storage && palette_bytes > limits.max_storage_buffer_range as u64
-    {
+    if all_bytes > limits.max_storage_buffer_range as u64 {
+        let what = match instances {
+            1 => format!("a {cv_count}-CV palette"),
+            n => format!("{n} instances' {cv_count}-CV palettes"),
+        };
         return Err(Error::Limit(format!(
-            "a {cv_count}-CV palette needs {palette_bytes} bytes, more than the device's uniform ({}) and storage ({}) buffer ranges",
+            "{what} need {all_bytes} bytes, more than the device's uniform ({}) and storage ({}) buffer ranges",
             limits.max_uniform_buffer_range, limits.max_storage_buffer_range
         )));
     }
-    if palette == PaletteBinding::Storage {
+    if palette == PaletteBinding::Storage && instances == 1 {
         log::info!(
             "the {cv_count}-CV palette ({palette_bytes} bytes) exceeds maxUniformBufferRange {}: using storage buffers",
             limits.max_uniform_buffer_range
         );
     }
-    let surface_bytes = mesh.vertex_count() as u64 * std::mem::size_of::<SurfaceVertex>() as u64;
+    let surface_bytes =
+        (mesh.vertex_count() * instances) as u64 * std::mem::size_of::<SurfaceVertex>() as u64;
     if surface_bytes > limits.max_storage_buffer_range as u64 {
         return Err(Error::Limit(format!(
-            "{}: {} vertices need {surface_bytes} bytes of deformed surface, more than maxStorageBufferRange {}",
+            "{}: {} instances of {} vertices need {surface_bytes} bytes of deformed surface, more than maxStorageBufferRange {}",
             mesh.name,
+            instances,
             mesh.vertex_count(),
             limits.max_storage_buffer_range
         )));
@@ -246,8 +266,10 @@ pub struct BlendKey {
 /// A mesh to deform (see [`Deformable`]) and everything needed to draw it deformed.
 pub struct DeformableMesh {
     /// The rest surface, lattice and rig the GPU buffers were made from; the CPU path and
-    /// the CPU references deform it.
+    /// the CPU references deform it. The first instance's.
     pub source: Deformable,
+    /// The instances after the first (none: a mesh drawn once).
+    pub instances: Vec<MeshInstance>,
     /// The number of vertices.
     pub vertex_count: u32,
     /// The number of indices.
@@ -263,19 +285,25 @@ pub struct DeformableMesh {
     // GPU buffers; the pool goes last so sets never outlive it in any drop order.
     /// The rest surface (binding 0 of the vertex-shader paths).
     pub surface: Buffer,
-    /// Vertex colours and texture coordinates (binding 1, [`super::ColorVertex`]).
+    /// Vertex colours and texture coordinates (binding 1, [`super::ColorVertex`]), shared by
+    /// every instance while their colours are the same.
     pub colors: Buffer,
+    /// Each instance's colours, where they differ (one object's heatmap, the others' none).
+    colors_apart: instances::ColorsApart,
+    /// Each instance's placement and lattice frame (`InstanceRecord`).
+    pub instance_records: Buffer,
     /// The triangle indices (also read by the normals pass).
     pub index_buffer: Buffer,
     /// An open mesh's triangles with adjacency (`Mesh::adjacency_indices`) and their index
     /// count, for its silhouette edges; `None` for a closed mesh or a device without geometry
     /// shaders.
     pub silhouette: Option<(Buffer, u32)>,
-    /// The deformed surface: CPU-written, pre-pass output, or capture target.
+    /// The deformed surface: CPU-written, pre-pass output, or capture target; every
+    /// instance's, one after another.
     pub deformed: Buffer,
-    /// The CV (and bone) matrices.
+    /// The CV (and bone) matrices, every instance's one after another.
     pub palette: Buffer,
-    /// The CVs' displacements (translation-only palettes).
+    /// The CVs' displacements (translation-only palettes), every instance's.
     pub displacement: Buffer,
     /// The lattice's box and dims.
     pub lattice_uniforms: Buffer,
@@ -287,7 +315,18 @@ impl DeformableMesh {
     /// Uploads `mesh` for deformation by `lattice`. Checks the palette and storage sizes
     /// against the device limits first.
     pub fn new(ctx: &Arc<Context>, mesh: &Mesh, lattice: &Lattice) -> Result<Self> {
-        Self::with_rig(ctx, mesh, lattice, None)
+        Self::with_rig(ctx, mesh, lattice, None, Vec::new())
+    }
+
+    /// [`Self::new`] drawn as the first of several instances: `instances` are the others,
+    /// each a copy of `mesh` placed ([`Deformable::placement_from`]).
+    pub fn instanced(
+        ctx: &Arc<Context>,
+        mesh: &Mesh,
+        lattice: &Lattice,
+        instances: Vec<MeshInstance>,
+    ) -> Result<Self> {
+        Self::with_rig(ctx, mesh, lattice, None, instances)
     }
 
     /// [`Self::new`] for a mesh skinned by `rig`, whose lattice rides one of its bones.
@@ -297,7 +336,7 @@ impl DeformableMesh {
         lattice: &Lattice,
         rig: &LayeredRig,
     ) -> Result<Self> {
-        Self::with_rig(ctx, mesh, lattice, Some(rig))
+        Self::with_rig(ctx, mesh, lattice, Some(rig), Vec::new())
     }
 
     fn with_rig(
@@ -305,11 +344,15 @@ impl DeformableMesh {
         mesh: &Mesh,
         lattice: &Lattice,
         rig: Option<&LayeredRig>,
+        instances: Vec<MeshInstance>,
     ) -> Result<Self> {
         let limits = &ctx.info.limits;
         let cv_count = lattice.cv_count();
         let source = Deformable::new(mesh, lattice, rig)?;
-        let (palette_bytes, palette_binding) = palette_size(ctx, mesh, cv_count, rig)?;
+        let instance_count = 1 + instances.len();
+        instances::check(&source, &instances, limits)?;
+        let (palette_bytes, palette_binding) =
+            palette_size(ctx, mesh, cv_count, rig, instance_count)?;
         super::gpu_mesh::check_index_range(mesh, limits)?;
         let rest = &source.rest;
         let storage_vertex =
@@ -324,7 +367,18 @@ impl DeformableMesh {
             Some(rig) => skin_attribute_buffers(ctx, rig, mesh.vertex_count(), cv_count)?,
             None => Vec::new(),
         };
-        let deformed = Buffer::with_data(ctx, "deformed surface", storage_vertex, rest)?;
+        let deformed = Buffer::with_data(
+            ctx,
+            "deformed surface",
+            storage_vertex,
+            &instances::every_rest(&source, &instances),
+        )?;
+        let instance_records = Buffer::with_data(
+            ctx,
+            "instances",
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            &instances::records(&source, &instances),
+        )?;
         // A set per blend mode drawn, and the normal-recomputation set.
         let pool = DescriptorPool::new(
             ctx,
@@ -337,6 +391,7 @@ impl DeformableMesh {
         let two_sided = !mesh.is_closed();
         let mut this = Self {
             source,
+            instances,
             vertex_count: mesh.vertex_count() as u32,
             index_count: mesh.indices.len() as u32,
             palette_binding,
@@ -350,6 +405,8 @@ impl DeformableMesh {
                 vk::BufferUsageFlags::VERTEX_BUFFER,
                 &colors,
             )?,
+            colors_apart: instances::ColorsApart::default(),
+            instance_records,
             index_buffer: Buffer::with_data(
                 ctx,
                 "indices",
@@ -362,12 +419,12 @@ impl DeformableMesh {
             palette: Buffer::new(
                 ctx,
                 "palette",
-                BufferDesc::new_cpu_to_gpu(palette_bytes, palette_usage),
+                BufferDesc::new_cpu_to_gpu(palette_bytes * instance_count as u64, palette_usage),
             )?,
             displacement: Buffer::new(
                 ctx,
                 "displacement palette",
-                BufferDesc::new_cpu_to_gpu((cv_count * 16) as u64, palette_usage),
+                BufferDesc::new_cpu_to_gpu((cv_count * 16 * instance_count) as u64, palette_usage),
             )?,
             lattice_uniforms: Buffer::with_data(
                 ctx,
@@ -379,19 +436,40 @@ impl DeformableMesh {
             ctx: ctx.clone(),
         };
         let rest_bones = vec![glam::DMat4::IDENTITY; rig.map_or(0, LayeredRig::bone_count)];
-        this.write_palette(&Palette::identity(lattice), &rest_bones, BlendMode::TOP4)?;
+        let identities: Vec<Palette> = std::iter::once(&this.source)
+            .chain(this.instances.iter().map(|i| &i.source))
+            .map(|s| Palette::identity(&s.lattice))
+            .collect();
+        let identities: Vec<&Palette> = identities.iter().collect();
+        this.write_palette(&identities, &rest_bones, BlendMode::TOP4)?;
         Ok(this)
     }
 
-    /// Writes the palette and displacement buffers for drawing in `mode`; `skinning` holds
-    /// one skinning matrix per bone of a skinned mesh (none for a plain one). The GPU must not
-    /// be using the buffers.
+    /// How many instances it is drawn as.
+    #[must_use]
+    pub fn instance_count(&self) -> usize {
+        1 + self.instances.len()
+    }
+
+    /// Writes the palette and displacement buffers for drawing in `mode`: `palettes` holds
+    /// one palette per instance, in order; `skinning` one skinning matrix per bone of a
+    /// skinned mesh (none for a plain one). The GPU must not be using the buffers.
     pub fn write_palette(
         &mut self,
-        palette: &Palette,
+        palettes: &[&Palette],
         skinning: &[glam::DMat4],
         mode: BlendMode,
     ) -> Result<()> {
+        let [palette, others @ ..] = palettes else {
+            return Err(Error::Invalid("no palette for a deformable mesh".into()));
+        };
+        if palettes.len() != self.instance_count() {
+            return Err(Error::Invalid(format!(
+                "{} palettes for a mesh of {} instances",
+                palettes.len(),
+                self.instance_count()
+            )));
+        }
         let lattice = &self.source.lattice;
         palette.check_fits(lattice)?;
         palette.validate()?;
@@ -412,31 +490,23 @@ impl DeformableMesh {
             .write(0, bytemuck::cast_slice(&palette.matrices_f32(lattice)))?;
         self.displacement
             .write(0, bytemuck::cast_slice(&palette.displacements_f32()))?;
-        Ok(())
+        self.write_instance_palettes(others)
     }
 
     /// Replaces the shape being deformed (a morphed one: same vertices, new rest positions and
     /// normals). Every blend's weights are rebuilt from it on next use, so each mode deforms
     /// the new shape as it would have from the start. The GPU must not be using the mesh.
     pub fn set_shape(&mut self, rest: &[SurfaceVertex]) -> Result<()> {
+        if !self.instances.is_empty() {
+            return Err(Error::Invalid(
+                "a mesh drawn as several instances keeps its shape".into(),
+            ));
+        }
         self.source.set_shape(rest.to_vec())?;
         self.surface.write(0, bytemuck::cast_slice(rest))?;
         self.blends.clear();
         self.normals_set = None;
         self.pool.reset()
-    }
-
-    /// Replaces the colour stream (heatmap views, or `mesh`'s own again; see
-    /// [`super::gpu_mesh::color_stream`]). The GPU must not be using it.
-    pub fn set_colors(&mut self, colors: &[super::gpu_mesh::ColorVertex]) -> Result<()> {
-        if colors.len() != self.vertex_count as usize {
-            return Err(Error::Invalid(format!(
-                "{} colours for {} vertices",
-                colors.len(),
-                self.vertex_count
-            )));
-        }
-        self.colors.write(0, bytemuck::cast_slice(colors))
     }
 
     /// The blend data for `key`, built on first use; `layouts` give set 1's layout.
@@ -497,6 +567,7 @@ impl DeformableMesh {
                     // Only a skinned mesh has them; only its SKINNED pre-pass reads them.
                     MeshBinding::SkinBones => self.skin_attributes.first()?,
                     MeshBinding::SkinWeights => self.skin_attributes.get(1)?,
+                    MeshBinding::Instances => &self.instance_records,
                 };
                 Some((binding, role.descriptor_type(palette), buffer))
             })
@@ -539,21 +610,28 @@ impl DeformableMesh {
         Ok(set)
     }
 
-    /// The article's path: deforms on the host with `palette` (and `skinning`) straight into
-    /// the mapped deformed-surface buffer, which the surface passes then draw.
+    /// The article's path: deforms on the host with `palettes` (one per instance, and
+    /// `skinning`) straight into the mapped deformed-surface buffer, which the surface passes
+    /// then draw; each instance its own copy of the mesh, into its own part.
     pub fn deform_on_host(
         &mut self,
-        palette: &Palette,
+        palettes: &[&Palette],
         skinning: &[glam::DMat4],
         normals: NormalMode,
     ) -> Result<()> {
+        let vertices = self.vertex_count as usize;
         let out = self.deformed.mapped_mut()?;
         let out: &mut [SurfaceVertex] = bytemuck::try_cast_slice_mut(out)
             .map_err(|e| Error::Invalid(format!("deformed buffer is misaligned: {e}")))?;
-        self.source.deform_into(palette, skinning, normals, out)
+        let sources = std::iter::once(&self.source).chain(self.instances.iter().map(|i| &i.source));
+        for ((source, palette), part) in sources.zip(palettes).zip(out.chunks_exact_mut(vertices)) {
+            source.deform_into(palette, skinning, normals, part)?;
+        }
+        Ok(())
     }
 
-    /// The deformed surface as last written (by the CPU, the pre-pass or a capture).
+    /// The deformed surface as last written (by the CPU, the pre-pass or a capture): every
+    /// instance's, one after another.
     pub fn read_deformed(&self) -> Result<Vec<SurfaceVertex>> {
         let bytes = self.deformed.mapped()?;
         Ok(bytemuck::pod_collect_to_vec(bytes))

@@ -131,6 +131,9 @@ pub struct Profile {
     pub scene: String,
     /// Its objects.
     pub objects: usize,
+    /// The deformable meshes they are drawn as: objects that share a model are instances of
+    /// one mesh, drawn in one draw per pass.
+    pub meshes: usize,
     /// Vertices of every object's mesh.
     pub vertices: usize,
     /// Their triangles.
@@ -257,8 +260,15 @@ impl Profile {
             out,
             "profile: {} ({}{} vertices, {} triangles) at {}x{}, {} frames after {} warm-up, modes interleaved frame by frame{}",
             self.scene,
-            if self.objects > 1 {
-                format!("{} objects, ", self.objects)
+            if self.objects == self.meshes && self.objects > 1 {
+                format!("{} objects, a mesh each, ", self.objects)
+            } else if self.objects > 1 {
+                format!(
+                    "{} objects drawn as {} instanced mesh{}, ",
+                    self.objects,
+                    self.meshes,
+                    if self.meshes == 1 { "" } else { "es" }
+                )
             } else {
                 String::new()
             },
