@@ -449,6 +449,52 @@ mod tests {
     }
 
     #[test]
+    fn a_placed_copy_of_an_object_is_found_to_be_its_instance() {
+        use crate::deformable::Deformable;
+        let mesh = crate::mesh::generate::ellipsoid(
+            &crate::mesh::Bounds {
+                min: glam::Vec3::new(-2.0, -1.0, -1.5),
+                max: glam::Vec3::new(2.0, 1.0, 1.5),
+            },
+            200,
+            [0.5; 3],
+        );
+        let points: Vec<DVec3> = mesh.positions.iter().map(|p| p.as_dvec3()).collect();
+        let lattice =
+            Lattice::around(&points, [4, 4, 4], BoxFit::default(), OutsidePolicy::Clamp).unwrap();
+        let place = |text: &str| {
+            let object: ObjectSection = toml::from_str(text).unwrap();
+            let placement = Placement::of(&object, &points, "object[1]").unwrap();
+            (
+                placement.mesh(&mesh),
+                placement.lattice(&lattice),
+                placement,
+            )
+        };
+        let first = Deformable::new(&mesh, &lattice, None).unwrap();
+        let (copy, copy_lattice, placement) = place(
+            "model = \"m\"\nposition = [12.0, 3.0, -4.0]\nrotation = [10.0, 75.0, 0.0]\nscale = 0.8\n",
+        );
+        let own = Deformable::new(&copy, &copy_lattice, None).unwrap();
+        let to_instance = own
+            .placement_from(&first)
+            .expect("a placed copy is an instance");
+        for &p in &points {
+            let error = (to_instance.transform_point3(p) - placement.apply(p)).length();
+            assert!(error < 1e-9, "{error}");
+        }
+        // Another kind of lattice, or a vertex moved, is no copy.
+        let other_dims =
+            Lattice::around(&points, [3, 4, 4], BoxFit::default(), OutsidePolicy::Clamp).unwrap();
+        let other = Deformable::new(&copy, &placement.lattice(&other_dims), None).unwrap();
+        assert!(other.placement_from(&first).is_none());
+        let mut moved = copy.clone();
+        moved.positions[7].y += 0.01;
+        let moved = Deformable::new(&moved, &copy_lattice, None).unwrap();
+        assert!(moved.placement_from(&first).is_none());
+    }
+
+    #[test]
     fn replicas_fill_a_grid_of_cells_apart_and_keep_their_heights() {
         let text = "name = \"t\"\n[world]\nsize = 20.0\n[[object]]\nname = \"a\"\nmodel = \"m\"\nposition = [0.0, 3.0, 0.0]\n[[object]]\nmodel = \"m\"\nposition = [1.0, 9.0, 0.0]\n";
         let file = SceneFile::parse("t.toml", text).unwrap();
