@@ -64,6 +64,23 @@ pub(super) fn upload_objects(
         std::iter::once((&scene.mesh, &scene.lattice))
             .chain(scene.others.iter().map(|o| (&o.mesh, &o.lattice)))
             .collect();
+    if !instanced || objects.len() == 1 {
+        // A mesh per object, without matching them first.
+        let meshes = objects
+            .iter()
+            .enumerate()
+            .map(
+                |(object, &(mesh, lattice))| match rig.filter(|_| object == 0) {
+                    Some(rig) => DeformableMesh::layered(ctx, mesh, lattice, rig),
+                    None => DeformableMesh::new(ctx, mesh, lattice),
+                },
+            )
+            .collect::<Result<Vec<_>>>()?;
+        let drawn_as = (0..objects.len())
+            .map(|mesh| DrawnAs { mesh, instance: 0 })
+            .collect();
+        return Ok((meshes, drawn_as));
+    }
     // Each mesh's first object (its own CPU copy, to match later ones against) and instances.
     let mut firsts: Vec<(usize, Deformable, Vec<MeshInstance>)> = Vec::new();
     let mut drawn_as = Vec::with_capacity(objects.len());
@@ -72,7 +89,6 @@ pub(super) fn upload_objects(
         let shared = firsts
             .iter_mut()
             .enumerate()
-            .filter(|_| instanced)
             .find_map(|(index, first)| own.placement_from(&first.1).map(|to| (index, first, to)));
         match shared {
             Some((index, (_, first, instances), to_instance)) => {
