@@ -155,11 +155,11 @@ fn palette_size(
     };
     if all_bytes > limits.max_storage_buffer_range as u64 {
         let what = match instances {
-            1 => format!("a {cv_count}-CV palette"),
-            n => format!("{n} instances' {cv_count}-CV palettes"),
+            1 => format!("a {cv_count}-CV palette needs"),
+            n => format!("{n} instances' {cv_count}-CV palettes need"),
         };
         return Err(Error::Limit(format!(
-            "{what} need {all_bytes} bytes, more than the device's uniform ({}) and storage ({}) buffer ranges",
+            "{what} {all_bytes} bytes, more than the device's uniform ({}) and storage ({}) buffer ranges",
             limits.max_uniform_buffer_range, limits.max_storage_buffer_range
         )));
     }
