@@ -2,8 +2,9 @@
 //! palette, poses its skeleton, moves the meteors and the anvil, and renders the frame.
 //!
 //! A scene of several objects plays each with its own palette, in one world ([`Bodies`]);
-//! objects that are copies of one model in one kind of lattice, placed, are drawn as instances
-//! of one deformable mesh (the first such object's), every other object as its own mesh. The
+//! with instancing on ([`Instancing`]), objects that are copies of one model in one kind of
+//! lattice, placed, are drawn as instances of one deformable mesh (the first such object's),
+//! every other object as its own mesh. The
 //! first object is the scene's own (its skeleton, morph targets and highlights are the first
 //! object's).
 //!
@@ -69,8 +70,9 @@ pub enum RestDraw {
     PerObject,
     /// Every object's mesh merged into one static mesh: one draw per pass.
     Merged,
-    /// As the deformed objects are drawn, undeformed: objects that share a model as instances
-    /// of one mesh, one draw per mesh and pass.
+    /// As the deformed objects are drawn, undeformed: through their deformable meshes (where
+    /// instancing is on, objects that share a model as instances of one, one draw per mesh and
+    /// pass).
     Instanced,
 }
 
