@@ -185,6 +185,18 @@ impl Player {
             rig.as_ref(),
             overrides.instancing.instanced(ctx),
         )?;
+        if scene.object_count() > 1 {
+            log::info!(
+                "{} objects drawn as {} deformable meshes ({} one draw per mesh and pass)",
+                scene.object_count(),
+                meshes.len(),
+                if meshes.len() < scene.object_count() {
+                    "objects that share a model instanced,"
+                } else {
+                    "no instances,"
+                }
+            );
+        }
         let others = scene
             .others
             .iter()

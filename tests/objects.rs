@@ -128,6 +128,52 @@ fn every_object_drawn_on_the_gpu_equals_the_cpu_in_every_mode() {
 }
 
 #[test]
+fn render_draws_the_same_frame_instanced_or_a_mesh_per_object() {
+    if common::gpu().is_none() {
+        return;
+    }
+    let dir = common::temp_dir("objects", "render-instancing");
+    let scene = dir.join("stack.toml");
+    std::fs::write(&scene, STACK).unwrap();
+    let render = |instancing: &str| {
+        let out = dir.join(format!("{instancing}.png"));
+        let output = common::crusher_command()
+            .args(["-v", "render", "--scene"])
+            .arg(&scene)
+            .args(["--frame", "25", "--size", "96x72", "--instancing"])
+            .arg(instancing)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        common::assert_clean_run(&output);
+        let log = String::from_utf8_lossy(&output.stderr).into_owned();
+        (image::open(&out).unwrap().to_rgba8(), log)
+    };
+    let ((on, on_log), (off, off_log)) = (render("on"), render("off"));
+    assert!(
+        on_log.contains("3 objects drawn as 2 deformable meshes"),
+        "{on_log}"
+    );
+    assert!(
+        off_log.contains("3 objects drawn as 3 deformable meshes"),
+        "{off_log}"
+    );
+    // The instances place their rest surface on the GPU (f32) where a mesh of its own was
+    // placed on the CPU: edge pixels may differ, nothing more.
+    let differing = on
+        .pixels()
+        .zip(off.pixels())
+        .filter(|(a, b)| a.0.iter().zip(b.0).any(|(x, y)| x.abs_diff(y) > 8))
+        .count();
+    assert!(
+        differing * 200 < (96 * 72) as usize,
+        "{differing} of {} pixels differ",
+        96 * 72
+    );
+}
+
+#[test]
 fn a_taxi_dropped_on_a_taxi_comes_to_rest_on_it_with_their_surfaces_apart() {
     let Some(ctx) = common::gpu() else { return };
     {

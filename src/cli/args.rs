@@ -312,6 +312,11 @@ pub struct BlendArgs {
     /// (a storage buffer).
     #[arg(long, value_name = "PATH", default_value_t = crate::ffd::FullPath::Auto)]
     pub full64_path: crate::ffd::FullPath,
+    /// Draw a scene's objects that share a model as instances of one mesh (on), each as a mesh
+    /// of its own (off), or as the device is best at (auto: instanced on a GPU, not on a CPU
+    /// device).
+    #[arg(long, value_enum, default_value_t = crate::player::Instancing::Auto)]
+    pub instancing: crate::player::Instancing,
 }
 
 pub(crate) fn parse_normal_mode(name: &str) -> std::result::Result<crate::ffd::NormalMode, String> {
@@ -331,6 +336,7 @@ pub(crate) fn player_overrides(
         } else {
             None
         },
+        instancing: blend.instancing,
         ..crate::player::PlayerOverrides::default()
     })
 }
