@@ -177,24 +177,22 @@ impl Deformable {
     /// The pruned weights of `mode` (top-K, or joints for a skinned mesh), unpacked: a plain
     /// mesh's K largest FFD weights, a skinned one's K largest combined CV and bone weights.
     pub fn prune(&self, mode: BlendMode) -> Result<PrunedWeights> {
-        if let Some(first) = &self.pruned_from {
-            let (lattice, points) = &**first;
-            let (k, prune) = mode
-                .pruning()
-                .ok_or_else(|| Error::Invalid(format!("{mode} does not prune its weights")))?;
-            if mode.deforms_joints() {
-                return Err(joints_need_a_skeleton());
+        // An instance prunes where its first instance's weights come from.
+        let own;
+        let (lattice, points) = match &self.pruned_from {
+            Some(first) => (&first.0, first.1.as_slice()),
+            None => {
+                own = self.rest_points();
+                (&self.lattice, own.as_slice())
             }
-            return PrunedWeights::new(lattice, points, k, prune);
-        }
-        let points = self.rest_points();
+        };
         let cv_count = self.lattice.cv_count();
         let (k, prune) = mode
             .pruning()
             .ok_or_else(|| Error::Invalid(format!("{mode} does not prune its weights")))?;
         match &self.rig {
             None if mode.deforms_joints() => Err(joints_need_a_skeleton()),
-            None => PrunedWeights::new(&self.lattice, &points, k, prune),
+            None => PrunedWeights::new(lattice, points, k, prune),
             Some(rig) => {
                 let target = if mode.deforms_joints() {
                     LatticeTarget::Joints {
@@ -203,7 +201,7 @@ impl Deformable {
                 } else {
                     LatticeTarget::Vertices
                 };
-                let rows = rig.pruned_rows(&self.lattice, &points, target, cv_count, k, prune)?;
+                let rows = rig.pruned_rows(lattice, points, target, cv_count, k, prune)?;
                 PrunedWeights::from_selections(rows, k, prune)
             }
         }

@@ -52,43 +52,27 @@ pub(super) struct DrawnAs {
 
 /// Uploads the scene's objects: when `instanced`, each object that is a placed copy of an
 /// earlier one's mesh ([`Deformable::placement_from`]) becomes an instance of that mesh; every
-/// other object is a mesh of its own (the first object's skinned when `rig` is given). Returns
-/// the meshes and where each object is drawn.
+/// other object is a mesh of its own (the first object's skinned when `rig` is given). Each
+/// object's CPU copy is made once: the first of a mesh's goes into it, the others into its
+/// instances. Returns the meshes and where each object is drawn.
 pub(super) fn upload_objects(
     ctx: &Arc<Context>,
     scene: &Scene,
     rig: Option<&LayeredRig>,
     instanced: bool,
 ) -> Result<(Vec<DeformableMesh>, Vec<DrawnAs>)> {
-    let objects: Vec<(&Mesh, &crate::ffd::Lattice)> =
-        std::iter::once((&scene.mesh, &scene.lattice))
-            .chain(scene.others.iter().map(|o| (&o.mesh, &o.lattice)))
-            .collect();
-    if !instanced || objects.len() == 1 {
-        // A mesh per object, without matching them first.
-        let meshes = objects
-            .iter()
-            .enumerate()
-            .map(
-                |(object, &(mesh, lattice))| match rig.filter(|_| object == 0) {
-                    Some(rig) => DeformableMesh::layered(ctx, mesh, lattice, rig),
-                    None => DeformableMesh::new(ctx, mesh, lattice),
-                },
-            )
-            .collect::<Result<Vec<_>>>()?;
-        let drawn_as = (0..objects.len())
-            .map(|mesh| DrawnAs { mesh, instance: 0 })
-            .collect();
-        return Ok((meshes, drawn_as));
-    }
-    // Each mesh's first object (its own CPU copy, to match later ones against) and instances.
-    let mut firsts: Vec<(usize, Deformable, Vec<MeshInstance>)> = Vec::new();
-    let mut drawn_as = Vec::with_capacity(objects.len());
-    for (object, &(mesh, lattice)) in objects.iter().enumerate() {
+    let objects = std::iter::once((&scene.mesh, &scene.lattice))
+        .chain(scene.others.iter().map(|o| (&o.mesh, &o.lattice)));
+    // Each mesh's model, its first object's CPU copy (which later ones are matched against)
+    // and its instances.
+    let mut firsts: Vec<(&Mesh, Deformable, Vec<MeshInstance>)> = Vec::new();
+    let mut drawn_as = Vec::new();
+    for (object, (mesh, lattice)) in objects.enumerate() {
         let mut own = Deformable::new(mesh, lattice, if object == 0 { rig } else { None })?;
         let shared = firsts
             .iter_mut()
             .enumerate()
+            .filter(|_| instanced)
             .find_map(|(index, first)| own.placement_from(&first.1).map(|to| (index, first, to)));
         match shared {
             Some((index, (_, first, instances), to_instance)) => {
@@ -107,19 +91,13 @@ pub(super) fn upload_objects(
                     mesh: firsts.len(),
                     instance: 0,
                 });
-                firsts.push((object, own, Vec::new()));
+                firsts.push((mesh, own, Vec::new()));
             }
         }
     }
     let meshes = firsts
         .into_iter()
-        .map(|(object, _, instances)| {
-            let (mesh, lattice) = objects[object];
-            match rig.filter(|_| object == 0) {
-                Some(rig) => DeformableMesh::layered(ctx, mesh, lattice, rig),
-                None => DeformableMesh::instanced(ctx, mesh, lattice, instances),
-            }
-        })
+        .map(|(mesh, first, instances)| DeformableMesh::instanced(ctx, mesh, first, instances))
         .collect::<Result<Vec<_>>>()?;
     Ok((meshes, drawn_as))
 }

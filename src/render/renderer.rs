@@ -449,14 +449,7 @@ impl Renderer {
                 .iter()
                 .map(|d| d.mesh.vertex_count as u64 * d.mesh.instance_count() as u64)
                 .sum::<u64>();
-        timings.deform_draws = frame
-            .deforms
-            .iter()
-            .map(|d| match d.mesh.colors_apart() {
-                Some(_) => d.mesh.instance_count() as u32,
-                None => 1,
-            })
-            .sum();
+        timings.deform_draws = frame.deforms.iter().map(|d| d.mesh.draws_per_pass()).sum();
         timings.overlay_vertices = inputs
             .overlay_ranges
             .map_or(0, |r| r.iter().map(|(_, count)| *count as u64).sum());

@@ -8,7 +8,7 @@
 //! the `cpu` path and the CPU references. Instance `k`'s palette starts at `k` palettes into
 //! the palette buffers and its deformed surface at `k · vertex_count` vertices. Colours are
 //! shared until an instance's differ; then each instance has its own buffer and is drawn
-//! alone (`ColorsApart`, written by `instance_writes`).
+//! alone (`ColorsApart`, written by `instance_colors`).
 
 use glam::DMat4;
 
@@ -54,10 +54,17 @@ pub(super) fn check(
     Ok(())
 }
 
+/// Every instance's CPU copy, in instance order: `first`, then `instances`' own.
+pub(super) fn sources<'a>(
+    first: &'a Deformable,
+    instances: &'a [MeshInstance],
+) -> impl Iterator<Item = &'a Deformable> {
+    std::iter::once(first).chain(instances.iter().map(|i| &i.source))
+}
+
 /// Every instance's rest surface, one after another: the deformed surface before any frame.
 pub(super) fn every_rest(first: &Deformable, instances: &[MeshInstance]) -> Vec<SurfaceVertex> {
-    std::iter::once(first)
-        .chain(instances.iter().map(|i| &i.source))
+    sources(first, instances)
         .flat_map(|s| s.rest.iter().copied())
         .collect()
 }
@@ -65,8 +72,10 @@ pub(super) fn every_rest(first: &Deformable, instances: &[MeshInstance]) -> Vec<
 /// The instances' records, the first's (the identity placement) first.
 pub(super) fn records(first: &Deformable, instances: &[MeshInstance]) -> Vec<InstanceRecord> {
     let vertices = first.rest.len() as u32;
-    std::iter::once((first, DMat4::IDENTITY))
-        .chain(instances.iter().map(|i| (&i.source, i.to_instance)))
+    let placements =
+        std::iter::once(DMat4::IDENTITY).chain(instances.iter().map(|i| i.to_instance));
+    sources(first, instances)
+        .zip(placements)
         .zip(0u32..)
         .map(|((source, to_instance), k)| InstanceRecord {
             to_instance: to_instance.as_mat4(),

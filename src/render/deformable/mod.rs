@@ -23,7 +23,7 @@ use std::sync::Arc;
 use ash::vk;
 
 mod blend_buffers;
-mod instance_writes;
+mod instance_colors;
 mod instances;
 
 pub use instances::MeshInstance;
@@ -315,18 +315,7 @@ impl DeformableMesh {
     /// Uploads `mesh` for deformation by `lattice`. Checks the palette and storage sizes
     /// against the device limits first.
     pub fn new(ctx: &Arc<Context>, mesh: &Mesh, lattice: &Lattice) -> Result<Self> {
-        Self::with_rig(ctx, mesh, lattice, None, Vec::new())
-    }
-
-    /// [`Self::new`] drawn as the first of several instances: `instances` are the others,
-    /// each a copy of `mesh` placed ([`Deformable::placement_from`]).
-    pub fn instanced(
-        ctx: &Arc<Context>,
-        mesh: &Mesh,
-        lattice: &Lattice,
-        instances: Vec<MeshInstance>,
-    ) -> Result<Self> {
-        Self::with_rig(ctx, mesh, lattice, None, instances)
+        Self::instanced(ctx, mesh, Deformable::new(mesh, lattice, None)?, Vec::new())
     }
 
     /// [`Self::new`] for a mesh skinned by `rig`, whose lattice rides one of its bones.
@@ -336,19 +325,27 @@ impl DeformableMesh {
         lattice: &Lattice,
         rig: &LayeredRig,
     ) -> Result<Self> {
-        Self::with_rig(ctx, mesh, lattice, Some(rig), Vec::new())
+        Self::instanced(
+            ctx,
+            mesh,
+            Deformable::new(mesh, lattice, Some(rig))?,
+            Vec::new(),
+        )
     }
 
-    fn with_rig(
+    /// `mesh` uploaded from `source`, its CPU copy (`Deformable::new` of it, with its lattice
+    /// and any rig), drawn as the first of `1 + instances.len()` instances: `instances` are
+    /// the others, each a copy of `mesh` placed ([`Deformable::placement_from`]).
+    pub fn instanced(
         ctx: &Arc<Context>,
         mesh: &Mesh,
-        lattice: &Lattice,
-        rig: Option<&LayeredRig>,
+        source: Deformable,
         instances: Vec<MeshInstance>,
     ) -> Result<Self> {
         let limits = &ctx.info.limits;
+        let lattice = source.lattice;
         let cv_count = lattice.cv_count();
-        let source = Deformable::new(mesh, lattice, rig)?;
+        let rig = source.rig.as_ref();
         let instance_count = 1 + instances.len();
         instances::check(&source, &instances, limits)?;
         let (palette_bytes, palette_binding) =
@@ -430,14 +427,14 @@ impl DeformableMesh {
                 ctx,
                 "lattice",
                 vk::BufferUsageFlags::UNIFORM_BUFFER,
-                std::slice::from_ref(&LatticeUniforms::new(lattice)),
+                std::slice::from_ref(&LatticeUniforms::new(&lattice)),
             )?,
             pool,
             ctx: ctx.clone(),
         };
-        let rest_bones = vec![glam::DMat4::IDENTITY; rig.map_or(0, LayeredRig::bone_count)];
-        let identities: Vec<Palette> = std::iter::once(&this.source)
-            .chain(this.instances.iter().map(|i| &i.source))
+        let bones = this.source.rig.as_ref().map_or(0, LayeredRig::bone_count);
+        let rest_bones = vec![glam::DMat4::IDENTITY; bones];
+        let identities: Vec<Palette> = instances::sources(&this.source, &this.instances)
             .map(|s| Palette::identity(&s.lattice))
             .collect();
         let identities: Vec<&Palette> = identities.iter().collect();
@@ -460,9 +457,6 @@ impl DeformableMesh {
         skinning: &[glam::DMat4],
         mode: BlendMode,
     ) -> Result<()> {
-        let [palette, others @ ..] = palettes else {
-            return Err(Error::Invalid("no palette for a deformable mesh".into()));
-        };
         if palettes.len() != self.instance_count() {
             return Err(Error::Invalid(format!(
                 "{} palettes for a mesh of {} instances",
@@ -470,10 +464,11 @@ impl DeformableMesh {
                 self.instance_count()
             )));
         }
-        let lattice = &self.source.lattice;
-        palette.check_fits(lattice)?;
-        palette.validate()?;
         if self.source.rig.is_some() {
+            // A skinned mesh is drawn once (`instances::check`).
+            let palette = palettes[0];
+            palette.check_fits(&self.source.lattice)?;
+            palette.validate()?;
             let composed = self.source.rig_palette(palette, skinning, mode)?;
             let matrices: Vec<glam::Mat4> = composed.iter().map(|m| m.as_mat4()).collect();
             return self.palette.write(0, bytemuck::cast_slice(&matrices));
@@ -486,11 +481,23 @@ impl DeformableMesh {
         if mode.deforms_joints() {
             return Err(crate::deformable::joints_need_a_skeleton());
         }
-        self.palette
-            .write(0, bytemuck::cast_slice(&palette.matrices_f32(lattice)))?;
-        self.displacement
-            .write(0, bytemuck::cast_slice(&palette.displacements_f32()))?;
-        self.write_instance_palettes(others)
+        // Instance k's palette k palettes in, each checked against its own lattice.
+        let palette_bytes = self.source.palette_entries() * 64;
+        let displacement_bytes = self.source.lattice.cv_count() * 16;
+        let sources = instances::sources(&self.source, &self.instances);
+        for ((source, palette), k) in sources.zip(palettes).zip(0usize..) {
+            palette.check_fits(&source.lattice)?;
+            palette.validate()?;
+            self.palette.write(
+                k * palette_bytes,
+                bytemuck::cast_slice(&palette.matrices_f32(&source.lattice)),
+            )?;
+            self.displacement.write(
+                k * displacement_bytes,
+                bytemuck::cast_slice(&palette.displacements_f32()),
+            )?;
+        }
+        Ok(())
     }
 
     /// Replaces the shape being deformed (a morphed one: same vertices, new rest positions and
@@ -623,7 +630,7 @@ impl DeformableMesh {
         let out = self.deformed.mapped_mut()?;
         let out: &mut [SurfaceVertex] = bytemuck::try_cast_slice_mut(out)
             .map_err(|e| Error::Invalid(format!("deformed buffer is misaligned: {e}")))?;
-        let sources = std::iter::once(&self.source).chain(self.instances.iter().map(|i| &i.source));
+        let sources = instances::sources(&self.source, &self.instances);
         for ((source, palette), part) in sources.zip(palettes).zip(out.chunks_exact_mut(vertices)) {
             source.deform_into(palette, skinning, normals, part)?;
         }

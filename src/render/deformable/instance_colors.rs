@@ -1,36 +1,14 @@
-//! What a [`DeformableMesh`] writes per instance: each instance's palette, and its own
-//! colours while they differ from the others' (see `instances`).
+//! A [`DeformableMesh`]'s colours per instance: shared while every instance's are the same,
+//! each instance's own buffer while they differ (see `instances`).
 
 use ash::vk;
 
 use super::super::gpu_mesh::ColorVertex;
 use super::DeformableMesh;
-use crate::ffd::Palette;
 use crate::gpu::Buffer;
 use crate::{Error, Result};
 
 impl DeformableMesh {
-    /// Writes instance `k + 1`'s palette for every `palettes[k]` (the first instance's is
-    /// written by the caller), each checked against its own lattice.
-    pub(super) fn write_instance_palettes(&mut self, palettes: &[&Palette]) -> Result<()> {
-        let cv_count = self.source.lattice.cv_count();
-        let palette_bytes = self.source.palette_entries() * 64;
-        for ((instance, palette), k) in self.instances.iter().zip(palettes).zip(1usize..) {
-            let lattice = &instance.source.lattice;
-            palette.check_fits(lattice)?;
-            palette.validate()?;
-            self.palette.write(
-                k * palette_bytes,
-                bytemuck::cast_slice(&palette.matrices_f32(lattice)),
-            )?;
-            self.displacement.write(
-                k * cv_count * 16,
-                bytemuck::cast_slice(&palette.displacements_f32()),
-            )?;
-        }
-        Ok(())
-    }
-
     /// Replaces instance `instance`'s colour stream (heatmap views, or its mesh's own again;
     /// see [`super::super::gpu_mesh::color_stream`]). While every instance's are the same they
     /// share one buffer; the GPU must not be using them.
@@ -81,6 +59,16 @@ impl DeformableMesh {
             apart.buffers[instance].write(0, bytemuck::cast_slice(colors))?;
         }
         Ok(())
+    }
+
+    /// How many draws each surface pass makes of this mesh: one, or one per instance while
+    /// their colours differ.
+    #[must_use]
+    pub fn draws_per_pass(&self) -> u32 {
+        match self.colors_apart.buffers.len() {
+            0 => 1,
+            n => n as u32,
+        }
     }
 
     /// Each instance's colour buffer where their colours differ (each instance is then drawn
